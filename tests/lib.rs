@@ -1,0 +1,50 @@
+//! Helpers shared by the integration tests: the repository root, running the CLI in-process,
+//! seeded random numbers.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
+
+/// The repository root (the tests crate lives in `tests/`).
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_default()
+}
+
+/// A path under the repository root.
+pub fn repo_path(rel: &str) -> PathBuf {
+    repo_root().join(rel)
+}
+
+/// What one CLI invocation produced.
+#[derive(Debug)]
+pub struct CliOutput {
+    /// Exit code.
+    pub code: u8,
+    /// Standard output.
+    pub stdout: String,
+    /// Standard error.
+    pub stderr: String,
+}
+
+/// Runs `twin ARGS...` in-process (no panic may escape: a panic fails the test).
+pub fn twin(args: &[&str]) -> CliOutput {
+    let mut out = Vec::new();
+    let mut err = Vec::new();
+    let argv = std::iter::once("twin")
+        .chain(args.iter().copied())
+        .map(Into::into);
+    let code = twin::cli::run(argv, &mut out, &mut err);
+    CliOutput {
+        code,
+        stdout: String::from_utf8_lossy(&out).into_owned(),
+        stderr: String::from_utf8_lossy(&err).into_owned(),
+    }
+}
+
+/// A seeded generator, so every test run draws the same numbers.
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}

@@ -1,0 +1,88 @@
+//! The `twin` command line: `main` parses, each subcommand's `run` returns a `Result`, and
+//! errors map to exit codes (2 bad input, 3 diverged, 4 failed expectation).
+
+mod model;
+
+use crate::error::{EXIT_BAD_INPUT, InputError};
+use crate::robot::RobotParams;
+use clap::{Parser, Subcommand};
+use std::ffi::OsString;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// sphere-twin: a digital twin of the XK-I pendulum-driven spherical robot.
+#[derive(Debug, Parser)]
+#[command(name = "twin", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Print the decoupled linear models A1, B1, A2, B2 with eigenvalues and controllability.
+    Model(model::ModelArgs),
+}
+
+/// A failure of a subcommand, carrying its exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// Bad input: exit code 2.
+    #[error("{0}")]
+    Input(#[from] InputError),
+    /// Anything else (I/O on output files, ...): exit code 1.
+    #[error("{0:#}")]
+    Other(#[from] anyhow::Error),
+}
+
+impl CliError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Input(_) => EXIT_BAD_INPUT,
+            CliError::Other(_) => 1,
+        }
+    }
+}
+
+/// Runs the CLI on `args` (the first is the program name), writing to `out` and `err`;
+/// returns the exit code. Never panics on bad input.
+pub fn run(
+    args: impl IntoIterator<Item = OsString>,
+    out: &mut dyn Write,
+    err: &mut dyn Write,
+) -> u8 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_BAD_INPUT } else { 0 };
+            let text = e.render().to_string();
+            let _ = if code == 0 {
+                write!(out, "{text}")
+            } else {
+                write!(err, "{text}")
+            };
+            return code;
+        }
+    };
+    let result = match &cli.command {
+        Command::Model(a) => model::run(a, out),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            let _ = writeln!(err, "error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+/// Loads `--robot FILE`, or the bundled XK-I parameters when no file is given.
+pub fn load_robot(path: Option<&PathBuf>) -> Result<RobotParams, InputError> {
+    match path {
+        Some(p) => RobotParams::load(p),
+        None => Ok(RobotParams::xk1()),
+    }
+}

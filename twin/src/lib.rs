@@ -1,0 +1,16 @@
+//! sphere-twin: a digital twin of the XK-I pendulum-driven spherical robot.
+//!
+//! Data flows one way: `Scenario -> RobotParams + Terrain -> Plant <-> Controller -> Recorder`.
+//! See `ARCHITECTURE.md` at the repository root for who owns what.
+
+pub mod cli;
+pub mod error;
+pub mod integrate;
+pub mod models;
+pub mod plant;
+pub mod robot;
+pub mod sensors;
+
+pub use error::InputError;
+pub use plant::{Plant, TrueState};
+pub use robot::RobotParams;

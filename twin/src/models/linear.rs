@@ -1,0 +1,77 @@
+//! The decoupled linear models of the paper's eqs. (13)-(14): `ẋ = A x + B u` for each
+//! subsystem, from linearising the planar models about the hanging equilibrium
+//! (`α = α̇ = 0`; the shell angle is cyclic, so any θ will do).
+//!
+//! With `Δ = a c - b²`: `θ̈ = ((c - b) u - b k α) / Δ`, `α̈ = ((b - a) u - a k α) / Δ`.
+
+use super::{PlanarCoefficients, SubState, Subsystem};
+use nalgebra::{Matrix4, Vector4};
+
+/// One subsystem's linear model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearModel {
+    /// Which subsystem (they have the same matrices for XK-I's isotropic pendulum).
+    pub subsystem: Subsystem,
+    /// State matrix A (4x4).
+    pub a: Matrix4<f64>,
+    /// Input matrix B (4x1) of the motor torque (on the shell, reaction on the pendulum).
+    pub b: Vector4<f64>,
+    /// Input vector of a torque on the shell alone (rolling resistance, disturbances).
+    pub b_shell: Vector4<f64>,
+}
+
+impl LinearModel {
+    /// Linearises the planar model of `subsystem` for the robot `p`.
+    pub fn new(p: &crate::robot::RobotParams, subsystem: Subsystem) -> Self {
+        let PlanarCoefficients { a, b, c, k } = PlanarCoefficients::new(p);
+        let det = a * c - b * b;
+        #[rustfmt::skip]
+        let am = Matrix4::new(
+            0.0, 1.0, 0.0, 0.0,
+            0.0, 0.0, -b * k / det, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+            0.0, 0.0, -a * k / det, 0.0,
+        );
+        let bm = Vector4::new(0.0, (c - b) / det, 0.0, (b - a) / det);
+        Self {
+            subsystem,
+            a: am,
+            b: bm,
+            b_shell: Vector4::new(0.0, c / det, 0.0, b / det),
+        }
+    }
+
+    /// `ẋ = A x + B u`.
+    pub fn derivative(&self, x: &SubState, u: f64) -> SubState {
+        self.a * x + self.b * u
+    }
+
+    /// Rank of the controllability matrix `[B, AB, A²B, A³B]` (SVD, relative tolerance 1e-9).
+    pub fn controllability_rank(&self) -> usize {
+        let mut c = Matrix4::zeros();
+        let mut col = self.b;
+        for i in 0..4 {
+            c.set_column(i, &col);
+            col = self.a * col;
+        }
+        let sv = c.singular_values();
+        let max = sv.max();
+        sv.iter().filter(|s| **s > max * 1e-9).count()
+    }
+
+    /// Open-loop eigenvalues as `(re, im)` pairs, sorted by imaginary then real part.
+    pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
+        sorted_eigenvalues(&self.a)
+    }
+}
+
+/// Eigenvalues of a small square matrix as `(re, im)` pairs, sorted for stable output.
+pub fn sorted_eigenvalues(m: &Matrix4<f64>) -> Vec<(f64, f64)> {
+    let mut ev: Vec<(f64, f64)> = m
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| (z.re, z.im))
+        .collect();
+    ev.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.total_cmp(&y.0)));
+    ev
+}
