@@ -19,10 +19,12 @@ pub mod dob_mrac;
 pub mod error;
 pub mod fuzzy_pid;
 pub mod hsmc;
+pub mod lean;
 pub mod lqr;
 pub mod lyapunov;
 pub mod mrac;
 pub mod pso;
+pub mod sim;
 pub mod types;
 
 pub use error::DesignError;

@@ -128,7 +128,7 @@ pub trait SubsystemController: Send {
     fn update(&mut self, t_secs: f64, dt_secs: f64, x: &Vector4<f64>, x_ref: &Vector4<f64>) -> f64;
     /// Tells the controller which torque was really applied (after saturation), for
     /// controllers with internal models (observers, reference models). Default: ignore.
-    fn applied(&mut self, _torque_nm: f64) {}
+    fn applied(&mut self, _torque_nm: f64, _dt_secs: f64) {}
     /// Back to the initial state.
     fn reset(&mut self);
     /// Internal signals worth recording (e.g. MRAC's rho_hat), name and value.
@@ -202,7 +202,7 @@ impl Controller for DualController {
                 let x_ref = r.subsystem_state(axis);
                 let raw = c.update(t_secs, dt_secs, &x, &x_ref);
                 let (t, sat) = self.limits.saturate(raw, m.motor_speed_rps[axis]);
-                c.applied(t);
+                c.applied(t, dt_secs);
                 self.saturated |= sat;
                 out[axis] = t;
             }

@@ -4,12 +4,17 @@
 //! See `ARCHITECTURE.md` at the repository root for who owns what.
 
 pub mod cli;
+pub mod controllers;
 pub mod error;
 pub mod integrate;
+pub mod metrics;
 pub mod models;
+pub mod output;
 pub mod plant;
+pub mod plot;
 pub mod robot;
 pub mod sensors;
+pub mod sim;
 
 pub use error::InputError;
 pub use plant::{Plant, TrueState};

@@ -1,7 +1,9 @@
 //! The `twin` command line: `main` parses, each subcommand's `run` returns a `Result`, and
 //! errors map to exit codes (2 bad input, 3 diverged, 4 failed expectation).
 
+mod design;
 mod model;
+mod study;
 
 use crate::error::{EXIT_BAD_INPUT, InputError};
 use crate::robot::RobotParams;
@@ -24,6 +26,10 @@ pub struct Cli {
 pub enum Command {
     /// Print the decoupled linear models A1, B1, A2, B2 with eigenvalues and controllability.
     Model(model::ModelArgs),
+    /// Controller design: `twin design lqr ...`.
+    Design(design::DesignArgs),
+    /// Studies: `twin study sim` (the paper's section 4.1).
+    Study(study::StudyArgs),
 }
 
 /// A failure of a subcommand, carrying its exit code.
@@ -69,6 +75,10 @@ pub fn run(
     };
     let result = match &cli.command {
         Command::Model(a) => model::run(a, out),
+        Command::Design(a) => design::run(a, out),
+        Command::Study(a) => match &a.what {
+            study::StudyKind::Sim(s) => study::run_sim(s, out),
+        },
     };
     match result {
         Ok(()) => 0,

@@ -1,0 +1,42 @@
+//! Atomic output files: write to a temporary file in the target's directory, then rename,
+//! so a failed or interrupted run never leaves a half-written file.
+
+use anyhow::{Context, Result};
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `bytes` to `path` atomically.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
+    tmp.write_all(bytes)
+        .with_context(|| format!("writing {}", path.display()))?;
+    tmp.persist(path)
+        .with_context(|| format!("renaming into {}", path.display()))?;
+    Ok(())
+}
+
+/// Serialises rows to CSV in memory (header first), for [`write_atomic`].
+pub fn csv_bytes(header: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header).context("CSV header")?;
+    for row in rows {
+        w.write_record(row.iter().map(|v| format_number(*v)))
+            .context("CSV row")?;
+    }
+    w.into_inner().context("CSV buffer")
+}
+
+/// Shortest round-trip text of a number (deterministic across runs).
+pub fn format_number(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}

@@ -1,0 +1,110 @@
+//! The simulation loop: measure, decide, actuate, integrate, record.
+
+use crate::plant::{Diverged, Plant, TrueState};
+use ctrl::{Controller, MotorTorques, Reference};
+
+/// A shell-rate set-point per axis as a function of time.
+pub trait RateReference {
+    /// `[pitch, roll]` shell-rate set-points at `t_secs`, rad/s.
+    fn rate_rad_per_sec(&self, t_secs: f64) -> [f64; 2];
+}
+
+/// A constant set-point from t = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantRate(pub [f64; 2]);
+
+impl RateReference for ConstantRate {
+    fn rate_rad_per_sec(&self, _t: f64) -> [f64; 2] {
+        self.0
+    }
+}
+
+/// What drives the motors: a feedback controller or an open-loop schedule.
+pub enum Driver<'a> {
+    /// A closed-loop controller.
+    Feedback(&'a mut dyn Controller),
+    /// Torques as a function of time.
+    OpenLoop(&'a dyn Fn(f64) -> MotorTorques),
+}
+
+/// One recorded step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    /// The true state at the start of the step.
+    pub state: TrueState,
+    /// The reference at that time.
+    pub reference: Reference,
+    /// The commanded torques (before the plant's motor limits).
+    pub command: MotorTorques,
+    /// Controller signals (names fixed per run, in order).
+    pub signals: Vec<f64>,
+    /// Whether the controller saturated this step.
+    pub saturated: bool,
+}
+
+/// A whole run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trace {
+    /// Names of the controller signals recorded in each [`Record::signals`].
+    pub signal_names: Vec<String>,
+    /// One record per step (and one for the final state).
+    pub records: Vec<Record>,
+}
+
+/// Runs `plant` for `duration_secs` at `dt_secs`. `record_every` keeps every n-th step (1:
+/// all). On divergence returns the error and the trace so far.
+pub fn run(
+    plant: &mut dyn Plant,
+    mut driver: Driver<'_>,
+    reference: &dyn RateReference,
+    duration_secs: f64,
+    dt_secs: f64,
+    record_every: usize,
+) -> Result<Trace, (Diverged, Trace)> {
+    let steps = (duration_secs / dt_secs).round() as usize;
+    let mut trace = Trace::default();
+    if let Driver::Feedback(c) = &driver {
+        trace.signal_names = c.signals().into_iter().map(|(n, _)| n).collect();
+    }
+    let mut r = Reference::default();
+    let every = record_every.max(1);
+    for i in 0..=steps {
+        let t = i as f64 * dt_secs;
+        r.shell_rate_rad_per_sec = reference.rate_rad_per_sec(t);
+        let m = plant.measure();
+        let (command, signals, saturated) = match &mut driver {
+            Driver::Feedback(c) => {
+                let u = c.update(t, dt_secs, &m, &r);
+                let names = &trace.signal_names;
+                let mut values = vec![f64::NAN; names.len()];
+                for (n, v) in c.signals() {
+                    if let Some(k) = names.iter().position(|x| *x == n) {
+                        values[k] = v;
+                    }
+                }
+                (u, values, c.saturated())
+            }
+            Driver::OpenLoop(f) => (f(t), Vec::new(), false),
+        };
+        plant.apply(command);
+        if i % every == 0 || i == steps {
+            trace.records.push(Record {
+                state: plant.true_state(),
+                reference: r,
+                command,
+                signals,
+                saturated,
+            });
+        }
+        if i == steps {
+            break;
+        }
+        if let Err(e) = plant.step(dt_secs) {
+            return Err((e, trace));
+        }
+        for axis in 0..2 {
+            r.shell_angle_rad[axis] += r.shell_rate_rad_per_sec[axis] * dt_secs;
+        }
+    }
+    Ok(trace)
+}
