@@ -1,9 +1,14 @@
 //! The integration tests of sphere-twin, one module per invariant (one binary, one link).
 
+mod care_lyapunov;
+mod cli_design;
 mod cli_model;
+mod controllers;
 mod energy;
 mod equilibrium;
 mod linearization;
 mod mass_matrix;
+mod mrac_lyapunov;
+mod pso_fuzzy;
 mod reduction;
 mod robot_file;

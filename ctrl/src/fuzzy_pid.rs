@@ -83,7 +83,7 @@ pub fn memberships(x: f64) -> [f64; 7] {
 }
 
 /// Mamdani inference on one table: min for AND, max aggregation of clipped output
-/// triangles, centroid over a grid of 121 points on [-6, 6]. Returns a value in [-6, 6].
+/// triangles, centroid by the trapezoidal rule on 121 points of [-6, 6]. Returns a value in [-6, 6].
 pub fn infer(table: &[[Term; 7]; 7], e_q: f64, ec_q: f64) -> f64 {
     let (mu_e, mu_ec) = (memberships(e_q), memberships(ec_q));
     let mut strength = [0.0_f64; 7];
@@ -96,11 +96,13 @@ pub fn infer(table: &[[Term; 7]; 7], e_q: f64, ec_q: f64) -> f64 {
             }
         }
     }
+    // Trapezoidal integration of the centroid integrals (half weight at the universe's ends).
     let (mut num, mut den) = (0.0, 0.0);
     for k in 0..=120 {
         let y = -6.0 + 0.1 * k as f64;
         let mu_y = memberships(y);
-        let agg = (0..7).map(|t| mu_y[t].min(strength[t])).fold(0.0, f64::max);
+        let end = if k == 0 || k == 120 { 0.5 } else { 1.0 };
+        let agg = end * (0..7).map(|t| mu_y[t].min(strength[t])).fold(0.0, f64::max);
         num += agg * y;
         den += agg;
     }

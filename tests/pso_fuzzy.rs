@@ -1,0 +1,58 @@
+//! PSO tuning is reproducible (same seed, same gains) and really searches (2500 cost
+//! evaluations for 50 x 50); the fuzzy inference is a proper Mamdani system (memberships
+//! are a partition of unity, a single fired rule defuzzifies to its set's centroid).
+
+use ctrl::adrc::AdrcParams;
+use ctrl::fuzzy_pid::{KP_RULES, infer, memberships};
+use ctrl::pso::{PsoSettings, tune_adrc};
+use twin::controllers::design_plant;
+use twin::models::Subsystem;
+use twin::robot::RobotParams;
+
+#[test]
+fn pso_is_reproducible_and_evaluates_2500_times() {
+    let p = RobotParams::xk1();
+    let plant = design_plant(&p, Subsystem::Linear);
+    let base = AdrcParams::for_plant(&plant);
+    let settings = PsoSettings::default();
+    let a = tune_adrc(&plant, &base, &settings).expect("tunes");
+    let b = tune_adrc(&plant, &base, &settings).expect("tunes");
+    assert_eq!(a.params, b.params, "same seed, same gains");
+    assert_eq!(a.cost, b.cost);
+    assert!(a.evaluations >= 2500, "evaluations {}", a.evaluations);
+    for v in a.params.tuned() {
+        assert!(
+            (1e-4..=1e5).contains(&v),
+            "tuned value {v} outside the search range"
+        );
+    }
+    let other = tune_adrc(
+        &plant,
+        &base,
+        &PsoSettings {
+            seed: 99,
+            ..settings
+        },
+    )
+    .expect("tunes");
+    assert_ne!(other.params, a.params, "another seed searches differently");
+}
+
+#[test]
+fn memberships_partition_unity() {
+    for k in 0..=240 {
+        let x = -6.0 + 0.05 * k as f64;
+        let s: f64 = memberships(x).iter().sum();
+        assert!((s - 1.0).abs() < 1e-12, "sum at {x}: {s}");
+    }
+}
+
+#[test]
+fn single_rule_defuzzifies_to_centroid() {
+    // e = ZE, ec = ZE fires only rule (ZE, ZE) = ZE: centroid 0.
+    assert!(infer(&KP_RULES, 0.0, 0.0).abs() < 1e-12);
+    // e = NL, ec = NL fires only (NL, NL) = PL: the PL triangle on [4, 6] (rising to 6) has
+    // centroid 4 + 2·(2/3) = 16/3.
+    let y = infer(&KP_RULES, -6.0, -6.0);
+    assert!((y - 16.0 / 3.0).abs() < 0.02, "centroid {y}");
+}
