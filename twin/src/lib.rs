@@ -12,9 +12,11 @@ pub mod models;
 pub mod output;
 pub mod plant;
 pub mod plot;
+pub mod rapier_plant;
 pub mod robot;
 pub mod sensors;
 pub mod sim;
+pub mod terrain;
 
 pub use error::InputError;
 pub use plant::{Plant, TrueState};

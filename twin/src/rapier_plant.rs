@@ -1,0 +1,372 @@
+//! The full-contact twin in Rapier (f64): a dynamic shell with a ball collider, the pendulum
+//! hung from the shell centre through a two-axis gimbal (pitch about the shell's axle, then
+//! roll about the light yoke's x axis), as a multibody with exact joint constraints and
+//! Rapier's default joint damping zeroed. The inner parts have no colliders.
+//!
+//! - Motors: each motor torque acts as an equal and opposite pair of torques (shell/yoke
+//!   about the axle; yoke/pendulum about the roll axis), limited by the motor's torque and
+//!   speed limits.
+//! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
+//!   collider's own inertia would be a solid sphere's).
+//! - Rolling resistance (Rapier has none): a torque `-C_rr N r ω̂` on the shell, `N` the
+//!   normal contact impulse of the previous step over dt, `ω̂ = ω / max(|ω|, ε)`; it only
+//!   ever removes energy.
+//! - Integration: Rapier's solver with `num_solver_iterations = 4` (default) and
+//!   `num_internal_pgs_iterations = 4`, dt as given (1 ms by default), sleeping off, and the
+//!   contact's allowed penetration kept small (`normalized_allowed_linear_error = 1e-3`)
+//!   so the centre height follows the terrain tightly.
+//! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
+//!   the world's z.
+
+use crate::plant::{Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState};
+use crate::robot::RobotParams;
+use crate::sensors::{SensorConfig, SensorModel};
+use crate::terrain::{HeightGrid, Terrain};
+use ctrl::{Measurement, MotorLimits, MotorTorques};
+use rapier3d_f64::parry::utils::Array2;
+use rapier3d_f64::prelude::*;
+use std::f64::consts::{FRAC_PI_2, TAU};
+
+/// Mass of the light yoke between the two gimbal axes, kg.
+pub const YOKE_MASS_KG: f64 = 1e-3;
+/// Inertia of the yoke, kg m².
+pub const YOKE_INERTIA_KG_M2: f64 = 1e-7;
+
+/// Initial state of the Rapier twin.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RapierInit {
+    /// Shell centre (x, y) on the ground, m; z follows from the terrain.
+    pub position_xy_m: [f64; 2],
+    /// Pendulum angles from the vertical `[α, β]` (the shell starts unrotated, so these are
+    /// also the joint angles), rad. The robot starts at rest.
+    pub pendulum_rad: [f64; 2],
+}
+
+/// The Rapier plant.
+pub struct RapierPlant {
+    world: PhysicsWorld,
+    shell: RigidBodyHandle,
+    yoke: RigidBodyHandle,
+    pendulum: RigidBodyHandle,
+    shell_collider: ColliderHandle,
+    ground_collider: ColliderHandle,
+    params: RobotParams,
+    limits: MotorLimits,
+    torques_nm: [f64; 2],
+    rolling_resistance: f64,
+    normal_force_n: f64,
+    shell_angle_rad: [f64; 2],
+    t_secs: f64,
+    sensors: SensorModel,
+    start_height_m: f64,
+}
+
+fn dvec(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x, y, z)
+}
+
+impl RapierPlant {
+    /// Builds the twin on `terrain` with time step `dt_secs`.
+    pub fn new(p: &RobotParams, terrain: &Terrain, init: RapierInit, dt_secs: f64) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = dvec(0.0, 0.0, -p.environment.gravity_m_s2);
+        let ip = &mut world.integration_parameters;
+        ip.dt = dt_secs;
+        ip.num_solver_iterations = 4;
+        ip.num_internal_pgs_iterations = 4;
+        ip.normalized_allowed_linear_error = 1e-3;
+        let surface = terrain.surface();
+        let (ground_collider, ground_z) = insert_ground(&mut world, terrain, surface.friction, init.position_xy_m);
+        let r = p.shell.radius_m;
+        let l = p.pendulum.length_m;
+        let [x0, y0] = init.position_xy_m;
+        let centre = dvec(x0, y0, ground_z + r);
+        let shell = world.insert_body(RigidBodyBuilder::dynamic().translation(centre).can_sleep(false));
+        let shell_collider = world.colliders.insert_with_parent(
+            ColliderBuilder::ball(r)
+                .mass_properties(MassProperties::new(Vector::ZERO, p.shell.mass_kg, Vector::splat(p.shell.inertia_kg_m2)))
+                .friction(surface.friction)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .restitution(0.0),
+            shell,
+            &mut world.bodies,
+        );
+        let yoke = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(centre)
+                .additional_mass_properties(MassProperties::new(Vector::ZERO, YOKE_MASS_KG, Vector::splat(YOKE_INERTIA_KG_M2)))
+                .can_sleep(false),
+        );
+        let pendulum = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(centre - dvec(0.0, 0.0, l))
+                .additional_mass_properties(MassProperties::new(Vector::ZERO, p.pendulum.mass_kg, Vector::splat(p.pendulum.inertia_kg_m2)))
+                .can_sleep(false),
+        );
+        // Pitch about the shell's axle (its local y) through its centre; roll about the
+        // yoke's local x; the pendulum's centre of mass hangs l below the pivot.
+        let pitch = RevoluteJointBuilder::new(Vector::Y).local_anchor1(Vector::ZERO).local_anchor2(Vector::ZERO);
+        let roll = RevoluteJointBuilder::new(Vector::X).local_anchor1(Vector::ZERO).local_anchor2(dvec(0.0, 0.0, l));
+        let h1 = world.insert_multibody_joint(shell, yoke, pitch);
+        let h2 = world.insert_multibody_joint(yoke, pendulum, roll);
+        if let Some((mb, _)) = h2.and_then(|h| world.multibody_joints.get_mut(h)) {
+            // Rapier gives each joint DOF a default damping of 0.1: zero it (and the root's).
+            mb.damping_mut().fill(0.0);
+            // Generalised coordinates: 6 for the free root (the shell), then pitch, roll.
+            let ndofs = mb.ndofs();
+            let mut disp = vec![0.0; ndofs];
+            let [alpha, beta] = init.pendulum_rad;
+            if ndofs >= 8 {
+                disp[6] = alpha;
+                disp[7] = beta;
+            }
+            mb.apply_displacements(&disp);
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, false);
+        }
+        let _ = h1;
+        let mut plant = Self {
+            world,
+            shell,
+            yoke,
+            pendulum,
+            shell_collider,
+            ground_collider,
+            params: p.clone(),
+            limits: MotorLimits {
+                torque_limit_nm: p.motor.torque_limit_nm,
+                speed_limit_rps: p.motor.speed_limit_rps,
+            },
+            torques_nm: [0.0; 2],
+            rolling_resistance: surface.rolling_resistance,
+            normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg + YOKE_MASS_KG) * p.environment.gravity_m_s2,
+            shell_angle_rad: [0.0; 2],
+            t_secs: 0.0,
+            sensors: SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio)),
+            start_height_m: ground_z + r,
+        };
+        // A zero-length step applies the new bodies and joints (mass properties, contacts)
+        // without advancing time, so the state reads right before the first real step.
+        plant.world.integration_parameters.dt = 0.0;
+        plant.world.step();
+        plant.world.integration_parameters.dt = dt_secs;
+        plant
+    }
+
+    /// Sets Rapier's internal PGS iterations per solver iteration (accuracy vs speed).
+    pub fn set_pgs(&mut self, iterations: usize) {
+        self.world.integration_parameters.num_internal_pgs_iterations = iterations;
+    }
+
+    /// With a sensor model.
+    pub fn with_sensors(mut self, sensors: SensorConfig) -> Self {
+        self.sensors = SensorModel::new(sensors);
+        self
+    }
+
+    /// With motor limits.
+    pub fn with_limits(mut self, limits: MotorLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// With a rolling-resistance coefficient (overrides the terrain's).
+    pub fn with_rolling_resistance(mut self, c_rr: f64) -> Self {
+        self.rolling_resistance = c_rr;
+        self
+    }
+
+    /// Applies an impulse (N s) at the shell centre, e.g. a push.
+    pub fn push(&mut self, impulse_n_s: [f64; 3]) {
+        let [x, y, z] = impulse_n_s;
+        self.world.bodies[self.shell].apply_impulse(dvec(x, y, z), true);
+    }
+
+    /// Velocity of the shell's material point at the lowest point of the shell (the contact
+    /// point on flat ground), m/s: zero when rolling without slip.
+    pub fn contact_point_velocity(&self) -> [f64; 3] {
+        let b = &self.world.bodies[self.shell];
+        let v = b.linvel() + b.angvel().cross(dvec(0.0, 0.0, -self.params.shell.radius_m));
+        [v.x, v.y, v.z]
+    }
+
+    /// The world transform of each body, `world_from_body` as (translation, quaternion
+    /// `[x, y, z, w]`), for recording: shell, yoke, pendulum.
+    pub fn poses(&self) -> [([f64; 3], [f64; 4]); 3] {
+        [self.shell, self.yoke, self.pendulum].map(|h| {
+            let pose = self.world.bodies[h].position();
+            let t = pose.translation;
+            let q = pose.rotation;
+            ([t.x, t.y, t.z], [q.x, q.y, q.z, q.w])
+        })
+    }
+
+    /// Normal contact force of the last step, N.
+    pub fn normal_force_n(&self) -> f64 {
+        self.normal_force_n
+    }
+
+    /// The pendulum's absolute angles and rates from its orientation and angular velocity.
+    fn pendulum_angles(&self) -> ([f64; 2], [f64; 2]) {
+        let b = &self.world.bodies[self.pendulum];
+        let down = *b.rotation() * dvec(0.0, 0.0, -1.0);
+        let beta = down.y.clamp(-1.0, 1.0).asin();
+        let alpha = (-down.x).atan2(-down.z);
+        let w = b.angvel();
+        let e_r = dvec(alpha.cos(), 0.0, -alpha.sin());
+        ([alpha, beta], [w.y, w.dot(e_r)])
+    }
+
+    fn kinetic_potential_energy(&self) -> f64 {
+        let g = self.params.environment.gravity_m_s2;
+        let mut e = 0.0;
+        for h in [self.shell, self.yoke, self.pendulum] {
+            let b = &self.world.bodies[h];
+            let m = b.mass();
+            let v = b.linvel();
+            let w = b.angvel();
+            let inertia = b.mass_properties().effective_world_inv_inertia;
+            let _ = inertia;
+            let iw = world_inertia_times(b, w);
+            e += 0.5 * m * v.length_squared() + 0.5 * w.dot(iw) + m * g * (b.center_of_mass().z);
+        }
+        // Zero hanging at rest on the start height.
+        let p = &self.params;
+        let rest = (p.shell.mass_kg + YOKE_MASS_KG) * g * self.start_height_m
+            + p.pendulum.mass_kg * g * (self.start_height_m - p.pendulum.length_m);
+        e - rest
+    }
+}
+
+/// `I_world ω` of a body with the (isotropic or principal) inertia of its mass properties.
+fn world_inertia_times(b: &RigidBody, w: Vector) -> Vector {
+    let mp = b.mass_properties().local_mprops;
+    let rot = *b.rotation() * mp.principal_inertia_local_frame;
+    let local = rot.inverse() * w;
+    let i = mp.principal_inertia();
+    rot * dvec(local.x * i.x, local.y * i.y, local.z * i.z)
+}
+
+fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f64, xy: [f64; 2]) -> (ColliderHandle, f64) {
+    match terrain {
+        Terrain::Flat(_) => {
+            let ground = world.insert_body(RigidBodyBuilder::fixed());
+            let c = world.colliders.insert_with_parent(
+                ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z)).friction(friction),
+                ground,
+                &mut world.bodies,
+            );
+            (c, 0.0)
+        }
+        Terrain::Heightfield(grid, _) => {
+            let ground = world.insert_body(RigidBodyBuilder::fixed());
+            let c = world.colliders.insert_with_parent(heightfield_collider(grid).friction(friction), ground, &mut world.bodies);
+            (c, grid.max_height_near(xy[0], xy[1], 0.3))
+        }
+    }
+}
+
+/// The heightfield as a Rapier collider in the z-up world: parry's heightfield is y-up with
+/// rows along its local z, so it is rotated +90° about x (local z becomes world -y) and the
+/// rows are flipped so file row 0 lies at world y = -size_y / 2.
+pub fn heightfield_collider(grid: &HeightGrid) -> ColliderBuilder {
+    let (rows, cols) = (grid.rows, grid.cols);
+    let mut data = vec![0.0; rows * cols];
+    // Column-major: data[i + j * rows] is local row i (local z), column j (x).
+    for i in 0..rows {
+        for j in 0..cols {
+            data[i + j * rows] = grid.at(rows - 1 - i, j);
+        }
+    }
+    let heights = Array2::new(rows, cols, data);
+    let scale = dvec(grid.size_x_m, 1.0, grid.size_y_m);
+    ColliderBuilder::heightfield_with_flags(heights, scale, HeightFieldFlags::FIX_INTERNAL_EDGES)
+        .rotation(dvec(FRAC_PI_2, 0.0, 0.0))
+}
+
+impl Plant for RapierPlant {
+    fn name(&self) -> &'static str {
+        "rapier"
+    }
+
+    fn measure(&mut self) -> Measurement {
+        let s = self.true_state();
+        self.sensors.measure(&s)
+    }
+
+    fn apply(&mut self, torques: MotorTorques) {
+        let s = self.true_state();
+        let mut out = [0.0; 2];
+        for (i, t) in torques.as_array().into_iter().enumerate() {
+            out[i] = self.limits.saturate(t, s.motor_speed_rps[i]).0;
+        }
+        self.torques_nm = out;
+    }
+
+    fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
+        self.world.integration_parameters.dt = dt_secs;
+        let [pitch, roll] = self.torques_nm;
+        let axle = *self.world.bodies[self.shell].rotation() * Vector::Y;
+        let roll_axis = *self.world.bodies[self.yoke].rotation() * Vector::X;
+        let shell_w = self.world.bodies[self.shell].angvel();
+        let mut resistance = Vector::ZERO;
+        if self.rolling_resistance > 0.0 {
+            let w = dvec(shell_w.x, shell_w.y, 0.0);
+            let mag = self.rolling_resistance * self.normal_force_n * self.params.shell.radius_m;
+            resistance = -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
+        }
+        {
+            let b = &mut self.world.bodies[self.shell];
+            b.reset_torques(false);
+            b.add_torque(axle * pitch + roll_axis * roll + resistance, false);
+        }
+        {
+            let b = &mut self.world.bodies[self.yoke];
+            b.reset_torques(false);
+            b.add_torque(-axle * pitch, false);
+        }
+        {
+            let b = &mut self.world.bodies[self.pendulum];
+            b.reset_torques(false);
+            b.add_torque(-roll_axis * roll, false);
+        }
+        self.world.step();
+        self.t_secs += dt_secs;
+        let w = self.world.bodies[self.shell].angvel();
+        self.shell_angle_rad[0] += w.y * dt_secs;
+        self.shell_angle_rad[1] += w.x * dt_secs;
+        self.normal_force_n = self
+            .world
+            .narrow_phase
+            .contact_pair(self.ground_collider, self.shell_collider)
+            .map_or(0.0, |pair| pair.total_impulse_magnitude() / dt_secs);
+        let finite = [self.shell, self.yoke, self.pendulum].iter().all(|h| {
+            let b = &self.world.bodies[*h];
+            b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite()
+        });
+        if finite { Ok(()) } else { Err(Diverged { t_secs: self.t_secs }) }
+    }
+
+    fn true_state(&self) -> TrueState {
+        let b = &self.world.bodies[self.shell];
+        let c = b.translation();
+        let v = b.linvel();
+        let w = b.angvel();
+        let (pend, pend_rate) = self.pendulum_angles();
+        let shell_rate = [w.y, w.x];
+        let rel = [shell_rate[0] - pend_rate[0], shell_rate[1] - pend_rate[1]];
+        TrueState {
+            t_secs: self.t_secs,
+            position_m: [c.x, c.y, c.z],
+            velocity_m_per_sec: [v.x, v.y, v.z],
+            shell_angle_rad: self.shell_angle_rad,
+            shell_rate_rad_per_sec: shell_rate,
+            shell_yaw_rate_rad_per_sec: w.z,
+            pendulum_rad: pend,
+            pendulum_rate_rad_per_sec: pend_rate,
+            applied_torque_nm: self.torques_nm,
+            motor_speed_rps: rel.map(|x| self.params.motor.gear_ratio * x / TAU),
+            energy_j: self.kinetic_potential_energy(),
+        }
+    }
+}
