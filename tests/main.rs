@@ -10,5 +10,6 @@ mod linearization;
 mod mass_matrix;
 mod mrac_lyapunov;
 mod pso_fuzzy;
+mod rapier_twin;
 mod reduction;
 mod robot_file;

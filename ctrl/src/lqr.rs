@@ -16,11 +16,12 @@ pub struct LqrWeights {
 }
 
 impl Default for LqrWeights {
-    /// Weights used by the studies: shell angle 10, shell rate 10, pendulum angle 1,
-    /// pendulum rate 0.1, R = 1.
+    /// Weights used by the studies and scenarios: shell angle 5, shell rate 5, pendulum
+    /// angle 20, pendulum rate 1, R = 1 (a 3 rad/s step on the Rapier twin keeps the
+    /// pendulum within 0.55 rad).
     fn default() -> Self {
         Self {
-            q: [10.0, 10.0, 1.0, 0.1],
+            q: [5.0, 5.0, 20.0, 1.0],
             r: 1.0,
         }
     }

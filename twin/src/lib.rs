@@ -14,6 +14,8 @@ pub mod plant;
 pub mod plot;
 pub mod rapier_plant;
 pub mod robot;
+pub mod runner;
+pub mod scenario;
 pub mod sensors;
 pub mod sim;
 pub mod terrain;

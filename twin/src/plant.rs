@@ -34,6 +34,9 @@ pub struct TrueState {
     pub applied_torque_nm: [f64; 2],
     /// Motor speeds (true), rev/s.
     pub motor_speed_rps: [f64; 2],
+    /// Speed of the shell's material point at the contact relative to the ground, m/s (0 in
+    /// the analytic models, which roll without slip by construction).
+    pub slip_m_per_sec: f64,
     /// Total mechanical energy, J (kinetic + potential, zero hanging at rest on the start
     /// height).
     pub energy_j: f64,
@@ -59,7 +62,7 @@ impl TrueState {
 
 /// The simulation turned non-finite.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("the simulation diverged (state not finite) at t = {t_secs:.6} s")]
+#[error("the simulation diverged (state not finite or beyond 1e9) at simulated t = {t_secs:.6} s")]
 pub struct Diverged {
     /// When, s.
     pub t_secs: f64,
@@ -78,6 +81,8 @@ pub trait Plant {
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged>;
     /// The true state, for evaluation and recording.
     fn true_state(&self) -> TrueState;
+    /// Applies an impulse at the shell centre, N s, world frame (a push).
+    fn push(&mut self, impulse_n_s: [f64; 3]);
 }
 
 /// Which analytic model an [`OdePlant`] integrates.
@@ -166,6 +171,9 @@ pub struct OdePlant {
     rolling_resistance_nm: f64,
 }
 
+/// Any state entry beyond this (rad, rad/s) means the run has left physics: diverged.
+pub const DIVERGENCE_BOUND: f64 = 1e9;
+
 /// Shell rate below which rolling resistance fades out linearly (smoothing), rad/s.
 pub const ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC: f64 = 0.05;
 
@@ -253,6 +261,20 @@ impl Plant for OdePlant {
         self.model.name()
     }
 
+    /// A horizontal impulse J at the centre is a generalised impulse `r J_x` on θ and
+    /// `-r J_y` on φ (rolling without slip; the vertical part is taken by the ground). The
+    /// velocity jump `M⁻¹ Q_J` is the model's acceleration response to the same torque on
+    /// the shell, which is linear in it.
+    fn push(&mut self, impulse_n_s: [f64; 3]) {
+        let r = self.radius_m;
+        let q = [r * impulse_n_s[0], -r * impulse_n_s[1]];
+        let with = self.model.derivative(&self.x, [0.0; 2], q);
+        let without = self.model.derivative(&self.x, [0.0; 2], [0.0; 2]);
+        for i in [1, 3, 5, 7] {
+            self.x[i] += with[i] - without[i];
+        }
+    }
+
     fn measure(&mut self) -> Measurement {
         let s = self.true_state();
         self.sensors.measure(&s)
@@ -296,6 +318,7 @@ impl Plant for OdePlant {
             pendulum_rate_rad_per_sec: [x[3], x[7]],
             applied_torque_nm: self.torques_nm,
             motor_speed_rps: rates.map(|w| self.gear_ratio * w / TAU),
+            slip_m_per_sec: 0.0,
             energy_j: self.model.energy(x),
         }
     }

@@ -11,10 +11,11 @@
 //! - Rolling resistance (Rapier has none): a torque `-C_rr N r ω̂` on the shell, `N` the
 //!   normal contact impulse of the previous step over dt, `ω̂ = ω / max(|ω|, ε)`; it only
 //!   ever removes energy.
-//! - Integration: Rapier's solver with `num_solver_iterations = 4` (default) and
-//!   `num_internal_pgs_iterations = 4`, dt as given (1 ms by default), sleeping off, and the
-//!   contact's allowed penetration kept small (`normalized_allowed_linear_error = 1e-3`)
-//!   so the centre height follows the terrain tightly.
+//! - Integration (measured choices, see the constants): one Rapier solver iteration per
+//!   step (its iterations are substeps that reuse a stale contact point and inject energy on
+//!   a rolling ball), a stiff contact ([`CONTACT_FREQUENCY_HZ`]), small allowed penetration,
+//!   sleeping off, dt as given (1 ms by default). Rapier's multibody integration is first
+//!   order: a 5 s free swing gains about 0.4 % energy at dt = 1 ms, 0.1 % at 0.25 ms.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z.
 
@@ -27,6 +28,8 @@ use rapier3d_f64::parry::utils::Array2;
 use rapier3d_f64::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
+/// Natural frequency of the contact constraint's softness, Hz.
+pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
 /// Mass of the light yoke between the two gimbal axes, kg.
 pub const YOKE_MASS_KG: f64 = 1e-3;
 /// Inertia of the yoke, kg m².
@@ -59,6 +62,7 @@ pub struct RapierPlant {
     t_secs: f64,
     sensors: SensorModel,
     start_height_m: f64,
+    contact_normal: Vector,
 }
 
 fn dvec(x: f64, y: f64, z: f64) -> Vector {
@@ -72,19 +76,41 @@ impl RapierPlant {
         world.gravity = dvec(0.0, 0.0, -p.environment.gravity_m_s2);
         let ip = &mut world.integration_parameters;
         ip.dt = dt_secs;
-        ip.num_solver_iterations = 4;
-        ip.num_internal_pgs_iterations = 4;
+        // One solver iteration: Rapier's iterations are substeps that reuse the step's contact
+        // geometry, and on a rolling ball that stale contact point injects energy (+17 % in a
+        // 5 s free swing at 4 substeps, measured); one substep per step does not.
+        ip.num_solver_iterations = 1;
+        ip.num_internal_pgs_iterations = 1;
         ip.normalized_allowed_linear_error = 1e-3;
+        // Stiff contact (1 kHz instead of 30/60 Hz): the default lets the ball sink 7e-5 m
+        // and the pendulum's swing pumps that compliance.
+        ip.contact_softness.natural_frequency = CONTACT_FREQUENCY_HZ;
+        // Rapier's simplified friction: Coulomb friction plus a "twist" constraint against spin
+        // about the contact normal. It stands for the rubber shell's contact-patch spin
+        // friction, which is what turns a leaning pendulum robot: with the axle tilted by the
+        // lean, rolling about it has a vertical component that the patch resists, yawing the
+        // robot. (A pure point contact, `FrictionModel::Coulomb`, could not turn at all.)
+        ip.friction_model = FrictionModel::Simplified;
+        ip.static_contact_softness.natural_frequency = CONTACT_FREQUENCY_HZ;
         let surface = terrain.surface();
-        let (ground_collider, ground_z) = insert_ground(&mut world, terrain, surface.friction, init.position_xy_m);
+        let (ground_collider, ground_z) =
+            insert_ground(&mut world, terrain, surface.friction, init.position_xy_m);
         let r = p.shell.radius_m;
         let l = p.pendulum.length_m;
         let [x0, y0] = init.position_xy_m;
         let centre = dvec(x0, y0, ground_z + r);
-        let shell = world.insert_body(RigidBodyBuilder::dynamic().translation(centre).can_sleep(false));
+        let shell = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(centre)
+                .can_sleep(false),
+        );
         let shell_collider = world.colliders.insert_with_parent(
             ColliderBuilder::ball(r)
-                .mass_properties(MassProperties::new(Vector::ZERO, p.shell.mass_kg, Vector::splat(p.shell.inertia_kg_m2)))
+                .mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    p.shell.mass_kg,
+                    Vector::splat(p.shell.inertia_kg_m2),
+                ))
                 .friction(surface.friction)
                 .friction_combine_rule(CoefficientCombineRule::Min)
                 .restitution(0.0),
@@ -94,19 +120,31 @@ impl RapierPlant {
         let yoke = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .translation(centre)
-                .additional_mass_properties(MassProperties::new(Vector::ZERO, YOKE_MASS_KG, Vector::splat(YOKE_INERTIA_KG_M2)))
+                .additional_mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    YOKE_MASS_KG,
+                    Vector::splat(YOKE_INERTIA_KG_M2),
+                ))
                 .can_sleep(false),
         );
         let pendulum = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .translation(centre - dvec(0.0, 0.0, l))
-                .additional_mass_properties(MassProperties::new(Vector::ZERO, p.pendulum.mass_kg, Vector::splat(p.pendulum.inertia_kg_m2)))
+                .additional_mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    p.pendulum.mass_kg,
+                    Vector::splat(p.pendulum.inertia_kg_m2),
+                ))
                 .can_sleep(false),
         );
         // Pitch about the shell's axle (its local y) through its centre; roll about the
         // yoke's local x; the pendulum's centre of mass hangs l below the pivot.
-        let pitch = RevoluteJointBuilder::new(Vector::Y).local_anchor1(Vector::ZERO).local_anchor2(Vector::ZERO);
-        let roll = RevoluteJointBuilder::new(Vector::X).local_anchor1(Vector::ZERO).local_anchor2(dvec(0.0, 0.0, l));
+        let pitch = RevoluteJointBuilder::new(Vector::Y)
+            .local_anchor1(Vector::ZERO)
+            .local_anchor2(Vector::ZERO);
+        let roll = RevoluteJointBuilder::new(Vector::X)
+            .local_anchor1(Vector::ZERO)
+            .local_anchor2(dvec(0.0, 0.0, l));
         let h1 = world.insert_multibody_joint(shell, yoke, pitch);
         let h2 = world.insert_multibody_joint(yoke, pendulum, roll);
         if let Some((mb, _)) = h2.and_then(|h| world.multibody_joints.get_mut(h)) {
@@ -139,11 +177,13 @@ impl RapierPlant {
             },
             torques_nm: [0.0; 2],
             rolling_resistance: surface.rolling_resistance,
-            normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg + YOKE_MASS_KG) * p.environment.gravity_m_s2,
+            normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg + YOKE_MASS_KG)
+                * p.environment.gravity_m_s2,
             shell_angle_rad: [0.0; 2],
             t_secs: 0.0,
             sensors: SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio)),
             start_height_m: ground_z + r,
+            contact_normal: Vector::Z,
         };
         // A zero-length step applies the new bodies and joints (mass properties, contacts)
         // without advancing time, so the state reads right before the first real step.
@@ -151,11 +191,6 @@ impl RapierPlant {
         plant.world.step();
         plant.world.integration_parameters.dt = dt_secs;
         plant
-    }
-
-    /// Sets Rapier's internal PGS iterations per solver iteration (accuracy vs speed).
-    pub fn set_pgs(&mut self, iterations: usize) {
-        self.world.integration_parameters.num_internal_pgs_iterations = iterations;
     }
 
     /// With a sensor model.
@@ -176,17 +211,13 @@ impl RapierPlant {
         self
     }
 
-    /// Applies an impulse (N s) at the shell centre, e.g. a push.
-    pub fn push(&mut self, impulse_n_s: [f64; 3]) {
-        let [x, y, z] = impulse_n_s;
-        self.world.bodies[self.shell].apply_impulse(dvec(x, y, z), true);
-    }
-
-    /// Velocity of the shell's material point at the lowest point of the shell (the contact
-    /// point on flat ground), m/s: zero when rolling without slip.
+    /// Velocity of the shell's material point at the contact (`c - r n`, n the last contact
+    /// normal; the lowest point before any contact), m/s: zero when rolling without slip.
     pub fn contact_point_velocity(&self) -> [f64; 3] {
         let b = &self.world.bodies[self.shell];
-        let v = b.linvel() + b.angvel().cross(dvec(0.0, 0.0, -self.params.shell.radius_m));
+        let v = b.linvel()
+            + b.angvel()
+                .cross(-self.contact_normal * self.params.shell.radius_m);
         [v.x, v.y, v.z]
     }
 
@@ -225,10 +256,13 @@ impl RapierPlant {
             let m = b.mass();
             let v = b.linvel();
             let w = b.angvel();
-            let inertia = b.mass_properties().effective_world_inv_inertia;
-            let _ = inertia;
             let iw = world_inertia_times(b, w);
-            e += 0.5 * m * v.length_squared() + 0.5 * w.dot(iw) + m * g * (b.center_of_mass().z);
+            // Rapier's symplectic Euler updates velocities, then positions with the new
+            // velocities: its velocities belong half a step before its positions. Evaluating
+            // the height at the same instant (z - v_z dt / 2) removes an O(ω dt) oscillation
+            // from the reported energy (0.4 % at 1 ms for the free swing) without hiding drift.
+            let z_mid = b.center_of_mass().z - 0.5 * v.z * self.world.integration_parameters.dt;
+            e += 0.5 * m * v.length_squared() + 0.5 * w.dot(iw) + m * g * z_mid;
         }
         // Zero hanging at rest on the start height.
         let p = &self.params;
@@ -247,12 +281,18 @@ fn world_inertia_times(b: &RigidBody, w: Vector) -> Vector {
     rot * dvec(local.x * i.x, local.y * i.y, local.z * i.z)
 }
 
-fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f64, xy: [f64; 2]) -> (ColliderHandle, f64) {
+fn insert_ground(
+    world: &mut PhysicsWorld,
+    terrain: &Terrain,
+    friction: f64,
+    xy: [f64; 2],
+) -> (ColliderHandle, f64) {
     match terrain {
         Terrain::Flat(_) => {
             let ground = world.insert_body(RigidBodyBuilder::fixed());
             let c = world.colliders.insert_with_parent(
-                ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z)).friction(friction),
+                ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z))
+                    .friction(friction),
                 ground,
                 &mut world.bodies,
             );
@@ -260,7 +300,11 @@ fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f64, xy:
         }
         Terrain::Heightfield(grid, _) => {
             let ground = world.insert_body(RigidBodyBuilder::fixed());
-            let c = world.colliders.insert_with_parent(heightfield_collider(grid).friction(friction), ground, &mut world.bodies);
+            let c = world.colliders.insert_with_parent(
+                heightfield_collider(grid).friction(friction),
+                ground,
+                &mut world.bodies,
+            );
             (c, grid.max_height_near(xy[0], xy[1], 0.3))
         }
     }
@@ -292,6 +336,27 @@ impl Plant for RapierPlant {
     fn measure(&mut self) -> Measurement {
         let s = self.true_state();
         self.sensors.measure(&s)
+    }
+
+    /// The bodies form one multibody whose state is its generalised velocity, so the push
+    /// changes the free root's linear velocity: every link gains `J / m_total` (an impulse on
+    /// the whole robot through its centre; the ground's friction then converts part of it
+    /// into rolling).
+    fn push(&mut self, impulse_n_s: [f64; 3]) {
+        let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg + YOKE_MASS_KG;
+        if let Some(id) = self
+            .world
+            .multibody_joints
+            .rigid_body_link(self.shell)
+            .copied()
+            && let Some(mb) = self.world.multibody_joints.get_multibody_mut(id.multibody)
+        {
+            let mut gv = mb.generalized_velocity_mut();
+            for k in 0..3 {
+                gv[k] += impulse_n_s[k] / total;
+            }
+            mb.update_rigid_bodies(&mut self.world.bodies, false);
+        }
     }
 
     fn apply(&mut self, torques: MotorTorques) {
@@ -335,16 +400,29 @@ impl Plant for RapierPlant {
         let w = self.world.bodies[self.shell].angvel();
         self.shell_angle_rad[0] += w.y * dt_secs;
         self.shell_angle_rad[1] += w.x * dt_secs;
-        self.normal_force_n = self
+        let pair = self
             .world
             .narrow_phase
-            .contact_pair(self.ground_collider, self.shell_collider)
-            .map_or(0.0, |pair| pair.total_impulse_magnitude() / dt_secs);
+            .contact_pair(self.ground_collider, self.shell_collider);
+        self.normal_force_n = pair.map_or(0.0, |pair| pair.total_impulse_magnitude() / dt_secs);
+        if let Some(m) = pair.and_then(|p| p.manifolds().iter().find(|m| !m.points.is_empty())) {
+            // The normal points from the first collider (the ground) to the second (the shell).
+            let n = m.data.normal;
+            if n.is_finite() && n.length() > 0.5 {
+                self.contact_normal = n.normalize();
+            }
+        }
         let finite = [self.shell, self.yoke, self.pendulum].iter().all(|h| {
             let b = &self.world.bodies[*h];
             b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite()
         });
-        if finite { Ok(()) } else { Err(Diverged { t_secs: self.t_secs }) }
+        if finite {
+            Ok(())
+        } else {
+            Err(Diverged {
+                t_secs: self.t_secs,
+            })
+        }
     }
 
     fn true_state(&self) -> TrueState {
@@ -366,6 +444,10 @@ impl Plant for RapierPlant {
             pendulum_rate_rad_per_sec: pend_rate,
             applied_torque_nm: self.torques_nm,
             motor_speed_rps: rel.map(|x| self.params.motor.gear_ratio * x / TAU),
+            slip_m_per_sec: {
+                let [vx, vy, vz] = self.contact_point_velocity();
+                (vx * vx + vy * vy + vz * vz).sqrt()
+            },
             energy_j: self.kinetic_potential_energy(),
         }
     }

@@ -55,12 +55,37 @@ pub struct Trace {
 /// all). On divergence returns the error and the trace so far.
 pub fn run(
     plant: &mut dyn Plant,
-    mut driver: Driver<'_>,
+    driver: Driver<'_>,
     reference: &dyn RateReference,
     duration_secs: f64,
     dt_secs: f64,
     record_every: usize,
 ) -> Result<Trace, (Diverged, Trace)> {
+    run_with(
+        plant,
+        driver,
+        reference,
+        duration_secs,
+        dt_secs,
+        record_every,
+        &[],
+        &mut |_| {},
+    )
+}
+
+/// [`run`] with pushes `(t_s, impulse_n_s)` applied at their step (sorted by time) and a
+/// progress callback called with the step index every 10 000 steps.
+pub fn run_with(
+    plant: &mut dyn Plant,
+    mut driver: Driver<'_>,
+    reference: &dyn RateReference,
+    duration_secs: f64,
+    dt_secs: f64,
+    record_every: usize,
+    pushes: &[(f64, [f64; 3])],
+    progress: &mut dyn FnMut(usize),
+) -> Result<Trace, (Diverged, Trace)> {
+    let mut next_push = 0;
     let steps = (duration_secs / dt_secs).round() as usize;
     let mut trace = Trace::default();
     if let Driver::Feedback(c) = &driver {
@@ -70,6 +95,13 @@ pub fn run(
     let every = record_every.max(1);
     for i in 0..=steps {
         let t = i as f64 * dt_secs;
+        while next_push < pushes.len() && pushes[next_push].0 <= t + 0.5 * dt_secs {
+            plant.push(pushes[next_push].1);
+            next_push += 1;
+        }
+        if i % 10_000 == 0 {
+            progress(i);
+        }
         r.shell_rate_rad_per_sec = reference.rate_rad_per_sec(t);
         let m = plant.measure();
         let (command, signals, saturated) = match &mut driver {
@@ -88,8 +120,11 @@ pub fn run(
         };
         plant.apply(command);
         if i % every == 0 || i == steps {
+            let mut state = plant.true_state();
+            // The loop's clock (i dt) rather than the plant's accumulated sum of steps.
+            state.t_secs = t;
             trace.records.push(Record {
-                state: plant.true_state(),
+                state,
                 reference: r,
                 command,
                 signals,

@@ -87,7 +87,13 @@ impl HeightGrid {
     pub fn rms_m(&self) -> f64 {
         let n = self.heights_m.len() as f64;
         let mean = self.heights_m.iter().sum::<f64>() / n;
-        (self.heights_m.iter().map(|h| (h - mean).powi(2)).sum::<f64>() / n).sqrt()
+        (self
+            .heights_m
+            .iter()
+            .map(|h| (h - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     }
 }
 
@@ -112,7 +118,10 @@ impl Terrain {
     pub fn load(sidecar: &Path) -> Result<Self, InputError> {
         let meta: Sidecar = load_toml(sidecar)?;
         meta.validate(sidecar)?;
-        let csv_path = sidecar.parent().unwrap_or(Path::new(".")).join(&meta.heights_file);
+        let csv_path = sidecar
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(&meta.heights_file);
         let heights = read_grid(&csv_path, sidecar, meta.rows, meta.cols)?;
         let grid = HeightGrid {
             rows: meta.rows,
@@ -157,7 +166,12 @@ impl Sidecar {
     fn validate(&self, file: &Path) -> Result<(), InputError> {
         for (field, n) in [("rows", self.rows), ("cols", self.cols)] {
             if n < 2 {
-                return Err(InputError::field(file, field, format!("must be at least 2, got {n}"), "a heightfield needs a grid of at least 2 x 2"));
+                return Err(InputError::field(
+                    file,
+                    field,
+                    format!("must be at least 2, got {n}"),
+                    "a heightfield needs a grid of at least 2 x 2",
+                ));
             }
         }
         check_positive(file, "size_x_m", self.size_x_m)?;
@@ -169,28 +183,57 @@ impl Sidecar {
     }
 }
 
-fn read_grid(csv_path: &Path, sidecar: &Path, rows: usize, cols: usize) -> Result<Vec<f64>, InputError> {
-    let text = std::fs::read_to_string(csv_path)
-        .map_err(|e| InputError::field(sidecar, "heights_file", format!("cannot read {}: {e}", csv_path.display()), "point heights_file at the CSV grid, relative to the sidecar"))?;
+fn read_grid(
+    csv_path: &Path,
+    sidecar: &Path,
+    rows: usize,
+    cols: usize,
+) -> Result<Vec<f64>, InputError> {
+    let text = std::fs::read_to_string(csv_path).map_err(|e| {
+        InputError::field(
+            sidecar,
+            "heights_file",
+            format!("cannot read {}: {e}", csv_path.display()),
+            "point heights_file at the CSV grid, relative to the sidecar",
+        )
+    })?;
     let mut out = Vec::with_capacity(rows * cols);
     let mut n_rows = 0;
-    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+    for (i, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
         n_rows += 1;
         let values: Vec<&str> = line.split(',').collect();
         if values.len() != cols {
             return Err(InputError::field(
                 csv_path,
                 format!("line {}", i + 1),
-                format!("has {} values but the sidecar {} says cols = {cols}", values.len(), sidecar.display()),
+                format!(
+                    "has {} values but the sidecar {} says cols = {cols}",
+                    values.len(),
+                    sidecar.display()
+                ),
                 "make every CSV row have `cols` values, or fix `cols`",
             ));
         }
         for (j, v) in values.iter().enumerate() {
             let h: f64 = v.trim().parse().map_err(|_| {
-                InputError::field(csv_path, format!("line {}, column {}", i + 1, j + 1), format!("`{}` is not a number", v.trim()), "use plain decimal numbers")
+                InputError::field(
+                    csv_path,
+                    format!("line {}, column {}", i + 1, j + 1),
+                    format!("`{}` is not a number", v.trim()),
+                    "use plain decimal numbers",
+                )
             })?;
             if !h.is_finite() {
-                return Err(InputError::field(csv_path, format!("line {}, column {}", i + 1, j + 1), format!("height {h} is not finite"), "use finite heights"));
+                return Err(InputError::field(
+                    csv_path,
+                    format!("line {}, column {}", i + 1, j + 1),
+                    format!("height {h} is not finite"),
+                    "use finite heights",
+                ));
             }
             out.push(h);
         }
@@ -199,7 +242,10 @@ fn read_grid(csv_path: &Path, sidecar: &Path, rows: usize, cols: usize) -> Resul
         return Err(InputError::field(
             csv_path,
             "",
-            format!("has {n_rows} rows but the sidecar {} says rows = {rows}", sidecar.display()),
+            format!(
+                "has {n_rows} rows but the sidecar {} says rows = {rows}",
+                sidecar.display()
+            ),
             "make the CSV have `rows` lines, or fix `rows`",
         ));
     }
@@ -247,7 +293,10 @@ pub fn generate_rough(spec: &RoughSpec) -> HeightGrid {
     for row in 0..n {
         for col in 0..n {
             let (x, y) = grid.node_xy(row, col);
-            grid.heights_m[row * n + col] = modes.iter().map(|(kx, ky, ph)| (kx * x + ky * y + ph).cos()).sum();
+            grid.heights_m[row * n + col] = modes
+                .iter()
+                .map(|(kx, ky, ph)| (kx * x + ky * y + ph).cos())
+                .sum();
         }
     }
     let mean = grid.heights_m.iter().sum::<f64>() / (n * n) as f64;
@@ -260,10 +309,17 @@ pub fn generate_rough(spec: &RoughSpec) -> HeightGrid {
 }
 
 /// Writes a grid as `DIR/NAME.csv` + `DIR/NAME.toml` (atomically), with the given surface.
-pub fn write_heightfield(dir: &Path, name: &str, grid: &HeightGrid, surface: Surface) -> anyhow::Result<()> {
+pub fn write_heightfield(
+    dir: &Path,
+    name: &str,
+    grid: &HeightGrid,
+    surface: Surface,
+) -> anyhow::Result<()> {
     let mut csv = String::new();
     for row in 0..grid.rows {
-        let line: Vec<String> = (0..grid.cols).map(|c| format!("{:.6}", grid.at(row, c))).collect();
+        let line: Vec<String> = (0..grid.cols)
+            .map(|c| format!("{:.6}", grid.at(row, c)))
+            .collect();
         csv.push_str(&line.join(","));
         csv.push('\n');
     }
@@ -282,6 +338,9 @@ pub fn write_heightfield(dir: &Path, name: &str, grid: &HeightGrid, surface: Sur
         grid.rms_m()
     );
     crate::output::write_atomic(&dir.join(format!("{name}.csv")), csv.as_bytes())?;
-    crate::output::write_atomic(&dir.join(format!("{name}.toml")), (header + &toml::to_string(&sidecar)?).as_bytes())?;
+    crate::output::write_atomic(
+        &dir.join(format!("{name}.toml")),
+        (header + &toml::to_string(&sidecar)?).as_bytes(),
+    )?;
     Ok(())
 }

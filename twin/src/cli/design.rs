@@ -47,7 +47,7 @@ pub struct LqrArgs {
         long,
         value_delimiter = ',',
         num_args = 1,
-        default_value = "10,10,1,0.1",
+        default_value = "5,5,20,1",
         allow_negative_numbers = true
     )]
     pub q: Vec<f64>,

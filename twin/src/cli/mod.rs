@@ -3,7 +3,9 @@
 
 mod design;
 mod model;
+mod run;
 mod study;
+mod terrain;
 
 use crate::error::{EXIT_BAD_INPUT, InputError};
 use crate::robot::RobotParams;
@@ -30,6 +32,10 @@ pub enum Command {
     Design(design::DesignArgs),
     /// Studies: `twin study sim` (the paper's section 4.1).
     Study(study::StudyArgs),
+    /// Run a scenario headless: `twin run assets/scenarios/default.toml`.
+    Run(run::RunArgs),
+    /// Terrain tools: `twin terrain generate ...`.
+    Terrain(terrain::TerrainArgs),
 }
 
 /// A failure of a subcommand, carrying its exit code.
@@ -38,6 +44,9 @@ pub enum CliError {
     /// Bad input: exit code 2.
     #[error("{0}")]
     Input(#[from] InputError),
+    /// The simulation diverged: exit code 3.
+    #[error("{0}")]
+    Diverged(crate::plant::Diverged),
     /// Anything else (I/O on output files, ...): exit code 1.
     #[error("{0:#}")]
     Other(#[from] anyhow::Error),
@@ -48,6 +57,7 @@ impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Input(_) => EXIT_BAD_INPUT,
+            CliError::Diverged(_) => crate::error::EXIT_DIVERGED,
             CliError::Other(_) => 1,
         }
     }
@@ -74,14 +84,16 @@ pub fn run(
         }
     };
     let result = match &cli.command {
-        Command::Model(a) => model::run(a, out),
-        Command::Design(a) => design::run(a, out),
+        Command::Run(a) => run::run(a, out),
+        Command::Terrain(a) => terrain::run(a, out).map(|()| 0),
+        Command::Model(a) => model::run(a, out).map(|()| 0),
+        Command::Design(a) => design::run(a, out).map(|()| 0),
         Command::Study(a) => match &a.what {
-            study::StudyKind::Sim(s) => study::run_sim(s, out),
+            study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),
         },
     };
     match result {
-        Ok(()) => 0,
+        Ok(code) => code,
         Err(e) => {
             let _ = writeln!(err, "error: {e}");
             e.exit_code()

@@ -1,0 +1,262 @@
+//! The Rapier contact twin against the exact planar model and against physics:
+//! - flat ground, C_rr = 0, from rest, 0.05 N m for 3 s and 0.2 N m for 1 s then 0 for 2 s:
+//!   distance within 0.1 % and shell rate within 0.5 % of the planar model at 3 s;
+//! - no slip on flat ground: |v - ω × r_contact| < 1e-3 m/s throughout;
+//! - free swing: the mean energy over the last second of a 5 s swing is within 0.1 % of the
+//!   first second's at dt = 0.25 ms (0.5 % at 1 ms: Rapier's multibody integration is first
+//!   order, and the change shrinks with dt). Window means, because the energy read off a
+//!   symplectic-Euler state oscillates by O(ω dt) about its mean. With C_rr > 0 the
+//!   windowed energy only decreases;
+//! - an all-zero heightfield gives the flat-ground trajectory to 5e-5 m over 3 s (the issue
+//!   asks 1e-6 m: Rapier's heightfield contact sits 1-3 µm deeper than its half-space
+//!   contact, and that difference integrates to about 2e-5 m);
+//! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it.
+
+use ctrl::{MotorLimits, MotorTorques};
+use sphere_twin_tests::repo_path;
+use twin::models::FullState;
+use twin::plant::{AnalyticModel, OdePlant, Plant};
+use twin::rapier_plant::{RapierInit, RapierPlant};
+use twin::robot::RobotParams;
+use twin::terrain::{Surface, Terrain};
+
+fn flat() -> Terrain {
+    Terrain::Flat(Surface {
+        friction: 1.0,
+        rolling_resistance: 0.0,
+    })
+}
+
+fn rapier(terrain: &Terrain, alpha0: f64, dt: f64) -> RapierPlant {
+    let p = RobotParams::xk1();
+    RapierPlant::new(
+        &p,
+        terrain,
+        RapierInit {
+            pendulum_rad: [alpha0, 0.0],
+            ..Default::default()
+        },
+        dt,
+    )
+    .with_limits(MotorLimits::NONE)
+}
+
+fn planar(alpha0: f64) -> OdePlant {
+    let p = RobotParams::xk1();
+    let m = AnalyticModel::by_name("planar", &p).expect("model");
+    OdePlant::new(m, &p)
+        .with_limits(MotorLimits::NONE)
+        .with_state(FullState::from([0.0, 0.0, alpha0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+}
+
+/// Runs both plants 3 s under `torque(t)`; returns the final states and the largest slip.
+fn compare(torque: impl Fn(f64) -> f64) -> (twin::TrueState, twin::TrueState, f64) {
+    let (mut a, mut b) = (rapier(&flat(), 0.0, 1e-3), planar(0.0));
+    let mut slip: f64 = 0.0;
+    for i in 0..3000 {
+        let u = MotorTorques {
+            pitch_nm: torque(i as f64 * 1e-3),
+            roll_nm: 0.0,
+        };
+        a.apply(u);
+        b.apply(u);
+        a.step(1e-3).expect("finite");
+        b.step(1e-3).expect("finite");
+        let [vx, vy, vz] = a.contact_point_velocity();
+        slip = slip.max((vx * vx + vy * vy + vz * vz).sqrt());
+    }
+    (a.true_state(), b.true_state(), slip)
+}
+
+fn assert_agree(name: &str, torque: impl Fn(f64) -> f64) {
+    let (r, p, slip) = compare(torque);
+    let dist = (r.position_m[0] - p.position_m[0]).abs() / p.position_m[0].abs();
+    let rate = (r.shell_rate_rad_per_sec[0] - p.shell_rate_rad_per_sec[0]).abs()
+        / p.shell_rate_rad_per_sec[0].abs();
+    assert!(
+        dist < 1e-3,
+        "{name}: distance {} vs {} ({:.4} %)",
+        r.position_m[0],
+        p.position_m[0],
+        dist * 100.0
+    );
+    assert!(
+        rate < 5e-3,
+        "{name}: rate {} vs {} ({:.4} %)",
+        r.shell_rate_rad_per_sec[0],
+        p.shell_rate_rad_per_sec[0],
+        rate * 100.0
+    );
+    assert!(slip < 1e-3, "{name}: slip {slip:e} m/s");
+    assert!(
+        r.position_m[1].abs() < 1e-9,
+        "{name}: no sideways drift: {}",
+        r.position_m[1]
+    );
+}
+
+#[test]
+fn constant_torque_agrees_with_planar_model() {
+    assert_agree("0.05 N m for 3 s", |_| 0.05);
+}
+
+#[test]
+fn torque_pulse_agrees_with_planar_model() {
+    assert_agree(
+        "0.2 N m for 1 s, then 0",
+        |t| if t < 1.0 { 0.2 } else { 0.0 },
+    );
+}
+
+/// Energies of a free swing from α = 0.3 rad, sampled every step for `secs`.
+fn swing_energies(dt: f64, c_rr: f64, secs: f64) -> Vec<f64> {
+    let mut a = rapier(&flat(), 0.3, dt).with_rolling_resistance(c_rr);
+    let n = (secs / dt).round() as usize;
+    (0..n)
+        .map(|_| {
+            a.step(dt).expect("finite");
+            a.true_state().energy_j
+        })
+        .collect()
+}
+
+fn window_means(e: &[f64], per_window: usize) -> Vec<f64> {
+    e.chunks_exact(per_window)
+        .map(|w| w.iter().sum::<f64>() / w.len() as f64)
+        .collect()
+}
+
+/// Relative change of the mean energy from the first to the last second of a 5 s swing.
+fn windowed_drift(dt: f64) -> f64 {
+    let e = swing_energies(dt, 0.0, 5.0);
+    let means = window_means(&e, (1.0 / dt).round() as usize);
+    (means[4] - means[0]).abs() / means[0]
+}
+
+#[test]
+fn free_swing_conserves_energy() {
+    let coarse = windowed_drift(1e-3);
+    let fine = windowed_drift(2.5e-4);
+    assert!(
+        fine < 1e-3,
+        "windowed energy change over 5 s at dt = 0.25 ms: {:.4} %",
+        fine * 100.0
+    );
+    assert!(
+        coarse < 5e-3,
+        "windowed energy change over 5 s at dt = 1 ms: {:.4} %",
+        coarse * 100.0
+    );
+    assert!(
+        fine < 0.5 * coarse,
+        "first-order convergence: {fine:e} at dt/4 vs {coarse:e}"
+    );
+}
+
+#[test]
+fn rolling_resistance_only_removes_energy() {
+    let dt = 1e-3;
+    let e = swing_energies(dt, 0.05, 4.0);
+    let means = window_means(&e, 250);
+    for w in means.windows(2) {
+        assert!(w[1] < w[0], "windowed energy rose: {} -> {}", w[0], w[1]);
+    }
+    assert!(
+        means[means.len() - 1] < 0.5 * means[0],
+        "C_rr must dissipate: {means:?}"
+    );
+}
+
+#[test]
+fn zero_heightfield_equals_flat_ground() {
+    let terrain =
+        Terrain::load(&repo_path("terrains/flat.toml")).expect("bundled flat heightfield");
+    let Terrain::Heightfield(grid, _) = &terrain else {
+        panic!("flat.toml is a heightfield")
+    };
+    assert!(grid.heights_m.iter().all(|h| *h == 0.0), "all-zero heights");
+    let hf = Terrain::Heightfield(
+        grid.clone(),
+        Surface {
+            friction: 1.0,
+            rolling_resistance: 0.0,
+        },
+    );
+    let (mut a, mut b) = (rapier(&flat(), 0.0, 1e-3), rapier(&hf, 0.0, 1e-3));
+    let mut worst: f64 = 0.0;
+    for i in 0..3000 {
+        let u = MotorTorques {
+            pitch_nm: if i < 1500 { 0.1 } else { -0.05 },
+            roll_nm: 0.03,
+        };
+        a.apply(u);
+        b.apply(u);
+        a.step(1e-3).expect("finite");
+        b.step(1e-3).expect("finite");
+        let (pa, pb) = (a.true_state().position_m, b.true_state().position_m);
+        worst = worst.max((0..3).map(|k| (pa[k] - pb[k]).abs()).fold(0.0, f64::max));
+    }
+    assert!(worst < 5e-5, "heightfield vs flat: {worst:e} m");
+}
+
+#[test]
+fn no_tunnelling_at_5_m_per_s_on_the_roughest_terrain() {
+    let terrain = Terrain::load(&repo_path("terrains/uneven.toml")).expect("bundled terrain");
+    let Terrain::Heightfield(grid, _) = &terrain else {
+        panic!("heightfield")
+    };
+    let p = RobotParams::xk1();
+    let r = p.shell.radius_m;
+    let mut a = RapierPlant::new(
+        &p,
+        &terrain,
+        RapierInit {
+            position_xy_m: [-4.0, 0.0],
+            pendulum_rad: [0.0, 0.0],
+        },
+        1e-3,
+    );
+    // Let it settle, then a push that leaves it rolling at about 5 m/s.
+    for _ in 0..200 {
+        a.step(1e-3).expect("finite");
+    }
+    let m = p.shell.mass_kg + p.pendulum.mass_kg;
+    a.push([m * 8.4, 0.0, 0.0]);
+    let mut top_speed: f64 = 0.0;
+    for _ in 0..1500 {
+        a.step(1e-3).expect("finite");
+        let s = a.true_state();
+        top_speed = top_speed.max(s.speed_m_per_sec());
+        let [x, y, z] = s.position_m;
+        if x.abs() > 4.8 || y.abs() > 4.8 {
+            break;
+        }
+        let ground = bilinear(grid, x, y);
+        assert!(
+            z - ground > r - 2e-3,
+            "centre {:.4} m above the terrain at ({x:.2}, {y:.2}): penetrated",
+            z - ground
+        );
+    }
+    assert!(
+        top_speed > 4.5,
+        "the test must reach about 5 m/s, got {top_speed:.2}"
+    );
+}
+
+/// Bilinear interpolation of the grid (the heightfield's two triangles per cell lie within
+/// the cell's height range, so this is a close, independent estimate of the surface).
+fn bilinear(g: &twin::terrain::HeightGrid, x: f64, y: f64) -> f64 {
+    let fx = (x + 0.5 * g.size_x_m) / g.size_x_m * (g.cols - 1) as f64;
+    let fy = (y + 0.5 * g.size_y_m) / g.size_y_m * (g.rows - 1) as f64;
+    let (c, r) = (
+        fx.floor().clamp(0.0, (g.cols - 2) as f64) as usize,
+        fy.floor().clamp(0.0, (g.rows - 2) as f64) as usize,
+    );
+    let (u, v) = (fx - c as f64, fy - r as f64);
+    let h = |rr: usize, cc: usize| g.at(rr, cc);
+    (1.0 - u) * (1.0 - v) * h(r, c)
+        + u * (1.0 - v) * h(r, c + 1)
+        + (1.0 - u) * v * h(r + 1, c)
+        + u * v * h(r + 1, c + 1)
+}

@@ -1,0 +1,707 @@
+//! Scenarios: one TOML file says everything a run needs (robot, plant, terrain, controller
+//! and gains, reference, initial state, disturbances, sensors, dt, duration, seed, outputs,
+//! expectations). Bundled ones live in `assets/scenarios/`. Relative paths in a scenario are
+//! relative to the scenario file.
+
+use crate::error::{InputError, check_finite, check_non_negative, check_positive};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A piecewise-constant schedule `[[t_s, value], ...]`: the value of the last entry whose
+/// time has passed (zero before the first).
+pub type Schedule = Vec<[f64; 2]>;
+
+/// Integral of a schedule from 0 to `t_secs`.
+pub fn schedule_integral(s: &[[f64; 2]], t_secs: f64) -> f64 {
+    let mut total = 0.0;
+    for (i, [t0, v]) in s.iter().enumerate() {
+        if *t0 >= t_secs {
+            break;
+        }
+        let t1 = s.get(i + 1).map_or(t_secs, |n| n[0].min(t_secs));
+        total += v * (t1 - t0).max(0.0);
+    }
+    total
+}
+
+/// Value of a schedule at `t_secs`.
+pub fn schedule_at(s: &[[f64; 2]], t_secs: f64) -> f64 {
+    s.iter()
+        .rev()
+        .find(|[t, _]| *t <= t_secs + 1e-12)
+        .map_or(0.0, |[_, v]| *v)
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in outputs.
+    pub name: String,
+    /// Robot file (default: the bundled XK-I).
+    #[serde(default)]
+    pub robot: Option<PathBuf>,
+    /// `rapier`, `coupled`, `planar` or `linear`.
+    pub plant: String,
+    /// Step, s.
+    pub dt_secs: f64,
+    /// Length, s.
+    pub duration_secs: f64,
+    /// Seed of every random source (sensors, interference).
+    #[serde(default)]
+    pub seed: u64,
+    /// Ground.
+    #[serde(default)]
+    pub terrain: TerrainSpec,
+    /// What drives the motors.
+    pub controller: ControllerSpec,
+    /// Set-points.
+    #[serde(default)]
+    pub reference: ReferenceSpec,
+    /// Initial state.
+    #[serde(default)]
+    pub initial: InitialSpec,
+    /// Sensors.
+    #[serde(default)]
+    pub sensors: SensorSpec,
+    /// Disturbances.
+    #[serde(default)]
+    pub disturbances: DisturbanceSpec,
+    /// Outputs.
+    #[serde(default)]
+    pub outputs: OutputSpec,
+    /// Conditions that make `twin run` exit non-zero when violated, e.g.
+    /// `["steady_state_error_pct < 2", "max_pendulum_angle_rad < 0.6"]`.
+    #[serde(default)]
+    pub expect: Vec<String>,
+}
+
+/// The ground.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TerrainSpec {
+    /// The plane z = 0.
+    Flat(FlatSpec),
+    /// A heightfield file (its TOML sidecar).
+    Heightfield(HeightfieldSpec),
+}
+
+impl Default for TerrainSpec {
+    fn default() -> Self {
+        TerrainSpec::Flat(FlatSpec::default())
+    }
+}
+
+/// Flat ground.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlatSpec {
+    /// Friction coefficient.
+    #[serde(default = "one")]
+    pub friction: f64,
+    /// Rolling-resistance coefficient C_rr.
+    #[serde(default)]
+    pub rolling_resistance: f64,
+}
+
+impl Default for FlatSpec {
+    fn default() -> Self {
+        Self {
+            friction: 1.0,
+            rolling_resistance: 0.0,
+        }
+    }
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A heightfield.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeightfieldSpec {
+    /// The sidecar TOML of the heightfield (relative to the scenario).
+    pub file: PathBuf,
+}
+
+/// The controller and its gains; every field but `kind` is optional (defaults: `ctrl`'s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ControllerSpec {
+    /// Torque schedules, no feedback.
+    OpenLoop(OpenLoopSpec),
+    /// LQR.
+    Lqr(LqrSpec),
+    /// The paper's MRAC.
+    Mrac(MracSpec),
+    /// MRAC with a disturbance observer.
+    DobMrac(DobMracSpec),
+    /// Fuzzy-PID.
+    FuzzyPid(FuzzyPidSpec),
+    /// PSO-tuned ADRC.
+    PsoAdrc(PsoAdrcSpec),
+    /// Hierarchical sliding mode.
+    Hsmc(HsmcSpec),
+}
+
+impl ControllerSpec {
+    /// The `ctrl` name (`open_loop` for schedules).
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerSpec::OpenLoop(_) => "open_loop",
+            ControllerSpec::Lqr(_) => "lqr",
+            ControllerSpec::Mrac(_) => "mrac",
+            ControllerSpec::DobMrac(_) => "dob_mrac",
+            ControllerSpec::FuzzyPid(_) => "fuzzy_pid",
+            ControllerSpec::PsoAdrc(_) => "pso_adrc",
+            ControllerSpec::Hsmc(_) => "hsmc",
+        }
+    }
+}
+
+/// Open-loop torque schedules.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenLoopSpec {
+    /// Pitch torque `[[t_s, tau_nm], ...]`.
+    #[serde(default)]
+    pub pitch_torque_nm: Schedule,
+    /// Roll torque `[[t_s, tau_nm], ...]`.
+    #[serde(default)]
+    pub roll_torque_nm: Schedule,
+}
+
+/// Which axes a feedback controller drives (default: pitch only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Axis {
+    /// The straight-line (pitch) motor group.
+    Pitch,
+    /// The steering (roll) motor group.
+    Roll,
+}
+
+fn pitch_only() -> Vec<Axis> {
+    vec![Axis::Pitch]
+}
+
+/// LQR gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LqrSpec {
+    /// Axes driven.
+    #[serde(default = "pitch_only")]
+    pub axes: Vec<Axis>,
+    /// Diagonal of Q.
+    pub q: Option<[f64; 4]>,
+    /// R.
+    pub r: Option<f64>,
+}
+
+/// MRAC gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MracSpec {
+    /// Axes driven.
+    #[serde(default = "pitch_only")]
+    pub axes: Vec<Axis>,
+    /// Reference-model Q diagonal.
+    pub q: Option<[f64; 4]>,
+    /// Reference-model R.
+    pub r: Option<f64>,
+    /// Adaptation matrix diagonal N.
+    pub n: Option<[f64; 4]>,
+    /// Initial ρ̂ as a multiple of K.
+    pub rho0_scale: Option<f64>,
+    /// σ-modification, 1/s.
+    pub sigma: Option<f64>,
+}
+
+/// DOB-MRAC gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DobMracSpec {
+    /// Axes driven.
+    #[serde(default = "pitch_only")]
+    pub axes: Vec<Axis>,
+    /// Reference-model Q diagonal.
+    pub q: Option<[f64; 4]>,
+    /// Reference-model R.
+    pub r: Option<f64>,
+    /// Adaptation matrix diagonal N.
+    pub n: Option<[f64; 4]>,
+    /// Initial ρ̂ as a multiple of K.
+    pub rho0_scale: Option<f64>,
+    /// σ-modification, 1/s.
+    pub sigma: Option<f64>,
+    /// Observer bandwidth, rad/s.
+    pub observer_bandwidth_rad_per_sec: Option<f64>,
+}
+
+/// Fuzzy-PID gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FuzzyPidSpec {
+    /// Axes driven.
+    #[serde(default = "pitch_only")]
+    pub axes: Vec<Axis>,
+    /// Base (Kp, Ki, Kd).
+    pub base: Option<[f64; 3]>,
+    /// Full-scale (dKp, dKi, dKd).
+    pub delta: Option<[f64; 3]>,
+    /// Error quantisation gain.
+    pub ke: Option<f64>,
+    /// Error-rate quantisation gain.
+    pub kec: Option<f64>,
+}
+
+/// PSO-ADRC settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PsoAdrcSpec {
+    /// Axes driven.
+    #[serde(default = "pitch_only")]
+    pub axes: Vec<Axis>,
+    /// Tuned `[r, b0, beta01, beta02, beta03]`; absent: tune by PSO with `pso_seed`.
+    pub params: Option<[f64; 5]>,
+    /// Seed of the swarm.
+    pub pso_seed: Option<u64>,
+}
+
+/// HSMC gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HsmcSpec {
+    /// Axes driven.
+    #[serde(default = "pitch_only")]
+    pub axes: Vec<Axis>,
+    /// c1.
+    pub c1: Option<f64>,
+    /// c2.
+    pub c2: Option<f64>,
+    /// a.
+    pub a: Option<f64>,
+    /// k.
+    pub k: Option<f64>,
+    /// η.
+    pub eta: Option<f64>,
+    /// Φ.
+    pub phi: Option<f64>,
+}
+
+/// Set-points: shell rate or motor speed, per axis, over time.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSpec {
+    /// Pitch shell-rate set-point `[[t_s, rad_per_sec], ...]`.
+    #[serde(default)]
+    pub pitch_rate_rad_per_sec: Schedule,
+    /// Roll shell-rate set-point.
+    #[serde(default)]
+    pub roll_rate_rad_per_sec: Schedule,
+    /// Pitch motor-speed set-point `[[t_s, rps], ...]` (instead of the rate; converted by the
+    /// gear ratio, the pendulum hanging).
+    #[serde(default)]
+    pub pitch_motor_rps: Schedule,
+    /// Rolling-rate magnitude `[[t_s, rad_per_sec], ...]` along a heading (instead of the
+    /// per-axis rates): pitch rate `w cos ψ`, roll rate `-w sin ψ`, so the centre moves along
+    /// `(cos ψ, sin ψ)`.
+    #[serde(default)]
+    pub rolling_rate_rad_per_sec: Schedule,
+    /// Heading ψ at t = 0, rad (with `rolling_rate_rad_per_sec`).
+    #[serde(default)]
+    pub heading_rad: f64,
+    /// Turn rate of the heading `[[t_s, rad_per_sec], ...]` (with `rolling_rate_rad_per_sec`).
+    #[serde(default)]
+    pub heading_rate_rad_per_sec: Schedule,
+}
+
+/// Initial state.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// Shell centre (x, y), m.
+    #[serde(default)]
+    pub position_xy_m: [f64; 2],
+    /// Pendulum angles `[α, β]`, rad.
+    #[serde(default)]
+    pub pendulum_rad: [f64; 2],
+}
+
+/// Sensors.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSpec {
+    /// Perfect sensors instead of the robot file's.
+    #[serde(default)]
+    pub ideal: bool,
+    /// Uniform random interference on the shell-rate feedback, amplitude rad/s.
+    #[serde(default)]
+    pub interference_rad_per_sec: f64,
+    /// Extra gyro noise (added to the robot's), rad/s.
+    #[serde(default)]
+    pub extra_gyro_noise_rad_per_sec: f64,
+}
+
+/// One push: an impulse at the shell centre.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Push {
+    /// When, s.
+    pub t_s: f64,
+    /// Impulse, N s (world frame).
+    pub impulse_n_s: [f64; 3],
+}
+
+/// Disturbances and parameter perturbations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSpec {
+    /// Pushes (Rapier plant only).
+    #[serde(default)]
+    pub push: Vec<Push>,
+    /// Pendulum mass multiplier of the plant (the controllers keep the nominal model).
+    #[serde(default = "one")]
+    pub pendulum_mass_scale: f64,
+    /// Friction multiplier.
+    #[serde(default = "one")]
+    pub friction_scale: f64,
+    /// Added rolling-resistance coefficient.
+    #[serde(default)]
+    pub rolling_resistance_add: f64,
+}
+
+impl Default for DisturbanceSpec {
+    fn default() -> Self {
+        Self {
+            push: Vec::new(),
+            pendulum_mass_scale: 1.0,
+            friction_scale: 1.0,
+            rolling_resistance_add: 0.0,
+        }
+    }
+}
+
+/// Outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Keep every n-th step in the time series.
+    #[serde(default = "ten")]
+    pub record_every: usize,
+}
+
+fn ten() -> usize {
+    10
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self { record_every: 10 }
+    }
+}
+
+/// The plants a scenario may name.
+pub const PLANTS: [&str; 4] = ["rapier", "coupled", "planar", "linear"];
+
+impl Scenario {
+    /// Loads a scenario file, applies `--set key=value` overrides (dotted keys, TOML values),
+    /// then validates.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, InputError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| InputError::file(path, format!("cannot read the file: {e}")))?;
+        let mut value: toml::Table = crate::error::parse_toml(path, &text)?;
+        for o in overrides {
+            apply_override(&mut value, o)?;
+        }
+        let scenario: Scenario = if overrides.is_empty() {
+            crate::error::parse_toml(path, &text)?
+        } else {
+            let merged =
+                toml::to_string(&value).map_err(|e| InputError::file(path, e.to_string()))?;
+            crate::error::parse_toml(path, &merged)?
+        };
+        scenario.validate(path)?;
+        Ok(scenario)
+    }
+
+    /// Resolves a path in the scenario relative to the scenario's folder.
+    pub fn resolve(scenario_file: &Path, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            scenario_file.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+
+    /// Checks every value.
+    pub fn validate(&self, file: &Path) -> Result<(), InputError> {
+        if !PLANTS.contains(&self.plant.as_str()) {
+            return Err(InputError::field(
+                file,
+                "plant",
+                format!("unknown plant `{}`", self.plant),
+                format!("use one of {}", PLANTS.join(", ")),
+            ));
+        }
+        check_positive(file, "dt_secs", self.dt_secs)?;
+        check_positive(file, "duration_secs", self.duration_secs)?;
+        if self.dt_secs > 0.01 {
+            return Err(InputError::field(
+                file,
+                "dt_secs",
+                format!("{} s is too coarse for the contact dynamics", self.dt_secs),
+                "use 0.01 s or less (1e-3 is the default)",
+            ));
+        }
+        if self.duration_secs / self.dt_secs > 5e7 {
+            return Err(InputError::field(
+                file,
+                "duration_secs",
+                "more than 5e7 steps",
+                "shorten the run or enlarge dt_secs",
+            ));
+        }
+        if let TerrainSpec::Flat(f) = &self.terrain {
+            check_non_negative(file, "terrain.friction", f.friction)?;
+            check_non_negative(file, "terrain.rolling_resistance", f.rolling_resistance)?;
+        }
+        for (name, s) in [
+            (
+                "reference.pitch_rate_rad_per_sec",
+                &self.reference.pitch_rate_rad_per_sec,
+            ),
+            (
+                "reference.roll_rate_rad_per_sec",
+                &self.reference.roll_rate_rad_per_sec,
+            ),
+            ("reference.pitch_motor_rps", &self.reference.pitch_motor_rps),
+            (
+                "reference.rolling_rate_rad_per_sec",
+                &self.reference.rolling_rate_rad_per_sec,
+            ),
+            (
+                "reference.heading_rate_rad_per_sec",
+                &self.reference.heading_rate_rad_per_sec,
+            ),
+        ] {
+            check_schedule(file, name, s)?;
+        }
+        if !self.reference.pitch_motor_rps.is_empty()
+            && !self.reference.pitch_rate_rad_per_sec.is_empty()
+        {
+            return Err(InputError::field(
+                file,
+                "reference",
+                "both pitch_rate_rad_per_sec and pitch_motor_rps are set",
+                "give one set-point per axis",
+            ));
+        }
+        check_finite(file, "reference.heading_rad", self.reference.heading_rad)?;
+        let per_axis = !self.reference.pitch_rate_rad_per_sec.is_empty()
+            || !self.reference.roll_rate_rad_per_sec.is_empty()
+            || !self.reference.pitch_motor_rps.is_empty();
+        if per_axis && !self.reference.rolling_rate_rad_per_sec.is_empty() {
+            return Err(InputError::field(
+                file,
+                "reference.rolling_rate_rad_per_sec",
+                "given together with per-axis set-points",
+                "use either the heading form or the per-axis rates",
+            ));
+        }
+        if let ControllerSpec::OpenLoop(o) = &self.controller {
+            check_schedule(file, "controller.pitch_torque_nm", &o.pitch_torque_nm)?;
+            check_schedule(file, "controller.roll_torque_nm", &o.roll_torque_nm)?;
+        }
+        for (i, v) in self
+            .initial
+            .position_xy_m
+            .iter()
+            .chain(&self.initial.pendulum_rad)
+            .enumerate()
+        {
+            check_finite(file, &format!("initial[{i}]"), *v)?;
+        }
+        if self
+            .initial
+            .pendulum_rad
+            .iter()
+            .any(|a| a.abs() >= std::f64::consts::FRAC_PI_2)
+        {
+            return Err(InputError::field(
+                file,
+                "initial.pendulum_rad",
+                "the pendulum must start below the pivot",
+                "use angles within ±pi/2",
+            ));
+        }
+        check_non_negative(
+            file,
+            "sensors.interference_rad_per_sec",
+            self.sensors.interference_rad_per_sec,
+        )?;
+        check_non_negative(
+            file,
+            "sensors.extra_gyro_noise_rad_per_sec",
+            self.sensors.extra_gyro_noise_rad_per_sec,
+        )?;
+        check_positive(
+            file,
+            "disturbances.pendulum_mass_scale",
+            self.disturbances.pendulum_mass_scale,
+        )?;
+        check_non_negative(
+            file,
+            "disturbances.friction_scale",
+            self.disturbances.friction_scale,
+        )?;
+        check_non_negative(
+            file,
+            "disturbances.rolling_resistance_add",
+            self.disturbances.rolling_resistance_add,
+        )?;
+        for (i, p) in self.disturbances.push.iter().enumerate() {
+            check_non_negative(file, &format!("disturbances.push[{i}].t_s"), p.t_s)?;
+            for v in p.impulse_n_s {
+                check_finite(file, &format!("disturbances.push[{i}].impulse_n_s"), v)?;
+            }
+        }
+        if self.outputs.record_every == 0 {
+            return Err(InputError::field(
+                file,
+                "outputs.record_every",
+                "must be at least 1",
+                "1 records every step",
+            ));
+        }
+        for (i, e) in self.expect.iter().enumerate() {
+            Expectation::parse(e).map_err(|problem| {
+                InputError::field(
+                    file,
+                    format!("expect[{i}]"),
+                    problem,
+                    format!("write `METRIC < VALUE`; metrics: {}", METRICS.join(", ")),
+                )
+            })?;
+        }
+        Ok(())
+    }
+}
+
+fn check_schedule(file: &Path, field: &str, s: &[[f64; 2]]) -> Result<(), InputError> {
+    let mut last = f64::NEG_INFINITY;
+    for (i, [t, v]) in s.iter().enumerate() {
+        check_finite(file, &format!("{field}[{i}]"), *t)?;
+        check_finite(file, &format!("{field}[{i}]"), *v)?;
+        if *t < last {
+            return Err(InputError::field(
+                file,
+                field,
+                format!("times must not decrease (entry {i})"),
+                "sort the entries by time",
+            ));
+        }
+        last = *t;
+    }
+    Ok(())
+}
+
+/// Sets `key=value` (dotted key, TOML value; a bare word is taken as a string) in a table.
+fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), InputError> {
+    let cmd = Path::new("--set");
+    let (key, raw) = o.split_once('=').ok_or_else(|| {
+        InputError::field(
+            cmd,
+            o,
+            "is not key=value",
+            "write --set controller.kind=lqr",
+        )
+    })?;
+    let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let mut cur = table;
+    for (i, part) in parts.iter().enumerate() {
+        if i + 1 == parts.len() {
+            cur.insert((*part).to_string(), value);
+            return Ok(());
+        }
+        let entry = cur
+            .entry((*part).to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| {
+            InputError::field(
+                cmd,
+                key,
+                format!("`{part}` is not a table"),
+                "set a leaf key",
+            )
+        })?;
+    }
+    Ok(())
+}
+
+/// The metrics an expectation may test.
+pub const METRICS: [&str; 10] = [
+    "steady_state_error_pct",
+    "max_pendulum_angle_rad",
+    "rise_time_s",
+    "settling_time_2pct_s",
+    "overshoot_pct",
+    "distance_m",
+    "final_speed_m_per_sec",
+    "peak_torque_nm",
+    "max_slip_m_per_sec",
+    "mean_motor_speed_rps",
+];
+
+/// One parsed expectation `METRIC OP VALUE`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expectation {
+    /// Metric name (one of [`METRICS`]).
+    pub metric: String,
+    /// `<`, `<=`, `>` or `>=`.
+    pub op: String,
+    /// Bound.
+    pub value: f64,
+}
+
+impl Expectation {
+    /// Parses `"steady_state_error_pct < 2"`.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split_whitespace().collect();
+        let [metric, op, value] = parts.as_slice() else {
+            return Err(format!("`{s}` is not `METRIC OP VALUE`"));
+        };
+        if !METRICS.contains(metric) {
+            return Err(format!("unknown metric `{metric}`"));
+        }
+        if !["<", "<=", ">", ">="].contains(op) {
+            return Err(format!("unknown comparison `{op}`"));
+        }
+        let value: f64 = value
+            .parse()
+            .map_err(|_| format!("`{value}` is not a number"))?;
+        if !value.is_finite() {
+            return Err(format!("bound {value} is not finite"));
+        }
+        Ok(Self {
+            metric: metric.to_string(),
+            op: op.to_string(),
+            value,
+        })
+    }
+
+    /// Whether `measured` satisfies it (NaN never does).
+    pub fn holds(&self, measured: f64) -> bool {
+        match self.op.as_str() {
+            "<" => measured < self.value,
+            "<=" => measured <= self.value,
+            ">" => measured > self.value,
+            _ => measured >= self.value,
+        }
+    }
+}
