@@ -13,3 +13,4 @@ mod pso_fuzzy;
 mod rapier_twin;
 mod reduction;
 mod robot_file;
+mod scenarios;

@@ -1,11 +1,13 @@
 //! The `twin` command line: `main` parses, each subcommand's `run` returns a `Result`, and
 //! errors map to exit codes (2 bad input, 3 diverged, 4 failed expectation).
 
+mod bench;
 mod design;
 mod model;
 mod run;
 mod study;
 mod terrain;
+mod validate;
 
 use crate::error::{EXIT_BAD_INPUT, InputError};
 use crate::robot::RobotParams;
@@ -36,6 +38,10 @@ pub enum Command {
     Run(run::RunArgs),
     /// Terrain tools: `twin terrain generate ...`.
     Terrain(terrain::TerrainArgs),
+    /// Validate the linear, planar and coupled models against the Rapier contact twin.
+    Validate(validate::ValidateArgs),
+    /// Steps per second of every plant, and PSO tuning time.
+    Bench(bench::BenchArgs),
 }
 
 /// A failure of a subcommand, carrying its exit code.
@@ -86,6 +92,8 @@ pub fn run(
     let result = match &cli.command {
         Command::Run(a) => run::run(a, out),
         Command::Terrain(a) => terrain::run(a, out).map(|()| 0),
+        Command::Validate(a) => validate::run_validate(a, out).map(|()| 0),
+        Command::Bench(a) => bench::run_bench(a, out).map(|()| 0),
         Command::Model(a) => model::run(a, out).map(|()| 0),
         Command::Design(a) => design::run(a, out).map(|()| 0),
         Command::Study(a) => match &a.what {

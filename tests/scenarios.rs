@@ -1,0 +1,249 @@
+//! Scenarios through `twin run`: the bundled ones are valid; a run writes the documented
+//! CSV columns and summary; the same scenario and seed give byte-identical CSV; bad input
+//! (unknown key, wrong type, heightfield size mismatch, missing file, NaN, negative
+//! duration, unknown controller) exits 2 naming file and field and writes nothing; a
+//! diverging run exits 3 with the simulated time; a violated expectation exits 4.
+
+use sphere_twin_tests::{repo_path, twin};
+use std::path::{Path, PathBuf};
+
+fn run(scenario: &Path, out: &Path, extra: &[&str]) -> sphere_twin_tests::CliOutput {
+    let mut args = vec![
+        "run",
+        scenario.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    twin(&args)
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write");
+    p
+}
+
+const SMALL: &str = r#"
+name = "small"
+plant = "planar"
+dt_secs = 0.001
+duration_secs = 1.0
+seed = 3
+
+[controller]
+kind = "lqr"
+
+[reference]
+pitch_rate_rad_per_sec = [[0.0, 3.0]]
+"#;
+
+#[test]
+fn bundled_scenarios_are_valid() {
+    let dir = repo_path("assets/scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).expect("scenarios folder") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            twin::runner::prepare(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "bundled scenarios: {n}");
+}
+
+#[test]
+fn default_scenario_writes_csv_and_summary() {
+    let out = tempfile::tempdir().expect("tempdir");
+    let res = run(
+        &repo_path("assets/scenarios/default.toml"),
+        out.path(),
+        &["--set", "duration_secs=2.0", "--set", "expect=[]"],
+    );
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let csv = std::fs::read_to_string(out.path().join("timeseries.csv")).expect("csv");
+    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    for col in [
+        "t_s",
+        "x_m",
+        "y_m",
+        "z_m",
+        "speed_m_s",
+        "heading_rad",
+        "shell_rate_rad_s",
+        "pend_pitch_rad",
+        "pend_roll_rad",
+        "torque_pitch_nm",
+        "torque_roll_nm",
+        "motor_speed_rps",
+        "reference",
+    ] {
+        assert!(header.contains(&col), "column {col} in {header:?}");
+    }
+    assert!(
+        header.iter().any(|h| h.contains("rho_hat")),
+        "MRAC's rho_hat recorded"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("summary.json")).expect("json"),
+    )
+    .expect("valid json");
+    assert_eq!(summary["plant"], "rapier");
+    assert!((summary["simulated_secs"].as_f64().expect("t") - 2.0).abs() < 1e-9);
+    // The robot really moved forward (+x) at about 3 rad/s * r.
+    let last = csv.lines().last().expect("row");
+    let x: f64 = last.split(',').nth(1).expect("x").parse().expect("number");
+    assert!(x > 0.5, "x after 2 s: {x}");
+}
+
+#[test]
+fn same_seed_gives_identical_csv() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // Real (noisy, quantised) sensors on the Rapier twin.
+    let scenario = write(
+        dir.path(),
+        "s.toml",
+        &SMALL.replace("plant = \"planar\"", "plant = \"rapier\""),
+    );
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    assert_eq!(run(&scenario, &a, &[]).code, 0);
+    assert_eq!(run(&scenario, &b, &[]).code, 0);
+    let ca = std::fs::read(a.join("timeseries.csv")).expect("a");
+    let cb = std::fs::read(b.join("timeseries.csv")).expect("b");
+    assert!(ca.len() > 1000);
+    assert!(ca == cb, "CSV differs between identical runs");
+    // And another seed really changes the noise.
+    let c = dir.path().join("c");
+    assert_eq!(run(&scenario, &c, &["--set", "seed=4"]).code, 0);
+    assert!(
+        std::fs::read(c.join("timeseries.csv")).expect("c") != ca,
+        "the seed must matter"
+    );
+}
+
+fn expect_bad(text: &str, field: &str) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scenario = write(dir.path(), "bad_scenario.toml", text);
+    let out = dir.path().join("out");
+    let res = run(&scenario, &out, &[]);
+    assert_eq!(res.code, 2, "exit code for {field}: {}", res.stderr);
+    assert!(
+        res.stderr.contains("bad_scenario.toml")
+            || res.stderr.contains(".toml")
+            || res.stderr.contains(".csv"),
+        "names the file: {}",
+        res.stderr
+    );
+    assert!(
+        res.stderr.contains(field),
+        "names `{field}`: {}",
+        res.stderr
+    );
+    assert!(!res.stderr.contains("panicked"));
+    assert!(!out.exists(), "no output on bad input");
+}
+
+#[test]
+fn bad_scenarios_are_exit_code_2() {
+    expect_bad(&SMALL.replace("seed = 3", "seed = 3\nsped = 1"), "sped");
+    expect_bad(
+        &SMALL.replace("duration_secs = 1.0", "duration_secs = \"long\""),
+        "duration_secs",
+    );
+    expect_bad(
+        &SMALL.replace("duration_secs = 1.0", "duration_secs = -1.0"),
+        "duration_secs",
+    );
+    expect_bad(
+        &SMALL.replace("duration_secs = 1.0", "duration_secs = nan"),
+        "duration_secs",
+    );
+    expect_bad(
+        &SMALL.replace("kind = \"lqr\"", "kind = \"pid9000\""),
+        "pid9000",
+    );
+    expect_bad(
+        &SMALL.replace("plant = \"planar\"", "plant = \"mujoco\""),
+        "plant",
+    );
+    expect_bad(
+        &SMALL.replace("seed = 3", "seed = 3\nrobot = \"no_such_robot.toml\""),
+        "no_such_robot.toml",
+    );
+    expect_bad(
+        &SMALL.replace("seed = 3", "seed = 3\nexpect = [\"speed_of_light < 3\"]"),
+        "expect",
+    );
+}
+
+#[test]
+fn heightfield_size_mismatch_and_missing_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("hf.csv"), "0,0,0\n0,0,0\n").expect("csv");
+    std::fs::write(
+        dir.path().join("hf.toml"),
+        "heights_file = \"hf.csv\"\nrows = 3\ncols = 3\nsize_x_m = 1.0\nsize_y_m = 1.0\nheight_scale_m = 1.0\nfriction = 1.0\nrolling_resistance = 0.0\n",
+    )
+    .expect("toml");
+    let text = SMALL.replace("plant = \"planar\"", "plant = \"rapier\"")
+        + "\n[terrain]\nkind = \"heightfield\"\nfile = \"hf.toml\"\n";
+    let scenario = write(dir.path(), "hf_scenario.toml", &text);
+    let res = run(&scenario, &dir.path().join("out"), &[]);
+    assert_eq!(res.code, 2, "{}", res.stderr);
+    assert!(
+        res.stderr.contains("hf.csv") && res.stderr.contains("rows = 3"),
+        "{}",
+        res.stderr
+    );
+    let missing = write(
+        dir.path(),
+        "missing.toml",
+        &text.replace("hf.toml", "nope.toml"),
+    );
+    let res = run(&missing, &dir.path().join("out2"), &[]);
+    assert_eq!(res.code, 2);
+    assert!(res.stderr.contains("nope.toml"), "{}", res.stderr);
+}
+
+#[test]
+fn diverging_run_is_exit_code_3() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let robot = std::fs::read_to_string(repo_path("assets/robots/xk1.toml"))
+        .expect("robot")
+        .replace("torque_limit_nm = 1.0", "torque_limit_nm = 1e6")
+        .replace("speed_limit_rps = 200.0", "speed_limit_rps = 1e12");
+    write(dir.path(), "strong.toml", &robot);
+    let text = "name = \"diverge\"\nrobot = \"strong.toml\"\nplant = \"coupled\"\ndt_secs = 0.01\nduration_secs = 5.0\n[controller]\nkind = \"open_loop\"\npitch_torque_nm = [[0.0, 1e4]]\nroll_torque_nm = [[0.0, 1e4]]\n[sensors]\nideal = true\n";
+    let scenario = write(dir.path(), "diverge.toml", text);
+    let res = run(&scenario, &dir.path().join("out"), &[]);
+    assert_eq!(res.code, 3, "{}{}", res.stdout, res.stderr);
+    assert!(
+        res.stderr.contains("diverged") && res.stderr.contains("t = "),
+        "{}",
+        res.stderr
+    );
+}
+
+#[test]
+fn violated_expectation_is_exit_code_4() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = SMALL.replace(
+        "seed = 3",
+        "seed = 3\nexpect = [\"max_pendulum_angle_rad < 0.001\", \"distance_m > 0.1\"]",
+    );
+    let scenario = write(dir.path(), "e.toml", &text);
+    let res = run(&scenario, &dir.path().join("out"), &[]);
+    assert_eq!(res.code, 4, "{}", res.stdout);
+    assert!(
+        res.stdout.contains("FAILED") && res.stdout.contains(" ok "),
+        "{}",
+        res.stdout
+    );
+    let ok = run(
+        &scenario,
+        &dir.path().join("out2"),
+        &["--set", "expect=[\"distance_m > 0.1\"]"],
+    );
+    assert_eq!(ok.code, 0, "{}", ok.stdout);
+}

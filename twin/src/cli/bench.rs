@@ -1,0 +1,133 @@
+//! `twin bench`: steps per second of each plant with a controller (MRAC) and sensors in
+//! the loop, recording off, dt = 1 ms, median of several runs; and the time of a full PSO
+//! tuning (2500 cost evaluations). Build with `--release` for meaningful figures.
+
+use super::CliError;
+use crate::controllers::{ControllerGains, build, design_plant};
+use crate::models::Subsystem;
+use crate::plant::{AnalyticModel, OdePlant, Plant};
+use crate::rapier_plant::{RapierInit, RapierPlant};
+use crate::robot::RobotParams;
+use crate::sensors::SensorConfig;
+use crate::sim::{ConstantRate, Driver, run};
+use crate::terrain::{RoughSpec, Surface, Terrain, generate_rough};
+use anyhow::Context;
+use clap::Args;
+use std::io::Write;
+use std::time::Instant;
+
+/// Arguments of `twin bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Simulated seconds per run (dt = 1 ms).
+    #[arg(long, default_value_t = 5.0)]
+    pub seconds: f64,
+    /// Runs per plant (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Also time PSO tuning (2500 evaluations).
+    #[arg(long, default_value_t = true)]
+    pub pso: bool,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Runs `twin bench`.
+pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let p = RobotParams::xk1();
+    let dt = 1e-3;
+    let steps = (a.seconds / dt).round();
+    let grid = generate_rough(&RoughSpec {
+        rms_m: 0.008,
+        correlation_m: 0.25,
+        size_m: 10.0,
+        cells: 128,
+        seed: 2,
+    });
+    let setups: Vec<(&str, Box<dyn Fn() -> Box<dyn Plant>>)> = vec![
+        (
+            "linear",
+            Box::new(|| Box::new(mk_ode("linear", &p)) as Box<dyn Plant>),
+        ),
+        ("planar", Box::new(|| Box::new(mk_ode("planar", &p)))),
+        ("coupled", Box::new(|| Box::new(mk_ode("coupled", &p)))),
+        (
+            "rapier flat",
+            Box::new(|| {
+                Box::new(
+                    RapierPlant::new(
+                        &p,
+                        &Terrain::Flat(Surface::default()),
+                        RapierInit::default(),
+                        dt,
+                    )
+                    .with_sensors(SensorConfig::from_robot(&p, 1)),
+                )
+            }),
+        ),
+        (
+            "rapier heightfield 128x128",
+            Box::new(|| {
+                Box::new(
+                    RapierPlant::new(
+                        &p,
+                        &Terrain::Heightfield(grid.clone(), Surface::default()),
+                        RapierInit {
+                            position_xy_m: [-3.0, 0.0],
+                            ..Default::default()
+                        },
+                        dt,
+                    )
+                    .with_sensors(SensorConfig::from_robot(&p, 1)),
+                )
+            }),
+        ),
+    ];
+    writeln!(
+        out,
+        "{:<28} {:>14} {:>14}",
+        "plant (MRAC + sensors)", "steps/s", "us/step"
+    )
+    .context("output")?;
+    for (name, make) in &setups {
+        let mut rates = Vec::new();
+        for _ in 0..a.runs.max(1) {
+            let mut plant = make();
+            let mut c = build("mrac", &p, [true, false], &mut ControllerGains::default())
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let t0 = Instant::now();
+            run(
+                plant.as_mut(),
+                Driver::Feedback(&mut c),
+                &ConstantRate([3.0, 0.0]),
+                a.seconds,
+                dt,
+                usize::MAX,
+            )
+            .map_err(|(e, _)| CliError::Diverged(e))?;
+            rates.push(steps / t0.elapsed().as_secs_f64());
+        }
+        let m = median(rates);
+        writeln!(out, "{name:<28} {m:>14.0} {:>14.2}", 1e6 / m).context("output")?;
+    }
+    if a.pso {
+        let plant = design_plant(&p, Subsystem::Linear);
+        let t0 = Instant::now();
+        let res = ctrl::pso::tune_adrc(
+            &plant,
+            &ctrl::adrc::AdrcParams::for_plant(&plant),
+            &ctrl::pso::PsoSettings::default(),
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        writeln!(out, "PSO-ADRC tuning: {} cost evaluations (each an ideal and a noisy 3 s run) in {:.3} s, one core", res.evaluations, t0.elapsed().as_secs_f64()).context("output")?;
+    }
+    Ok(())
+}
+
+fn mk_ode(name: &str, p: &RobotParams) -> OdePlant {
+    let model = AnalyticModel::by_name(name, p).unwrap_or_else(|| unreachable!("known model"));
+    OdePlant::new(model, p).with_sensors(SensorConfig::from_robot(p, 1))
+}
