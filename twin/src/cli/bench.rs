@@ -30,6 +30,9 @@ pub struct BenchArgs {
     pub pso: bool,
 }
 
+/// Builds a fresh plant for one benchmark run.
+type PlantFactory<'a> = Box<dyn Fn() -> Box<dyn Plant> + 'a>;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -47,7 +50,7 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
         cells: 128,
         seed: 2,
     });
-    let setups: Vec<(&str, Box<dyn Fn() -> Box<dyn Plant>>)> = vec![
+    let setups: Vec<(&str, PlantFactory<'_>)> = vec![
         (
             "linear",
             Box::new(|| Box::new(mk_ode("linear", &p)) as Box<dyn Plant>),
