@@ -1,4 +1,4 @@
-//! ADRC (the paper's PSO-ADRC, ref. [20]): tracking differentiator (TD), extended state
+//! ADRC (the paper's PSO-ADRC, ref. 20): tracking differentiator (TD), extended state
 //! observer (ESO) with `b0, β01, β02, β03`, nonlinear state-error feedback (NLSEF).
 //!
 //! The controlled output is the shell angle θ (its reference is the integral of the rate

@@ -1,4 +1,4 @@
-//! Hierarchical sliding-mode control (HSMC, refs. [14, 15]) of the 4-state underactuated
+//! Hierarchical sliding-mode control (HSMC, refs. 14, 15) of the 4-state underactuated
 //! subsystem, on the errors `x₁ = θ - θ'`, `x₂ = θ̇ - θ̇'`, `x₃ = α`, `x₄ = α̇`:
 //!
 //! - first layer: `s₁ = c₁ x₁ + x₂` (shell), `s₂ = c₂ x₃ + x₄` (pendulum);
