@@ -14,3 +14,4 @@ mod rapier_twin;
 mod reduction;
 mod robot_file;
 mod scenarios;
+mod viz;

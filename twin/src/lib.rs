@@ -19,6 +19,8 @@ pub mod scenario;
 pub mod sensors;
 pub mod sim;
 pub mod terrain;
+#[cfg(feature = "viz")]
+pub mod viz;
 
 pub use error::InputError;
 pub use plant::{Plant, TrueState};

@@ -37,6 +37,17 @@ pub struct TrueState {
     /// Speed of the shell's material point at the contact relative to the ground, m/s (0 in
     /// the analytic models, which roll without slip by construction).
     pub slip_m_per_sec: f64,
+    /// Orientation of the shell, `world_from_shell` as a unit quaternion `[x, y, z, w]`
+    /// (analytic plants: `R_x(φ) R_y(θ)`, for display; the isotropic shell's dynamics do not
+    /// depend on it).
+    pub world_from_shell_xyzw: [f64; 4],
+    /// Orientation of the pendulum, `world_from_pendulum` `[x, y, z, w]` (`R_y(α) R_x(β)` in
+    /// the analytic plants).
+    pub world_from_pendulum_xyzw: [f64; 4],
+    /// Ground contact: unit normal (ground to shell), world frame.
+    pub contact_normal: [f64; 3],
+    /// Ground contact: normal force, N.
+    pub contact_normal_force_n: f64,
     /// Total mechanical energy, J (kinetic + potential, zero hanging at rest on the start
     /// height).
     pub energy_j: f64,
@@ -169,6 +180,43 @@ pub struct OdePlant {
     integrator: Integrator,
     /// Rolling-resistance torque magnitude `C_rr N r`, N m (0: none).
     rolling_resistance_nm: f64,
+    /// Total weight, N (the static normal force).
+    weight_n: f64,
+}
+
+/// The torques a plant's motors really deliver: each limited by [`MotorLimits::saturate`]
+/// at the motor's present speed.
+pub fn limit_torques(
+    limits: &MotorLimits,
+    torques: MotorTorques,
+    motor_speed_rps: [f64; 2],
+) -> [f64; 2] {
+    let [p, r] = torques.as_array();
+    [
+        limits.saturate(p, motor_speed_rps[0]).0,
+        limits.saturate(r, motor_speed_rps[1]).0,
+    ]
+}
+
+/// Unit quaternion `[x, y, z, w]` of a rotation by `angle` about world axis `axis` (0 x, 1 y,
+/// 2 z).
+pub fn quat_axis_angle(axis: usize, angle: f64) -> [f64; 4] {
+    let (s, c) = (0.5 * angle).sin_cos();
+    let mut q = [0.0, 0.0, 0.0, c];
+    q[axis] = s;
+    q
+}
+
+/// Hamilton product `a b` of quaternions `[x, y, z, w]` (rotation b, then a).
+pub fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
 }
 
 /// Any state entry beyond this (rad, rad/s) means the run has left physics: diverged.
@@ -194,6 +242,7 @@ impl OdePlant {
             sensors: SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio)),
             integrator: Integrator::Rk4,
             rolling_resistance_nm: 0.0,
+            weight_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
         }
     }
 
@@ -281,12 +330,7 @@ impl Plant for OdePlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) {
-        let s = self.true_state();
-        let mut out = [0.0; 2];
-        for (i, t) in torques.as_array().into_iter().enumerate() {
-            out[i] = self.limits.saturate(t, s.motor_speed_rps[i]).0;
-        }
-        self.torques_nm = out;
+        self.torques_nm = limit_torques(&self.limits, torques, self.true_state().motor_speed_rps);
     }
 
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
@@ -319,6 +363,10 @@ impl Plant for OdePlant {
             applied_torque_nm: self.torques_nm,
             motor_speed_rps: rates.map(|w| self.gear_ratio * w / TAU),
             slip_m_per_sec: 0.0,
+            world_from_shell_xyzw: quat_mul(quat_axis_angle(0, x[4]), quat_axis_angle(1, x[0])),
+            world_from_pendulum_xyzw: quat_mul(quat_axis_angle(1, x[2]), quat_axis_angle(0, x[6])),
+            contact_normal: [0.0, 0.0, 1.0],
+            contact_normal_force_n: self.weight_n,
             energy_j: self.model.energy(x),
         }
     }

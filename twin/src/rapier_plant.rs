@@ -19,7 +19,9 @@
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z.
 
-use crate::plant::{Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState};
+use crate::plant::{
+    Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
+};
 use crate::robot::RobotParams;
 use crate::sensors::{SensorConfig, SensorModel};
 use crate::terrain::{HeightGrid, Terrain};
@@ -272,6 +274,10 @@ impl RapierPlant {
     }
 }
 
+fn quat_of(q: &Rotation) -> [f64; 4] {
+    [q.x, q.y, q.z, q.w]
+}
+
 /// `I_world ω` of a body with the (isotropic or principal) inertia of its mass properties.
 fn world_inertia_times(b: &RigidBody, w: Vector) -> Vector {
     let mp = b.mass_properties().local_mprops;
@@ -360,12 +366,7 @@ impl Plant for RapierPlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) {
-        let s = self.true_state();
-        let mut out = [0.0; 2];
-        for (i, t) in torques.as_array().into_iter().enumerate() {
-            out[i] = self.limits.saturate(t, s.motor_speed_rps[i]).0;
-        }
-        self.torques_nm = out;
+        self.torques_nm = limit_torques(&self.limits, torques, self.true_state().motor_speed_rps);
     }
 
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
@@ -444,6 +445,14 @@ impl Plant for RapierPlant {
             pendulum_rate_rad_per_sec: pend_rate,
             applied_torque_nm: self.torques_nm,
             motor_speed_rps: rel.map(|x| self.params.motor.gear_ratio * x / TAU),
+            world_from_shell_xyzw: quat_of(self.world.bodies[self.shell].rotation()),
+            world_from_pendulum_xyzw: quat_of(self.world.bodies[self.pendulum].rotation()),
+            contact_normal: [
+                self.contact_normal.x,
+                self.contact_normal.y,
+                self.contact_normal.z,
+            ],
+            contact_normal_force_n: self.normal_force_n,
             slip_m_per_sec: {
                 let [vx, vy, vz] = self.contact_point_velocity();
                 (vx * vx + vy * vy + vz * vz).sqrt()

@@ -4,6 +4,8 @@
 mod bench;
 mod design;
 mod model;
+#[cfg(feature = "viz")]
+mod render;
 mod run;
 mod study;
 mod terrain;
@@ -42,6 +44,9 @@ pub enum Command {
     Validate(validate::ValidateArgs),
     /// Steps per second of every plant, and PSO tuning time.
     Bench(bench::BenchArgs),
+    /// Render a scenario headless to PNG frames and a GIF (wgpu; CPU rendering works).
+    #[cfg(feature = "viz")]
+    Render(render::RenderArgs),
 }
 
 /// A failure of a subcommand, carrying its exit code.
@@ -94,6 +99,8 @@ pub fn run(
         Command::Terrain(a) => terrain::run(a, out).map(|()| 0),
         Command::Validate(a) => validate::run_validate(a, out).map(|()| 0),
         Command::Bench(a) => bench::run_bench(a, out).map(|()| 0),
+        #[cfg(feature = "viz")]
+        Command::Render(a) => render::run_render(a, out).map(|()| 0),
         Command::Model(a) => model::run(a, out).map(|()| 0),
         Command::Design(a) => design::run(a, out).map(|()| 0),
         Command::Study(a) => match &a.what {

@@ -25,18 +25,146 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also save a Rerun recording to this `.rrd` file.
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Rerun live: `--rerun connect [ADDR]` streams to a running viewer (default
+    /// 127.0.0.1:9876), `--rerun spawn` starts one (needs `rerun` on PATH).
+    #[arg(long, num_args = 1..=2, value_names = ["MODE", "ADDR"])]
+    pub rerun: Vec<String>,
+    /// Run once per controller (e.g. `lqr,mrac,hsmc`), each in its own output folder and
+    /// its own entity subtree of one recording.
+    #[arg(long, value_delimiter = ',')]
+    pub compare: Vec<String>,
 }
 
 /// Runs `twin run`; returns the exit code for a completed run.
 pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
-    let prep = prepare(&a.scenario, &a.set)?;
-    let outcome = execute(&a.scenario, &prep, !a.quiet)?;
+    let cmd = std::path::Path::new("<command line>");
+    #[cfg(feature = "viz")]
+    let targets = rerun_targets(a, cmd)?;
+    #[cfg(not(feature = "viz"))]
+    if a.rrd.is_some() || !a.rerun.is_empty() {
+        return Err(crate::error::InputError::field(
+            cmd,
+            "--rrd/--rerun",
+            "this build has no Rerun support",
+            "build with the default `viz` feature",
+        )
+        .into());
+    }
+    let runs: Vec<(String, Vec<String>, PathBuf)> = if a.compare.is_empty() {
+        vec![(String::new(), a.set.clone(), a.out.clone())]
+    } else {
+        a.compare
+            .iter()
+            .map(|c| {
+                let mut set = a.set.clone();
+                set.push(format!("controller.kind=\"{c}\""));
+                (c.clone(), set, a.out.join(c))
+            })
+            .collect()
+    };
+    #[cfg(feature = "viz")]
+    let mut warnings = Vec::new();
+    #[cfg(feature = "viz")]
+    let prefixes: Vec<String> = runs
+        .iter()
+        .map(|(n, _, _)| {
+            if n.is_empty() {
+                "run".to_string()
+            } else {
+                n.clone()
+            }
+        })
+        .collect();
+    #[cfg(feature = "viz")]
+    let streams = crate::viz::rerun_sink::open(&targets, &prefixes, &mut warnings)?;
+    #[cfg(feature = "viz")]
+    for w in &warnings {
+        writeln!(out, "warning: {w}").context("writing output")?;
+    }
+    let mut code = 0;
+    for (i, (_name, set, dir)) in runs.iter().enumerate() {
+        let prep = prepare(&a.scenario, set)?;
+        let outcome = execute(&a.scenario, &prep, !a.quiet)?;
+        let _ = i;
+        #[cfg(feature = "viz")]
+        {
+            let events = crate::viz::rerun_sink::events(&prep, &outcome.trace);
+            for rec in &streams {
+                crate::viz::rerun_sink::log_run(
+                    rec,
+                    &prefixes[i],
+                    &prep,
+                    &outcome.trace,
+                    &outcome.summary,
+                    &events,
+                )?;
+            }
+        }
+        code = code.max(write_outputs(&outcome, dir, out)?);
+    }
+    #[cfg(feature = "viz")]
+    for rec in &streams {
+        rec.flush_blocking()
+            .map_err(|e| anyhow::anyhow!("flushing the recording: {e}"))?;
+    }
+    #[cfg(feature = "viz")]
+    if let Some(rrd) = &a.rrd {
+        writeln!(out, "wrote {}", rrd.display()).context("writing output")?;
+    }
+    Ok(code)
+}
+
+#[cfg(feature = "viz")]
+fn rerun_targets(
+    a: &RunArgs,
+    cmd: &std::path::Path,
+) -> Result<crate::viz::rerun_sink::RerunTargets, CliError> {
+    use crate::viz::rerun_sink::{DEFAULT_ADDR, RerunTargets};
+    let mut t = RerunTargets {
+        rrd: a.rrd.clone(),
+        ..RerunTargets::default()
+    };
+    match a.rerun.first().map(String::as_str) {
+        None => {}
+        Some("connect") => {
+            t.connect = Some(
+                a.rerun
+                    .get(1)
+                    .cloned()
+                    .unwrap_or_else(|| DEFAULT_ADDR.to_string()),
+            )
+        }
+        Some("spawn") => t.spawn = true,
+        Some(other) => {
+            return Err(crate::error::InputError::field(
+                cmd,
+                "--rerun",
+                format!("unknown mode `{other}`"),
+                "use `--rerun connect [ADDR]` or `--rerun spawn`",
+            )
+            .into());
+        }
+    }
+    Ok(t)
+}
+
+/// Writes `timeseries.csv` and `summary.json` of one run to `dir` and prints its summary;
+/// returns the exit code (3 diverged is an error, 4 a failed expectation).
+fn write_outputs(
+    outcome: &crate::runner::Outcome,
+    dir: &std::path::Path,
+    out: &mut dyn Write,
+) -> Result<u8, CliError> {
+    let a_out = dir;
     let (header, rows) = csv_table(&outcome.trace);
     // Build both files in memory first; only then write them (each atomically).
     let csv = csv_bytes(&header, &rows)?;
     let summary = serde_json::to_string_pretty(&outcome.summary).context("encoding summary")?;
-    write_atomic(&a.out.join("timeseries.csv"), &csv)?;
-    write_atomic(&a.out.join("summary.json"), summary.as_bytes())?;
+    write_atomic(&a_out.join("timeseries.csv"), &csv)?;
+    write_atomic(&a_out.join("summary.json"), summary.as_bytes())?;
     let s = &outcome.summary;
     let w = |out: &mut dyn Write| -> std::io::Result<()> {
         writeln!(
@@ -63,8 +191,8 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         writeln!(
             out,
             "wrote {} and {}",
-            a.out.join("timeseries.csv").display(),
-            a.out.join("summary.json").display()
+            a_out.join("timeseries.csv").display(),
+            a_out.join("summary.json").display()
         )
     };
     w(out).context("writing output")?;

@@ -59,19 +59,13 @@ impl LinearModel {
         sv.iter().filter(|s| **s > max * 1e-9).count()
     }
 
-    /// Open-loop eigenvalues as `(re, im)` pairs, sorted by imaginary then real part.
+    /// Open-loop eigenvalues as `(re, im)` pairs, sorted by real then imaginary part.
     pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
         sorted_eigenvalues(&self.a)
     }
 }
 
-/// Eigenvalues of a small square matrix as `(re, im)` pairs, sorted for stable output.
+/// Eigenvalues of a 4x4 matrix as `(re, im)` pairs, sorted (by `ctrl::care::eigenvalues`).
 pub fn sorted_eigenvalues(m: &Matrix4<f64>) -> Vec<(f64, f64)> {
-    let mut ev: Vec<(f64, f64)> = m
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| (z.re, z.im))
-        .collect();
-    ev.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.total_cmp(&y.0)));
-    ev
+    ctrl::care::eigenvalues(&nalgebra::DMatrix::from_iterator(4, 4, m.iter().copied()))
 }

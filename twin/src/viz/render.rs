@@ -1,0 +1,686 @@
+//! Headless rendering with wgpu, no window: PNG frames and an animated GIF of a run, on a
+//! real GPU or on the CPU (Mesa's lavapipe through Vulkan, llvmpipe through GL).
+//!
+//! The scene: terrain shaded by height and light (a checker on flat ground), a blob shadow
+//! under the ball for depth, the path trail, the pendulum (rod and bob) and a
+//! semi-transparent patterned shell over it. The camera follows the ball or stays fixed.
+
+use crate::sim::Trace;
+use crate::terrain::Terrain;
+use crate::viz::mesh::{self, Mesh};
+use anyhow::{Context, Result, anyhow, bail};
+use nalgebra::{Matrix4, Point3, UnitQuaternion, Vector3};
+use wgpu::util::DeviceExt;
+
+/// Camera mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraMode {
+    /// Behind and beside the ball, looking at it.
+    Follow,
+    /// One view of the whole path.
+    Fixed,
+}
+
+/// A pinhole camera: eye, target, vertical field of view; z up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Eye position, m.
+    pub eye: [f64; 3],
+    /// Point looked at, m.
+    pub target: [f64; 3],
+    /// Vertical field of view, rad.
+    pub fov_y_rad: f64,
+    /// Near plane, m.
+    pub near_m: f64,
+    /// Far plane, m.
+    pub far_m: f64,
+}
+
+impl Camera {
+    /// `clip_from_world` for an image of aspect `width / height`, with wgpu's depth range
+    /// [0, 1] (right-handed view, camera looking down its -z).
+    pub fn clip_from_world(&self, aspect: f64) -> Matrix4<f64> {
+        let eye = Point3::from(self.eye);
+        let target = Point3::from(self.target);
+        let view = Matrix4::look_at_rh(&eye, &target, &Vector3::z());
+        let f = 1.0 / (0.5 * self.fov_y_rad).tan();
+        let (n, fa) = (self.near_m, self.far_m);
+        #[rustfmt::skip]
+        let proj = Matrix4::new(
+            f / aspect, 0.0, 0.0, 0.0,
+            0.0, f, 0.0, 0.0,
+            0.0, 0.0, fa / (n - fa), n * fa / (n - fa),
+            0.0, 0.0, -1.0, 0.0,
+        );
+        proj * view
+    }
+}
+
+/// What one frame shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameState {
+    /// Shell centre, m.
+    pub position_m: [f64; 3],
+    /// `world_from_shell` quaternion `[x, y, z, w]`.
+    pub world_from_shell_xyzw: [f64; 4],
+    /// `world_from_pendulum` quaternion `[x, y, z, w]`.
+    pub world_from_pendulum_xyzw: [f64; 4],
+    /// Path so far, m.
+    pub trail: Vec<[f64; 3]>,
+    /// Draw the shell (tests hide it to find its pixels).
+    pub show_shell: bool,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Vertex {
+    pos: [f32; 3],
+    normal: [f32; 3],
+    color: [u8; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Uniforms {
+    clip_from_local: [[f32; 4]; 4],
+    world_from_local: [[f32; 4]; 4],
+    light: [f32; 4],
+    /// x: unlit flag, w: alpha multiplier.
+    tint: [f32; 4],
+}
+
+const SHADER: &str = r#"
+struct U { clip_from_local: mat4x4<f32>, world_from_local: mat4x4<f32>, light: vec4<f32>, tint: vec4<f32> };
+@group(0) @binding(0) var<uniform> u: U;
+struct VIn { @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) color: vec4<f32> };
+struct VOut { @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec4<f32> };
+@vertex fn vs_main(v: VIn) -> VOut {
+  var o: VOut;
+  o.clip = u.clip_from_local * vec4<f32>(v.pos, 1.0);
+  o.n = (u.world_from_local * vec4<f32>(v.normal, 0.0)).xyz;
+  o.color = v.color;
+  return o;
+}
+@fragment fn fs_main(i: VOut) -> @location(0) vec4<f32> {
+  let base = pow(i.color.rgb, vec3<f32>(2.2));
+  var shade = 1.0;
+  if (u.tint.x < 0.5) {
+    let d = max(dot(normalize(i.n), normalize(u.light.xyz)), 0.0);
+    shade = 0.3 + 0.7 * d;
+  }
+  return vec4<f32>(base * shade, i.color.a * u.tint.w);
+}
+"#;
+
+/// Uniform slots per frame (terrain, shadow, rod, bob, trail, shell).
+const SLOTS: u64 = 6;
+const UNIFORM_STRIDE: u64 = 256;
+
+struct GpuMesh {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    count: u32,
+}
+
+/// An offscreen renderer.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    width: u32,
+    height: u32,
+    color: wgpu::Texture,
+    depth: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+    uniforms: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    solid: wgpu::RenderPipeline,
+    translucent: wgpu::RenderPipeline,
+    lines: wgpu::RenderPipeline,
+    terrain: GpuMesh,
+    shell: GpuMesh,
+    bob: GpuMesh,
+    rod: GpuMesh,
+    shadow: GpuMesh,
+    pendulum_length_m: f64,
+    /// The adapter's name and backend, for reports.
+    pub adapter: String,
+}
+
+const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+fn upload(device: &wgpu::Device, m: &Mesh) -> GpuMesh {
+    let verts: Vec<Vertex> = (0..m.positions.len())
+        .map(|i| Vertex {
+            pos: m.positions[i],
+            normal: m.normals[i],
+            color: m.colors[i],
+        })
+        .collect();
+    let idx: Vec<u32> = m.triangles.iter().flatten().copied().collect();
+    GpuMesh {
+        vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytemuck::cast_slice(&verts),
+            usage: wgpu::BufferUsages::VERTEX,
+        }),
+        indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytemuck::cast_slice(&idx),
+            usage: wgpu::BufferUsages::INDEX,
+        }),
+        count: idx.len() as u32,
+    }
+}
+
+fn disc(radius: f64, color: [u8; 4]) -> Mesh {
+    let mut m = Mesh::default();
+    m.positions.push([0.0, 0.0, 0.0]);
+    m.normals.push([0.0, 0.0, 1.0]);
+    m.colors.push(color);
+    let n = 40;
+    for k in 0..=n {
+        let a = std::f64::consts::TAU * k as f64 / n as f64;
+        m.positions
+            .push([(radius * a.cos()) as f32, (radius * a.sin()) as f32, 0.0]);
+        m.normals.push([0.0, 0.0, 1.0]);
+        m.colors.push([color[0], color[1], color[2], 0]);
+    }
+    for k in 1..=n as u32 {
+        m.triangles.push([0, k, k + 1]);
+    }
+    m
+}
+
+fn mat(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
+    let mut out = [[0.0f32; 4]; 4];
+    for c in 0..4 {
+        for r in 0..4 {
+            out[c][r] = m[(r, c)] as f32;
+        }
+    }
+    out
+}
+
+fn pose(t: [f64; 3], q: [f64; 4]) -> Matrix4<f64> {
+    let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
+    Matrix4::new_translation(&Vector3::from(t)) * rot.to_homogeneous()
+}
+
+impl Renderer {
+    /// Creates a renderer of `width` x `height` for a robot of shell radius `radius_m` on
+    /// `terrain`, on any adapter wgpu finds through Vulkan or GL (CPU ones included).
+    pub fn new(
+        width: u32,
+        height: u32,
+        terrain: &Terrain,
+        radius_m: f64,
+        pendulum_length_m: f64,
+        terrain_half_extent_m: f64,
+    ) -> Result<Self> {
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            bail!("image size {width}x{height} is out of range (1 to 8192)");
+        }
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, force_fallback_adapter: false, compatible_surface: None, ..Default::default() }))
+            .map_err(|e| anyhow!("no GPU or software adapter found through Vulkan or GL ({e}); install Mesa: apt-get install -y mesa-vulkan-drivers libvulkan1 libegl1 libgl1-mesa-dri"))?;
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("sphere-twin"),
+            required_limits:
+                wgpu::Limits::downlevel_webgl2_defaults().using_resolution(adapter.limits()),
+            ..Default::default()
+        }))
+        .context("creating the wgpu device")?;
+        let color = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("color"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let depth = device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("depth"),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Depth32Float,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            })
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let padded_row = (width * 4).div_ceil(256) * 256;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: u64::from(padded_row) * u64::from(height),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("uniforms"),
+            size: UNIFORM_STRIDE * SLOTS,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: None,
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+                },
+                count: None,
+            }],
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &bgl,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &uniforms,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<Uniforms>() as u64),
+                }),
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: None,
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
+        let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Unorm8x4];
+        let make = |topology: wgpu::PrimitiveTopology, depth_write: bool| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: None,
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &attrs,
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: wgpu::TextureFormat::Depth32Float,
+                    depth_write_enabled: Some(depth_write),
+                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: FORMAT,
+                        blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let solid = make(wgpu::PrimitiveTopology::TriangleList, true);
+        let translucent = make(wgpu::PrimitiveTopology::TriangleList, false);
+        let lines = make(wgpu::PrimitiveTopology::LineStrip, true);
+        let rod = mesh::cuboid([0.004, 0.004, 0.5 * pendulum_length_m], [90, 90, 90, 255]);
+        Ok(Self {
+            terrain: upload(&device, &mesh::terrain(terrain, terrain_half_extent_m)),
+            shell: upload(&device, &mesh::shell(radius_m, 115)),
+            bob: upload(
+                &device,
+                &mesh::cuboid([0.03, 0.06, 0.02], [250, 180, 40, 255]),
+            ),
+            rod: upload(&device, &rod),
+            shadow: upload(&device, &disc(radius_m * 1.1, [10, 10, 10, 150])),
+            pendulum_length_m,
+            device,
+            queue,
+            width,
+            height,
+            color,
+            depth,
+            readback,
+            padded_row,
+            uniforms,
+            bind_group,
+            solid,
+            translucent,
+            lines,
+            adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
+        })
+    }
+
+    /// Image width, px.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Image height, px.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Renders one frame and returns it as tightly packed sRGB RGBA8, row 0 at the top.
+    pub fn render(&self, camera: &Camera, f: &FrameState, ground_z_m: f64) -> Result<Vec<u8>> {
+        let clip_from_world =
+            camera.clip_from_world(f64::from(self.width) / f64::from(self.height));
+        let light = [0.4f32, -0.3, 0.85, 0.0];
+        let shell_pose = pose(f.position_m, f.world_from_shell_xyzw);
+        let pend_pose = pose(f.position_m, f.world_from_pendulum_xyzw);
+        let l = self.pendulum_length_m;
+        let locals = [
+            (Matrix4::identity(), false, 1.0),
+            (
+                Matrix4::new_translation(&Vector3::new(
+                    f.position_m[0],
+                    f.position_m[1],
+                    ground_z_m + 0.002,
+                )),
+                true,
+                1.0,
+            ),
+            (
+                pend_pose * Matrix4::new_translation(&Vector3::new(0.0, 0.0, -0.5 * l)),
+                false,
+                1.0,
+            ),
+            (
+                pend_pose * Matrix4::new_translation(&Vector3::new(0.0, 0.0, -l)),
+                false,
+                1.0,
+            ),
+            (
+                Matrix4::new_translation(&Vector3::new(0.0, 0.0, 0.003)),
+                true,
+                1.0,
+            ),
+            (shell_pose, false, 1.0),
+        ];
+        let mut bytes = vec![0u8; (UNIFORM_STRIDE * SLOTS) as usize];
+        for (k, (m, unlit, alpha)) in locals.iter().enumerate() {
+            let u = Uniforms {
+                clip_from_local: mat(&(clip_from_world * m)),
+                world_from_local: mat(m),
+                light,
+                tint: [if *unlit { 1.0 } else { 0.0 }, 0.0, 0.0, *alpha as f32],
+            };
+            let off = k * UNIFORM_STRIDE as usize;
+            bytes[off..off + std::mem::size_of::<Uniforms>()]
+                .copy_from_slice(bytemuck::bytes_of(&u));
+        }
+        self.queue.write_buffer(&self.uniforms, 0, &bytes);
+        let trail: Vec<Vertex> = f
+            .trail
+            .iter()
+            .map(|p| Vertex {
+                pos: [p[0] as f32, p[1] as f32, (p[2] - 0.14) as f32],
+                normal: [0.0, 0.0, 1.0],
+                color: [30, 90, 220, 255],
+            })
+            .collect();
+        let trail_buf = (trail.len() >= 2).then(|| {
+            self.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: None,
+                    contents: bytemuck::cast_slice(&trail),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
+        });
+        let view = self
+            .color
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: None,
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    resolve_target: None,
+                    depth_slice: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: 0.55,
+                            g: 0.7,
+                            b: 0.9,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            let draw = |pass: &mut wgpu::RenderPass<'_>, slot: u64, m: &GpuMesh| {
+                pass.set_bind_group(0, &self.bind_group, &[(slot * UNIFORM_STRIDE) as u32]);
+                pass.set_vertex_buffer(0, m.vertices.slice(..));
+                pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..m.count, 0, 0..1);
+            };
+            pass.set_pipeline(&self.solid);
+            draw(&mut pass, 0, &self.terrain);
+            draw(&mut pass, 2, &self.rod);
+            draw(&mut pass, 3, &self.bob);
+            if let Some(buf) = &trail_buf {
+                pass.set_pipeline(&self.lines);
+                pass.set_bind_group(0, &self.bind_group, &[(4 * UNIFORM_STRIDE) as u32]);
+                pass.set_vertex_buffer(0, buf.slice(..));
+                pass.draw(0..trail.len() as u32, 0..1);
+            }
+            pass.set_pipeline(&self.translucent);
+            draw(&mut pass, 1, &self.shadow);
+            if f.show_shell {
+                draw(&mut pass, 5, &self.shell);
+            }
+        }
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.padded_row),
+                    rows_per_image: Some(self.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: self.width,
+                height: self.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let slice = self.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        rx.recv()
+            .context("readback channel")?
+            .map_err(|e| anyhow!("mapping the readback buffer: {e}"))?;
+        let mut out = Vec::with_capacity((self.width * self.height * 4) as usize);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| anyhow!("reading the readback buffer: {e}"))?;
+            for row in 0..self.height as usize {
+                let start = row * self.padded_row as usize;
+                out.extend_from_slice(&data[start..start + self.width as usize * 4]);
+            }
+        }
+        self.readback.unmap();
+        Ok(out)
+    }
+}
+
+/// The camera for a frame: following the ball, or fixed on the whole path.
+pub fn camera_for(mode: CameraMode, position_m: [f64; 3], path: &[[f64; 3]]) -> Camera {
+    match mode {
+        CameraMode::Follow => Camera {
+            eye: [
+                position_m[0] - 1.1,
+                position_m[1] - 0.9,
+                position_m[2] + 0.55,
+            ],
+            target: position_m,
+            fov_y_rad: 50f64.to_radians(),
+            near_m: 0.05,
+            far_m: 200.0,
+        },
+        CameraMode::Fixed => {
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            for p in path {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            let c = [
+                (lo[0] + hi[0]) / 2.0,
+                (lo[1] + hi[1]) / 2.0,
+                (lo[2] + hi[2]) / 2.0,
+            ];
+            let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
+            Camera {
+                eye: [c[0] - 0.6 * span, c[1] - 1.1 * span, c[2] + 0.7 * span],
+                target: c,
+                fov_y_rad: 45f64.to_radians(),
+                near_m: 0.05,
+                far_m: 500.0,
+            }
+        }
+    }
+}
+
+/// The frames of a trace at `fps`: the record nearest each frame time.
+pub fn frames(trace: &Trace, fps: f64) -> Vec<FrameState> {
+    let Some(last) = trace.records.last() else {
+        return Vec::new();
+    };
+    let n = (last.state.t_secs * fps).floor() as usize + 1;
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    for k in 0..n {
+        let t = k as f64 / fps;
+        while j + 1 < trace.records.len() && trace.records[j + 1].state.t_secs <= t + 1e-9 {
+            j += 1;
+        }
+        let s = &trace.records[j].state;
+        out.push(FrameState {
+            position_m: s.position_m,
+            world_from_shell_xyzw: s.world_from_shell_xyzw,
+            world_from_pendulum_xyzw: s.world_from_pendulum_xyzw,
+            trail: trace.records[..=j]
+                .iter()
+                .step_by(5)
+                .map(|r| r.state.position_m)
+                .collect(),
+            show_shell: true,
+        });
+    }
+    out
+}
+
+/// Encodes RGBA8 as a PNG file (atomically).
+pub fn write_png(path: &std::path::Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, width, height);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().context("PNG header")?;
+        w.write_image_data(rgba).context("PNG data")?;
+    }
+    crate::output::write_atomic(path, &bytes)
+}
+
+/// Encodes frames as an animated GIF at half resolution (atomically).
+pub fn write_gif(
+    path: &std::path::Path,
+    width: u32,
+    height: u32,
+    frames: &[Vec<u8>],
+    fps: f64,
+) -> Result<()> {
+    let (w2, h2) = ((width / 2).max(1), (height / 2).max(1));
+    let mut bytes = Vec::new();
+    {
+        let mut enc =
+            gif::Encoder::new(&mut bytes, w2 as u16, h2 as u16, &[]).context("GIF header")?;
+        enc.set_repeat(gif::Repeat::Infinite)
+            .context("GIF repeat")?;
+        for rgba in frames {
+            let mut half = vec![0u8; (w2 * h2 * 4) as usize];
+            for y in 0..h2 as usize {
+                for x in 0..w2 as usize {
+                    for c in 0..4 {
+                        let at = |yy: usize, xx: usize| {
+                            u32::from(rgba[((yy * width as usize) + xx) * 4 + c])
+                        };
+                        let s = at(2 * y, 2 * x)
+                            + at(2 * y, 2 * x + 1)
+                            + at(2 * y + 1, 2 * x)
+                            + at(2 * y + 1, 2 * x + 1);
+                        half[(y * w2 as usize + x) * 4 + c] = (s / 4) as u8;
+                    }
+                }
+            }
+            let mut frame = gif::Frame::from_rgba_speed(w2 as u16, h2 as u16, &mut half, 20);
+            frame.delay = (100.0 / fps).round() as u16;
+            enc.write_frame(&frame).context("GIF frame")?;
+        }
+    }
+    crate::output::write_atomic(path, &bytes)
+}
