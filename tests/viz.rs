@@ -247,3 +247,36 @@ fn terrain_is_shaded() {
         .collect();
     assert!(distinct.len() > 100, "distinct colours: {}", distinct.len());
 }
+
+#[test]
+fn comparison_runs_share_one_recording() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let rrd = dir.path().join("cmp.rrd");
+    let out = twin(&[
+        "run",
+        repo_path("assets/scenarios/default.toml")
+            .to_str()
+            .expect("utf8"),
+        "--out",
+        dir.path().join("out").to_str().expect("utf8"),
+        "--quiet",
+        "--rrd",
+        rrd.to_str().expect("utf8"),
+        "--compare",
+        "lqr,mrac",
+        "--set",
+        "duration_secs=0.5",
+        "--set",
+        "expect=[]",
+    ]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    let (rows, _, _) = decode(&rrd);
+    for c in ["lqr", "mrac"] {
+        assert!(
+            rows.contains_key(&format!("/{c}/world/robot")),
+            "subtree of {c}: {:?}",
+            rows.keys().collect::<Vec<_>>()
+        );
+        assert!(dir.path().join(format!("out/{c}/timeseries.csv")).exists());
+    }
+}
