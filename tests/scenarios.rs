@@ -247,3 +247,31 @@ fn violated_expectation_is_exit_code_4() {
     );
     assert_eq!(ok.code, 0, "{}", ok.stdout);
 }
+
+#[test]
+fn heading_reference_bends_the_path() {
+    // Fig. 12's set-point: 3 rad/s of rolling along a heading that turns by 0.6 rad.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let res = run(
+        &repo_path("assets/scenarios/curve_mrac.toml"),
+        &out,
+        &["--set", "plant=\"planar\"", "--set", "sensors.ideal=true"],
+    );
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).expect("csv");
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .expect("row")
+        .split(',')
+        .take(6)
+        .map(|v| v.parse().expect("number"))
+        .collect();
+    let heading = last[5];
+    assert!(
+        (heading - 0.6).abs() < 0.05,
+        "final heading {heading:.3} rad, the reference turned by 0.6 rad"
+    );
+    assert!(last[2] > 1.0, "the path bent to +y: y = {:.3} m", last[2]);
+}

@@ -87,13 +87,12 @@ impl RapierPlant {
         // Stiff contact (1 kHz instead of 30/60 Hz): the default lets the ball sink 7e-5 m
         // and the pendulum's swing pumps that compliance.
         ip.contact_softness.natural_frequency = CONTACT_FREQUENCY_HZ;
-        // Rapier's simplified friction: Coulomb friction plus a "twist" constraint against spin
-        // about the contact normal. It stands for the rubber shell's contact-patch spin
-        // friction, which is what turns a leaning pendulum robot: with the axle tilted by the
-        // lean, rolling about it has a vertical component that the patch resists, yawing the
-        // robot. (A pure point contact, `FrictionModel::Coulomb`, could not turn at all.)
-        ip.friction_model = FrictionModel::Simplified;
         ip.static_contact_softness.natural_frequency = CONTACT_FREQUENCY_HZ;
+        // Rapier's simplified friction: Coulomb friction plus a "twist" constraint against spin
+        // about the contact normal, standing for the contact patch's spin friction (a real
+        // shell touches over a patch, not a point). The open-loop validation cases are the
+        // same with `FrictionModel::Coulomb` to the printed digits.
+        ip.friction_model = FrictionModel::Simplified;
         let surface = terrain.surface();
         let (ground_collider, ground_z) =
             insert_ground(&mut world, terrain, surface.friction, init.position_xy_m);

@@ -25,9 +25,12 @@ pub struct BenchArgs {
     /// Runs per plant (the median is reported).
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
-    /// Also time PSO tuning (2500 evaluations).
-    #[arg(long, default_value_t = true)]
-    pub pso: bool,
+    /// Only the plants whose name contains this (e.g. `heightfield`).
+    #[arg(long)]
+    pub only: Option<String>,
+    /// Skip timing the PSO tuning (2500 evaluations).
+    #[arg(long)]
+    pub no_pso: bool,
 }
 
 /// Builds a fresh plant for one benchmark run.
@@ -96,6 +99,9 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
     )
     .context("output")?;
     for (name, make) in &setups {
+        if a.only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
+        }
         let mut rates = Vec::new();
         for _ in 0..a.runs.max(1) {
             let mut plant = make();
@@ -116,7 +122,7 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
         let m = median(rates);
         writeln!(out, "{name:<28} {m:>14.0} {:>14.2}", 1e6 / m).context("output")?;
     }
-    if a.pso {
+    if !a.no_pso {
         let plant = design_plant(&p, Subsystem::Linear);
         let t0 = Instant::now();
         let res = ctrl::pso::tune_adrc(
