@@ -1,6 +1,6 @@
 //! Visualisation outputs checked by independent readers:
 //! - a `twin run --rrd` recording decoded with Rerun's own decoder has the documented entity
-//!   paths, both timelines, and one sample per recorded step in each time series;
+//!   paths, both timelines, and one sample per recorded step in each time series and pose;
 //! - `--rerun connect` with no viewer listening warns, completes and still writes its files;
 //! - headless rendering (any adapter, CPU ones included): the shell's pixels sit where an
 //!   independent pinhole projection of its centre says; terrain is shaded, not one colour;
@@ -66,7 +66,6 @@ fn rrd_round_trip_through_rerun_decoder() {
         "/run/world/robot/shell",
         "/run/world/robot/pendulum",
         "/run/world/contact",
-        "/run/world/path",
     ] {
         assert_eq!(
             rows.get(p).copied(),
@@ -74,6 +73,11 @@ fn rrd_round_trip_through_rerun_decoder() {
             "samples of {p}: {rows:?}"
         );
     }
+    assert!(
+        rows.get("/run/world/path")
+            .is_some_and(|n| *n > samples / 20),
+        "the path strip grows: {rows:?}"
+    );
     for p in [
         "/run/world/terrain",
         "/run/world/robot/shell/mesh",

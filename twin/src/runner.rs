@@ -279,6 +279,16 @@ pub struct Outcome {
 
 /// Runs a prepared scenario. `progress` draws a bar on stderr for long runs.
 pub fn execute(path: &Path, prep: &Prepared, progress: bool) -> Result<Outcome, InputError> {
+    execute_observed(path, prep, progress, &mut |_| {})
+}
+
+/// [`execute`], calling `observer` with the trace each time a record is added.
+pub fn execute_observed(
+    path: &Path,
+    prep: &Prepared,
+    progress: bool,
+    observer: &mut dyn FnMut(&Trace),
+) -> Result<Outcome, InputError> {
     let s = &prep.scenario;
     let mut plant = build_plant(prep);
     let mut controller = build_controller(path, prep)?;
@@ -343,6 +353,7 @@ pub fn execute(path: &Path, prep: &Prepared, progress: bool) -> Result<Outcome, 
         &mut |i| {
             bar.set_position(i as u64);
         },
+        observer,
     );
     let (trace, diverged) = match result {
         Ok(t) => (t, None),
@@ -462,12 +473,23 @@ pub const CSV_COLUMNS: [&str; 18] = [
 
 /// The time series as CSV rows (header first).
 pub fn csv_table(trace: &Trace) -> (Vec<String>, Vec<Vec<f64>>) {
+    (
+        csv_header(&trace.signal_names),
+        trace.records.iter().map(csv_row).collect(),
+    )
+}
+
+/// The CSV header: the fixed columns, then the controller's signal names.
+pub fn csv_header(signal_names: &[String]) -> Vec<String> {
     let mut header: Vec<String> = CSV_COLUMNS.iter().map(|s| s.to_string()).collect();
-    header.extend(trace.signal_names.iter().cloned());
-    let rows = trace
-        .records
-        .iter()
-        .map(|r| {
+    header.extend(signal_names.iter().cloned());
+    header
+}
+
+/// One record as a CSV row, in [`csv_header`]'s order.
+pub fn csv_row(r: &Record) -> Vec<f64> {
+    {
+        {
             let s = &r.state;
             let mut row = vec![
                 s.t_secs,
@@ -491,9 +513,8 @@ pub fn csv_table(trace: &Trace) -> (Vec<String>, Vec<Vec<f64>>) {
             ];
             row.extend(r.signals.iter().copied());
             row
-        })
-        .collect();
-    (header, rows)
+        }
+    }
 }
 
 /// The motor limits of the prepared robot.

@@ -70,11 +70,13 @@ pub fn run(
         record_every,
         &[],
         &mut |_| {},
+        &mut |_| {},
     )
 }
 
-/// [`run`] with pushes `(t_s, impulse_n_s)` applied at their step (sorted by time) and a
-/// progress callback called with the step index every 10 000 steps.
+/// [`run`] with pushes `(t_s, impulse_n_s)` applied at their step (sorted by time), a
+/// progress callback called with the step index every 10 000 steps, and an observer called
+/// with the trace each time a record is added (live sinks log its last record).
 pub fn run_with(
     plant: &mut dyn Plant,
     mut driver: Driver<'_>,
@@ -84,6 +86,7 @@ pub fn run_with(
     record_every: usize,
     pushes: &[(f64, [f64; 3])],
     progress: &mut dyn FnMut(usize),
+    observer: &mut dyn FnMut(&Trace),
 ) -> Result<Trace, (Diverged, Trace)> {
     let mut next_push = 0;
     let steps = (duration_secs / dt_secs).round() as usize;
@@ -130,6 +133,7 @@ pub fn run_with(
                 signals,
                 saturated,
             });
+            observer(&trace);
         }
         if i == steps {
             break;

@@ -5,7 +5,7 @@
 use super::CliError;
 use crate::error::EXIT_EXPECTATION_FAILED;
 use crate::output::{csv_bytes, write_atomic};
-use crate::runner::{csv_table, execute, prepare};
+use crate::runner::{csv_table, prepare};
 use anyhow::Context;
 use clap::Args;
 use std::io::Write;
@@ -87,22 +87,20 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     let mut code = 0;
     for (i, (_name, set, dir)) in runs.iter().enumerate() {
         let prep = prepare(&a.scenario, set)?;
-        let outcome = execute(&a.scenario, &prep, !a.quiet)?;
-        let _ = i;
         #[cfg(feature = "viz")]
-        {
+        let outcome = {
+            let mut live = crate::viz::rerun_sink::LiveLog::start(&streams, &prefixes[i], &prep)?;
+            let outcome =
+                crate::runner::execute_observed(&a.scenario, &prep, !a.quiet, &mut |t| {
+                    live.on_record(t)
+                })?;
             let events = crate::viz::rerun_sink::events(&prep, &outcome.trace);
-            for rec in &streams {
-                crate::viz::rerun_sink::log_run(
-                    rec,
-                    &prefixes[i],
-                    &prep,
-                    &outcome.trace,
-                    &outcome.summary,
-                    &events,
-                )?;
-            }
-        }
+            live.finish(&outcome.trace, &outcome.summary, &events)?;
+            outcome
+        };
+        #[cfg(not(feature = "viz"))]
+        let outcome = crate::runner::execute(&a.scenario, &prep, !a.quiet)?;
+        let _ = i;
         code = code.max(write_outputs(&outcome, dir, out)?);
     }
     #[cfg(feature = "viz")]

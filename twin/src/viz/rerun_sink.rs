@@ -9,7 +9,7 @@
 //! column as a time series), `events` (text log). Timelines: `sim_time` (seconds) and
 //! `step`.
 
-use crate::runner::{Prepared, Summary, csv_table};
+use crate::runner::{Prepared, Summary};
 use crate::sim::Trace;
 use crate::viz::mesh::{self, Mesh};
 use anyhow::{Context, Result};
@@ -156,103 +156,103 @@ fn quat(q: [f64; 4]) -> rerun::Quaternion {
     rerun::Quaternion::from_xyzw([q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32])
 }
 
-/// Logs a whole run under `/<prefix>`.
-pub fn log_run(
-    rec: &RecordingStream,
-    prefix: &str,
-    prep: &Prepared,
-    trace: &Trace,
-    summary: &Summary,
-    events: &[(f64, String)],
-) -> Result<()> {
-    let p = &prep.robot;
-    let r = p.shell.radius_m;
-    let l = p.pendulum.length_m;
-    let e = |rest: &str| format!("{prefix}/{rest}");
-    // Static geometry.
-    let extent = trace
-        .records
-        .iter()
-        .map(|x| x.state.position_m[0].abs().max(x.state.position_m[1].abs()))
-        .fold(2.0, f64::max)
-        + 1.0;
-    log_mesh(
-        rec,
-        &e("world/terrain"),
-        &mesh::terrain(&prep.terrain, extent.min(50.0)),
-    )?;
-    log_mesh(rec, &e("world/robot/shell/mesh"), &mesh::shell(r, 110))?;
-    log_mesh(
-        rec,
-        &e("world/robot/pendulum/bob"),
-        &mesh::cuboid([0.03, 0.06, 0.02], [250, 180, 40, 255]),
-    )?;
-    rec.log_static(
-        e("world/robot/pendulum/bob"),
-        &rerun::Transform3D::from_translation([0.0, 0.0, -l as f32]),
-    )?;
-    rec.log_static(
-        e("world/robot/pendulum/rod"),
-        &rerun::LineStrips3D::new([[[0.0f32, 0.0, 0.0], [0.0, 0.0, -l as f32]]])
-            .with_radii([0.004f32])
-            .with_colors([rerun::Color::from_rgb(80, 80, 80)]),
-    )?;
-    rec.log_static(
-        e("world/robot/gimbal"),
-        &rerun::LineStrips3D::new([[[0.0f32, -(r as f32) * 0.9, 0.0], [0.0, r as f32 * 0.9, 0.0]]])
-            .with_radii([0.003f32])
-            .with_colors([rerun::Color::from_rgb(120, 120, 120)]),
-    )?;
-    let (header, rows) = csv_table(trace);
-    for col in header.iter().skip(1) {
-        rec.log_static(
-            e(&format!("series/{col}")),
-            &rerun::SeriesLines::new().with_names([col.as_str()]),
-        )?;
+/// Logs one run under `/<prefix>` as it happens: [`LiveLog::start`] before the run (static
+/// geometry), [`LiveLog::on_record`] from the simulation loop's observer (each recorded
+/// step goes out at once, so a connected viewer shows the run live), [`LiveLog::finish`]
+/// after it (reference path, events, failed expectations).
+pub struct LiveLog<'a> {
+    streams: &'a [RecordingStream],
+    prefix: String,
+    radius_m: f64,
+    header: Option<Vec<String>>,
+    path: Vec<[f32; 3]>,
+    error: Option<anyhow::Error>,
+}
+
+/// Log the growing path line strip every this many records (it is re-sent whole each time).
+const PATH_EVERY: usize = 10;
+
+impl<'a> LiveLog<'a> {
+    /// Logs the static geometry of `prep` to every stream.
+    pub fn start(streams: &'a [RecordingStream], prefix: &str, prep: &Prepared) -> Result<Self> {
+        let p = &prep.robot;
+        let (r, l) = (p.shell.radius_m, p.pendulum.length_m);
+        let e = |rest: &str| format!("{prefix}/{rest}");
+        for rec in streams {
+            log_mesh(
+                rec,
+                &e("world/terrain"),
+                &mesh::terrain(&prep.terrain, 10.0),
+            )?;
+            log_mesh(rec, &e("world/robot/shell/mesh"), &mesh::shell(r, 110))?;
+            log_mesh(
+                rec,
+                &e("world/robot/pendulum/bob"),
+                &mesh::cuboid([0.03, 0.06, 0.02], [250, 180, 40, 255]),
+            )?;
+            rec.log_static(
+                e("world/robot/pendulum/bob"),
+                &rerun::Transform3D::from_translation([0.0, 0.0, -l as f32]),
+            )?;
+            rec.log_static(
+                e("world/robot/pendulum/rod"),
+                &rerun::LineStrips3D::new([[[0.0f32, 0.0, 0.0], [0.0, 0.0, -l as f32]]])
+                    .with_radii([0.004f32])
+                    .with_colors([rerun::Color::from_rgb(80, 80, 80)]),
+            )?;
+            rec.log_static(
+                e("world/robot/gimbal"),
+                &rerun::LineStrips3D::new([[
+                    [0.0f32, -(r as f32) * 0.9, 0.0],
+                    [0.0, r as f32 * 0.9, 0.0],
+                ]])
+                .with_radii([0.003f32])
+                .with_colors([rerun::Color::from_rgb(120, 120, 120)]),
+            )?;
+        }
+        Ok(Self {
+            streams,
+            prefix: prefix.to_string(),
+            radius_m: r,
+            header: None,
+            path: Vec::new(),
+            error: None,
+        })
     }
-    // Reference path: integrate the reference rates into the ideal rolling path.
-    let mut refpath = Vec::with_capacity(trace.records.len());
-    let mut pos = trace
-        .records
-        .first()
-        .map_or([0.0; 3], |x| x.state.position_m);
-    let mut last_t = trace.records.first().map_or(0.0, |x| x.state.t_secs);
-    for rec_ in &trace.records {
-        let dt = rec_.state.t_secs - last_t;
-        last_t = rec_.state.t_secs;
-        let [wy, wx] = rec_.reference.shell_rate_rad_per_sec;
-        pos[0] += r * wy * dt;
-        pos[1] -= r * wx * dt;
-        refpath.push(f32x3(pos));
+
+    /// Logs the last record of `trace` (call from the loop's observer). Errors are kept and
+    /// returned by [`Self::finish`].
+    pub fn on_record(&mut self, trace: &Trace) {
+        if self.error.is_none()
+            && let Err(e) = self.log_last(trace)
+        {
+            self.error = Some(e);
+        }
     }
-    let path: Vec<[f32; 3]> = trace
-        .records
-        .iter()
-        .map(|x| f32x3(x.state.position_m))
-        .collect();
-    rec.log_static(
-        e("world/reference_path"),
-        &rerun::LineStrips3D::new([refpath])
-            .with_colors([rerun::Color::from_rgb(40, 160, 40)])
-            .with_radii([0.005f32]),
-    )?;
-    // Time-varying data.
-    for (i, (x, row)) in trace.records.iter().zip(&rows).enumerate() {
+
+    fn log_last(&mut self, trace: &Trace) -> Result<()> {
+        let Some(x) = trace.records.last() else {
+            return Ok(());
+        };
+        let i = trace.records.len() - 1;
+        let prefix = self.prefix.clone();
+        let e = |rest: &str| format!("{prefix}/{rest}");
+        if self.header.is_none() {
+            let header = crate::runner::csv_header(&trace.signal_names);
+            for rec in self.streams {
+                for col in header.iter().skip(1) {
+                    rec.log_static(
+                        e(&format!("series/{col}")),
+                        &rerun::SeriesLines::new().with_names([col.as_str()]),
+                    )?;
+                }
+            }
+            self.header = Some(header);
+        }
+        let row = crate::runner::csv_row(x);
         let s = &x.state;
-        rec.set_duration_secs("sim_time", s.t_secs);
-        rec.set_time_sequence("step", i as i64);
-        rec.log(
-            e("world/robot"),
-            &rerun::Transform3D::from_translation(f32x3(s.position_m)),
-        )?;
-        rec.log(
-            e("world/robot/shell"),
-            &rerun::Transform3D::from_rotation(quat(s.world_from_shell_xyzw)),
-        )?;
-        rec.log(
-            e("world/robot/pendulum"),
-            &rerun::Transform3D::from_rotation(quat(s.world_from_pendulum_xyzw)),
-        )?;
+        self.path.push(f32x3(s.position_m));
+        let r = self.radius_m;
         let n = s.contact_normal;
         let c = [
             s.position_m[0] - r * n[0],
@@ -260,49 +260,116 @@ pub fn log_run(
             s.position_m[2] - r * n[2],
         ];
         let scale = 0.02 * s.contact_normal_force_n;
-        rec.log(
-            e("world/contact"),
-            &rerun::Points3D::new([f32x3(c)])
-                .with_radii([0.01f32])
-                .with_colors([rerun::Color::from_rgb(200, 30, 30)]),
-        )?;
-        rec.log(
-            e("world/contact/force"),
-            &rerun::Arrows3D::from_vectors([f32x3([n[0] * scale, n[1] * scale, n[2] * scale])])
-                .with_origins([f32x3(c)])
-                .with_colors([rerun::Color::from_rgb(200, 30, 30)]),
-        )?;
-        rec.log(
-            e("world/path"),
-            &rerun::LineStrips3D::new([path[..=i].to_vec()])
-                .with_colors([rerun::Color::from_rgb(30, 90, 200)])
-                .with_radii([0.005f32]),
-        )?;
-        for (col, v) in header.iter().zip(row).skip(1) {
-            if v.is_finite() {
-                rec.log(e(&format!("series/{col}")), &rerun::Scalars::new([*v]))?;
+        for rec in self.streams {
+            rec.set_duration_secs("sim_time", s.t_secs);
+            rec.set_time_sequence("step", i as i64);
+            rec.log(
+                e("world/robot"),
+                &rerun::Transform3D::from_translation(f32x3(s.position_m)),
+            )?;
+            rec.log(
+                e("world/robot/shell"),
+                &rerun::Transform3D::from_rotation(quat(s.world_from_shell_xyzw)),
+            )?;
+            rec.log(
+                e("world/robot/pendulum"),
+                &rerun::Transform3D::from_rotation(quat(s.world_from_pendulum_xyzw)),
+            )?;
+            rec.log(
+                e("world/contact"),
+                &rerun::Points3D::new([f32x3(c)])
+                    .with_radii([0.01f32])
+                    .with_colors([rerun::Color::from_rgb(200, 30, 30)]),
+            )?;
+            rec.log(
+                e("world/contact/force"),
+                &rerun::Arrows3D::from_vectors([f32x3([n[0] * scale, n[1] * scale, n[2] * scale])])
+                    .with_origins([f32x3(c)])
+                    .with_colors([rerun::Color::from_rgb(200, 30, 30)]),
+            )?;
+            if i.is_multiple_of(PATH_EVERY) {
+                rec.log(
+                    e("world/path"),
+                    &rerun::LineStrips3D::new([self.path.clone()])
+                        .with_colors([rerun::Color::from_rgb(30, 90, 200)])
+                        .with_radii([0.005f32]),
+                )?;
+            }
+            if let Some(header) = &self.header {
+                for (col, v) in header.iter().zip(&row).skip(1) {
+                    if v.is_finite() {
+                        rec.log(e(&format!("series/{col}")), &rerun::Scalars::new([*v]))?;
+                    }
+                }
             }
         }
+        Ok(())
     }
-    for (t, text) in events {
-        rec.set_duration_secs("sim_time", *t);
-        rec.log(
-            e("events"),
-            &rerun::TextLog::new(text.as_str()).with_level(rerun::TextLogLevel::INFO),
-        )?;
-    }
-    let end = summary.simulated_secs;
-    rec.set_duration_secs("sim_time", end);
-    for (text, ok, v) in &summary.expectations {
-        if !ok {
-            rec.log(
-                e("events"),
-                &rerun::TextLog::new(format!("expectation failed: {text} (measured {v:.5})"))
-                    .with_level(rerun::TextLogLevel::WARN),
-            )?;
+
+    /// Logs the reference path, the events and the failed expectations; returns the first
+    /// error met while logging live.
+    pub fn finish(
+        mut self,
+        trace: &Trace,
+        summary: &Summary,
+        events: &[(f64, String)],
+    ) -> Result<()> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
         }
+        let prefix = self.prefix.clone();
+        let e = |rest: &str| format!("{prefix}/{rest}");
+        let r = self.radius_m;
+        // Reference path: the reference rates integrated into the ideal rolling path.
+        let mut refpath = Vec::with_capacity(trace.records.len());
+        let mut pos = trace
+            .records
+            .first()
+            .map_or([0.0; 3], |x| x.state.position_m);
+        let mut last_t = trace.records.first().map_or(0.0, |x| x.state.t_secs);
+        for x in &trace.records {
+            let dt = x.state.t_secs - last_t;
+            last_t = x.state.t_secs;
+            let [wy, wx] = x.reference.shell_rate_rad_per_sec;
+            pos[0] += r * wy * dt;
+            pos[1] -= r * wx * dt;
+            refpath.push(f32x3(pos));
+        }
+        for rec in self.streams {
+            rec.log_static(
+                e("world/reference_path"),
+                &rerun::LineStrips3D::new([refpath.clone()])
+                    .with_colors([rerun::Color::from_rgb(40, 160, 40)])
+                    .with_radii([0.005f32]),
+            )?;
+            rec.log(
+                e("world/path"),
+                &rerun::LineStrips3D::new([self.path.clone()])
+                    .with_colors([rerun::Color::from_rgb(30, 90, 200)])
+                    .with_radii([0.005f32]),
+            )?;
+            for (t, text) in events {
+                rec.set_duration_secs("sim_time", *t);
+                rec.log(
+                    e("events"),
+                    &rerun::TextLog::new(text.as_str()).with_level(rerun::TextLogLevel::INFO),
+                )?;
+            }
+            rec.set_duration_secs("sim_time", summary.simulated_secs);
+            for (text, ok, v) in &summary.expectations {
+                if !ok {
+                    rec.log(
+                        e("events"),
+                        &rerun::TextLog::new(format!(
+                            "expectation failed: {text} (measured {v:.5})"
+                        ))
+                        .with_level(rerun::TextLogLevel::WARN),
+                    )?;
+                }
+            }
+        }
+        Ok(())
     }
-    Ok(())
 }
 
 /// Events of a run for the text log: pushes and the start of each saturation episode.
