@@ -275,3 +275,36 @@ fn heading_reference_bends_the_path() {
     );
     assert!(last[2] > 1.0, "the path bent to +y: y = {:.3} m", last[2]);
 }
+
+#[test]
+fn table5_study_runs_both_grounds_and_set_points() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let res = twin(&[
+        "study",
+        "table5",
+        "--out",
+        dir.path().to_str().expect("utf8"),
+        "--terrain",
+        repo_path("terrains/uneven.toml").to_str().expect("utf8"),
+        "--controllers",
+        "lqr",
+        "--duration-secs",
+        "2.0",
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let cells: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("table5.json")).expect("json"),
+    )
+    .expect("valid");
+    let cells = cells.as_array().expect("array");
+    assert_eq!(cells.len(), 6, "2 grounds x 3 set-points");
+    let smooth50 = cells
+        .iter()
+        .find(|c| c["ground"] == "smooth" && c["target_rps"] == 50.0)
+        .expect("cell");
+    // The mean motor speed independently: the set-point reached on smooth ground.
+    assert!(
+        smooth50["error_pct"].as_f64().expect("number") < 10.0,
+        "{smooth50}"
+    );
+}

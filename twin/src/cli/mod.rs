@@ -8,6 +8,7 @@ mod model;
 mod render;
 mod run;
 mod study;
+mod table5;
 mod terrain;
 mod validate;
 
@@ -105,6 +106,7 @@ pub fn run(
         Command::Design(a) => design::run(a, out).map(|()| 0),
         Command::Study(a) => match &a.what {
             study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),
+            study::StudyKind::Table5(s) => table5::run_table5(s, out).map(|()| 0),
         },
     };
     match result {

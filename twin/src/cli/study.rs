@@ -31,6 +31,8 @@ pub struct StudyArgs {
 pub enum StudyKind {
     /// The simulation study of section 4.1 (Figs 4-7).
     Sim(SimStudyArgs),
+    /// The experiment of section 4.2 (Table V) on the Rapier twin, smooth and uneven ground.
+    Table5(super::table5::Table5Args),
 }
 
 /// Arguments of `twin study sim`.
