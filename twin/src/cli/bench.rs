@@ -46,13 +46,36 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let p = RobotParams::xk1();
     let dt = 1e-3;
     let steps = (a.seconds / dt).round();
-    let grid = generate_rough(&RoughSpec {
+    // Two 128x128 heightfields: 10 m (7.9 cm cells, like the bundled "uneven" field, about
+    // 25 cells under the ball's bounding box) and 20 m (15.7 cm cells).
+    let grid_10m = generate_rough(&RoughSpec {
         rms_m: 0.008,
         correlation_m: 0.25,
         size_m: 10.0,
         cells: 128,
         seed: 2,
     });
+    let grid_20m = generate_rough(&RoughSpec {
+        rms_m: 0.008,
+        correlation_m: 0.5,
+        size_m: 20.0,
+        cells: 128,
+        seed: 2,
+    });
+    let on_grid = |grid: &crate::terrain::HeightGrid| -> Box<dyn Plant> {
+        Box::new(
+            RapierPlant::new(
+                &p,
+                &Terrain::Heightfield(grid.clone(), Surface::default()),
+                RapierInit {
+                    position_xy_m: [-3.0, 0.0],
+                    ..Default::default()
+                },
+                dt,
+            )
+            .with_sensors(SensorConfig::from_robot(&p, 1)),
+        )
+    };
     let setups: Vec<(&str, PlantFactory<'_>)> = vec![
         (
             "linear",
@@ -75,21 +98,12 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
             }),
         ),
         (
-            "rapier heightfield 128x128",
-            Box::new(|| {
-                Box::new(
-                    RapierPlant::new(
-                        &p,
-                        &Terrain::Heightfield(grid.clone(), Surface::default()),
-                        RapierInit {
-                            position_xy_m: [-3.0, 0.0],
-                            ..Default::default()
-                        },
-                        dt,
-                    )
-                    .with_sensors(SensorConfig::from_robot(&p, 1)),
-                )
-            }),
+            "rapier heightfield 128x128 10m",
+            Box::new(|| on_grid(&grid_10m)),
+        ),
+        (
+            "rapier heightfield 128x128 20m",
+            Box::new(|| on_grid(&grid_20m)),
         ),
     ];
     writeln!(
