@@ -1,7 +1,7 @@
 //! Runs a [`Scenario`]: builds the robot, plant, controller and reference, steps the loop
 //! (with a progress bar on long runs), and summarises the result.
 
-use crate::controllers::{ControllerGains, build, motor_limits};
+use crate::controllers::{ControllerGains, build};
 use crate::error::InputError;
 use crate::metrics::{StepMetrics, step_metrics};
 use crate::plant::{AnalyticModel, Diverged, OdePlant, Plant};
@@ -515,9 +515,4 @@ pub fn csv_row(r: &Record) -> Vec<f64> {
             row
         }
     }
-}
-
-/// The motor limits of the prepared robot.
-pub fn limits(prep: &Prepared) -> ctrl::MotorLimits {
-    motor_limits(&prep.robot)
 }

@@ -100,7 +100,7 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         };
         #[cfg(not(feature = "viz"))]
         let outcome = crate::runner::execute(&a.scenario, &prep, !a.quiet)?;
-        let _ = i;
+        let _ = i; // only the viz build names the entity subtree by index
         code = code.max(write_outputs(&outcome, dir, out)?);
     }
     #[cfg(feature = "viz")]
