@@ -168,6 +168,13 @@ fn bad_scenarios_are_exit_code_2() {
         "plant",
     );
     expect_bad(
+        &SMALL.replace(
+            "kind = \"lqr\"",
+            "kind = \"mrac\"\nobserver_bandwidth_rad_per_sec = 20.0",
+        ),
+        "observer_bandwidth_rad_per_sec",
+    );
+    expect_bad(
         &SMALL.replace("seed = 3", "seed = 3\nrobot = \"no_such_robot.toml\""),
         "no_such_robot.toml",
     );

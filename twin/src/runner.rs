@@ -182,21 +182,14 @@ pub fn build_controller(
             axes_mask(&c.axes)
         }
         ControllerSpec::Mrac(c) => {
-            g.mrac.weights = lqr_w(c.q, c.r);
-            g.mrac.n_diag = c.n.unwrap_or(g.mrac.n_diag);
-            g.mrac.rho0_scale = c.rho0_scale.unwrap_or(g.mrac.rho0_scale);
-            g.mrac.sigma = c.sigma.unwrap_or(g.mrac.sigma);
+            c.apply(&mut g.mrac);
             axes_mask(&c.axes)
         }
         ControllerSpec::DobMrac(c) => {
-            let m = &mut g.dob_mrac.mrac;
-            m.weights = lqr_w(c.q, c.r);
-            m.n_diag = c.n.unwrap_or(m.n_diag);
-            m.rho0_scale = c.rho0_scale.unwrap_or(m.rho0_scale);
-            m.sigma = c.sigma.unwrap_or(m.sigma);
-            g.dob_mrac.observer_bandwidth_rad_per_sec = c
-                .observer_bandwidth_rad_per_sec
-                .unwrap_or(g.dob_mrac.observer_bandwidth_rad_per_sec);
+            c.apply(&mut g.dob_mrac.mrac);
+            if let Some(w) = c.observer_bandwidth_rad_per_sec {
+                g.dob_mrac.observer_bandwidth_rad_per_sec = w;
+            }
             axes_mask(&c.axes)
         }
         ControllerSpec::FuzzyPid(c) => {

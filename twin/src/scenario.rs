@@ -136,7 +136,7 @@ pub enum ControllerSpec {
     /// The paper's MRAC.
     Mrac(MracSpec),
     /// MRAC with a disturbance observer.
-    DobMrac(DobMracSpec),
+    DobMrac(MracSpec),
     /// Fuzzy-PID.
     FuzzyPid(FuzzyPidSpec),
     /// PSO-tuned ADRC.
@@ -199,7 +199,9 @@ pub struct LqrSpec {
     pub r: Option<f64>,
 }
 
-/// MRAC gains.
+/// MRAC and DOB-MRAC gains (one struct, since serde's `flatten` cannot be combined with
+/// `deny_unknown_fields`; the observer bandwidth is rejected for plain `mrac` by
+/// [`Scenario::validate`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MracSpec {
@@ -216,27 +218,22 @@ pub struct MracSpec {
     pub rho0_scale: Option<f64>,
     /// σ-modification, 1/s.
     pub sigma: Option<f64>,
+    /// Observer bandwidth, rad/s (`dob_mrac` only).
+    pub observer_bandwidth_rad_per_sec: Option<f64>,
 }
 
-/// DOB-MRAC gains.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DobMracSpec {
-    /// Axes driven.
-    #[serde(default = "pitch_only")]
-    pub axes: Vec<Axis>,
-    /// Reference-model Q diagonal.
-    pub q: Option<[f64; 4]>,
-    /// Reference-model R.
-    pub r: Option<f64>,
-    /// Adaptation matrix diagonal N.
-    pub n: Option<[f64; 4]>,
-    /// Initial ρ̂ as a multiple of K.
-    pub rho0_scale: Option<f64>,
-    /// σ-modification, 1/s.
-    pub sigma: Option<f64>,
-    /// Observer bandwidth, rad/s.
-    pub observer_bandwidth_rad_per_sec: Option<f64>,
+impl MracSpec {
+    /// Writes the given gains over `m`, keeping its values where a gain is absent.
+    pub fn apply(&self, m: &mut ctrl::mrac::MracParams) {
+        let d = ctrl::lqr::LqrWeights::default();
+        m.weights = ctrl::lqr::LqrWeights {
+            q: self.q.unwrap_or(d.q),
+            r: self.r.unwrap_or(d.r),
+        };
+        m.n_diag = self.n.unwrap_or(m.n_diag);
+        m.rho0_scale = self.rho0_scale.unwrap_or(m.rho0_scale);
+        m.sigma = self.sigma.unwrap_or(m.sigma);
+    }
 }
 
 /// Fuzzy-PID gains.
@@ -508,6 +505,16 @@ impl Scenario {
                 "reference.rolling_rate_rad_per_sec",
                 "given together with per-axis set-points",
                 "use either the heading form or the per-axis rates",
+            ));
+        }
+        if let ControllerSpec::Mrac(m) = &self.controller
+            && m.observer_bandwidth_rad_per_sec.is_some()
+        {
+            return Err(InputError::field(
+                file,
+                "controller.observer_bandwidth_rad_per_sec",
+                "plain `mrac` has no disturbance observer",
+                "use kind = \"dob_mrac\" or remove the key",
             ));
         }
         if let ControllerSpec::OpenLoop(o) = &self.controller {
