@@ -7,9 +7,7 @@
 //!   order, and the change shrinks with dt). Window means, because the energy read off a
 //!   symplectic-Euler state oscillates by O(ω dt) about its mean. With C_rr > 0 the
 //!   windowed energy only decreases;
-//! - an all-zero heightfield gives the flat-ground trajectory to 5e-5 m over 3 s (the issue
-//!   asks 1e-6 m: Rapier's heightfield contact sits 1-3 µm deeper than its half-space
-//!   contact, and that difference integrates to about 2e-5 m);
+//! - an all-zero heightfield gives the flat-ground trajectory to 1e-6 m over 3 s;
 //! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it.
 
 use ctrl::{MotorLimits, MotorTorques};
@@ -196,7 +194,7 @@ fn zero_heightfield_equals_flat_ground() {
         let (pa, pb) = (a.true_state().position_m, b.true_state().position_m);
         worst = worst.max((0..3).map(|k| (pa[k] - pb[k]).abs()).fold(0.0, f64::max));
     }
-    assert!(worst < 5e-5, "heightfield vs flat: {worst:e} m");
+    assert!(worst < 1e-6, "heightfield vs flat: {worst:e} m");
 }
 
 #[test]

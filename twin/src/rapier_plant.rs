@@ -84,6 +84,10 @@ impl RapierPlant {
         ip.num_solver_iterations = 1;
         ip.num_internal_pgs_iterations = 1;
         ip.normalized_allowed_linear_error = 1e-3;
+        // Contact recycling (on by default) keeps a pair's contact points while its relative pose
+        // moves less than a threshold: on a rolling ball the kept point rides up the shell and the
+        // ball sinks 1-3 µm. Off, the heightfield contact equals the half-space one to 1e-15 m.
+        ip.contact_recycling = false;
         // Stiff contact (1 kHz instead of 30/60 Hz): the default lets the ball sink 7e-5 m
         // and the pendulum's swing pumps that compliance.
         ip.contact_softness.natural_frequency = CONTACT_FREQUENCY_HZ;
@@ -231,6 +235,11 @@ impl RapierPlant {
             let q = pose.rotation;
             ([t.x, t.y, t.z], [q.x, q.y, q.z, q.w])
         })
+    }
+
+    #[doc(hidden)]
+    pub fn debug_world(&self) -> &PhysicsWorld {
+        &self.world
     }
 
     /// Normal contact force of the last step, N.
