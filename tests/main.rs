@@ -14,4 +14,5 @@ mod rapier_twin;
 mod reduction;
 mod robot_file;
 mod scenarios;
+mod terrain_contact;
 mod viz;

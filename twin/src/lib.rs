@@ -19,6 +19,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod sim;
 pub mod terrain;
+pub mod terrain_contact;
 #[cfg(feature = "viz")]
 pub mod viz;
 

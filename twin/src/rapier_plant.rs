@@ -17,7 +17,9 @@
 //!   sleeping off, dt as given (1 ms by default). Rapier's multibody integration is first
 //!   order: a 5 s free swing gains about 0.4 % energy at dt = 1 ms, 0.1 % at 0.25 ms.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
-//!   the world's z.
+//!   the world's z. The shell-terrain contact itself comes from [`crate::terrain_contact`]
+//!   (exact for a sphere, one manifold per contact), with contact recycling off, so an
+//!   all-zero heightfield rolls exactly like flat ground.
 
 use crate::plant::{
     Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
@@ -25,7 +27,9 @@ use crate::plant::{
 use crate::robot::RobotParams;
 use crate::sensors::{SensorConfig, SensorModel};
 use crate::terrain::{HeightGrid, Terrain};
+use crate::terrain_contact::SphereTerrainDispatcher;
 use ctrl::{Measurement, MotorLimits, MotorTorques};
+use rapier3d_f64::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
 use rapier3d_f64::parry::utils::Array2;
 use rapier3d_f64::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -75,6 +79,11 @@ impl RapierPlant {
     /// Builds the twin on `terrain` with time step `dt_secs`.
     pub fn new(p: &RobotParams, terrain: &Terrain, init: RapierInit, dt_secs: f64) -> Self {
         let mut world = PhysicsWorld::new();
+        // Exact sphere-on-heightfield contacts (one manifold per contact instead of one per
+        // triangle under the ball); every other pair goes through Rapier's default.
+        world.narrow_phase = NarrowPhase::with_query_dispatcher(
+            SphereTerrainDispatcher.chain(DefaultQueryDispatcher),
+        );
         world.gravity = dvec(0.0, 0.0, -p.environment.gravity_m_s2);
         let ip = &mut world.integration_parameters;
         ip.dt = dt_secs;
@@ -235,11 +244,6 @@ impl RapierPlant {
             let q = pose.rotation;
             ([t.x, t.y, t.z], [q.x, q.y, q.z, q.w])
         })
-    }
-
-    #[doc(hidden)]
-    pub fn debug_world(&self) -> &PhysicsWorld {
-        &self.world
     }
 
     /// Normal contact force of the last step, N.

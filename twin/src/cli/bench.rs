@@ -76,13 +76,19 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
             .with_sensors(SensorConfig::from_robot(&p, 1)),
         )
     };
-    let setups: Vec<(&str, PlantFactory<'_>)> = vec![
+    // (name, factory, half the heightfield's extent: the run must end on the field)
+    let setups: Vec<(&str, PlantFactory<'_>, Option<f64>)> = vec![
         (
             "linear",
             Box::new(|| Box::new(mk_ode("linear", &p)) as Box<dyn Plant>),
+            None,
         ),
-        ("planar", Box::new(|| Box::new(mk_ode("planar", &p)))),
-        ("coupled", Box::new(|| Box::new(mk_ode("coupled", &p)))),
+        ("planar", Box::new(|| Box::new(mk_ode("planar", &p))), None),
+        (
+            "coupled",
+            Box::new(|| Box::new(mk_ode("coupled", &p))),
+            None,
+        ),
         (
             "rapier flat",
             Box::new(|| {
@@ -96,14 +102,17 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
                     .with_sensors(SensorConfig::from_robot(&p, 1)),
                 )
             }),
+            None,
         ),
         (
             "rapier heightfield 128x128 10m",
             Box::new(|| on_grid(&grid_10m)),
+            Some(0.5 * grid_10m.size_x_m),
         ),
         (
             "rapier heightfield 128x128 20m",
             Box::new(|| on_grid(&grid_20m)),
+            Some(0.5 * grid_20m.size_x_m),
         ),
     ];
     writeln!(
@@ -112,7 +121,7 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
         "plant (MRAC + sensors)", "steps/s", "us/step"
     )
     .context("output")?;
-    for (name, make) in &setups {
+    for (name, make, half_extent_m) in &setups {
         if a.only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;
         }
@@ -132,6 +141,16 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
             )
             .map_err(|(e, _)| CliError::Diverged(e))?;
             rates.push(steps / t0.elapsed().as_secs_f64());
+            let [x, y, _] = plant.true_state().position_m;
+            if let Some(h) = half_extent_m
+                && (x.abs() > *h - p.shell.radius_m || y.abs() > *h - p.shell.radius_m)
+            {
+                return Err(anyhow::anyhow!(
+                    "{name}: the ball left the heightfield at ({x:.2}, {y:.2}) m, so the figure \
+                     would not measure heightfield contact; use fewer --seconds"
+                )
+                .into());
+            }
         }
         let m = median(rates);
         writeln!(out, "{name:<28} {m:>14.0} {:>14.2}", 1e6 / m).context("output")?;
