@@ -9,6 +9,7 @@ pub mod error;
 pub mod integrate;
 pub mod metrics;
 pub mod models;
+pub mod momentum_step;
 pub mod output;
 pub mod plant;
 pub mod plot;

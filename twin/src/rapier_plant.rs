@@ -21,6 +21,9 @@
 //!   (exact for a sphere, one manifold per contact), with contact recycling off, so an
 //!   all-zero heightfield rolls exactly like flat ground.
 
+use crate::momentum_step::{
+    Generalised, GimbalInertia, GimbalPose, GimbalVelocity, correction_impulse,
+};
 use crate::plant::{
     Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
 };
@@ -36,10 +39,12 @@ use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// Natural frequency of the contact constraint's softness, Hz.
 pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
-/// Mass of the light yoke between the two gimbal axes, kg.
-pub const YOKE_MASS_KG: f64 = 1e-3;
-/// Inertia of the yoke, kg m².
-pub const YOKE_INERTIA_KG_M2: f64 = 1e-7;
+/// Fraction of the shell's mass m1 given to the light yoke between the two gimbal axes (it
+/// sits at the shell's centre, so the total mass and the centre of mass stay exact).
+pub const YOKE_MASS_FRACTION: f64 = 1e-3;
+/// Fraction of the pendulum's inertia I2 given to the yoke (it turns with the pendulum's
+/// pitch; this much is the only inertia the twin adds to the robot's).
+pub const YOKE_INERTIA_FRACTION: f64 = 1e-4;
 
 /// Initial state of the Rapier twin.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -69,6 +74,9 @@ pub struct RapierPlant {
     sensors: SensorModel,
     start_height_m: f64,
     contact_normal: Vector,
+    momentum_correction: bool,
+    /// Pose and velocity at the start of the last step (for the momentum-form correction).
+    last_start: Option<(GimbalPose, GimbalVelocity)>,
 }
 
 fn dvec(x: f64, y: f64, z: f64) -> Vector {
@@ -122,7 +130,7 @@ impl RapierPlant {
             ColliderBuilder::ball(r)
                 .mass_properties(MassProperties::new(
                     Vector::ZERO,
-                    p.shell.mass_kg,
+                    (1.0 - YOKE_MASS_FRACTION) * p.shell.mass_kg,
                     Vector::splat(p.shell.inertia_kg_m2),
                 ))
                 .friction(surface.friction)
@@ -136,8 +144,8 @@ impl RapierPlant {
                 .translation(centre)
                 .additional_mass_properties(MassProperties::new(
                     Vector::ZERO,
-                    YOKE_MASS_KG,
-                    Vector::splat(YOKE_INERTIA_KG_M2),
+                    YOKE_MASS_FRACTION * p.shell.mass_kg,
+                    Vector::splat(YOKE_INERTIA_FRACTION * p.pendulum.inertia_kg_m2),
                 ))
                 .can_sleep(false),
         );
@@ -191,13 +199,14 @@ impl RapierPlant {
             },
             torques_nm: [0.0; 2],
             rolling_resistance: surface.rolling_resistance,
-            normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg + YOKE_MASS_KG)
-                * p.environment.gravity_m_s2,
+            normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
             shell_angle_rad: [0.0; 2],
             t_secs: 0.0,
             sensors: SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio)),
             start_height_m: ground_z + r,
             contact_normal: Vector::Z,
+            momentum_correction: true,
+            last_start: None,
         };
         // A zero-length step applies the new bodies and joints (mass properties, contacts)
         // without advancing time, so the state reads right before the first real step.
@@ -216,6 +225,13 @@ impl RapierPlant {
     /// With motor limits.
     pub fn with_limits(mut self, limits: MotorLimits) -> Self {
         self.limits = limits;
+        self
+    }
+
+    /// With or without the momentum-form correction of Rapier's step (on by default; see
+    /// [`crate::momentum_step`]). Off, this is Rapier's own velocity-form semi-implicit Euler.
+    pub fn with_momentum_correction(mut self, on: bool) -> Self {
+        self.momentum_correction = on;
         self
     }
 
@@ -251,6 +267,63 @@ impl RapierPlant {
         self.normal_force_n
     }
 
+    /// Rapier's step leaves the rigid bodies of a multibody with the velocities of the step's
+    /// start (it copies the multibody's generalised velocity into them at the beginning of the
+    /// next step): set them from the new generalised velocity and the link Jacobians (computed
+    /// at the new configuration), so everything read after a step is of the same instant.
+    fn sync_body_velocities(&mut self) {
+        let world = &mut self.world;
+        let Some(id) = world.multibody_joints.rigid_body_link(self.shell).copied() else {
+            return;
+        };
+        let Some(mb) = world.multibody_joints.get_multibody(id.multibody) else {
+            return;
+        };
+        let gv = mb.generalized_velocity();
+        for link in mb.links() {
+            let vel = mb.body_jacobian(link.link_id()) * gv;
+            if let Some(b) = world.bodies.get_mut(link.rigid_body_handle()) {
+                b.set_linvel(dvec(vel[0], vel[1], vel[2]), false);
+                b.set_angvel(dvec(vel[3], vel[4], vel[5]), false);
+            }
+        }
+    }
+
+    /// The gimbal's pose and generalised velocity (Rapier's coordinates) from the bodies.
+    fn gimbal_state(&self) -> (GimbalPose, GimbalVelocity) {
+        let bodies = &self.world.bodies;
+        let (shell, yoke, pend) = (
+            &bodies[self.shell],
+            &bodies[self.yoke],
+            &bodies[self.pendulum],
+        );
+        let pose = GimbalPose {
+            pitch_axis: *shell.rotation() * Vector::Y,
+            roll_axis: *yoke.rotation() * Vector::X,
+            arm_m: pend.center_of_mass() - shell.center_of_mass(),
+        };
+        let (ws, wy, wp) = (shell.angvel(), yoke.angvel(), pend.angvel());
+        let u = GimbalVelocity {
+            linear_m_per_sec: shell.linvel(),
+            angular_rad_per_sec: ws,
+            pitch_rad_per_sec: (wy - ws).dot(pose.pitch_axis),
+            roll_rad_per_sec: (wp - wy).dot(pose.roll_axis),
+        };
+        (pose, u)
+    }
+
+    fn gimbal_inertia(&self) -> GimbalInertia {
+        let p = &self.params;
+        GimbalInertia {
+            shell_kg: (1.0 - YOKE_MASS_FRACTION) * p.shell.mass_kg,
+            shell_kg_m2: p.shell.inertia_kg_m2,
+            yoke_kg: YOKE_MASS_FRACTION * p.shell.mass_kg,
+            yoke_kg_m2: YOKE_INERTIA_FRACTION * p.pendulum.inertia_kg_m2,
+            pendulum_kg: p.pendulum.mass_kg,
+            pendulum_kg_m2: p.pendulum.inertia_kg_m2,
+        }
+    }
+
     /// The pendulum's absolute angles and rates from its orientation and angular velocity.
     fn pendulum_angles(&self) -> ([f64; 2], [f64; 2]) {
         let b = &self.world.bodies[self.pendulum];
@@ -262,25 +335,42 @@ impl RapierPlant {
         ([alpha, beta], [w.y, w.dot(e_r)])
     }
 
+    /// Mechanical energy (zero hanging at rest on the start height), J, evaluated half a step
+    /// back, where Rapier's velocities belong: its symplectic Euler updates the velocities,
+    /// then moves the positions with the new ones, so after a step the velocities are those
+    /// of `t - dt/2`. Every body's height, and the pendulum's lever arm (which sets its
+    /// velocity), are taken at `t - dt/2` too. Read at `t` instead, the energy of a free
+    /// swing oscillates by ±1 % at dt = 1 ms; read at the half step, by about 0.001 %
+    /// (second order), so drift shows.
     fn kinetic_potential_energy(&self) -> f64 {
         let g = self.params.environment.gravity_m_s2;
+        let half_dt = 0.5 * self.world.integration_parameters.dt;
+        let bodies = &self.world.bodies;
+        let (shell, yoke, pend) = (
+            &bodies[self.shell],
+            &bodies[self.yoke],
+            &bodies[self.pendulum],
+        );
+        let v_shell = shell.linvel();
+        let centre_mid = shell.center_of_mass() - v_shell * half_dt;
+        let w_pend = pend.angvel();
+        // The pendulum turns rigidly about the pivot (the shell's centre) at ω_p.
+        let arm = pend.center_of_mass() - shell.center_of_mass();
+        let arm_mid = arm - w_pend.cross(arm) * half_dt;
+        let v_pend = v_shell + w_pend.cross(arm_mid);
         let mut e = 0.0;
-        for h in [self.shell, self.yoke, self.pendulum] {
-            let b = &self.world.bodies[h];
-            let m = b.mass();
-            let v = b.linvel();
+        for (b, v, z) in [
+            (shell, v_shell, centre_mid.z),
+            (yoke, v_shell, centre_mid.z),
+            (pend, v_pend, centre_mid.z + arm_mid.z),
+        ] {
             let w = b.angvel();
-            let iw = world_inertia_times(b, w);
-            // Rapier's symplectic Euler updates velocities, then positions with the new
-            // velocities: its velocities belong half a step before its positions. Evaluating
-            // the height at the same instant (z - v_z dt / 2) removes an O(ω dt) oscillation
-            // from the reported energy (0.4 % at 1 ms for the free swing) without hiding drift.
-            let z_mid = b.center_of_mass().z - 0.5 * v.z * self.world.integration_parameters.dt;
-            e += 0.5 * m * v.length_squared() + 0.5 * w.dot(iw) + m * g * z_mid;
+            e += 0.5 * b.mass() * v.length_squared()
+                + 0.5 * w.dot(world_inertia_times(b, w))
+                + b.mass() * g * z;
         }
-        // Zero hanging at rest on the start height.
         let p = &self.params;
-        let rest = (p.shell.mass_kg + YOKE_MASS_KG) * g * self.start_height_m
+        let rest = p.shell.mass_kg * g * self.start_height_m
             + p.pendulum.mass_kg * g * (self.start_height_m - p.pendulum.length_m);
         e - rest
     }
@@ -361,7 +451,7 @@ impl Plant for RapierPlant {
     /// the whole robot through its centre; the ground's friction then converts part of it
     /// into rolling).
     fn push(&mut self, impulse_n_s: [f64; 3]) {
-        let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg + YOKE_MASS_KG;
+        let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg;
         if let Some(id) = self
             .world
             .multibody_joints
@@ -375,6 +465,9 @@ impl Plant for RapierPlant {
             }
             mb.update_rigid_bodies(&mut self.world.bodies, false);
         }
+        self.sync_body_velocities();
+        // The push is an impulse at this configuration: restart the momentum bookkeeping.
+        self.last_start = None;
     }
 
     fn apply(&mut self, torques: MotorTorques) {
@@ -393,22 +486,45 @@ impl Plant for RapierPlant {
             let mag = self.rolling_resistance * self.normal_force_n * self.params.shell.radius_m;
             resistance = -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
         }
+        // The momentum-form correction as a generalised force over this step.
+        let (pose, u) = self.gimbal_state();
+        let mut g = Generalised::default();
+        if self.momentum_correction
+            && let Some((prev_pose, prev_u)) = &self.last_start
+        {
+            g = correction_impulse(
+                &self.gimbal_inertia(),
+                prev_pose,
+                &pose,
+                &u,
+                prev_u,
+                dt_secs,
+            ) * (1.0 / dt_secs);
+        }
+        self.last_start = Some((pose, u));
+        let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         {
             let b = &mut self.world.bodies[self.shell];
             b.reset_torques(false);
-            b.add_torque(axle * pitch + roll_axis * roll + resistance, false);
+            b.reset_forces(false);
+            b.add_torque(
+                axle * pitch + roll_axis * roll + resistance + g.angular - a_p * g.pitch,
+                false,
+            );
+            b.add_force(g.linear, false);
         }
         {
             let b = &mut self.world.bodies[self.yoke];
             b.reset_torques(false);
-            b.add_torque(-axle * pitch, false);
+            b.add_torque(-axle * pitch + a_p * g.pitch - a_r * g.roll, false);
         }
         {
             let b = &mut self.world.bodies[self.pendulum];
             b.reset_torques(false);
-            b.add_torque(-roll_axis * roll, false);
+            b.add_torque(-roll_axis * roll + a_r * g.roll, false);
         }
         self.world.step();
+        self.sync_body_velocities();
         self.t_secs += dt_secs;
         let w = self.world.bodies[self.shell].angvel();
         self.shell_angle_rad[0] += w.y * dt_secs;

@@ -1,0 +1,206 @@
+//! A variational (momentum-form) correction for Rapier's multibody step.
+//!
+//! Rapier integrates a multibody by semi-implicit Euler in velocity form,
+//! `M(q_n) (u_{n+1} - u_n) = dt (Q - C(q_n, u_n) u_n)`, then moves the positions with
+//! `u_{n+1}`. With a configuration-dependent mass matrix that scheme is not symplectic: a free
+//! swing of the XK-I loses 0.28 % of its energy in 5 s at dt = 1 ms, exactly as the same
+//! scheme does on the planar model (`tests/rapier_twin.rs` checks both). Symplectic Euler in
+//! momentum form conserves it:
+//!
+//! ```text
+//! M(q_n) u_{n+1} = M(q_{n-1}) u_n + dt (Q + Γ(q_n, u_{n+1})),   Γ = Ṁ u - C u
+//! ```
+//!
+//! (`M(q_{n-1}) u_n` is the momentum the last step ended with). The two differ by the
+//! generalised impulse
+//!
+//! ```text
+//! ΔP = [M(q_{n-1}) - M(q_n)] u_n + dt Ṁ(q_n, u_n) u_n + dt [Γ(q_n, u_{n+1}) - Γ(q_n, u_n)],
+//! ```
+//!
+//! of order dt², which [`correction_impulse`] computes from the gimbal's kinematics and the
+//! twin applies as body torques and forces during the step, so the contact solve sees it.
+//! `dt Ṁ u` is a central difference along `u_n`; the last term is estimated with the step
+//! before (`Γ(q_n, u_n) - Γ(q_n, u_{n-1})`), which leaves an O(dt³) error per step.
+//!
+//! Coordinates are Rapier's: the shell's linear and angular velocity in the world frame
+//! (the free root), then the pitch and roll joint rates.
+
+use rapier3d_f64::math::{Rotation, Vector};
+
+/// Masses and inertias of the three bodies (all inertias isotropic).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GimbalInertia {
+    /// Shell mass, kg.
+    pub shell_kg: f64,
+    /// Shell inertia, kg m².
+    pub shell_kg_m2: f64,
+    /// Yoke mass (at the shell's centre), kg.
+    pub yoke_kg: f64,
+    /// Yoke inertia, kg m².
+    pub yoke_kg_m2: f64,
+    /// Pendulum mass, kg.
+    pub pendulum_kg: f64,
+    /// Pendulum inertia about its centre of mass, kg m².
+    pub pendulum_kg_m2: f64,
+}
+
+/// The configuration, as far as the kinetic energy depends on it (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GimbalPose {
+    /// The pitch axis (the shell's axle).
+    pub pitch_axis: Vector,
+    /// The roll axis (the yoke's x).
+    pub roll_axis: Vector,
+    /// From the pivot (the shell's centre) to the pendulum's centre of mass, m.
+    pub arm_m: Vector,
+}
+
+/// Generalised velocity in Rapier's coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GimbalVelocity {
+    /// The shell's centre velocity, m/s.
+    pub linear_m_per_sec: Vector,
+    /// The shell's angular velocity, rad/s.
+    pub angular_rad_per_sec: Vector,
+    /// Pitch joint rate (yoke relative to shell), rad/s.
+    pub pitch_rad_per_sec: f64,
+    /// Roll joint rate (pendulum relative to yoke), rad/s.
+    pub roll_rad_per_sec: f64,
+}
+
+/// A generalised force or impulse in the same coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Generalised {
+    /// On the root's translation.
+    pub linear: Vector,
+    /// On the root's rotation.
+    pub angular: Vector,
+    /// On the pitch joint.
+    pub pitch: f64,
+    /// On the roll joint.
+    pub roll: f64,
+}
+
+impl std::ops::Add for Generalised {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            linear: self.linear + o.linear,
+            angular: self.angular + o.angular,
+            pitch: self.pitch + o.pitch,
+            roll: self.roll + o.roll,
+        }
+    }
+}
+
+impl std::ops::Sub for Generalised {
+    type Output = Self;
+    fn sub(self, o: Self) -> Self {
+        self + o * -1.0
+    }
+}
+
+impl std::ops::Mul<f64> for Generalised {
+    type Output = Self;
+    fn mul(self, k: f64) -> Self {
+        Self {
+            linear: self.linear * k,
+            angular: self.angular * k,
+            pitch: self.pitch * k,
+            roll: self.roll * k,
+        }
+    }
+}
+
+/// The bodies' angular velocities (yoke, pendulum) and the pendulum's centre velocity.
+fn twists(pose: &GimbalPose, u: &GimbalVelocity) -> (Vector, Vector, Vector) {
+    let w_yoke = u.angular_rad_per_sec + pose.pitch_axis * u.pitch_rad_per_sec;
+    let w_pend = w_yoke + pose.roll_axis * u.roll_rad_per_sec;
+    let v_pend = u.linear_m_per_sec + w_pend.cross(pose.arm_m);
+    (w_yoke, w_pend, v_pend)
+}
+
+/// Kinetic energy, J.
+pub fn kinetic_energy(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) -> f64 {
+    let (w_yoke, w_pend, v_pend) = twists(pose, u);
+    0.5 * ((m.shell_kg + m.yoke_kg) * u.linear_m_per_sec.length_squared()
+        + m.pendulum_kg * v_pend.length_squared()
+        + m.shell_kg_m2 * u.angular_rad_per_sec.length_squared()
+        + m.yoke_kg_m2 * w_yoke.length_squared()
+        + m.pendulum_kg_m2 * w_pend.length_squared())
+}
+
+/// Generalised momentum `M(q) u = ∂T/∂u`.
+pub fn momentum(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) -> Generalised {
+    let (w_yoke, w_pend, v_pend) = twists(pose, u);
+    let p_pend = v_pend * m.pendulum_kg;
+    let l_pend = w_pend * m.pendulum_kg_m2 + pose.arm_m.cross(p_pend);
+    let l_yoke = w_yoke * m.yoke_kg_m2;
+    Generalised {
+        linear: u.linear_m_per_sec * (m.shell_kg + m.yoke_kg) + p_pend,
+        angular: u.angular_rad_per_sec * m.shell_kg_m2 + l_yoke + l_pend,
+        pitch: pose.pitch_axis.dot(l_yoke + l_pend),
+        roll: pose.roll_axis.dot(l_pend),
+    }
+}
+
+/// `Γ = d/dt(M u) - M u̇ - (Q - C u) = Σ_i J̇_iᵀ W_i J_i u`: what the momentum gains from the
+/// configuration's motion at fixed velocity (`∂T/∂q` for true coordinates; the root's
+/// world-frame velocities are not, so the root components are not zero).
+pub fn configuration_force(
+    m: &GimbalInertia,
+    pose: &GimbalPose,
+    u: &GimbalVelocity,
+) -> Generalised {
+    let (w_yoke, w_pend, v_pend) = twists(pose, u);
+    let (a_p, a_r, r) = (pose.pitch_axis, pose.roll_axis, pose.arm_m);
+    let w = u.angular_rad_per_sec;
+    // The pitch axis is fixed in the shell, the roll axis in the yoke, the arm in the pendulum.
+    let da_p = w.cross(a_p);
+    let da_r = w_yoke.cross(a_r);
+    let dr = w_pend.cross(r);
+    let p_pend = v_pend * m.pendulum_kg;
+    let l_pend = w_pend * m.pendulum_kg_m2;
+    let l_yoke = w_yoke * m.yoke_kg_m2;
+    Generalised {
+        linear: Vector::ZERO,
+        angular: dr.cross(p_pend),
+        pitch: da_p.dot(l_yoke + l_pend) + (da_p.cross(r) + a_p.cross(dr)).dot(p_pend),
+        roll: da_r.dot(l_pend) + (da_r.cross(r) + a_r.cross(dr)).dot(p_pend),
+    }
+}
+
+/// The pose moved by `u` for time `dt` (negative: back), as Rapier moves it: the whole robot
+/// turns at the root's angular velocity, then the pitch and roll joints turn.
+pub fn advance(pose: &GimbalPose, u: &GimbalVelocity, dt: f64) -> GimbalPose {
+    let root = Rotation::from_scaled_axis(u.angular_rad_per_sec * dt);
+    let a_p = root * pose.pitch_axis;
+    let pitch = Rotation::from_axis_angle(a_p, u.pitch_rad_per_sec * dt);
+    let a_r = pitch * (root * pose.roll_axis);
+    let roll = Rotation::from_axis_angle(a_r, u.roll_rad_per_sec * dt);
+    GimbalPose {
+        pitch_axis: a_p,
+        roll_axis: a_r,
+        arm_m: roll * (pitch * (root * pose.arm_m)),
+    }
+}
+
+/// The generalised impulse ΔP (module docs) that turns Rapier's velocity-form step from
+/// `(pose, u)` into the momentum-form step: `previous` is the pose the last step started from,
+/// `u_before` the velocity it started with.
+pub fn correction_impulse(
+    m: &GimbalInertia,
+    previous: &GimbalPose,
+    pose: &GimbalPose,
+    u: &GimbalVelocity,
+    u_before: &GimbalVelocity,
+    dt: f64,
+) -> Generalised {
+    let carried = momentum(m, previous, u) - momentum(m, pose, u);
+    let m_dot_u =
+        (momentum(m, &advance(pose, u, dt), u) - momentum(m, &advance(pose, u, -dt), u)) * 0.5;
+    let gamma_change =
+        (configuration_force(m, pose, u) - configuration_force(m, pose, u_before)) * dt;
+    carried + m_dot_u + gamma_change
+}
