@@ -8,6 +8,7 @@ mod energy;
 mod equilibrium;
 mod linearization;
 mod mass_matrix;
+mod momentum_step;
 mod mrac_lyapunov;
 mod pso_fuzzy;
 mod rapier_twin;

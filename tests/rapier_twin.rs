@@ -2,11 +2,10 @@
 //! - flat ground, C_rr = 0, from rest, 0.05 N m for 3 s and 0.2 N m for 1 s then 0 for 2 s:
 //!   distance within 0.1 % and shell rate within 0.5 % of the planar model at 3 s;
 //! - no slip on flat ground: |v - ω × r_contact| < 1e-3 m/s throughout;
-//! - free swing: the mean energy over the last second of a 5 s swing is within 0.1 % of the
-//!   first second's at dt = 0.25 ms (0.5 % at 1 ms: Rapier's multibody integration is first
-//!   order, and the change shrinks with dt). Window means, because the energy read off a
-//!   symplectic-Euler state oscillates by O(ω dt) about its mean. With C_rr > 0 the
-//!   windowed energy only decreases;
+//! - free swing (in the plane and with roll), dt = 1 ms: the energy stays within 0.1 % of
+//!   its start for 5 s. Uncorrected, Rapier's step loses energy exactly as velocity-form
+//!   semi-implicit Euler does on the planar model (first order in dt); the momentum-form
+//!   correction removes that. With C_rr > 0 the energy only decreases;
 //! - an all-zero heightfield gives the flat-ground trajectory to 1e-6 m over 3 s;
 //! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it.
 
@@ -106,9 +105,27 @@ fn torque_pulse_agrees_with_planar_model() {
     );
 }
 
-/// Energies of a free swing from α = 0.3 rad, sampled every step for `secs`.
-fn swing_energies(dt: f64, c_rr: f64, secs: f64) -> Vec<f64> {
-    let mut a = rapier(&flat(), 0.3, dt).with_rolling_resistance(c_rr);
+/// Energies of a free swing from (α, β) = `pendulum_rad`, sampled every step for `secs`.
+fn swing_energies(
+    pendulum_rad: [f64; 2],
+    dt: f64,
+    c_rr: f64,
+    secs: f64,
+    corrected: bool,
+) -> Vec<f64> {
+    let p = RobotParams::xk1();
+    let mut a = RapierPlant::new(
+        &p,
+        &flat(),
+        RapierInit {
+            pendulum_rad,
+            ..Default::default()
+        },
+        dt,
+    )
+    .with_limits(MotorLimits::NONE)
+    .with_rolling_resistance(c_rr)
+    .with_momentum_correction(corrected);
     let n = (secs / dt).round() as usize;
     (0..n)
         .map(|_| {
@@ -124,37 +141,115 @@ fn window_means(e: &[f64], per_window: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Relative change of the mean energy from the first to the last second of a 5 s swing.
-fn windowed_drift(dt: f64) -> f64 {
-    let e = swing_energies(dt, 0.0, 5.0);
-    let means = window_means(&e, (1.0 / dt).round() as usize);
-    (means[4] - means[0]).abs() / means[0]
+/// Largest relative deviation of the energy from its first value.
+fn largest_change(e: &[f64]) -> f64 {
+    e.iter()
+        .map(|x| (x - e[0]).abs() / e[0])
+        .fold(0.0, f64::max)
 }
 
 #[test]
 fn free_swing_conserves_energy() {
-    let coarse = windowed_drift(1e-3);
-    let fine = windowed_drift(2.5e-4);
+    // In the plane and out of it (the roll swing turns the shell about z and tilts the axle).
+    for pendulum_rad in [[0.3, 0.0], [0.3, 0.3]] {
+        let e = swing_energies(pendulum_rad, 1e-3, 0.0, 5.0, true);
+        let change = largest_change(&e);
+        assert!(
+            change < 1e-3,
+            "free swing from {pendulum_rad:?}: energy changed by up to {:.4} % in 5 s",
+            change * 100.0
+        );
+    }
+}
+
+/// The planar model's free swing stepped by semi-implicit Euler, in velocity form
+/// (`M(q_n) (u_{n+1} - u_n) = -dt h(q_n, u_n)`) or momentum form
+/// (`p_{n+1} = p_n - dt ∂H/∂q(q_n, p_{n+1})`), then `q += dt u_{n+1}`; the relative energy
+/// energy every step, read at the half step `q - dt u / 2`. Written out here from the
+/// Lagrangian in `twin/src/models/planar.rs`, independently of the twin's code.
+fn planar_euler_energies(momentum_form: bool, alpha0: f64, dt: f64, secs: f64) -> Vec<f64> {
+    let p = RobotParams::xk1();
+    let (m1, m2) = (p.shell.mass_kg, p.pendulum.mass_kg);
+    let (r, l, g) = (
+        p.shell.radius_m,
+        p.pendulum.length_m,
+        p.environment.gravity_m_s2,
+    );
+    let a = (m1 + m2) * r * r + p.shell.inertia_kg_m2;
+    let b = m2 * r * l;
+    let c = m2 * l * l + p.pendulum.inertia_kg_m2;
+    let k = m2 * g * l;
+    let mass = |al: f64| nalgebra::Matrix2::new(a, -b * al.cos(), -b * al.cos(), c);
+    let energy =
+        |al: f64, u: nalgebra::Vector2<f64>| 0.5 * u.dot(&(mass(al) * u)) + k * (1.0 - al.cos());
+    let (mut al, mut u) = (alpha0, nalgebra::Vector2::zeros());
+    let mut mom = nalgebra::Vector2::zeros();
+    let n = (secs / dt).round() as usize;
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let m = mass(al);
+        let inv = m.try_inverse().expect("positive definite");
+        if momentum_form {
+            // Fixed point on p_{n+1}: ∂H/∂α = -½ uᵀ ∂M/∂α u + k sin α, u = M⁻¹ p_{n+1}.
+            let mut next = mom;
+            for _ in 0..30 {
+                let un = inv * next;
+                let dh = -b * al.sin() * un[0] * un[1] + k * al.sin();
+                next = mom - nalgebra::Vector2::new(0.0, dt * dh);
+            }
+            mom = next;
+            u = inv * mom;
+        } else {
+            let h = nalgebra::Vector2::new(b * al.sin() * u[1] * u[1], k * al.sin());
+            u -= inv * h * dt;
+        }
+        al += dt * u[1];
+        out.push(energy(al - 0.5 * dt * u[1], u));
+    }
+    out
+}
+
+/// Relative change of the mean energy from the first to the last second.
+fn windowed_drift(e: &[f64], dt: f64) -> f64 {
+    let means = window_means(e, (1.0 / dt).round() as usize);
+    (means[means.len() - 1] - means[0]) / means[0]
+}
+
+#[test]
+fn rapiers_own_step_is_velocity_form_euler_and_the_correction_removes_its_drift() {
+    // Uncorrected, Rapier loses energy at first order in dt, as fast as velocity-form
+    // semi-implicit Euler does on the exact planar model; the momentum form, which the twin's
+    // correction reproduces, does not drift.
+    let rapier_drift =
+        |dt: f64| windowed_drift(&swing_energies([0.3, 0.0], dt, 0.0, 5.0, false), dt);
+    let (raw, raw_fine) = (rapier_drift(1e-3), rapier_drift(2.5e-4));
+    let velocity_form = windowed_drift(&planar_euler_energies(false, 0.3, 1e-3, 5.0), 1e-3);
+    let momentum_form = windowed_drift(&planar_euler_energies(true, 0.3, 1e-3, 5.0), 1e-3);
     assert!(
-        fine < 1e-3,
-        "windowed energy change over 5 s at dt = 0.25 ms: {:.4} %",
-        fine * 100.0
+        velocity_form < -1e-3 && (raw / velocity_form - 1.0).abs() < 0.05,
+        "Rapier's drift {:.4} % vs velocity-form Euler's {:.4} %",
+        raw * 100.0,
+        velocity_form * 100.0
     );
     assert!(
-        coarse < 5e-3,
-        "windowed energy change over 5 s at dt = 1 ms: {:.4} %",
-        coarse * 100.0
+        (raw_fine / raw - 0.25).abs() < 0.05,
+        "first order: {raw_fine:e} at dt/4 vs {raw:e}"
     );
     assert!(
-        fine < 0.5 * coarse,
-        "first-order convergence: {fine:e} at dt/4 vs {coarse:e}"
+        momentum_form.abs() < 2e-5,
+        "momentum-form Euler conserves: {momentum_form:e}"
+    );
+    let corrected = windowed_drift(&swing_energies([0.3, 0.0], 1e-3, 0.0, 5.0, true), 1e-3);
+    assert!(
+        corrected.abs() < 0.02 * raw.abs(),
+        "the correction removes the drift: {corrected:e} vs {raw:e}"
     );
 }
 
 #[test]
 fn rolling_resistance_only_removes_energy() {
     let dt = 1e-3;
-    let e = swing_energies(dt, 0.05, 4.0);
+    let e = swing_energies([0.3, 0.0], dt, 0.05, 4.0, true);
     let means = window_means(&e, 250);
     for w in means.windows(2) {
         assert!(w[1] < w[0], "windowed energy rose: {} -> {}", w[0], w[1]);

@@ -204,3 +204,82 @@ pub fn correction_impulse(
         (configuration_force(m, pose, u) - configuration_force(m, pose, u_before)) * dt;
     carried + m_dot_u + gamma_change
 }
+
+impl GimbalVelocity {
+    fn to_array(self) -> [f64; 8] {
+        let (v, w) = (self.linear_m_per_sec, self.angular_rad_per_sec);
+        [
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z,
+            self.pitch_rad_per_sec,
+            self.roll_rad_per_sec,
+        ]
+    }
+
+    fn from_array(x: &[f64; 8]) -> Self {
+        Self {
+            linear_m_per_sec: Vector::new(x[0], x[1], x[2]),
+            angular_rad_per_sec: Vector::new(x[3], x[4], x[5]),
+            pitch_rad_per_sec: x[6],
+            roll_rad_per_sec: x[7],
+        }
+    }
+}
+
+impl Generalised {
+    fn to_array(self) -> [f64; 8] {
+        let (v, w) = (self.linear, self.angular);
+        [v.x, v.y, v.z, w.x, w.y, w.z, self.pitch, self.roll]
+    }
+}
+
+/// The Coriolis and centripetal force `C(q, u) u = Ṁ u - Γ` (`Ṁ u` by a central difference
+/// over ±h along u), the quadratic velocity term of Rapier's multibody equations.
+pub fn coriolis(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity, h: f64) -> Generalised {
+    (momentum(m, &advance(pose, u, h), u) - momentum(m, &advance(pose, u, -h), u)) * (0.5 / h)
+        - configuration_force(m, pose, u)
+}
+
+/// The mass matrix `M(q)`, column k the momentum of the k-th unit velocity.
+pub fn mass_matrix(m: &GimbalInertia, pose: &GimbalPose) -> nalgebra::SMatrix<f64, 8, 8> {
+    let mut out = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+    for k in 0..8 {
+        let mut e = [0.0; 8];
+        e[k] = 1.0;
+        let column = momentum(m, pose, &GimbalVelocity::from_array(&e)).to_array();
+        out.set_column(k, &nalgebra::SVector::<f64, 8>::from(column));
+    }
+    out
+}
+
+/// Rapier takes the Coriolis term linearly implicit: it solves `(M + dt K) a = F - C u` for
+/// the unconstrained acceleration, `K = ∂(C u)/∂u`, which is `C u` evaluated at `u + dt a`
+/// rather than at `u`: an O(dt) change of the force, which matters once motors accelerate the
+/// joints. This returns `dt K a` (with `a = M⁻¹ (F - C u)`, F the `applied` generalised force
+/// without contacts), to be added to F so the step's Coriolis term is the explicit `C(u) u`
+/// the momentum-form correction assumes. `C` is quadratic in u, so
+/// `K w = C(u + w) - C(u) - C(w)` exactly.
+pub fn implicit_coriolis_compensation(
+    m: &GimbalInertia,
+    pose: &GimbalPose,
+    u: &GimbalVelocity,
+    applied: &Generalised,
+    dt: f64,
+) -> Generalised {
+    let cu = coriolis(m, pose, u, dt);
+    let rhs = nalgebra::SVector::<f64, 8>::from((*applied - cu).to_array());
+    let Some(chol) = mass_matrix(m, pose).cholesky() else {
+        return Generalised::default();
+    };
+    let w = chol.solve(&rhs) * dt;
+    let w_arr: [f64; 8] = w.into();
+    let u_arr = u.to_array();
+    let u_plus_w = GimbalVelocity::from_array(&std::array::from_fn(|i| u_arr[i] + w_arr[i]));
+    coriolis(m, pose, &u_plus_w, dt)
+        - cu
+        - coriolis(m, pose, &GimbalVelocity::from_array(&w_arr), dt)
+}

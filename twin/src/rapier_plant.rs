@@ -23,6 +23,7 @@
 
 use crate::momentum_step::{
     Generalised, GimbalInertia, GimbalPose, GimbalVelocity, correction_impulse,
+    implicit_coriolis_compensation,
 };
 use crate::plant::{
     Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
@@ -503,6 +504,21 @@ impl Plant for RapierPlant {
         }
         self.last_start = Some((pose, u));
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
+        if self.momentum_correction {
+            // Everything but the contacts, as generalised forces: weights, the motors (each
+            // pair acts on its joint alone), rolling resistance and the correction.
+            let mi = self.gimbal_inertia();
+            let gravity = dvec(0.0, 0.0, -self.params.environment.gravity_m_s2);
+            let pendulum_weight = gravity * mi.pendulum_kg;
+            let weight_moment = pose.arm_m.cross(pendulum_weight);
+            let applied = Generalised {
+                linear: gravity * (mi.shell_kg + mi.yoke_kg) + pendulum_weight,
+                angular: weight_moment + resistance,
+                pitch: a_p.dot(weight_moment) - pitch,
+                roll: a_r.dot(weight_moment) - roll,
+            } + g;
+            g = g + implicit_coriolis_compensation(&mi, &pose, &u, &applied, dt_secs);
+        }
         {
             let b = &mut self.world.bodies[self.shell];
             b.reset_torques(false);
