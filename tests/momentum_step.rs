@@ -2,7 +2,8 @@
 //! independent computations on random poses and velocities:
 //! - the generalised momentum is the gradient of the kinetic energy in the velocities;
 //! - `Ṁ u - Γ` (finite differences of the momentum along the motion, minus Γ) is the
-//!   Coriolis and centripetal force `Σ J_iᵀ W_i J̇_i u` built from the bodies' accelerations;
+//!   Coriolis and centripetal force `Σ J_iᵀ W_i J̇_i u` built from the bodies' accelerations,
+//!   and the closed-form `Ṁ u` equals the finite difference;
 //! - the correction impulse is of second order in dt.
 
 use rand::Rng;
@@ -10,7 +11,7 @@ use rapier3d_f64::math::{Rotation, Vector};
 use sphere_twin_tests::rng;
 use twin::momentum_step::{
     Generalised, GimbalInertia, GimbalPose, GimbalVelocity, advance, configuration_force,
-    correction_impulse, kinetic_energy, momentum,
+    correction_impulse, kinetic_energy, momentum, momentum_rate,
 };
 
 const INERTIA: GimbalInertia = GimbalInertia {
@@ -146,6 +147,13 @@ fn m_dot_u_minus_gamma_is_the_coriolis_force() {
         assert!(
             close(&c, &expected, 1e-6),
             "Ṁu - Γ {c:?} vs Σ Jᵀ W J̇ u {expected:?}"
+        );
+        // The closed-form Ṁu the twin steps with, against the finite difference.
+        let analytic = as_array(&momentum_rate(&INERTIA, &pose, &u));
+        assert!(
+            close(&analytic, &as_array(&m_dot_u), 1e-6),
+            "Ṁu {analytic:?} vs finite difference {:?}",
+            as_array(&m_dot_u)
         );
     }
 }

@@ -20,8 +20,9 @@
 //!
 //! of order dt², which [`correction_impulse`] computes from the gimbal's kinematics and the
 //! twin applies as body torques and forces during the step, so the contact solve sees it.
-//! `dt Ṁ u` is a central difference along `u_n`; the last term is estimated with the step
-//! before (`Γ(q_n, u_n) - Γ(q_n, u_{n-1})`), which leaves an O(dt³) error per step.
+//! The last term is estimated with the step before (`Γ(q_n, u_n) - Γ(q_n, u_{n-1})`), which
+//! leaves an O(dt³) error per step. [`implicit_coriolis_compensation`] removes the other
+//! difference from the scheme above: Rapier takes its Coriolis term linearly implicit.
 //!
 //! Coordinates are Rapier's: the shell's linear and angular velocity in the world frame
 //! (the free root), then the pitch and roll joint rates.
@@ -145,6 +146,32 @@ pub fn momentum(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) -> Gen
     }
 }
 
+/// `Ṁ(q, u) u`: how the momentum of the fixed velocity `u` changes as the configuration moves
+/// with `u` (the pitch axis is carried by the shell, the roll axis by the yoke, the arm by the
+/// pendulum).
+pub fn momentum_rate(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) -> Generalised {
+    let (w_yoke, w_pend, v_pend) = twists(pose, u);
+    let (a_p, a_r, r) = (pose.pitch_axis, pose.roll_axis, pose.arm_m);
+    let da_p = u.angular_rad_per_sec.cross(a_p);
+    let da_r = w_yoke.cross(a_r);
+    let dr = w_pend.cross(r);
+    let dw_yoke = da_p * u.pitch_rad_per_sec;
+    let dw_pend = dw_yoke + da_r * u.roll_rad_per_sec;
+    let dv_pend = dw_pend.cross(r) + w_pend.cross(dr);
+    let p_pend = v_pend * m.pendulum_kg;
+    let dp_pend = dv_pend * m.pendulum_kg;
+    let l_yoke = w_yoke * m.yoke_kg_m2;
+    let l_pend = w_pend * m.pendulum_kg_m2 + r.cross(p_pend);
+    let dl_yoke = dw_yoke * m.yoke_kg_m2;
+    let dl_pend = dw_pend * m.pendulum_kg_m2 + dr.cross(p_pend) + r.cross(dp_pend);
+    Generalised {
+        linear: dp_pend,
+        angular: dl_yoke + dl_pend,
+        pitch: da_p.dot(l_yoke + l_pend) + a_p.dot(dl_yoke + dl_pend),
+        roll: da_r.dot(l_pend) + a_r.dot(dl_pend),
+    }
+}
+
 /// `Γ = d/dt(M u) - M u̇ - (Q - C u) = Σ_i J̇_iᵀ W_i J_i u`: what the momentum gains from the
 /// configuration's motion at fixed velocity (`∂T/∂q` for true coordinates; the root's
 /// world-frame velocities are not, so the root components are not zero).
@@ -237,11 +264,10 @@ impl Generalised {
     }
 }
 
-/// The Coriolis and centripetal force `C(q, u) u = Ṁ u - Γ` (`Ṁ u` by a central difference
-/// over ±h along u), the quadratic velocity term of Rapier's multibody equations.
-pub fn coriolis(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity, h: f64) -> Generalised {
-    (momentum(m, &advance(pose, u, h), u) - momentum(m, &advance(pose, u, -h), u)) * (0.5 / h)
-        - configuration_force(m, pose, u)
+/// The Coriolis and centripetal force `C(q, u) u = Ṁ u - Γ`, the quadratic velocity term of
+/// Rapier's multibody equations.
+pub fn coriolis(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) -> Generalised {
+    momentum_rate(m, pose, u) - configuration_force(m, pose, u)
 }
 
 /// The mass matrix `M(q)`, column k the momentum of the k-th unit velocity.
@@ -262,7 +288,7 @@ pub fn mass_matrix(m: &GimbalInertia, pose: &GimbalPose) -> nalgebra::SMatrix<f6
 /// joints. This returns `dt K a` (with `a = M⁻¹ (F - C u)`, F the `applied` generalised force
 /// without contacts), to be added to F so the step's Coriolis term is the explicit `C(u) u`
 /// the momentum-form correction assumes. `C` is quadratic in u, so
-/// `K w = C(u + w) - C(u) - C(w)` exactly.
+/// `K w = C(u + w) - C(u) - C(w)`; `C(w)` is O(dt²) and left out.
 pub fn implicit_coriolis_compensation(
     m: &GimbalInertia,
     pose: &GimbalPose,
@@ -270,7 +296,7 @@ pub fn implicit_coriolis_compensation(
     applied: &Generalised,
     dt: f64,
 ) -> Generalised {
-    let cu = coriolis(m, pose, u, dt);
+    let cu = coriolis(m, pose, u);
     let rhs = nalgebra::SVector::<f64, 8>::from((*applied - cu).to_array());
     let Some(chol) = mass_matrix(m, pose).cholesky() else {
         return Generalised::default();
@@ -279,7 +305,5 @@ pub fn implicit_coriolis_compensation(
     let w_arr: [f64; 8] = w.into();
     let u_arr = u.to_array();
     let u_plus_w = GimbalVelocity::from_array(&std::array::from_fn(|i| u_arr[i] + w_arr[i]));
-    coriolis(m, pose, &u_plus_w, dt)
-        - cu
-        - coriolis(m, pose, &GimbalVelocity::from_array(&w_arr), dt)
+    coriolis(m, pose, &u_plus_w) - cu
 }

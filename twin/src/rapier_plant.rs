@@ -7,15 +7,23 @@
 //!   about the axle; yoke/pendulum about the roll axis), limited by the motor's torque and
 //!   speed limits.
 //! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
-//!   collider's own inertia would be a solid sphere's).
+//!   collider's own inertia would be a solid sphere's); the yoke's small mass is taken out of
+//!   the shell's, so the total mass and the centre of mass are the robot's.
 //! - Rolling resistance (Rapier has none): a torque `-C_rr N r ω̂` on the shell, `N` the
 //!   normal contact impulse of the previous step over dt, `ω̂ = ω / max(|ω|, ε)`; it only
 //!   ever removes energy.
 //! - Integration (measured choices, see the constants): one Rapier solver iteration per
 //!   step (its iterations are substeps that reuse a stale contact point and inject energy on
-//!   a rolling ball), a stiff contact ([`CONTACT_FREQUENCY_HZ`]), small allowed penetration,
-//!   sleeping off, dt as given (1 ms by default). Rapier's multibody integration is first
-//!   order: a 5 s free swing gains about 0.4 % energy at dt = 1 ms, 0.1 % at 0.25 ms.
+//!   a rolling ball: +10 % in a 5 s free swing at 2), a stiff contact
+//!   ([`CONTACT_FREQUENCY_HZ`]), small allowed penetration, sleeping off, dt as given (1 ms
+//!   by default).
+//! - Rapier's multibody step is velocity-form semi-implicit Euler: a 5 s free swing loses
+//!   0.28 % of its energy at 1 ms. [`crate::momentum_step`] turns it into the momentum form
+//!   with a generalised force each step (and cancels Rapier's linearly implicit Coriolis
+//!   term), which keeps the swing's energy to 0.001 %.
+//! - Rapier leaves a multibody's rigid bodies with the velocities of the step's start; the
+//!   plant sets them from the new generalised velocity after each step, so every reading is
+//!   of one instant. The energy is read half a step back, where the velocities belong.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z. The shell-terrain contact itself comes from [`crate::terrain_contact`]
 //!   (exact for a sphere, one manifold per contact), with contact recycling off, so an
