@@ -107,22 +107,27 @@ pub fn run_with(
         }
         r.shell_rate_rad_per_sec = reference.rate_rad_per_sec(t);
         let m = plant.measure();
-        let (command, signals, saturated) = match &mut driver {
-            Driver::Feedback(c) => {
-                let u = c.update(t, dt_secs, &m, &r);
-                let names = &trace.signal_names;
-                let mut values = vec![f64::NAN; names.len()];
-                for (n, v) in c.signals() {
-                    if let Some(k) = names.iter().position(|x| *x == n) {
-                        values[k] = v;
-                    }
-                }
-                (u, values, c.saturated())
-            }
-            Driver::OpenLoop(f) => (f(t), Vec::new(), false),
+        let command = match &mut driver {
+            Driver::Feedback(c) => c.update(t, dt_secs, &m, &r),
+            Driver::OpenLoop(f) => f(t),
         };
         plant.apply(command);
         if i % every == 0 || i == steps {
+            // The controller's internal signals, only for recorded steps (they are named
+            // strings).
+            let (signals, saturated) = match &driver {
+                Driver::Feedback(c) => {
+                    let names = &trace.signal_names;
+                    let mut values = vec![f64::NAN; names.len()];
+                    for (n, v) in c.signals() {
+                        if let Some(k) = names.iter().position(|x| *x == n) {
+                            values[k] = v;
+                        }
+                    }
+                    (values, c.saturated())
+                }
+                Driver::OpenLoop(_) => (Vec::new(), false),
+            };
             let mut state = plant.true_state();
             // The loop's clock (i dt) rather than the plant's accumulated sum of steps.
             state.t_secs = t;
