@@ -5,7 +5,7 @@
 //! - free swing (in the plane and with roll), dt = 1 ms: the energy stays within 0.1 % of
 //!   its start for 5 s. Uncorrected, Rapier's step loses energy exactly as velocity-form
 //!   semi-implicit Euler does on the planar model (first order in dt); the momentum-form
-//!   correction removes that. With C_rr > 0 the energy only decreases;
+//!   correction removes that. With C_rr > 0 the energy decreases at every step;
 //! - an all-zero heightfield gives the flat-ground trajectory to 1e-6 m over 3 s;
 //! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it.
 
@@ -249,15 +249,24 @@ fn rapiers_own_step_is_velocity_form_euler_and_the_correction_removes_its_drift(
 #[test]
 fn rolling_resistance_only_removes_energy() {
     let dt = 1e-3;
-    let e = swing_energies([0.3, 0.0], dt, 0.05, 4.0, true);
-    let means = window_means(&e, 250);
-    for w in means.windows(2) {
-        assert!(w[1] < w[0], "windowed energy rose: {} -> {}", w[0], w[1]);
+    for c_rr in [0.005, 0.05] {
+        let e = swing_energies([0.3, 0.0], dt, c_rr, 4.0, true);
+        // Every step, not just on average.
+        if let Some((i, w)) = e.windows(2).enumerate().find(|(_, w)| w[1] >= w[0]) {
+            panic!(
+                "C_rr = {c_rr}: energy rose at step {i}: {} -> {}",
+                w[0], w[1]
+            );
+        }
+        if c_rr == 0.05 {
+            assert!(
+                e[e.len() - 1] < 0.5 * e[0],
+                "C_rr must dissipate: {} -> {}",
+                e[0],
+                e[e.len() - 1]
+            );
+        }
     }
-    assert!(
-        means[means.len() - 1] < 0.5 * means[0],
-        "C_rr must dissipate: {means:?}"
-    );
 }
 
 #[test]
