@@ -211,9 +211,14 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
         }
         let last = |t: &Trace| t.records.last().map(|r| r.state).unwrap_or_default();
         let (lr, lp) = (last(reference), last(&traces[1]));
+        let slip = reference
+            .records
+            .iter()
+            .map(|r| r.state.slip_m_per_sec)
+            .fold(0.0, f64::max);
         let _ = writeln!(
             md,
-            "\nAt the end: Rapier x = {:.5} m, rate {:.5} rad/s; planar x = {:.5} m, rate {:.5} rad/s.\n",
+            "\nAt the end: Rapier x = {:.5} m, rate {:.5} rad/s; planar x = {:.5} m, rate {:.5} rad/s. Largest slip of the twin's contact point: {slip:.1e} m/s.\n",
             lr.position_m[0],
             lr.shell_rate_rad_per_sec[0],
             lp.position_m[0],
