@@ -213,6 +213,37 @@ pub fn advance(pose: &GimbalPose, u: &GimbalVelocity, dt: f64) -> GimbalPose {
     }
 }
 
+/// The correction's memory across steps, and the generalised force it asks for.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MomentumCorrection {
+    /// Pose and velocity the last step started from.
+    last: Option<(GimbalPose, GimbalVelocity)>,
+}
+
+impl MomentumCorrection {
+    /// Forgets the history (after an impulse such as a push): the next step is uncorrected.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// The generalised force, N or N m, to apply during the step that starts from
+    /// `(pose, u)`, and remembers the step.
+    pub fn force(
+        &mut self,
+        m: &GimbalInertia,
+        pose: &GimbalPose,
+        u: &GimbalVelocity,
+        dt: f64,
+    ) -> Generalised {
+        let mut impulse = Generalised::default();
+        if let Some((previous, u_before)) = self.last {
+            impulse = correction_impulse(m, &previous, pose, u, &u_before, dt);
+        }
+        self.last = Some((*pose, *u));
+        impulse * (1.0 / dt)
+    }
+}
+
 /// The generalised impulse ΔP (module docs) that turns Rapier's velocity-form step from
 /// `(pose, u)` into the momentum-form step: `previous` is the pose the last step started from,
 /// `u_before` the velocity it started with.
@@ -225,8 +256,7 @@ pub fn correction_impulse(
     dt: f64,
 ) -> Generalised {
     let carried = momentum(m, previous, u) - momentum(m, pose, u);
-    let m_dot_u =
-        (momentum(m, &advance(pose, u, dt), u) - momentum(m, &advance(pose, u, -dt), u)) * 0.5;
+    let m_dot_u = momentum_rate(m, pose, u) * dt;
     let gamma_change =
         (configuration_force(m, pose, u) - configuration_force(m, pose, u_before)) * dt;
     carried + m_dot_u + gamma_change
@@ -258,7 +288,8 @@ impl GimbalVelocity {
 }
 
 impl Generalised {
-    fn to_array(self) -> [f64; 8] {
+    /// As `[linear, angular, pitch, roll]`, Rapier's order of the generalised coordinates.
+    pub fn to_array(self) -> [f64; 8] {
         let (v, w) = (self.linear, self.angular);
         [v.x, v.y, v.z, w.x, w.y, w.z, self.pitch, self.roll]
     }
@@ -288,7 +319,7 @@ pub fn mass_matrix(m: &GimbalInertia, pose: &GimbalPose) -> nalgebra::SMatrix<f6
 /// joints. This returns `dt K a` (with `a = M⁻¹ (F - C u)`, F the `applied` generalised force
 /// without contacts), to be added to F so the step's Coriolis term is the explicit `C(u) u`
 /// the momentum-form correction assumes. `C` is quadratic in u, so
-/// `K w = C(u + w) - C(u) - C(w)`; `C(w)` is O(dt²) and left out.
+/// `K w = C(u + w) - C(u) - C(w)` exactly.
 pub fn implicit_coriolis_compensation(
     m: &GimbalInertia,
     pose: &GimbalPose,
@@ -305,5 +336,5 @@ pub fn implicit_coriolis_compensation(
     let w_arr: [f64; 8] = w.into();
     let u_arr = u.to_array();
     let u_plus_w = GimbalVelocity::from_array(&std::array::from_fn(|i| u_arr[i] + w_arr[i]));
-    coriolis(m, pose, &u_plus_w) - cu
+    coriolis(m, pose, &u_plus_w) - cu - coriolis(m, pose, &GimbalVelocity::from_array(&w_arr))
 }

@@ -30,8 +30,8 @@
 //!   all-zero heightfield rolls exactly like flat ground.
 
 use crate::momentum_step::{
-    Generalised, GimbalInertia, GimbalPose, GimbalVelocity, correction_impulse,
-    implicit_coriolis_compensation,
+    Generalised, GimbalInertia, GimbalPose, GimbalVelocity, MomentumCorrection, advance, coriolis,
+    implicit_coriolis_compensation, kinetic_energy, mass_matrix,
 };
 use crate::plant::{
     Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
@@ -85,7 +85,10 @@ pub struct RapierPlant {
     contact_normal: Vector,
     momentum_correction: bool,
     /// Pose and velocity at the start of the last step (for the momentum-form correction).
-    last_start: Option<(GimbalPose, GimbalVelocity)>,
+    correction: MomentumCorrection,
+    last_compensation: Generalised,
+    check_implicit_term: bool,
+    implicit_mismatch: f64,
 }
 
 fn dvec(x: f64, y: f64, z: f64) -> Vector {
@@ -215,7 +218,10 @@ impl RapierPlant {
             start_height_m: ground_z + r,
             contact_normal: Vector::Z,
             momentum_correction: true,
-            last_start: None,
+            correction: MomentumCorrection::default(),
+            last_compensation: Generalised::default(),
+            check_implicit_term: false,
+            implicit_mismatch: 0.0,
         };
         // A zero-length step applies the new bodies and joints (mass properties, contacts)
         // without advancing time, so the state reads right before the first real step.
@@ -242,6 +248,21 @@ impl RapierPlant {
     pub fn with_momentum_correction(mut self, on: bool) -> Self {
         self.momentum_correction = on;
         self
+    }
+
+    /// With a per-step check that the compensation of Rapier's implicit Coriolis term equals
+    /// the term Rapier applied, read back from its generalised acceleration (off by default;
+    /// see [`Self::implicit_coriolis_mismatch`]).
+    pub fn with_implicit_coriolis_check(mut self, on: bool) -> Self {
+        self.check_implicit_term = on;
+        self
+    }
+
+    /// Largest relative mismatch, over the steps so far, between the compensation of Rapier's
+    /// implicit Coriolis term and the term Rapier applied (needs
+    /// [`Self::with_implicit_coriolis_check`]).
+    pub fn implicit_coriolis_mismatch(&self) -> f64 {
+        self.implicit_mismatch
     }
 
     /// With a rolling-resistance coefficient (overrides the terrain's).
@@ -274,6 +295,46 @@ impl RapierPlant {
     /// Normal contact force of the last step, N.
     pub fn normal_force_n(&self) -> f64 {
         self.normal_force_n
+    }
+
+    /// Rapier's generalised acceleration `a` solves `M a = F - C u - dt K a`: with the step's
+    /// applied force F (the compensation included) its implicit term is
+    /// `M a - (F - C u)`, which should cancel the compensation.
+    fn check_implicit_coriolis(
+        &mut self,
+        pose: &GimbalPose,
+        u: &GimbalVelocity,
+        applied: &Generalised,
+    ) {
+        let mi = self.gimbal_inertia();
+        let Some(id) = self
+            .world
+            .multibody_joints
+            .rigid_body_link(self.shell)
+            .copied()
+        else {
+            return;
+        };
+        let Some(mb) = self.world.multibody_joints.get_multibody(id.multibody) else {
+            return;
+        };
+        let acc = mb.generalized_acceleration();
+        if acc.len() != 8 {
+            return;
+        }
+        let a = nalgebra::SVector::<f64, 8>::from_iterator(acc.iter().copied());
+        let m_a = mass_matrix(&mi, pose) * a;
+        let rhs = (*applied - coriolis(&mi, pose, u)).to_array();
+        let comp = self.last_compensation.to_array();
+        let (mut diff, mut size) = (0.0_f64, 0.0_f64);
+        for k in 0..8 {
+            let implicit = m_a[k] - rhs[k];
+            diff = diff.max((implicit + comp[k]).abs());
+            size = size.max(comp[k].abs());
+        }
+        if size > 1e-9 {
+            self.implicit_mismatch = self.implicit_mismatch.max(diff / size);
+        }
     }
 
     /// Rapier's step leaves the rigid bodies of a multibody with the velocities of the step's
@@ -347,55 +408,28 @@ impl RapierPlant {
     /// Mechanical energy (zero hanging at rest on the start height), J, evaluated half a step
     /// back, where Rapier's velocities belong: its symplectic Euler updates the velocities,
     /// then moves the positions with the new ones, so after a step the velocities are those
-    /// of `t - dt/2`. Every body's height, and the pendulum's lever arm (which sets its
-    /// velocity), are taken at `t - dt/2` too. Read at `t` instead, the energy of a free
-    /// swing oscillates by ±1 % at dt = 1 ms; read at the half step, by about 0.001 %
-    /// (second order), so drift shows.
+    /// of `t - dt/2`. The configuration is moved back to `t - dt/2` with those velocities
+    /// ([`crate::momentum_step::advance`]) and the kinetic and potential energy taken there.
+    /// Read at `t` instead, the energy of a free swing oscillates by ±1 % at dt = 1 ms.
     fn kinetic_potential_energy(&self) -> f64 {
         let g = self.params.environment.gravity_m_s2;
         let half_dt = 0.5 * self.world.integration_parameters.dt;
-        let bodies = &self.world.bodies;
-        let (shell, yoke, pend) = (
-            &bodies[self.shell],
-            &bodies[self.yoke],
-            &bodies[self.pendulum],
-        );
-        let v_shell = shell.linvel();
-        let centre_mid = shell.center_of_mass() - v_shell * half_dt;
-        let w_pend = pend.angvel();
-        // The pendulum turns rigidly about the pivot (the shell's centre) at ω_p.
-        let arm = pend.center_of_mass() - shell.center_of_mass();
-        let arm_mid = arm - w_pend.cross(arm) * half_dt;
-        let v_pend = v_shell + w_pend.cross(arm_mid);
-        let mut e = 0.0;
-        for (b, v, z) in [
-            (shell, v_shell, centre_mid.z),
-            (yoke, v_shell, centre_mid.z),
-            (pend, v_pend, centre_mid.z + arm_mid.z),
-        ] {
-            let w = b.angvel();
-            e += 0.5 * b.mass() * v.length_squared()
-                + 0.5 * w.dot(world_inertia_times(b, w))
-                + b.mass() * g * z;
-        }
+        let (pose, u) = self.gimbal_state();
+        let mid = advance(&pose, &u, -half_dt);
+        let m = self.gimbal_inertia();
+        let centre_z =
+            self.world.bodies[self.shell].center_of_mass().z - u.linear_m_per_sec.z * half_dt;
+        let potential =
+            g * ((m.shell_kg + m.yoke_kg) * centre_z + m.pendulum_kg * (centre_z + mid.arm_m.z));
         let p = &self.params;
         let rest = p.shell.mass_kg * g * self.start_height_m
             + p.pendulum.mass_kg * g * (self.start_height_m - p.pendulum.length_m);
-        e - rest
+        kinetic_energy(&m, &mid, &u) + potential - rest
     }
 }
 
 fn quat_of(q: &Rotation) -> [f64; 4] {
     [q.x, q.y, q.z, q.w]
-}
-
-/// `I_world ω` of a body with the (isotropic or principal) inertia of its mass properties.
-fn world_inertia_times(b: &RigidBody, w: Vector) -> Vector {
-    let mp = b.mass_properties().local_mprops;
-    let rot = *b.rotation() * mp.principal_inertia_local_frame;
-    let local = rot.inverse() * w;
-    let i = mp.principal_inertia();
-    rot * dvec(local.x * i.x, local.y * i.y, local.z * i.z)
 }
 
 fn insert_ground(
@@ -476,7 +510,7 @@ impl Plant for RapierPlant {
         }
         self.sync_body_velocities();
         // The push is an impulse at this configuration: restart the momentum bookkeeping.
-        self.last_start = None;
+        self.correction.reset();
     }
 
     fn apply(&mut self, torques: MotorTorques) {
@@ -498,20 +532,13 @@ impl Plant for RapierPlant {
         // The momentum-form correction as a generalised force over this step.
         let (pose, u) = self.gimbal_state();
         let mut g = Generalised::default();
-        if self.momentum_correction
-            && let Some((prev_pose, prev_u)) = &self.last_start
-        {
-            g = correction_impulse(
-                &self.gimbal_inertia(),
-                prev_pose,
-                &pose,
-                &u,
-                prev_u,
-                dt_secs,
-            ) * (1.0 / dt_secs);
+        if self.momentum_correction {
+            g = self
+                .correction
+                .force(&self.gimbal_inertia(), &pose, &u, dt_secs);
         }
-        self.last_start = Some((pose, u));
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
+        let mut applied = Generalised::default();
         if self.momentum_correction {
             // Everything but the contacts, as generalised forces: weights, the motors (each
             // pair acts on its joint alone), rolling resistance and the correction.
@@ -519,13 +546,16 @@ impl Plant for RapierPlant {
             let gravity = dvec(0.0, 0.0, -self.params.environment.gravity_m_s2);
             let pendulum_weight = gravity * mi.pendulum_kg;
             let weight_moment = pose.arm_m.cross(pendulum_weight);
-            let applied = Generalised {
+            let base = Generalised {
                 linear: gravity * (mi.shell_kg + mi.yoke_kg) + pendulum_weight,
                 angular: weight_moment + resistance,
                 pitch: a_p.dot(weight_moment) - pitch,
                 roll: a_r.dot(weight_moment) - roll,
-            } + g;
-            g = g + implicit_coriolis_compensation(&mi, &pose, &u, &applied, dt_secs);
+            };
+            let compensation = implicit_coriolis_compensation(&mi, &pose, &u, &(base + g), dt_secs);
+            g = g + compensation;
+            applied = base + g;
+            self.last_compensation = compensation;
         }
         {
             let b = &mut self.world.bodies[self.shell];
@@ -548,6 +578,9 @@ impl Plant for RapierPlant {
             b.add_torque(-roll_axis * roll + a_r * g.roll, false);
         }
         self.world.step();
+        if self.momentum_correction && self.check_implicit_term {
+            self.check_implicit_coriolis(&pose, &u, &applied);
+        }
         self.sync_body_velocities();
         self.t_secs += dt_secs;
         let w = self.world.bodies[self.shell].angvel();
