@@ -27,13 +27,14 @@
 //! Coordinates are Rapier's: the shell's linear and angular velocity in the world frame
 //! (the free root), then the pitch and roll joint rates.
 //!
-//! Limitation, measured: the root's orientation is a Lie group and its world-frame angular
-//! velocity is not the derivative of coordinates, so for motion out of the plane this
-//! momentum form is not exactly variational. A 5 s free swing at dt = 1 ms keeps its energy
-//! to 0.03 % in the plane (α0 = 0.3 rad; Rapier alone: -0.36 %), 0.05 % from
-//! (α0, β0) = (0.3, 0.3) rad (-0.47 %) and 0.19 % from (0.6, 0.4) rad (-1.03 %), the last
-//! two still first order in dt. A discrete Lie-group (RATTLE-type) step for the root would
-//! remove that.
+//! Limitation, measured: out of the plane the scheme is not exactly variational. The root's
+//! orientation is a Lie group (its world-frame angular velocity is not the derivative of
+//! coordinates) and rolling in 3D is a nonholonomic constraint. A 5 s free swing at
+//! dt = 1 ms keeps its energy to 0.03 % in the plane (α0 = 0.3 rad; Rapier alone: -0.36 %),
+//! 0.05 % from (α0, β0) = (0.3, 0.3) rad (-0.47 %) and 0.19 % from (0.6, 0.4) rad
+//! (-1.03 %), the last two still first order in dt. The same correction on the free-floating
+//! gimbal (no contact, integrated outside Rapier) keeps a 3D tumble to 0.03 % (0.87 %
+//! uncorrected), so most of what is left comes with the rolling contact.
 
 use rapier3d_f64::math::{Rotation, Vector};
 
