@@ -7,7 +7,8 @@
 //!   semi-implicit Euler does on the planar model (first order in dt); the momentum-form
 //!   correction removes that. With C_rr > 0 the energy decreases at every step;
 //! - an all-zero heightfield gives the flat-ground trajectory to 1e-6 m over 3 s;
-//! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it.
+//! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it, and rolling
+//!   freely across it never gains energy;
 
 use ctrl::{MotorLimits, MotorTorques};
 use sphere_twin_tests::repo_path;
@@ -288,6 +289,51 @@ fn rolling_resistance_only_removes_energy() {
             );
         }
     }
+}
+
+#[test]
+fn rough_ground_never_adds_energy() {
+    // Rolling freely across the "uneven" field (C_rr = 0, no torque) after a push: the bumps
+    // trade energy between kinetic and potential and the impacts remove some; the
+    // momentum-form correction must not put any in.
+    let terrain = Terrain::load(&repo_path("terrains/uneven.toml")).expect("bundled terrain");
+    let Terrain::Heightfield(grid, _) = &terrain else {
+        panic!("heightfield")
+    };
+    let no_resistance = Terrain::Heightfield(
+        grid.clone(),
+        Surface {
+            friction: 0.9,
+            rolling_resistance: 0.0,
+        },
+    );
+    let p = RobotParams::xk1();
+    let mut a = RapierPlant::new(
+        &p,
+        &no_resistance,
+        RapierInit {
+            position_xy_m: [-4.0, 0.0],
+            pendulum_rad: [0.0, 0.0],
+        },
+        1e-3,
+    );
+    for _ in 0..300 {
+        a.step(1e-3).expect("finite");
+    }
+    a.push([(p.shell.mass_kg + p.pendulum.mass_kg) * 3.4, 0.0, 0.0]);
+    a.step(1e-3).expect("finite");
+    let e0 = a.true_state().energy_j;
+    let mut highest = e0;
+    for _ in 0..1500 {
+        a.step(1e-3).expect("finite");
+        highest = highest.max(a.true_state().energy_j);
+    }
+    let end = a.true_state().energy_j;
+    assert!(
+        highest <= e0 * (1.0 + 1e-4),
+        "energy rose from {e0} J to {highest} J"
+    );
+    assert!(end < e0, "the impacts dissipate: {e0} -> {end} J");
 }
 
 #[test]
