@@ -9,6 +9,7 @@
 //! - an all-zero heightfield gives the flat-ground trajectory to 1e-6 m over 3 s;
 //! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it, and rolling
 //!   freely across it never gains energy;
+//! - the compensation of Rapier's implicit Coriolis term equals the term Rapier applied.
 
 use ctrl::{MotorLimits, MotorTorques};
 use sphere_twin_tests::repo_path;
