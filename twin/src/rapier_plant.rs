@@ -69,6 +69,8 @@ pub struct RapierInit {
 pub struct RapierPlant {
     world: PhysicsWorld,
     shell: RigidBodyHandle,
+    /// The multibody the shell roots (shell, yoke, pendulum).
+    robot: Option<MultibodyIndex>,
     yoke: RigidBodyHandle,
     pendulum: RigidBodyHandle,
     shell_collider: ColliderHandle,
@@ -84,7 +86,7 @@ pub struct RapierPlant {
     start_height_m: f64,
     contact_normal: Vector,
     momentum_correction: bool,
-    /// Pose and velocity at the start of the last step (for the momentum-form correction).
+    /// The momentum-form correction's memory of the last step.
     correction: MomentumCorrection,
     last_compensation: Generalised,
     check_implicit_term: bool,
@@ -197,9 +199,14 @@ impl RapierPlant {
             mb.update_rigid_bodies(&mut world.bodies, false);
         }
         let _ = h1;
+        let robot = world
+            .multibody_joints
+            .rigid_body_link(shell)
+            .map(|link| link.multibody);
         let mut plant = Self {
             world,
             shell,
+            robot,
             yoke,
             pendulum,
             shell_collider,
@@ -307,15 +314,10 @@ impl RapierPlant {
         applied: &Generalised,
     ) {
         let mi = self.gimbal_inertia();
-        let Some(id) = self
-            .world
-            .multibody_joints
-            .rigid_body_link(self.shell)
-            .copied()
+        let Some(mb) = self
+            .robot
+            .and_then(|i| self.world.multibody_joints.get_multibody(i))
         else {
-            return;
-        };
-        let Some(mb) = self.world.multibody_joints.get_multibody(id.multibody) else {
             return;
         };
         let acc = mb.generalized_acceleration();
@@ -343,10 +345,10 @@ impl RapierPlant {
     /// at the new configuration), so everything read after a step is of the same instant.
     fn sync_body_velocities(&mut self) {
         let world = &mut self.world;
-        let Some(id) = world.multibody_joints.rigid_body_link(self.shell).copied() else {
-            return;
-        };
-        let Some(mb) = world.multibody_joints.get_multibody(id.multibody) else {
+        let Some(mb) = self
+            .robot
+            .and_then(|i| world.multibody_joints.get_multibody(i))
+        else {
             return;
         };
         let gv = mb.generalized_velocity();
@@ -495,12 +497,9 @@ impl Plant for RapierPlant {
     /// into rolling).
     fn push(&mut self, impulse_n_s: [f64; 3]) {
         let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg;
-        if let Some(id) = self
-            .world
-            .multibody_joints
-            .rigid_body_link(self.shell)
-            .copied()
-            && let Some(mb) = self.world.multibody_joints.get_multibody_mut(id.multibody)
+        if let Some(mb) = self
+            .robot
+            .and_then(|i| self.world.multibody_joints.get_multibody_mut(i))
         {
             let mut gv = mb.generalized_velocity_mut();
             for k in 0..3 {
@@ -520,29 +519,22 @@ impl Plant for RapierPlant {
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
         let [pitch, roll] = self.torques_nm;
-        let axle = *self.world.bodies[self.shell].rotation() * Vector::Y;
-        let roll_axis = *self.world.bodies[self.yoke].rotation() * Vector::X;
-        let shell_w = self.world.bodies[self.shell].angvel();
+        let (pose, u) = self.gimbal_state();
+        let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut resistance = Vector::ZERO;
         if self.rolling_resistance > 0.0 {
-            let w = dvec(shell_w.x, shell_w.y, 0.0);
+            let w = dvec(u.angular_rad_per_sec.x, u.angular_rad_per_sec.y, 0.0);
             let mag = self.rolling_resistance * self.normal_force_n * self.params.shell.radius_m;
             resistance = -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
         }
         // The momentum-form correction as a generalised force over this step.
-        let (pose, u) = self.gimbal_state();
         let mut g = Generalised::default();
-        if self.momentum_correction {
-            g = self
-                .correction
-                .force(&self.gimbal_inertia(), &pose, &u, dt_secs);
-        }
-        let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut applied = Generalised::default();
         if self.momentum_correction {
+            let mi = self.gimbal_inertia();
+            g = self.correction.force(&mi, &pose, &u, dt_secs);
             // Everything but the contacts, as generalised forces: weights, the motors (each
             // pair acts on its joint alone), rolling resistance and the correction.
-            let mi = self.gimbal_inertia();
             let gravity = dvec(0.0, 0.0, -self.params.environment.gravity_m_s2);
             let pendulum_weight = gravity * mi.pendulum_kg;
             let weight_moment = pose.arm_m.cross(pendulum_weight);
@@ -557,25 +549,27 @@ impl Plant for RapierPlant {
             applied = base + g;
             self.last_compensation = compensation;
         }
+        // Each joint's effort (the correction's minus the motor's torque on the child) as an
+        // equal and opposite pair across that joint: shell/yoke about the axle, yoke/pendulum
+        // about the roll axis.
+        let pitch_effort = g.pitch - pitch;
+        let roll_effort = g.roll - roll;
         {
             let b = &mut self.world.bodies[self.shell];
             b.reset_torques(false);
             b.reset_forces(false);
-            b.add_torque(
-                axle * pitch + roll_axis * roll + resistance + g.angular - a_p * g.pitch,
-                false,
-            );
+            b.add_torque(resistance + g.angular - a_p * pitch_effort, false);
             b.add_force(g.linear, false);
         }
         {
             let b = &mut self.world.bodies[self.yoke];
             b.reset_torques(false);
-            b.add_torque(-axle * pitch + a_p * g.pitch - a_r * g.roll, false);
+            b.add_torque(a_p * pitch_effort - a_r * roll_effort, false);
         }
         {
             let b = &mut self.world.bodies[self.pendulum];
             b.reset_torques(false);
-            b.add_torque(-roll_axis * roll + a_r * g.roll, false);
+            b.add_torque(a_r * roll_effort, false);
         }
         self.world.step();
         if self.momentum_correction && self.check_implicit_term {
