@@ -17,7 +17,7 @@ use twin::models::FullState;
 use twin::plant::{AnalyticModel, OdePlant, Plant};
 use twin::rapier_plant::{RapierInit, RapierPlant};
 use twin::robot::RobotParams;
-use twin::terrain::{Surface, Terrain};
+use twin::terrain::{HeightGrid, Surface, Terrain};
 
 fn flat() -> Terrain {
     Terrain::Flat(Surface {
@@ -292,36 +292,42 @@ fn rolling_resistance_only_removes_energy() {
     }
 }
 
-#[test]
-fn rough_ground_never_adds_energy() {
-    // Rolling freely across the "uneven" field (C_rr = 0, no torque) after a push: the bumps
-    // trade energy between kinetic and potential and the impacts remove some; the
-    // momentum-form correction must not put any in.
+/// The robot at rest at (-4, 0) on the bundled "uneven" field (with `c_rr` instead of the
+/// field's rolling resistance, if given), settled for 0.2 s, then pushed along +x by
+/// `kick_m_per_s` times its mass; and the field's grid.
+fn pushed_across_uneven(c_rr: Option<f64>, kick_m_per_s: f64) -> (RapierPlant, HeightGrid) {
     let terrain = Terrain::load(&repo_path("terrains/uneven.toml")).expect("bundled terrain");
-    let Terrain::Heightfield(grid, _) = &terrain else {
+    let Terrain::Heightfield(grid, surface) = &terrain else {
         panic!("heightfield")
     };
-    let no_resistance = Terrain::Heightfield(
-        grid.clone(),
-        Surface {
-            friction: 0.9,
-            rolling_resistance: 0.0,
-        },
-    );
     let p = RobotParams::xk1();
     let mut a = RapierPlant::new(
         &p,
-        &no_resistance,
+        &terrain,
         RapierInit {
             position_xy_m: [-4.0, 0.0],
             pendulum_rad: [0.0, 0.0],
         },
         1e-3,
-    );
-    for _ in 0..300 {
+    )
+    .with_rolling_resistance(c_rr.unwrap_or(surface.rolling_resistance));
+    for _ in 0..200 {
         a.step(1e-3).expect("finite");
     }
-    a.push([(p.shell.mass_kg + p.pendulum.mass_kg) * 3.4, 0.0, 0.0]);
+    a.push([
+        (p.shell.mass_kg + p.pendulum.mass_kg) * kick_m_per_s,
+        0.0,
+        0.0,
+    ]);
+    (a, grid.clone())
+}
+
+#[test]
+fn rough_ground_never_adds_energy() {
+    // Rolling freely across the "uneven" field (C_rr = 0, no torque) after a push: the bumps
+    // trade energy between kinetic and potential and the impacts remove some; the
+    // momentum-form correction must not put any in.
+    let (mut a, _) = pushed_across_uneven(Some(0.0), 3.4);
     a.step(1e-3).expect("finite");
     let e0 = a.true_state().energy_j;
     let mut highest = e0;
@@ -371,27 +377,9 @@ fn zero_heightfield_equals_flat_ground() {
 
 #[test]
 fn no_tunnelling_at_5_m_per_s_on_the_roughest_terrain() {
-    let terrain = Terrain::load(&repo_path("terrains/uneven.toml")).expect("bundled terrain");
-    let Terrain::Heightfield(grid, _) = &terrain else {
-        panic!("heightfield")
-    };
-    let p = RobotParams::xk1();
-    let r = p.shell.radius_m;
-    let mut a = RapierPlant::new(
-        &p,
-        &terrain,
-        RapierInit {
-            position_xy_m: [-4.0, 0.0],
-            pendulum_rad: [0.0, 0.0],
-        },
-        1e-3,
-    );
-    // Let it settle, then a push that leaves it rolling at about 5 m/s.
-    for _ in 0..200 {
-        a.step(1e-3).expect("finite");
-    }
-    let m = p.shell.mass_kg + p.pendulum.mass_kg;
-    a.push([m * 8.4, 0.0, 0.0]);
+    // A push that leaves it rolling at about 5 m/s.
+    let (mut a, grid) = pushed_across_uneven(None, 8.4);
+    let r = RobotParams::xk1().shell.radius_m;
     let mut top_speed: f64 = 0.0;
     for _ in 0..1500 {
         a.step(1e-3).expect("finite");
@@ -401,7 +389,7 @@ fn no_tunnelling_at_5_m_per_s_on_the_roughest_terrain() {
         if x.abs() > 4.8 || y.abs() > 4.8 {
             break;
         }
-        let ground = bilinear(grid, x, y);
+        let ground = bilinear(&grid, x, y);
         assert!(
             z - ground > r - 2e-3,
             "centre {:.4} m above the terrain at ({x:.2}, {y:.2}): penetrated",
