@@ -47,21 +47,21 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let dt = 1e-3;
     let steps = (a.seconds / dt).round();
     // Two 128x128 heightfields: 10 m (7.9 cm cells, like the bundled "uneven" field, about
-    // 25 cells under the ball's bounding box) and 20 m (15.7 cm cells).
-    let grid_10m = generate_rough(&RoughSpec {
-        rms_m: 0.008,
-        correlation_m: 0.25,
-        size_m: 10.0,
-        cells: 128,
-        seed: 2,
-    });
-    let grid_20m = generate_rough(&RoughSpec {
-        rms_m: 0.008,
-        correlation_m: 0.5,
-        size_m: 20.0,
-        cells: 128,
-        seed: 2,
-    });
+    // 25 cells under the ball's bounding box) and 20 m (15.7 cm cells), generated only when a
+    // selected plant needs them.
+    let rough = |size_m: f64, correlation_m: f64| {
+        std::cell::LazyCell::new(move || {
+            generate_rough(&RoughSpec {
+                rms_m: 0.008,
+                correlation_m,
+                size_m,
+                cells: 128,
+                seed: 2,
+            })
+        })
+    };
+    let (size_10m, size_20m) = (10.0, 20.0);
+    let (grid_10m, grid_20m) = (rough(size_10m, 0.25), rough(size_20m, 0.5));
     let on_grid = |grid: &crate::terrain::HeightGrid| -> Box<dyn Plant> {
         Box::new(
             RapierPlant::new(
@@ -107,12 +107,12 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
         (
             "rapier heightfield 128x128 10m",
             Box::new(|| on_grid(&grid_10m)),
-            Some(0.5 * grid_10m.size_x_m),
+            Some(0.5 * size_10m),
         ),
         (
             "rapier heightfield 128x128 20m",
             Box::new(|| on_grid(&grid_20m)),
-            Some(0.5 * grid_20m.size_x_m),
+            Some(0.5 * size_20m),
         ),
     ];
     writeln!(
