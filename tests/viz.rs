@@ -6,7 +6,7 @@
 //!   independent pinhole projection of its centre says; terrain is shaded, not one colour;
 //!   two frames of a moving ball differ where it moved and not elsewhere.
 
-use sphere_twin_tests::{repo_path, twin};
+use sphere_twin_tests::{CliOutput, repo_path, twin};
 use std::collections::{BTreeMap, BTreeSet};
 use twin::terrain::{Surface, Terrain};
 use twin::viz::render::{Camera, FrameState, Renderer};
@@ -35,25 +35,33 @@ fn decode(path: &std::path::Path) -> (BTreeMap<String, usize>, BTreeSet<String>,
     (rows, timelines, static_paths)
 }
 
-#[test]
-fn rrd_round_trip_through_rerun_decoder() {
+/// Runs the bundled scenario `name` quietly into a temporary folder with `--rrd` and `extra`
+/// arguments; returns the folder (kept alive), the recording's path and the CLI output.
+fn record(name: &str, extra: &[&str]) -> (tempfile::TempDir, std::path::PathBuf, CliOutput) {
     let dir = tempfile::tempdir().expect("tempdir");
     let rrd = dir.path().join("run.rrd");
-    let out = twin(&[
+    let scenario = repo_path(&format!("assets/scenarios/{name}"));
+    let out_dir = dir.path().join("out");
+    let mut args = vec![
         "run",
-        repo_path("assets/scenarios/default.toml")
-            .to_str()
-            .expect("utf8"),
+        scenario.to_str().expect("utf8"),
         "--out",
-        dir.path().join("out").to_str().expect("utf8"),
+        out_dir.to_str().expect("utf8"),
         "--quiet",
         "--rrd",
         rrd.to_str().expect("utf8"),
-        "--set",
-        "duration_secs=1.0",
-        "--set",
-        "expect=[]",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = twin(&args);
+    (dir, rrd, out)
+}
+
+#[test]
+fn rrd_round_trip_through_rerun_decoder() {
+    let (dir, rrd, out) = record(
+        "default.toml",
+        &["--set", "duration_secs=1.0", "--set", "expect=[]"],
+    );
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     let csv = std::fs::read_to_string(dir.path().join("out/timeseries.csv")).expect("csv");
     let samples = csv.lines().count() - 1;
@@ -102,22 +110,10 @@ fn rrd_round_trip_through_rerun_decoder() {
 
 #[test]
 fn connect_without_viewer_warns_and_completes() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let rrd = dir.path().join("also.rrd");
-    let out = twin(&[
-        "run",
-        repo_path("assets/scenarios/open_loop_flat.toml")
-            .to_str()
-            .expect("utf8"),
-        "--out",
-        dir.path().join("out").to_str().expect("utf8"),
-        "--quiet",
-        "--rerun",
-        "connect",
-        "127.0.0.1:9",
-        "--rrd",
-        rrd.to_str().expect("utf8"),
-    ]);
+    let (dir, rrd, out) = record(
+        "open_loop_flat.toml",
+        &["--rerun", "connect", "127.0.0.1:9"],
+    );
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     assert!(
         out.stdout
@@ -254,25 +250,17 @@ fn terrain_is_shaded() {
 
 #[test]
 fn comparison_runs_share_one_recording() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let rrd = dir.path().join("cmp.rrd");
-    let out = twin(&[
-        "run",
-        repo_path("assets/scenarios/default.toml")
-            .to_str()
-            .expect("utf8"),
-        "--out",
-        dir.path().join("out").to_str().expect("utf8"),
-        "--quiet",
-        "--rrd",
-        rrd.to_str().expect("utf8"),
-        "--compare",
-        "lqr,mrac",
-        "--set",
-        "duration_secs=0.5",
-        "--set",
-        "expect=[]",
-    ]);
+    let (dir, rrd, out) = record(
+        "default.toml",
+        &[
+            "--compare",
+            "lqr,mrac",
+            "--set",
+            "duration_secs=0.5",
+            "--set",
+            "expect=[]",
+        ],
+    );
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     let (rows, _, _) = decode(&rrd);
     for c in ["lqr", "mrac"] {
