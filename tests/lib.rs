@@ -3,7 +3,7 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The repository root (the tests crate lives in `tests/`).
 pub fn repo_root() -> PathBuf {
@@ -27,6 +27,19 @@ pub struct CliOutput {
     pub stdout: String,
     /// Standard error.
     pub stderr: String,
+}
+
+/// Runs `twin run SCENARIO --out OUT --quiet EXTRA...` in-process.
+pub fn run_scenario(scenario: &Path, out: &Path, extra: &[&str]) -> CliOutput {
+    let mut args = vec![
+        "run",
+        scenario.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    twin(&args)
 }
 
 /// Runs `twin ARGS...` in-process (no panic may escape: a panic fails the test).

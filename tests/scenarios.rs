@@ -4,20 +4,8 @@
 //! duration, unknown controller) exits 2 naming file and field and writes nothing; a
 //! diverging run exits 3 with the simulated time; a violated expectation exits 4.
 
-use sphere_twin_tests::{repo_path, twin};
+use sphere_twin_tests::{repo_path, run_scenario, twin};
 use std::path::{Path, PathBuf};
-
-fn run(scenario: &Path, out: &Path, extra: &[&str]) -> sphere_twin_tests::CliOutput {
-    let mut args = vec![
-        "run",
-        scenario.to_str().expect("utf8"),
-        "--out",
-        out.to_str().expect("utf8"),
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    twin(&args)
-}
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -56,7 +44,7 @@ fn bundled_scenarios_are_valid() {
 #[test]
 fn default_scenario_writes_csv_and_summary() {
     let out = tempfile::tempdir().expect("tempdir");
-    let res = run(
+    let res = run_scenario(
         &repo_path("assets/scenarios/default.toml"),
         out.path(),
         &["--set", "duration_secs=2.0", "--set", "expect=[]"],
@@ -107,15 +95,15 @@ fn same_seed_gives_identical_csv() {
         &SMALL.replace("plant = \"planar\"", "plant = \"rapier\""),
     );
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-    assert_eq!(run(&scenario, &a, &[]).code, 0);
-    assert_eq!(run(&scenario, &b, &[]).code, 0);
+    assert_eq!(run_scenario(&scenario, &a, &[]).code, 0);
+    assert_eq!(run_scenario(&scenario, &b, &[]).code, 0);
     let ca = std::fs::read(a.join("timeseries.csv")).expect("a");
     let cb = std::fs::read(b.join("timeseries.csv")).expect("b");
     assert!(ca.len() > 1000);
     assert!(ca == cb, "CSV differs between identical runs");
     // And another seed really changes the noise.
     let c = dir.path().join("c");
-    assert_eq!(run(&scenario, &c, &["--set", "seed=4"]).code, 0);
+    assert_eq!(run_scenario(&scenario, &c, &["--set", "seed=4"]).code, 0);
     assert!(
         std::fs::read(c.join("timeseries.csv")).expect("c") != ca,
         "the seed must matter"
@@ -126,7 +114,7 @@ fn expect_bad(text: &str, field: &str) {
     let dir = tempfile::tempdir().expect("tempdir");
     let scenario = write(dir.path(), "bad_scenario.toml", text);
     let out = dir.path().join("out");
-    let res = run(&scenario, &out, &[]);
+    let res = run_scenario(&scenario, &out, &[]);
     assert_eq!(res.code, 2, "exit code for {field}: {}", res.stderr);
     assert!(
         res.stderr.contains("bad_scenario.toml")
@@ -196,7 +184,7 @@ fn heightfield_size_mismatch_and_missing_file() {
     let text = SMALL.replace("plant = \"planar\"", "plant = \"rapier\"")
         + "\n[terrain]\nkind = \"heightfield\"\nfile = \"hf.toml\"\n";
     let scenario = write(dir.path(), "hf_scenario.toml", &text);
-    let res = run(&scenario, &dir.path().join("out"), &[]);
+    let res = run_scenario(&scenario, &dir.path().join("out"), &[]);
     assert_eq!(res.code, 2, "{}", res.stderr);
     assert!(
         res.stderr.contains("hf.csv") && res.stderr.contains("rows = 3"),
@@ -208,7 +196,7 @@ fn heightfield_size_mismatch_and_missing_file() {
         "missing.toml",
         &text.replace("hf.toml", "nope.toml"),
     );
-    let res = run(&missing, &dir.path().join("out2"), &[]);
+    let res = run_scenario(&missing, &dir.path().join("out2"), &[]);
     assert_eq!(res.code, 2);
     assert!(res.stderr.contains("nope.toml"), "{}", res.stderr);
 }
@@ -223,7 +211,7 @@ fn diverging_run_is_exit_code_3() {
     write(dir.path(), "strong.toml", &robot);
     let text = "name = \"diverge\"\nrobot = \"strong.toml\"\nplant = \"coupled\"\ndt_secs = 0.01\nduration_secs = 5.0\n[controller]\nkind = \"open_loop\"\npitch_torque_nm = [[0.0, 1e4]]\nroll_torque_nm = [[0.0, 1e4]]\n[sensors]\nideal = true\n";
     let scenario = write(dir.path(), "diverge.toml", text);
-    let res = run(&scenario, &dir.path().join("out"), &[]);
+    let res = run_scenario(&scenario, &dir.path().join("out"), &[]);
     assert_eq!(res.code, 3, "{}{}", res.stdout, res.stderr);
     assert!(
         res.stderr.contains("diverged") && res.stderr.contains("t = "),
@@ -240,14 +228,14 @@ fn violated_expectation_is_exit_code_4() {
         "seed = 3\nexpect = [\"max_pendulum_angle_rad < 0.001\", \"distance_m > 0.1\"]",
     );
     let scenario = write(dir.path(), "e.toml", &text);
-    let res = run(&scenario, &dir.path().join("out"), &[]);
+    let res = run_scenario(&scenario, &dir.path().join("out"), &[]);
     assert_eq!(res.code, 4, "{}", res.stdout);
     assert!(
         res.stdout.contains("FAILED") && res.stdout.contains(" ok "),
         "{}",
         res.stdout
     );
-    let ok = run(
+    let ok = run_scenario(
         &scenario,
         &dir.path().join("out2"),
         &["--set", "expect=[\"distance_m > 0.1\"]"],
@@ -260,7 +248,7 @@ fn heading_reference_bends_the_path() {
     // Fig. 12's set-point: 3 rad/s of rolling along a heading that turns by 0.6 rad.
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out");
-    let res = run(
+    let res = run_scenario(
         &repo_path("assets/scenarios/curve_mrac.toml"),
         &out,
         &["--set", "plant=\"planar\"", "--set", "sensors.ideal=true"],

@@ -6,7 +6,7 @@
 //!   independent pinhole projection of its centre says; terrain is shaded, not one colour;
 //!   two frames of a moving ball differ where it moved and not elsewhere.
 
-use sphere_twin_tests::{CliOutput, repo_path, twin};
+use sphere_twin_tests::{CliOutput, repo_path, run_scenario};
 use std::collections::{BTreeMap, BTreeSet};
 use twin::terrain::{Surface, Terrain};
 use twin::viz::render::{Camera, FrameState, Renderer};
@@ -40,19 +40,13 @@ fn decode(path: &std::path::Path) -> (BTreeMap<String, usize>, BTreeSet<String>,
 fn record(name: &str, extra: &[&str]) -> (tempfile::TempDir, std::path::PathBuf, CliOutput) {
     let dir = tempfile::tempdir().expect("tempdir");
     let rrd = dir.path().join("run.rrd");
-    let scenario = repo_path(&format!("assets/scenarios/{name}"));
-    let out_dir = dir.path().join("out");
-    let mut args = vec![
-        "run",
-        scenario.to_str().expect("utf8"),
-        "--out",
-        out_dir.to_str().expect("utf8"),
-        "--quiet",
-        "--rrd",
-        rrd.to_str().expect("utf8"),
-    ];
+    let mut args = vec!["--rrd", rrd.to_str().expect("utf8")];
     args.extend_from_slice(extra);
-    let out = twin(&args);
+    let out = run_scenario(
+        &repo_path(&format!("assets/scenarios/{name}")),
+        &dir.path().join("out"),
+        &args,
+    );
     (dir, rrd, out)
 }
 
