@@ -148,6 +148,16 @@ fn log_mesh(rec: &RecordingStream, path: &str, m: &Mesh) -> Result<()> {
     Ok(())
 }
 
+/// Colour of the centre's path.
+const PATH_RGB: [u8; 3] = [30, 90, 200];
+
+/// A path as a thin line strip of one colour.
+fn path_strip(points: &[[f32; 3]], rgb: [u8; 3]) -> rerun::LineStrips3D {
+    rerun::LineStrips3D::new([points.to_vec()])
+        .with_colors([rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2])])
+        .with_radii([0.005f32])
+}
+
 fn f32x3(v: [f64; 3]) -> [f32; 3] {
     [v[0] as f32, v[1] as f32, v[2] as f32]
 }
@@ -288,12 +298,7 @@ impl<'a> LiveLog<'a> {
                     .with_colors([rerun::Color::from_rgb(200, 30, 30)]),
             )?;
             if i.is_multiple_of(PATH_EVERY) {
-                rec.log(
-                    e("world/path"),
-                    &rerun::LineStrips3D::new([self.path.clone()])
-                        .with_colors([rerun::Color::from_rgb(30, 90, 200)])
-                        .with_radii([0.005f32]),
-                )?;
+                rec.log(e("world/path"), &path_strip(&self.path, PATH_RGB))?;
             }
             if let Some(header) = &self.header {
                 for (col, v) in header.iter().zip(&row).skip(1) {
@@ -338,16 +343,9 @@ impl<'a> LiveLog<'a> {
         for rec in self.streams {
             rec.log_static(
                 e("world/reference_path"),
-                &rerun::LineStrips3D::new([refpath.clone()])
-                    .with_colors([rerun::Color::from_rgb(40, 160, 40)])
-                    .with_radii([0.005f32]),
+                &path_strip(&refpath, [40, 160, 40]),
             )?;
-            rec.log(
-                e("world/path"),
-                &rerun::LineStrips3D::new([self.path.clone()])
-                    .with_colors([rerun::Color::from_rgb(30, 90, 200)])
-                    .with_radii([0.005f32]),
-            )?;
+            rec.log(e("world/path"), &path_strip(&self.path, PATH_RGB))?;
             for (t, text) in events {
                 rec.set_duration_secs("sim_time", *t);
                 rec.log(
