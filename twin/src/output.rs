@@ -28,6 +28,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Writes `value` as pretty-printed JSON to `path` atomically.
+pub fn write_json_atomic(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    let json = serde_json::to_string_pretty(value)
+        .with_context(|| format!("encoding {} as JSON", path.display()))?;
+    write_atomic(path, json.as_bytes())
+}
+
 /// Serialises rows to CSV in memory (header first), for [`write_atomic`].
 pub fn csv_bytes(header: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());

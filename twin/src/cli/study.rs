@@ -6,7 +6,7 @@ use super::CliError;
 use crate::controllers::{CONTROLLER_NAMES, ControllerGains, build};
 use crate::metrics::{StepMetrics, step_metrics};
 use crate::models::Subsystem;
-use crate::output::{csv_bytes, write_atomic};
+use crate::output::{csv_bytes, write_atomic, write_json_atomic};
 use crate::plant::{AnalyticModel, OdePlant};
 use crate::plot::{Panel, Series, write_figure};
 use crate::robot::RobotParams;
@@ -140,12 +140,7 @@ pub fn run_sim(a: &SimStudyArgs, out: &mut dyn Write) -> Result<(), CliError> {
         "pso_adrc_params": gains.adrc.map(|g| g.tuned()),
         "results": results,
     });
-    write_atomic(
-        &a.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)
-            .context("JSON")?
-            .as_bytes(),
-    )?;
+    write_json_atomic(&a.out.join("summary.json"), &summary)?;
     print_table(out, &results).context("writing output")?;
     writeln!(out, "wrote {}", a.out.display()).context("writing output")?;
     Ok(())

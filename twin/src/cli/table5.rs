@@ -6,7 +6,7 @@
 
 use super::CliError;
 use crate::controllers::CONTROLLER_NAMES;
-use crate::output::write_atomic;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::runner::{Prepared, execute};
 use crate::scenario::Scenario;
 use crate::terrain::{Surface, Terrain};
@@ -138,12 +138,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         );
     }
     write_atomic(&a.out.join("table5.md"), md.as_bytes())?;
-    write_atomic(
-        &a.out.join("table5.json"),
-        serde_json::to_string_pretty(&cells)
-            .context("JSON")?
-            .as_bytes(),
-    )?;
+    write_json_atomic(&a.out.join("table5.json"), &cells)?;
     write!(out, "{md}").context("writing output")?;
     Ok(())
 }

@@ -6,7 +6,7 @@
 
 use super::CliError;
 use crate::controllers::{ControllerGains, build};
-use crate::output::write_atomic;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::plant::{AnalyticModel, OdePlant, Plant};
 use crate::plot::{Panel, Series, write_figure};
 use crate::rapier_plant::{RapierInit, RapierPlant};
@@ -264,12 +264,7 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
         let _ = writeln!(md, "![{}]({png})\n", case.name);
     }
     write_atomic(&a.out.join("report.md"), md.as_bytes())?;
-    write_atomic(
-        &a.out.join("validation.json"),
-        serde_json::to_string_pretty(&json)
-            .context("JSON")?
-            .as_bytes(),
-    )?;
+    write_json_atomic(&a.out.join("validation.json"), &json)?;
     write!(out, "{md}").context("writing output")?;
     writeln!(out, "wrote {}", a.out.join("report.md").display()).context("writing output")?;
     Ok(())
