@@ -5,13 +5,13 @@
 use ctrl::MotorLimits;
 use sphere_twin_tests::{repo_path, twin};
 use twin::models::FullState;
-use twin::plant::{AnalyticModel, OdePlant, Plant};
+use twin::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
 use twin::robot::RobotParams;
 
 /// Angular frequency of a small free swing of the planar model, from its zero crossings.
 fn measured_swing_frequency() -> f64 {
     let p = RobotParams::xk1();
-    let m = AnalyticModel::by_name("planar", &p).expect("model");
+    let m = AnalyticModel::of_kind(PlantKind::Planar, &p).expect("model");
     let x0 = FullState::from([0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mut pl = OdePlant::new(m, &p)
         .with_state(x0)

@@ -5,17 +5,18 @@
 use ctrl::DesignError;
 use ctrl::lqr::LqrWeights;
 use ctrl::mrac::{Mrac, MracParams};
-use twin::controllers::{BuildError, CONTROLLER_NAMES, ControllerGains, build, design_plant};
 use twin::models::Subsystem;
-use twin::plant::{AnalyticModel, OdePlant};
+use twin::plant::{AnalyticModel, OdePlant, PlantKind};
+use twin::record::Trace;
 use twin::robot::RobotParams;
-use twin::sensors::SensorConfig;
-use twin::sim::{ConstantRate, Driver, Trace, run};
+use twin::run::controllers::{ControllerGains, ControllerKind, build, design_plant};
+use twin::run::sim_loop::{ConstantRate, Driver, LoopSettings, run_trace};
+use twin::sensors::{SensorConfig, SensorModel};
 
 const RATE: f64 = 3.0;
 
 fn closed_loop(
-    name: &str,
+    name: ControllerKind,
     sub: Subsystem,
     interference: f64,
     gains: &mut ControllerGains,
@@ -30,15 +31,14 @@ fn closed_loop(
     let mut sensors = SensorConfig::ideal(p.motor.gear_ratio);
     sensors.interference_rad_per_sec = interference;
     sensors.seed = 11;
-    let model = AnalyticModel::by_name("planar", &p).expect("model");
-    let mut plant = OdePlant::new(model, &p).with_sensors(sensors);
-    run(
+    let model = AnalyticModel::of_kind(PlantKind::Planar, &p).expect("model");
+    let mut plant = OdePlant::new(model, &p);
+    run_trace(
         &mut plant,
+        &mut SensorModel::new(sensors),
         Driver::Feedback(&mut c),
         &ConstantRate(rate),
-        6.0,
-        1e-3,
-        1,
+        &LoopSettings::new(6.0, 1e-3),
     )
     .unwrap_or_else(|(e, _)| panic!("{name}: {e}"))
 }
@@ -58,7 +58,7 @@ fn tail_mean_error_pct(trace: &Trace, axis: usize) -> f64 {
 fn every_controller_tracks_in_the_ideal_case() {
     let mut gains = ControllerGains::default();
     for sub in Subsystem::ALL {
-        for name in CONTROLLER_NAMES {
+        for name in ControllerKind::ALL {
             let trace = closed_loop(name, sub, 0.0, &mut gains);
             let err = tail_mean_error_pct(&trace, sub.index());
             assert!(err < 2.0, "{name} {sub:?}: steady-state error {err:.3} %");
@@ -73,7 +73,7 @@ fn every_controller_tracks_in_the_ideal_case() {
 #[test]
 fn every_controller_stays_bounded_with_interference() {
     let mut gains = ControllerGains::default();
-    for name in CONTROLLER_NAMES {
+    for name in ControllerKind::ALL {
         let trace = closed_loop(name, Subsystem::Linear, 0.99, &mut gains);
         for r in &trace.records {
             let s = &r.state;
@@ -99,12 +99,11 @@ fn every_controller_stays_bounded_with_interference() {
 
 #[test]
 fn unknown_controller_is_an_error() {
-    let p = RobotParams::xk1();
-    let mut gains = ControllerGains::default();
-    let err = build("pid9000", &p, [true, false], &mut gains)
+    let err = "pid9000"
+        .parse::<ControllerKind>()
         .err()
         .expect("must fail");
-    assert!(matches!(err, BuildError::Unknown(_)));
+    assert_eq!(err.0, "pid9000");
     assert!(
         err.to_string().contains("mrac"),
         "lists the known names: {err}"
@@ -139,7 +138,7 @@ fn bad_gains_are_errors() {
             ..ControllerGains::default()
         };
         assert!(
-            build("lqr", &p, [true, false], &mut gains).is_err(),
+            build(ControllerKind::Lqr, &p, [true, false], &mut gains).is_err(),
             "{w:?}"
         );
     }
@@ -161,8 +160,8 @@ fn bad_gains_are_errors() {
     ));
     let mut gains = ControllerGains::default();
     gains.hsmc.k = -1.0;
-    assert!(build("hsmc", &p, [true, false], &mut gains).is_err());
+    assert!(build(ControllerKind::Hsmc, &p, [true, false], &mut gains).is_err());
     let mut gains = ControllerGains::default();
     gains.fuzzy_pid.ke = f64::NAN;
-    assert!(build("fuzzy_pid", &p, [true, false], &mut gains).is_err());
+    assert!(build(ControllerKind::FuzzyPid, &p, [true, false], &mut gains).is_err());
 }

@@ -4,12 +4,12 @@
 
 use ctrl::{MotorLimits, MotorTorques};
 use twin::models::FullState;
-use twin::plant::{AnalyticModel, OdePlant, Plant};
+use twin::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
 use twin::robot::RobotParams;
 
-fn plant(model: &str, x0: FullState) -> OdePlant {
+fn plant(model: PlantKind, x0: FullState) -> OdePlant {
     let p = RobotParams::xk1();
-    let model = AnalyticModel::by_name(model, &p).expect("known model");
+    let model = AnalyticModel::of_kind(model, &p).expect("known model");
     OdePlant::new(model, &p)
         .with_state(x0)
         .with_limits(MotorLimits::NONE)
@@ -29,18 +29,18 @@ fn max_relative_drift(mut pl: OdePlant, seconds: f64) -> f64 {
 #[test]
 fn planar_energy_is_conserved_without_torque() {
     let x0 = FullState::from([0.0, 2.0, 0.4, -1.0, 0.0, -1.0, -0.3, 0.5]);
-    let drift = max_relative_drift(plant("planar", x0), 10.0);
+    let drift = max_relative_drift(plant(PlantKind::Planar, x0), 10.0);
     assert!(drift < 1e-8, "planar relative energy drift {drift:e}");
 }
 
 #[test]
 fn coupled_energy_is_conserved_without_torque() {
     let x0 = FullState::from([0.0, 2.0, 0.4, -1.0, 0.0, -1.0, -0.3, 0.5]);
-    let drift = max_relative_drift(plant("coupled", x0), 10.0);
+    let drift = max_relative_drift(plant(PlantKind::Coupled, x0), 10.0);
     assert!(drift < 1e-8, "coupled relative energy drift {drift:e}");
 }
 
-fn work_matches(model: &str, torques: [f64; 2]) {
+fn work_matches(model: PlantKind, torques: [f64; 2]) {
     let x0 = FullState::from([0.0, 0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mut pl = plant(model, x0);
     pl.apply(MotorTorques::from_array(torques));
@@ -65,12 +65,12 @@ fn work_matches(model: &str, torques: [f64; 2]) {
 
 #[test]
 fn planar_energy_change_equals_motor_work() {
-    work_matches("planar", [0.05, -0.03]);
+    work_matches(PlantKind::Planar, [0.05, -0.03]);
 }
 
 #[test]
 fn coupled_energy_change_equals_motor_work() {
     // Pitch only: the roll motor's generalised force has a cos α factor, so its work is not a
     // closed form; the pitch motor's is exactly τ Δ(θ - α).
-    work_matches("coupled", [0.05, 0.0]);
+    work_matches(PlantKind::Coupled, [0.05, 0.0]);
 }

@@ -3,14 +3,14 @@
 //! equilibrium: the state derivative is `[ω, 0, 0, 0]` per subsystem.
 
 use twin::models::FullState;
-use twin::plant::AnalyticModel;
+use twin::plant::{AnalyticModel, PlantKind};
 use twin::robot::RobotParams;
 
 #[test]
 fn hanging_rest_and_uniform_rolling_are_equilibria() {
     let p = RobotParams::xk1();
-    for name in ["linear", "planar", "coupled"] {
-        let m = AnalyticModel::by_name(name, &p).expect("model");
+    for name in [PlantKind::Linear, PlantKind::Planar, PlantKind::Coupled] {
+        let m = AnalyticModel::of_kind(name, &p).expect("model");
         for (theta, phi) in [(0.0, 0.0), (1.3, -0.7), (-25.0, 12.0)] {
             let x = FullState::from([theta, 0.0, 0.0, 0.0, phi, 0.0, 0.0, 0.0]);
             let d = m.derivative(&x, [0.0; 2], [0.0; 2]);

@@ -1,4 +1,4 @@
-//! The gimbal kinematics behind the momentum-form correction (`twin::momentum_step`), against
+//! The gimbal kinematics behind the momentum-form correction (`twin::plant::rapier::momentum`), against
 //! independent computations on random poses and velocities:
 //! - the generalised momentum is the gradient of the kinetic energy in the velocities;
 //! - `Ṁ u - Γ` (finite differences of the momentum along the motion, minus Γ) is the
@@ -9,7 +9,7 @@
 use rand::Rng;
 use rapier3d_f64::math::{Rotation, Vector};
 use sphere_twin_tests::rng;
-use twin::momentum_step::{
+use twin::plant::rapier::momentum::{
     Generalised, GimbalInertia, GimbalPose, GimbalVelocity, advance, configuration_force,
     correction_impulse, kinetic_energy, momentum, momentum_rate,
 };

@@ -7,9 +7,9 @@
 use ctrl::SubsystemController;
 use ctrl::mrac::{Mrac, MracParams};
 use nalgebra::{Matrix4, Vector4};
-use twin::controllers::design_plant;
 use twin::models::Subsystem;
 use twin::robot::RobotParams;
+use twin::run::controllers::design_plant;
 
 /// Largest rise of V above its running minimum, relative to V(0), over 3 s at `dt`.
 fn max_relative_rise(dt: f64) -> (f64, f64, f64) {

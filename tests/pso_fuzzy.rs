@@ -5,9 +5,9 @@
 use ctrl::adrc::AdrcParams;
 use ctrl::fuzzy_pid::{KP_RULES, infer, memberships};
 use ctrl::pso::{PsoSettings, tune_adrc};
-use twin::controllers::design_plant;
 use twin::models::Subsystem;
 use twin::robot::RobotParams;
+use twin::run::controllers::design_plant;
 
 #[test]
 fn pso_is_reproducible_and_evaluates_2500_times() {

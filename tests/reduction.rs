@@ -8,7 +8,7 @@ use sphere_twin_tests::rng;
 use twin::models::coupled::CoupledModel;
 use twin::models::planar::PlanarModel;
 use twin::models::{FullState, SubState};
-use twin::plant::{AnalyticModel, OdePlant, Plant};
+use twin::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
 use twin::robot::RobotParams;
 
 #[test]
@@ -51,7 +51,7 @@ fn coupled_and_planar_trajectories_agree_in_the_plane() {
     let p = RobotParams::xk1();
     let x0 = FullState::from([0.0, 1.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mk = |name| {
-        let m = AnalyticModel::by_name(name, &p).expect("model");
+        let m = AnalyticModel::of_kind(name, &p).expect("model");
         let mut pl = OdePlant::new(m, &p)
             .with_state(x0)
             .with_limits(MotorLimits::NONE);
@@ -61,7 +61,7 @@ fn coupled_and_planar_trajectories_agree_in_the_plane() {
         });
         pl
     };
-    let (mut a, mut b) = (mk("planar"), mk("coupled"));
+    let (mut a, mut b) = (mk(PlantKind::Planar), mk(PlantKind::Coupled));
     for _ in 0..2000 {
         a.step(1e-3).expect("finite");
         b.step(1e-3).expect("finite");

@@ -34,7 +34,7 @@ fn bundled_scenarios_are_valid() {
     for entry in std::fs::read_dir(&dir).expect("scenarios folder") {
         let path = entry.expect("entry").path();
         if path.extension().is_some_and(|e| e == "toml") {
-            twin::runner::prepare(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            twin::run::prepare(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             n += 1;
         }
     }
@@ -53,19 +53,19 @@ fn default_scenario_writes_csv_and_summary() {
     let csv = std::fs::read_to_string(out.path().join("timeseries.csv")).expect("csv");
     let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
     for col in [
-        "t_s",
+        "t_secs",
         "x_m",
         "y_m",
         "z_m",
-        "speed_m_s",
+        "speed_m_per_sec",
         "heading_rad",
-        "shell_rate_rad_s",
-        "pend_pitch_rad",
-        "pend_roll_rad",
+        "shell_rate_pitch_rad_per_sec",
+        "pendulum_pitch_rad",
+        "pendulum_roll_rad",
         "torque_pitch_nm",
         "torque_roll_nm",
-        "motor_speed_rps",
-        "reference",
+        "motor_speed_pitch_rps",
+        "reference_pitch_rad_per_sec",
     ] {
         assert!(header.contains(&col), "column {col} in {header:?}");
     }

@@ -1,4 +1,4 @@
-//! The exact sphere-on-heightfield contact (`twin::terrain_contact`) against parry's own
+//! The exact sphere-on-heightfield contact (`twin::plant::rapier::terrain_contact`) against parry's own
 //! closest-point query and against geometry with known answers:
 //! - on rough ground its deepest contact is parry's `query::contact` (the global closest
 //!   point), and every contact is a true closest point of its triangle, on the surface;
@@ -13,8 +13,8 @@ use rapier3d_f64::parry::query::{self, PointQuery, Ray, RayCast};
 use rapier3d_f64::parry::shape::{Ball, HeightField, Segment, Triangle};
 use rapier3d_f64::parry::utils::Array2;
 use sphere_twin_tests::rng;
+use twin::plant::rapier::terrain_contact::{SphereContact, sphere_heightfield_contacts};
 use twin::terrain::{RoughSpec, generate_rough};
-use twin::terrain_contact::{SphereContact, sphere_heightfield_contacts};
 
 const R: f64 = 0.15;
 const PREDICTION: f64 = 0.002;

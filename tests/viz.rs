@@ -88,10 +88,10 @@ fn rrd_round_trip_through_rerun_decoder() {
         assert!(statics.contains(p), "static {p} in {statics:?}");
     }
     for col in [
-        "shell_rate_rad_s",
-        "reference",
+        "shell_rate_pitch_rad_per_sec",
+        "reference_pitch_rad_per_sec",
         "torque_pitch_nm",
-        "pend_pitch_rad",
+        "pendulum_pitch_rad",
         "pitch_rho_hat_0",
     ] {
         assert_eq!(

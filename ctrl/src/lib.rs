@@ -23,8 +23,8 @@ pub mod lean;
 pub mod lqr;
 pub mod lyapunov;
 pub mod mrac;
+pub mod nominal;
 pub mod pso;
-pub mod sim;
 pub mod types;
 
 pub use error::DesignError;

@@ -6,7 +6,7 @@
 
 use crate::adrc::{Adrc, AdrcParams};
 use crate::error::DesignError;
-use crate::sim::{Interference, step_response};
+use crate::nominal::{Interference, step_response};
 use crate::types::{LinearPlant, MotorLimits};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;

@@ -1,29 +1,30 @@
 //! sphere-twin: a digital twin of the XK-I pendulum-driven spherical robot.
 //!
-//! Data flows one way: `Scenario -> RobotParams + Terrain -> Plant <-> Controller -> Recorder`.
-//! See `ARCHITECTURE.md` at the repository root for who owns what.
+//! Data flows one way: `Scenario -> RobotParams + Terrain -> Plant -> sensors -> Controller
+//! -> Plant`, each recorded step to a `Recorder`. See `ARCHITECTURE.md` at the repository
+//! root for who owns what.
+//!
+//! - [`robot`], [`terrain`]: the inputs (robot parameters, ground).
+//! - [`models`]: the analytic models (planar, coupled, linear).
+//! - [`plant`]: the `Plant` interface, the ODE plants and the Rapier contact twin.
+//! - [`sensors`]: what the robot's sensors make of the true state.
+//! - [`run`]: scenarios, building a run, the loop, metrics, summaries, expectations.
+//! - [`record`]: recorders, the CSV layout, plots, atomic output files.
+//! - `viz` (feature): Rerun recordings, headless wgpu rendering.
+//! - [`cli`]: the `twin` command line.
 
 pub mod cli;
-pub mod controllers;
 pub mod error;
-pub mod integrate;
-pub mod metrics;
 pub mod models;
-pub mod momentum_step;
-pub mod output;
 pub mod plant;
-pub mod plot;
-pub mod rapier_plant;
+pub mod record;
 pub mod robot;
-pub mod runner;
-pub mod scenario;
+pub mod run;
 pub mod sensors;
-pub mod sim;
 pub mod terrain;
-pub mod terrain_contact;
 #[cfg(feature = "viz")]
 pub mod viz;
 
 pub use error::InputError;
-pub use plant::{Plant, TrueState};
+pub use plant::{Plant, PlantKind, TrueState};
 pub use robot::RobotParams;

@@ -3,13 +3,14 @@
 //! tuning (2500 cost evaluations). Build with `--release` for meaningful figures.
 
 use super::CliError;
-use crate::controllers::{ControllerGains, build, design_plant};
 use crate::models::Subsystem;
-use crate::plant::{AnalyticModel, OdePlant, Plant};
-use crate::rapier_plant::{RapierInit, RapierPlant};
+use crate::plant::rapier::{RapierInit, RapierPlant};
+use crate::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
+use crate::record::Discard;
 use crate::robot::RobotParams;
-use crate::sensors::SensorConfig;
-use crate::sim::{ConstantRate, Driver, run};
+use crate::run::controllers::{ControllerGains, ControllerKind, build, design_plant};
+use crate::run::sim_loop::{ConstantRate, Driver, LoopSettings, run};
+use crate::sensors::{SensorConfig, SensorModel};
 use crate::terrain::{RoughSpec, Surface, Terrain, generate_rough};
 use anyhow::Context;
 use clap::Args;
@@ -63,44 +64,42 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let (size_10m, size_20m) = (10.0, 20.0);
     let (grid_10m, grid_20m) = (rough(size_10m, 0.25), rough(size_20m, 0.5));
     let on_grid = |grid: &crate::terrain::HeightGrid| -> Box<dyn Plant> {
-        Box::new(
-            RapierPlant::new(
-                &p,
-                &Terrain::Heightfield(grid.clone(), Surface::default()),
-                RapierInit {
-                    position_xy_m: [-3.0, 0.0],
-                    ..Default::default()
-                },
-                dt,
-            )
-            .with_sensors(SensorConfig::from_robot(&p, 1)),
-        )
+        Box::new(RapierPlant::new(
+            &p,
+            &Terrain::Heightfield(grid.clone(), Surface::default()),
+            RapierInit {
+                position_xy_m: [-3.0, 0.0],
+                ..Default::default()
+            },
+            dt,
+        ))
     };
     // (name, factory, half the heightfield's extent: the run must end on the field)
     let setups: Vec<(&str, PlantFactory<'_>, Option<f64>)> = vec![
         (
             "linear",
-            Box::new(|| Box::new(mk_ode("linear", &p)) as Box<dyn Plant>),
+            Box::new(|| Box::new(mk_ode(PlantKind::Linear, &p)) as Box<dyn Plant>),
             None,
         ),
-        ("planar", Box::new(|| Box::new(mk_ode("planar", &p))), None),
+        (
+            "planar",
+            Box::new(|| Box::new(mk_ode(PlantKind::Planar, &p))),
+            None,
+        ),
         (
             "coupled",
-            Box::new(|| Box::new(mk_ode("coupled", &p))),
+            Box::new(|| Box::new(mk_ode(PlantKind::Coupled, &p))),
             None,
         ),
         (
             "rapier flat",
             Box::new(|| {
-                Box::new(
-                    RapierPlant::new(
-                        &p,
-                        &Terrain::Flat(Surface::default()),
-                        RapierInit::default(),
-                        dt,
-                    )
-                    .with_sensors(SensorConfig::from_robot(&p, 1)),
-                )
+                Box::new(RapierPlant::new(
+                    &p,
+                    &Terrain::Flat(Surface::default()),
+                    RapierInit::default(),
+                    dt,
+                ))
             }),
             None,
         ),
@@ -128,18 +127,24 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
         let mut rates = Vec::new();
         for _ in 0..a.runs.max(1) {
             let mut plant = make();
-            let mut c = build("mrac", &p, [true, false], &mut ControllerGains::default())
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let mut c = build(
+                ControllerKind::Mrac,
+                &p,
+                [true, false],
+                &mut ControllerGains::default(),
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let mut sensors = SensorModel::new(SensorConfig::from_robot(&p, 1));
             let t0 = Instant::now();
             run(
                 plant.as_mut(),
+                &mut sensors,
                 Driver::Feedback(&mut c),
                 &ConstantRate([3.0, 0.0]),
-                a.seconds,
-                dt,
-                usize::MAX,
+                &LoopSettings::new(a.seconds, dt).record_every(usize::MAX),
+                &mut Discard,
             )
-            .map_err(|(e, _)| CliError::Diverged(e))?;
+            .map_err(CliError::Diverged)?;
             rates.push(steps / t0.elapsed().as_secs_f64());
             let [x, y, _] = plant.true_state().position_m;
             if let Some(h) = half_extent_m
@@ -169,7 +174,7 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
     Ok(())
 }
 
-fn mk_ode(name: &str, p: &RobotParams) -> OdePlant {
-    let model = AnalyticModel::by_name(name, p).unwrap_or_else(|| unreachable!("known model"));
-    OdePlant::new(model, p).with_sensors(SensorConfig::from_robot(p, 1))
+fn mk_ode(kind: PlantKind, p: &RobotParams) -> OdePlant {
+    let model = AnalyticModel::of_kind(kind, p).unwrap_or_else(|| unreachable!("analytic kind"));
+    OdePlant::new(model, p)
 }

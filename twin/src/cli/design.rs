@@ -2,9 +2,9 @@
 //! design, in the state order and conventions of `twin model`.
 
 use super::{CliError, load_robot};
-use crate::controllers::design_plant;
 use crate::error::InputError;
 use crate::models::{CONVENTIONS, Subsystem};
+use crate::run::controllers::design_plant;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
 use ctrl::lqr::{LqrWeights, lqr};

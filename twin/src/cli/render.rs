@@ -3,7 +3,8 @@
 
 use super::CliError;
 use crate::error::InputError;
-use crate::runner::{execute, prepare};
+use crate::record::Discard;
+use crate::run::{execute, prepare};
 use crate::viz::render::{CameraMode, Renderer, camera_for, frames, write_gif, write_png};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -78,7 +79,7 @@ pub fn run_render(a: &RenderArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let mut set = a.set.clone();
     set.push("outputs.record_every=1".into());
     let prep = prepare(&a.scenario, &set)?;
-    let outcome = execute(&a.scenario, &prep, false)?;
+    let outcome = execute(&a.scenario, &prep, false, &mut Discard)?;
     let path: Vec<[f64; 3]> = outcome
         .trace
         .records

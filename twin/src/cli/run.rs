@@ -4,8 +4,10 @@
 
 use super::CliError;
 use crate::error::EXIT_EXPECTATION_FAILED;
-use crate::output::{csv_bytes, write_atomic};
-use crate::runner::{csv_table, prepare};
+use crate::record::csv::CsvRecorder;
+use crate::record::output::write_atomic;
+use crate::run::controllers::ControllerKind;
+use crate::run::{Outcome, Prepared, prepare};
 use anyhow::Context;
 use clap::Args;
 use std::io::Write;
@@ -35,7 +37,7 @@ pub struct RunArgs {
     /// Run once per controller (e.g. `lqr,mrac,hsmc`), each in its own output folder and
     /// its own entity subtree of one recording.
     #[arg(long, value_delimiter = ',')]
-    pub compare: Vec<String>,
+    pub compare: Vec<ControllerKind>,
 }
 
 /// Runs `twin run`; returns the exit code for a completed run.
@@ -61,7 +63,7 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             .map(|c| {
                 let mut set = a.set.clone();
                 set.push(format!("controller.kind=\"{c}\""));
-                (c.clone(), set, a.out.join(c))
+                (c.name().to_string(), set, a.out.join(c.name()))
             })
             .collect()
     };
@@ -85,23 +87,26 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         writeln!(out, "warning: {w}").context("writing output")?;
     }
     let mut code = 0;
+    #[cfg_attr(not(feature = "viz"), allow(unused_variables))]
     for (i, (_name, set, dir)) in runs.iter().enumerate() {
         let prep = prepare(&a.scenario, set)?;
+        let mut csv = CsvRecorder::default();
         #[cfg(feature = "viz")]
         let outcome = {
-            let mut live = crate::viz::rerun_sink::LiveLog::start(&streams, &prefixes[i], &prep)?;
-            let outcome =
-                crate::runner::execute_observed(&a.scenario, &prep, !a.quiet, &mut |t| {
-                    live.on_record(t)
-                })?;
-            let events = crate::viz::rerun_sink::events(&prep, &outcome.trace);
-            live.finish(&outcome.trace, &outcome.summary, &events)?;
+            let mut live = crate::viz::rerun_sink::LiveLog::start(
+                &streams,
+                &prefixes[i],
+                &prep.robot,
+                &prep.terrain,
+            )?;
+            let mut both = crate::record::Tee(vec![&mut csv, &mut live]);
+            let outcome = crate::run::execute(&a.scenario, &prep, !a.quiet, &mut both)?;
+            live.finish(&outcome.trace, &events(&prep, &outcome))?;
             outcome
         };
         #[cfg(not(feature = "viz"))]
-        let outcome = crate::runner::execute(&a.scenario, &prep, !a.quiet)?;
-        let _ = i; // only the viz build names the entity subtree by index
-        code = code.max(write_outputs(&outcome, dir, out)?);
+        let outcome = crate::run::execute(&a.scenario, &prep, !a.quiet, &mut csv)?;
+        code = code.max(write_outputs(&outcome, csv, dir, out)?);
     }
     #[cfg(feature = "viz")]
     for rec in &streams {
@@ -152,14 +157,15 @@ fn rerun_targets(
 /// Writes `timeseries.csv` and `summary.json` of one run to `dir` and prints its summary;
 /// returns the exit code (3 diverged is an error, 4 a failed expectation).
 fn write_outputs(
-    outcome: &crate::runner::Outcome,
+    outcome: &Outcome,
+    csv: CsvRecorder,
     dir: &std::path::Path,
     out: &mut dyn Write,
 ) -> Result<u8, CliError> {
     let a_out = dir;
-    let (header, rows) = csv_table(&outcome.trace);
-    // Build both files in memory first; only then write them (each atomically).
-    let csv = csv_bytes(&header, &rows)?;
+    // Both files are built in memory first; only then written (each atomically).
+    let csv = csv.into_bytes()?;
+    let samples = outcome.trace.records.len();
     let summary = serde_json::to_string_pretty(&outcome.summary).context("encoding summary")?;
     write_atomic(&a_out.join("timeseries.csv"), &csv)?;
     write_atomic(&a_out.join("summary.json"), summary.as_bytes())?;
@@ -173,17 +179,18 @@ fn write_outputs(
         writeln!(
             out,
             "simulated {:.3} s, {} samples",
-            s.simulated_secs,
-            rows.len()
+            s.simulated_secs, samples
         )?;
         for (k, v) in &s.metrics {
             writeln!(out, "  {k:<26} {v:.5}")?;
         }
-        for (text, ok, v) in &s.expectations {
+        for e in &s.expectations {
             writeln!(
                 out,
-                "  expect {text:<36} {} (measured {v:.5})",
-                if *ok { "ok" } else { "FAILED" }
+                "  expect {:<36} {} (measured {:.5})",
+                e.expectation.to_string(),
+                if e.holds { "ok" } else { "FAILED" },
+                e.measured
             )?;
         }
         writeln!(
@@ -197,8 +204,46 @@ fn write_outputs(
     if let Some(d) = &outcome.diverged {
         return Err(CliError::Diverged(d.clone()));
     }
-    if s.expectations.iter().any(|(_, ok, _)| !ok) {
+    if !s.expectations_hold() {
         return Ok(EXIT_EXPECTATION_FAILED);
     }
     Ok(0)
+}
+
+/// Events of a run for the Rerun text log, `(t_secs, text, is_warning)`: pushes, the start
+/// of each saturation episode, failed expectations at the end.
+pub fn events(prep: &Prepared, outcome: &Outcome) -> Vec<(f64, String, bool)> {
+    let mut out: Vec<(f64, String, bool)> = prep
+        .scenario
+        .disturbances
+        .push
+        .iter()
+        .map(|p| {
+            (
+                p.t_secs,
+                format!("push: impulse {:?} N s", p.impulse_n_s),
+                false,
+            )
+        })
+        .collect();
+    let mut was = false;
+    for x in &outcome.trace.records {
+        if x.saturated && !was {
+            out.push((x.state.t_secs, "motor torque saturated".to_string(), false));
+        }
+        was = x.saturated;
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let end = outcome.summary.simulated_secs;
+    for e in outcome.summary.expectations.iter().filter(|e| !e.holds) {
+        out.push((
+            end,
+            format!(
+                "expectation failed: {} (measured {:.5})",
+                e.expectation, e.measured
+            ),
+            true,
+        ));
+    }
+    out
 }

@@ -3,15 +3,16 @@
 //! rate 3 rad/s, ideal and with random interference (< 1 rad/s) in the feedback.
 
 use super::CliError;
-use crate::controllers::{CONTROLLER_NAMES, ControllerGains, build};
-use crate::metrics::{StepMetrics, step_metrics};
 use crate::models::Subsystem;
-use crate::output::{csv_bytes, write_atomic, write_json_atomic};
-use crate::plant::{AnalyticModel, OdePlant};
-use crate::plot::{Panel, Series, write_figure};
+use crate::plant::{AnalyticModel, OdePlant, PlantKind};
+use crate::record::csv::to_bytes as csv_bytes;
+use crate::record::output::{write_atomic, write_json_atomic};
+use crate::record::plot::{Panel, Series, write_figure};
 use crate::robot::RobotParams;
-use crate::sensors::SensorConfig;
-use crate::sim::{ConstantRate, Driver, run};
+use crate::run::controllers::{ControllerGains, ControllerKind, build};
+use crate::run::metrics::{StepMetrics, step_metrics};
+use crate::run::sim_loop::{ConstantRate, Driver, LoopSettings, run_trace};
+use crate::sensors::{SensorConfig, SensorModel};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use serde::Serialize;
@@ -93,12 +94,13 @@ pub fn run_sim(a: &SimStudyArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let p = super::load_robot(a.robot.as_ref())?;
     let mut gains = ControllerGains::default();
     let mut results = Vec::new();
-    for plant_name in ["linear", "planar"] {
+    for plant in [PlantKind::Linear, PlantKind::Planar] {
+        let plant_name = plant.name();
         for sub in Subsystem::ALL {
             let mut figure = Vec::new();
             for (ci, condition) in ["ideal", "interference"].into_iter().enumerate() {
                 let case = Case {
-                    plant: plant_name,
+                    plant,
                     sub,
                     interference: if ci == 0 {
                         0.0
@@ -147,7 +149,7 @@ pub fn run_sim(a: &SimStudyArgs, out: &mut dyn Write) -> Result<(), CliError> {
 }
 
 struct Case {
-    plant: &'static str,
+    plant: PlantKind,
     sub: Subsystem,
     interference: f64,
 }
@@ -180,26 +182,26 @@ fn run_case(
     rate[axis] = a.rate_rad_per_sec;
     let mut axes = [false; 2];
     axes[axis] = true;
-    let mut header = vec!["t_s".to_string(), "reference_rad_per_sec".to_string()];
+    let mut header = vec!["t_secs".to_string(), "reference_rad_per_sec".to_string()];
     let mut columns: Vec<Vec<f64>> = Vec::new();
     let mut results = Vec::new();
     let mut response = Vec::new();
     let mut error = Vec::new();
     let mut time: Vec<f64> = Vec::new();
-    for name in CONTROLLER_NAMES {
-        let mut c = build(name, p, axes, gains).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let model = AnalyticModel::by_name(case.plant, p).context("model")?;
+    for kind in ControllerKind::ALL {
+        let name = kind.name();
+        let mut c = build(kind, p, axes, gains).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let model = AnalyticModel::of_kind(case.plant, p).context("model")?;
         let mut sensors = SensorConfig::ideal(p.motor.gear_ratio);
         sensors.interference_rad_per_sec = case.interference;
         sensors.seed = a.seed;
-        let mut plant = OdePlant::new(model, p).with_sensors(sensors);
-        let (trace, diverged) = match run(
+        let mut plant = OdePlant::new(model, p);
+        let (trace, diverged) = match run_trace(
             &mut plant,
+            &mut SensorModel::new(sensors),
             Driver::Feedback(&mut c),
             &ConstantRate(rate),
-            a.duration_secs,
-            a.dt_secs,
-            1,
+            &LoopSettings::new(a.duration_secs, a.dt_secs),
         ) {
             Ok(t) => (t, false),
             Err((_, t)) => (t, true),
@@ -219,7 +221,7 @@ fn run_case(
             time = t.clone();
         }
         results.push(CaseResult {
-            plant: case.plant.to_string(),
+            plant: case.plant.name().to_string(),
             subsystem: sub_name(case.sub).to_string(),
             condition: condition.to_string(),
             controller: name.to_string(),
@@ -311,11 +313,11 @@ fn print_table(out: &mut dyn Write, results: &[CaseResult]) -> std::io::Result<(
             r.subsystem,
             r.condition,
             r.controller,
-            m.rise_time_s,
-            m.settling_time_2pct_s,
+            m.rise_time_secs,
+            m.settling_time_2pct_secs,
             m.overshoot_pct,
             m.steady_state_error_pct,
-            m.error_at_0_5_s,
+            m.error_at_0_5_secs,
             m.iae,
             m.peak_torque_nm,
             if r.diverged { "  DIVERGED" } else { "" }

@@ -5,10 +5,11 @@
 //! window, as in Table V. The robot's real sensors (noise, quantisation) are in the loop.
 
 use super::CliError;
-use crate::controllers::CONTROLLER_NAMES;
-use crate::output::{write_atomic, write_json_atomic};
-use crate::runner::{Prepared, execute};
-use crate::scenario::Scenario;
+use crate::record::Discard;
+use crate::record::output::{write_atomic, write_json_atomic};
+use crate::run::controllers::ControllerKind;
+use crate::run::scenario::Scenario;
+use crate::run::{Prepared, execute};
 use crate::terrain::{Surface, Terrain};
 use anyhow::Context;
 use clap::Args;
@@ -30,7 +31,7 @@ pub struct Table5Args {
     pub terrain: PathBuf,
     /// Controllers, comma-separated (default: all).
     #[arg(long, value_delimiter = ',')]
-    pub controllers: Vec<String>,
+    pub controllers: Vec<ControllerKind>,
     /// Seed of the sensors.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -76,8 +77,8 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
     let uneven = Terrain::load(&a.terrain)?;
     let robot = crate::robot::RobotParams::xk1();
-    let names: Vec<String> = if a.controllers.is_empty() {
-        CONTROLLER_NAMES.iter().map(|s| s.to_string()).collect()
+    let kinds: Vec<ControllerKind> = if a.controllers.is_empty() {
+        ControllerKind::ALL.to_vec()
     } else {
         a.controllers.clone()
     };
@@ -93,7 +94,8 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         ("uneven", uneven.clone()),
     ] {
         for target in [50.0, 100.0, 150.0] {
-            for name in &names {
+            for kind in &kinds {
+                let name = kind.name();
                 let text = scenario_text(name, target, ground == "uneven", a.duration_secs, a.seed);
                 let scenario: Scenario = crate::error::parse_toml(
                     cmd,
@@ -105,7 +107,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                     robot: robot.clone(),
                     terrain: terrain.clone(),
                 };
-                let outcome = execute(cmd, &prep, false)?;
+                let outcome = execute(cmd, &prep, false, &mut Discard)?;
                 if let Some(d) = outcome.diverged {
                     return Err(CliError::Diverged(d));
                 }
@@ -119,7 +121,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                 cells.push(Cell {
                     ground: ground.into(),
                     target_rps: target,
-                    controller: name.clone(),
+                    controller: name.to_string(),
                     mean_rps: mean,
                     error_pct: (mean - target).abs() / target * 100.0,
                     variance_rps2: var,

@@ -5,13 +5,14 @@
 //! decoupled model against full contact dynamics".
 
 use super::CliError;
-use crate::controllers::{ControllerGains, build};
-use crate::output::{write_atomic, write_json_atomic};
-use crate::plant::{AnalyticModel, OdePlant, Plant};
-use crate::plot::{Panel, Series, write_figure};
-use crate::rapier_plant::{RapierInit, RapierPlant};
+use crate::plant::PlantKind;
+use crate::record::Trace;
+use crate::record::output::{write_atomic, write_json_atomic};
+use crate::record::plot::{Panel, Series, write_figure};
 use crate::robot::RobotParams;
-use crate::sim::{ConstantRate, Driver, Trace, run};
+use crate::run::build::{ideal_sensors, nominal_plant};
+use crate::run::controllers::{ControllerGains, ControllerKind, build};
+use crate::run::sim_loop::{ConstantRate, Driver, LoopSettings, run_trace};
 use crate::terrain::{Surface, Terrain};
 use anyhow::Context;
 use clap::Args;
@@ -32,7 +33,12 @@ pub struct ValidateArgs {
 }
 
 /// The plants compared, the reference last.
-pub const PLANTS: [&str; 4] = ["linear", "planar", "coupled", "rapier"];
+pub const PLANTS: [PlantKind; 4] = [
+    PlantKind::Linear,
+    PlantKind::Planar,
+    PlantKind::Coupled,
+    PlantKind::Rapier,
+];
 
 /// One validation case.
 struct Case {
@@ -86,41 +92,34 @@ fn cases() -> Vec<Case> {
     ]
 }
 
-fn simulate(p: &RobotParams, plant: &str, case: &Case) -> Result<Trace, CliError> {
+fn simulate(p: &RobotParams, plant: PlantKind, case: &Case) -> Result<Trace, CliError> {
     let dt = 1e-3;
-    let mut boxed: Box<dyn Plant> = if plant == "rapier" {
-        Box::new(RapierPlant::new(
-            p,
-            &Terrain::Flat(Surface::default()),
-            RapierInit::default(),
-            dt,
-        ))
-    } else {
-        Box::new(OdePlant::new(
-            AnalyticModel::by_name(plant, p).context("model")?,
-            p,
-        ))
-    };
+    let mut boxed = nominal_plant(plant, p, &Terrain::Flat(Surface::default()), dt);
+    let mut sensors = ideal_sensors(p);
     let reference = ConstantRate(case.rate);
+    let settings = LoopSettings::new(case.duration_secs, dt);
     let result = match case.torque {
-        Some(f) => run(
+        Some(f) => run_trace(
             boxed.as_mut(),
+            &mut sensors,
             Driver::OpenLoop(&f),
             &reference,
-            case.duration_secs,
-            dt,
-            1,
+            &settings,
         ),
         None => {
-            let mut c = build("mrac", p, [true, false], &mut ControllerGains::default())
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            run(
+            let mut c = build(
+                ControllerKind::Mrac,
+                p,
+                [true, false],
+                &mut ControllerGains::default(),
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            run_trace(
                 boxed.as_mut(),
+                &mut sensors,
                 Driver::Feedback(&mut c),
                 &reference,
-                case.duration_secs,
-                dt,
-                1,
+                &settings,
             )
         }
     };
@@ -140,7 +139,7 @@ pub struct Difference {
     pub angle_max: f64,
     /// First time the shell rates part by more than 5 % of the reference's largest |rate|, s
     /// (None: never).
-    pub parts_at_s: Option<f64>,
+    pub parts_at_secs: Option<f64>,
 }
 
 /// Compares `a` against the reference `b` sample by sample.
@@ -152,7 +151,7 @@ pub fn difference(a: &Trace, b: &Trace) -> Difference {
         .map(|r| r.state.shell_rate_rad_per_sec[0].abs())
         .fold(0.0, f64::max)
         .max(1e-6);
-    let mut parts_at_s = None;
+    let mut parts_at_secs = None;
     for i in 0..n {
         let (sa, sb) = (&a.records[i].state, &b.records[i].state);
         let dr = (sa.shell_rate_rad_per_sec[0] - sb.shell_rate_rad_per_sec[0]).abs();
@@ -161,8 +160,8 @@ pub fn difference(a: &Trace, b: &Trace) -> Difference {
         a2 += da * da;
         rmax = rmax.max(dr);
         amax = amax.max(da);
-        if parts_at_s.is_none() && dr > 0.05 * scale {
-            parts_at_s = Some(sb.t_secs);
+        if parts_at_secs.is_none() && dr > 0.05 * scale {
+            parts_at_secs = Some(sb.t_secs);
         }
     }
     Difference {
@@ -170,7 +169,7 @@ pub fn difference(a: &Trace, b: &Trace) -> Difference {
         rate_max: rmax,
         angle_rms: (a2 / n as f64).sqrt(),
         angle_max: amax,
-        parts_at_s,
+        parts_at_secs,
     }
 }
 
@@ -188,7 +187,7 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
     for case in cases() {
         let traces: Vec<Trace> = PLANTS
             .iter()
-            .map(|pl| simulate(&p, pl, &case))
+            .map(|pl| simulate(&p, *pl, &case))
             .collect::<Result<_, _>>()?;
         let reference = &traces[PLANTS.len() - 1];
         let _ = writeln!(md, "## {}: {}\n", case.name, case.description);
@@ -200,7 +199,7 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
         for (name, tr) in PLANTS.iter().zip(&traces).take(PLANTS.len() - 1) {
             let d = difference(tr, reference);
             let parts = d
-                .parts_at_s
+                .parts_at_secs
                 .map_or("never".to_string(), |t| format!("{t:.3}"));
             let _ = writeln!(
                 md,
@@ -229,13 +228,13 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
                 .iter()
                 .zip(&traces)
                 .map(|(n, t)| Series {
-                    label: (*n).into(),
+                    label: n.name().into(),
                     points: t
                         .records
                         .iter()
                         .map(|r| (r.state.t_secs, f(&r.state)))
                         .collect(),
-                    dashed: *n == "linear",
+                    dashed: *n == PlantKind::Linear,
                 })
                 .collect()
         };

@@ -5,7 +5,7 @@
 //! under the ball for depth, the path trail, the pendulum (rod and bob) and a
 //! semi-transparent patterned shell over it. The camera follows the ball or stays fixed.
 
-use crate::sim::Trace;
+use crate::record::Trace;
 use crate::terrain::Terrain;
 use crate::viz::mesh::{self, Mesh};
 use anyhow::{Context, Result, anyhow, bail};
@@ -640,7 +640,7 @@ pub fn write_png(path: &std::path::Path, width: u32, height: u32, rgba: &[u8]) -
         let mut w = enc.write_header().context("PNG header")?;
         w.write_image_data(rgba).context("PNG data")?;
     }
-    crate::output::write_atomic(path, &bytes)
+    crate::record::output::write_atomic(path, &bytes)
 }
 
 /// Encodes frames as an animated GIF at half resolution (atomically).
@@ -679,5 +679,5 @@ pub fn write_gif(
             enc.write_frame(&frame).context("GIF frame")?;
         }
     }
-    crate::output::write_atomic(path, &bytes)
+    crate::record::output::write_atomic(path, &bytes)
 }

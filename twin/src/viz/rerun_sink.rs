@@ -9,8 +9,13 @@
 //! column as a time series), `events` (text log). Timelines: `sim_time` (seconds) and
 //! `step`.
 
-use crate::runner::{Prepared, Summary};
-use crate::sim::Trace;
+use crate::record::csv::{
+    PENDULUM_PITCH, PENDULUM_ROLL, REFERENCE_PITCH, REFERENCE_ROLL, SHELL_RATE_PITCH,
+    SHELL_RATE_ROLL, TORQUE_PITCH, TORQUE_ROLL, header, row,
+};
+use crate::record::{Record, Recorder, Trace};
+use crate::robot::RobotParams;
+use crate::terrain::Terrain;
 use crate::viz::mesh::{self, Mesh};
 use anyhow::{Context, Result};
 use rerun::RecordingStream;
@@ -57,19 +62,15 @@ pub fn blueprint(prefixes: &[String]) -> rerun::blueprint::Blueprint {
             plots(
                 "shell rate vs reference (rad/s)",
                 &[
-                    "shell_rate_rad_s",
-                    "reference",
-                    "roll_rate_rad_s",
-                    "reference_roll",
+                    SHELL_RATE_PITCH,
+                    REFERENCE_PITCH,
+                    SHELL_RATE_ROLL,
+                    REFERENCE_ROLL,
                 ],
             )
             .into(),
-            plots("motor torque (N m)", &["torque_pitch_nm", "torque_roll_nm"]).into(),
-            plots(
-                "pendulum angles (rad)",
-                &["pend_pitch_rad", "pend_roll_rad"],
-            )
-            .into(),
+            plots("motor torque (N m)", &[TORQUE_PITCH, TORQUE_ROLL]).into(),
+            plots("pendulum angles (rad)", &[PENDULUM_PITCH, PENDULUM_ROLL]).into(),
             plots(
                 "MRAC rho_hat and controller signals",
                 &[
@@ -167,14 +168,14 @@ fn quat(q: [f64; 4]) -> rerun::Quaternion {
 }
 
 /// Logs one run under `/<prefix>` as it happens: [`LiveLog::start`] before the run (static
-/// geometry), [`LiveLog::on_record`] from the simulation loop's observer (each recorded
-/// step goes out at once, so a connected viewer shows the run live), [`LiveLog::finish`]
-/// after it (reference path, events, failed expectations).
+/// geometry), then as the loop's [`Recorder`] (each recorded step goes out at once, so a
+/// connected viewer shows the run live), [`LiveLog::finish`] after it (reference path,
+/// events).
 pub struct LiveLog<'a> {
     streams: &'a [RecordingStream],
     prefix: String,
     radius_m: f64,
-    header: Option<Vec<String>>,
+    header: Vec<String>,
     path: Vec<[f32; 3]>,
     error: Option<anyhow::Error>,
 }
@@ -183,17 +184,18 @@ pub struct LiveLog<'a> {
 const PATH_EVERY: usize = 10;
 
 impl<'a> LiveLog<'a> {
-    /// Logs the static geometry of `prep` to every stream.
-    pub fn start(streams: &'a [RecordingStream], prefix: &str, prep: &Prepared) -> Result<Self> {
-        let p = &prep.robot;
+    /// Logs the static geometry (terrain, robot meshes) to every stream.
+    pub fn start(
+        streams: &'a [RecordingStream],
+        prefix: &str,
+        robot: &RobotParams,
+        terrain: &Terrain,
+    ) -> Result<Self> {
+        let p = robot;
         let (r, l) = (p.shell.radius_m, p.pendulum.length_m);
         let e = |rest: &str| format!("{prefix}/{rest}");
         for rec in streams {
-            log_mesh(
-                rec,
-                &e("world/terrain"),
-                &mesh::terrain(&prep.terrain, 10.0),
-            )?;
+            log_mesh(rec, &e("world/terrain"), &mesh::terrain(terrain, 10.0))?;
             log_mesh(rec, &e("world/robot/shell/mesh"), &mesh::shell(r, 110))?;
             log_mesh(
                 rec,
@@ -224,42 +226,29 @@ impl<'a> LiveLog<'a> {
             streams,
             prefix: prefix.to_string(),
             radius_m: r,
-            header: None,
+            header: Vec::new(),
             path: Vec::new(),
             error: None,
         })
     }
 
-    /// Logs the last record of `trace` (call from the loop's observer). Errors are kept and
-    /// returned by [`Self::finish`].
-    pub fn on_record(&mut self, trace: &Trace) {
-        if self.error.is_none()
-            && let Err(e) = self.log_last(trace)
-        {
-            self.error = Some(e);
+    fn log_header(&mut self, signal_names: &[String]) -> Result<()> {
+        self.header = header(signal_names);
+        for rec in self.streams {
+            for col in self.header.iter().skip(1) {
+                rec.log_static(
+                    format!("{}/series/{col}", self.prefix),
+                    &rerun::SeriesLines::new().with_names([col.as_str()]),
+                )?;
+            }
         }
+        Ok(())
     }
 
-    fn log_last(&mut self, trace: &Trace) -> Result<()> {
-        let Some(x) = trace.records.last() else {
-            return Ok(());
-        };
-        let i = trace.records.len() - 1;
+    fn log_record(&mut self, i: usize, x: &Record) -> Result<()> {
         let prefix = self.prefix.clone();
         let e = |rest: &str| format!("{prefix}/{rest}");
-        if self.header.is_none() {
-            let header = crate::runner::csv_header(&trace.signal_names);
-            for rec in self.streams {
-                for col in header.iter().skip(1) {
-                    rec.log_static(
-                        e(&format!("series/{col}")),
-                        &rerun::SeriesLines::new().with_names([col.as_str()]),
-                    )?;
-                }
-            }
-            self.header = Some(header);
-        }
-        let row = crate::runner::csv_row(x);
+        let row = row(x);
         let s = &x.state;
         self.path.push(f32x3(s.position_m));
         let r = self.radius_m;
@@ -300,25 +289,18 @@ impl<'a> LiveLog<'a> {
             if i.is_multiple_of(PATH_EVERY) {
                 rec.log(e("world/path"), &path_strip(&self.path, PATH_RGB))?;
             }
-            if let Some(header) = &self.header {
-                for (col, v) in header.iter().zip(&row).skip(1) {
-                    if v.is_finite() {
-                        rec.log(e(&format!("series/{col}")), &rerun::Scalars::new([*v]))?;
-                    }
+            for (col, v) in self.header.iter().zip(&row).skip(1) {
+                if v.is_finite() {
+                    rec.log(e(&format!("series/{col}")), &rerun::Scalars::new([*v]))?;
                 }
             }
         }
         Ok(())
     }
 
-    /// Logs the reference path, the events and the failed expectations; returns the first
-    /// error met while logging live.
-    pub fn finish(
-        mut self,
-        trace: &Trace,
-        summary: &Summary,
-        events: &[(f64, String)],
-    ) -> Result<()> {
+    /// Logs the reference path and the events `(t_secs, text, is_warning)` (pushes,
+    /// saturation, failed expectations); returns the first error met while logging live.
+    pub fn finish(mut self, trace: &Trace, events: &[(f64, String, bool)]) -> Result<()> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
@@ -346,46 +328,36 @@ impl<'a> LiveLog<'a> {
                 &path_strip(&refpath, [40, 160, 40]),
             )?;
             rec.log(e("world/path"), &path_strip(&self.path, PATH_RGB))?;
-            for (t, text) in events {
+            for (t, text, warning) in events {
                 rec.set_duration_secs("sim_time", *t);
+                let level = if *warning {
+                    rerun::TextLogLevel::WARN
+                } else {
+                    rerun::TextLogLevel::INFO
+                };
                 rec.log(
                     e("events"),
-                    &rerun::TextLog::new(text.as_str()).with_level(rerun::TextLogLevel::INFO),
+                    &rerun::TextLog::new(text.as_str()).with_level(level),
                 )?;
-            }
-            rec.set_duration_secs("sim_time", summary.simulated_secs);
-            for (text, ok, v) in &summary.expectations {
-                if !ok {
-                    rec.log(
-                        e("events"),
-                        &rerun::TextLog::new(format!(
-                            "expectation failed: {text} (measured {v:.5})"
-                        ))
-                        .with_level(rerun::TextLogLevel::WARN),
-                    )?;
-                }
             }
         }
         Ok(())
     }
 }
 
-/// Events of a run for the text log: pushes and the start of each saturation episode.
-pub fn events(prep: &Prepared, trace: &Trace) -> Vec<(f64, String)> {
-    let mut out: Vec<(f64, String)> = prep
-        .scenario
-        .disturbances
-        .push
-        .iter()
-        .map(|p| (p.t_s, format!("push: impulse {:?} N s", p.impulse_n_s)))
-        .collect();
-    let mut was = false;
-    for x in &trace.records {
-        if x.saturated && !was {
-            out.push((x.state.t_secs, "motor torque saturated".to_string()));
+impl Recorder for LiveLog<'_> {
+    fn begin(&mut self, signal_names: &[String]) {
+        if let (Err(e), None) = (self.log_header(signal_names), &self.error) {
+            self.error = Some(e);
         }
-        was = x.saturated;
     }
-    out.sort_by(|a, b| a.0.total_cmp(&b.0));
-    out
+
+    /// Logs one record at once. Errors are kept and returned by [`LiveLog::finish`].
+    fn record(&mut self, index: usize, record: &Record) {
+        if self.error.is_none()
+            && let Err(e) = self.log_record(index, record)
+        {
+            self.error = Some(e);
+        }
+    }
 }

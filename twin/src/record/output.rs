@@ -34,23 +34,3 @@ pub fn write_json_atomic(path: &Path, value: &impl serde::Serialize) -> Result<(
         .with_context(|| format!("encoding {} as JSON", path.display()))?;
     write_atomic(path, json.as_bytes())
 }
-
-/// Serialises rows to CSV in memory (header first), for [`write_atomic`].
-pub fn csv_bytes(header: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(header).context("CSV header")?;
-    for row in rows {
-        w.write_record(row.iter().map(|v| format_number(*v)))
-            .context("CSV row")?;
-    }
-    w.into_inner().context("CSV buffer")
-}
-
-/// Shortest round-trip text of a number (deterministic across runs).
-pub fn format_number(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        String::new()
-    }
-}

@@ -18,33 +18,35 @@
 //!   ([`CONTACT_FREQUENCY_HZ`]), small allowed penetration, sleeping off, dt as given (1 ms
 //!   by default).
 //! - Rapier's multibody step is velocity-form semi-implicit Euler: a 5 s free swing loses
-//!   0.28 % of its energy at 1 ms. [`crate::momentum_step`] turns it into the momentum form
+//!   0.28 % of its energy at 1 ms. [`momentum`] turns it into the momentum form
 //!   with a generalised force each step (and cancels Rapier's linearly implicit Coriolis
 //!   term), which keeps the swing's energy to 0.001 %.
 //! - Rapier leaves a multibody's rigid bodies with the velocities of the step's start; the
 //!   plant sets them from the new generalised velocity after each step, so every reading is
 //!   of one instant. The energy is read half a step back, where the velocities belong.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
-//!   the world's z. The shell-terrain contact itself comes from [`crate::terrain_contact`]
+//!   the world's z. The shell-terrain contact itself comes from [`terrain_contact`]
 //!   (exact for a sphere, one manifold per contact), with contact recycling off, so an
 //!   all-zero heightfield rolls exactly like flat ground.
 
-use crate::momentum_step::{
+pub mod momentum;
+pub mod terrain_contact;
+
+use super::{
+    Diverged, Plant, PlantKind, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
+};
+use crate::robot::RobotParams;
+use crate::terrain::{HeightGrid, Terrain};
+use ctrl::{MotorLimits, MotorTorques};
+use momentum::{
     Generalised, GimbalInertia, GimbalPose, GimbalVelocity, MomentumCorrection, advance, coriolis,
     implicit_coriolis_compensation, kinetic_energy, mass_matrix,
 };
-use crate::plant::{
-    Diverged, Plant, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
-};
-use crate::robot::RobotParams;
-use crate::sensors::{SensorConfig, SensorModel};
-use crate::terrain::{HeightGrid, Terrain};
-use crate::terrain_contact::SphereTerrainDispatcher;
-use ctrl::{Measurement, MotorLimits, MotorTorques};
 use rapier3d_f64::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
 use rapier3d_f64::parry::utils::Array2;
 use rapier3d_f64::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
+use terrain_contact::SphereTerrainDispatcher;
 
 /// Natural frequency of the contact constraint's softness, Hz.
 pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
@@ -70,7 +72,7 @@ pub struct RapierPlant {
     world: PhysicsWorld,
     shell: RigidBodyHandle,
     /// The multibody the shell roots (shell, yoke, pendulum).
-    robot: Option<MultibodyIndex>,
+    robot: MultibodyIndex,
     yoke: RigidBodyHandle,
     pendulum: RigidBodyHandle,
     shell_collider: ColliderHandle,
@@ -78,11 +80,11 @@ pub struct RapierPlant {
     params: RobotParams,
     limits: MotorLimits,
     torques_nm: [f64; 2],
-    rolling_resistance: f64,
+    /// Rolling-resistance coefficient C_rr (dimensionless).
+    rolling_resistance_coefficient: f64,
     normal_force_n: f64,
     shell_angle_rad: [f64; 2],
     t_secs: f64,
-    sensors: SensorModel,
     start_height_m: f64,
     contact_normal: Vector,
     momentum_correction: bool,
@@ -181,8 +183,11 @@ impl RapierPlant {
         let roll = RevoluteJointBuilder::new(Vector::X)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(dvec(0.0, 0.0, l));
-        let h1 = world.insert_multibody_joint(shell, yoke, pitch);
-        let h2 = world.insert_multibody_joint(yoke, pendulum, roll);
+        // Both joints join the shell's multibody; building it cannot fail for this tree of
+        // three fresh bodies, so the multibody's index is a hard invariant from here on.
+        let h2 = world
+            .insert_multibody_joint(shell, yoke, pitch)
+            .and_then(|_| world.insert_multibody_joint(yoke, pendulum, roll));
         if let Some((mb, _)) = h2.and_then(|h| world.multibody_joints.get_mut(h)) {
             // Rapier gives each joint DOF a default damping of 0.1: zero it (and the root's).
             mb.damping_mut().fill(0.0);
@@ -198,11 +203,11 @@ impl RapierPlant {
             mb.forward_kinematics(&world.bodies, true);
             mb.update_rigid_bodies(&mut world.bodies, false);
         }
-        let _ = h1;
         let robot = world
             .multibody_joints
             .rigid_body_link(shell)
-            .map(|link| link.multibody);
+            .map(|link| link.multibody)
+            .unwrap_or_else(|| unreachable!("the shell roots the robot's multibody"));
         let mut plant = Self {
             world,
             shell,
@@ -217,11 +222,10 @@ impl RapierPlant {
                 speed_limit_rps: p.motor.speed_limit_rps,
             },
             torques_nm: [0.0; 2],
-            rolling_resistance: surface.rolling_resistance,
+            rolling_resistance_coefficient: surface.rolling_resistance,
             normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
             shell_angle_rad: [0.0; 2],
             t_secs: 0.0,
-            sensors: SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio)),
             start_height_m: ground_z + r,
             contact_normal: Vector::Z,
             momentum_correction: true,
@@ -238,12 +242,6 @@ impl RapierPlant {
         plant
     }
 
-    /// With a sensor model.
-    pub fn with_sensors(mut self, sensors: SensorConfig) -> Self {
-        self.sensors = SensorModel::new(sensors);
-        self
-    }
-
     /// With motor limits.
     pub fn with_limits(mut self, limits: MotorLimits) -> Self {
         self.limits = limits;
@@ -251,7 +249,7 @@ impl RapierPlant {
     }
 
     /// With or without the momentum-form correction of Rapier's step (on by default; see
-    /// [`crate::momentum_step`]). Off, this is Rapier's own velocity-form semi-implicit Euler.
+    /// [`momentum`]). Off, this is Rapier's own velocity-form semi-implicit Euler.
     pub fn with_momentum_correction(mut self, on: bool) -> Self {
         self.momentum_correction = on;
         self
@@ -274,7 +272,7 @@ impl RapierPlant {
 
     /// With a rolling-resistance coefficient (overrides the terrain's).
     pub fn with_rolling_resistance(mut self, c_rr: f64) -> Self {
-        self.rolling_resistance = c_rr;
+        self.rolling_resistance_coefficient = c_rr;
         self
     }
 
@@ -299,6 +297,15 @@ impl RapierPlant {
         })
     }
 
+    /// True motor speeds, rev/s: the gear ratio times the shell's rate relative to the
+    /// pendulum's about each axis.
+    fn motor_speed_rps(&self) -> [f64; 2] {
+        let w = self.world.bodies[self.shell].angvel();
+        let (_, pend_rate) = self.pendulum_angles();
+        let rel = [w.y - pend_rate[0], w.x - pend_rate[1]];
+        rel.map(|x| self.params.motor.gear_ratio * x / TAU)
+    }
+
     /// Normal contact force of the last step, N.
     pub fn normal_force_n(&self) -> f64 {
         self.normal_force_n
@@ -314,10 +321,7 @@ impl RapierPlant {
         applied: &Generalised,
     ) {
         let mi = self.gimbal_inertia();
-        let Some(mb) = self
-            .robot
-            .and_then(|i| self.world.multibody_joints.get_multibody(i))
-        else {
+        let Some(mb) = self.world.multibody_joints.get_multibody(self.robot) else {
             return;
         };
         let acc = mb.generalized_acceleration();
@@ -345,10 +349,7 @@ impl RapierPlant {
     /// at the new configuration), so everything read after a step is of the same instant.
     fn sync_body_velocities(&mut self) {
         let world = &mut self.world;
-        let Some(mb) = self
-            .robot
-            .and_then(|i| world.multibody_joints.get_multibody(i))
-        else {
+        let Some(mb) = world.multibody_joints.get_multibody(self.robot) else {
             return;
         };
         let gv = mb.generalized_velocity();
@@ -411,7 +412,7 @@ impl RapierPlant {
     /// back, where Rapier's velocities belong: its symplectic Euler updates the velocities,
     /// then moves the positions with the new ones, so after a step the velocities are those
     /// of `t - dt/2`. The configuration is moved back to `t - dt/2` with those velocities
-    /// ([`crate::momentum_step::advance`]) and the kinetic and potential energy taken there.
+    /// ([`momentum::advance`]) and the kinetic and potential energy taken there.
     /// Read at `t` instead, the energy of a free swing oscillates by ±1 % at dt = 1 ms.
     fn kinetic_potential_energy(&self) -> f64 {
         let g = self.params.environment.gravity_m_s2;
@@ -482,13 +483,8 @@ pub fn heightfield_collider(grid: &HeightGrid) -> ColliderBuilder {
 }
 
 impl Plant for RapierPlant {
-    fn name(&self) -> &'static str {
-        "rapier"
-    }
-
-    fn measure(&mut self) -> Measurement {
-        let s = self.true_state();
-        self.sensors.measure(&s)
+    fn kind(&self) -> PlantKind {
+        PlantKind::Rapier
     }
 
     /// The bodies form one multibody whose state is its generalised velocity, so the push
@@ -497,10 +493,7 @@ impl Plant for RapierPlant {
     /// into rolling).
     fn push(&mut self, impulse_n_s: [f64; 3]) {
         let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg;
-        if let Some(mb) = self
-            .robot
-            .and_then(|i| self.world.multibody_joints.get_multibody_mut(i))
-        {
+        if let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.robot) {
             let mut gv = mb.generalized_velocity_mut();
             for k in 0..3 {
                 gv[k] += impulse_n_s[k] / total;
@@ -512,8 +505,9 @@ impl Plant for RapierPlant {
         self.correction.reset();
     }
 
-    fn apply(&mut self, torques: MotorTorques) {
-        self.torques_nm = limit_torques(&self.limits, torques, self.true_state().motor_speed_rps);
+    fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
+        self.torques_nm = limit_torques(&self.limits, torques, self.motor_speed_rps());
+        self.torques_nm
     }
 
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
@@ -522,9 +516,11 @@ impl Plant for RapierPlant {
         let (pose, u) = self.gimbal_state();
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut resistance = Vector::ZERO;
-        if self.rolling_resistance > 0.0 {
+        if self.rolling_resistance_coefficient > 0.0 {
             let w = dvec(u.angular_rad_per_sec.x, u.angular_rad_per_sec.y, 0.0);
-            let mag = self.rolling_resistance * self.normal_force_n * self.params.shell.radius_m;
+            let mag = self.rolling_resistance_coefficient
+                * self.normal_force_n
+                * self.params.shell.radius_m;
             resistance = -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
         }
         // The momentum-form correction as a generalised force over this step.
@@ -612,7 +608,6 @@ impl Plant for RapierPlant {
         let w = b.angvel();
         let (pend, pend_rate) = self.pendulum_angles();
         let shell_rate = [w.y, w.x];
-        let rel = [shell_rate[0] - pend_rate[0], shell_rate[1] - pend_rate[1]];
         TrueState {
             t_secs: self.t_secs,
             position_m: [c.x, c.y, c.z],
@@ -623,7 +618,7 @@ impl Plant for RapierPlant {
             pendulum_rad: pend,
             pendulum_rate_rad_per_sec: pend_rate,
             applied_torque_nm: self.torques_nm,
-            motor_speed_rps: rel.map(|x| self.params.motor.gear_ratio * x / TAU),
+            motor_speed_rps: self.motor_speed_rps(),
             world_from_shell_xyzw: quat_of(self.world.bodies[self.shell].rotation()),
             world_from_pendulum_xyzw: quat_of(self.world.bodies[self.pendulum].rotation()),
             contact_normal: [

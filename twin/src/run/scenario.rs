@@ -3,7 +3,10 @@
 //! expectations). Bundled ones live in `assets/scenarios/`. Relative paths in a scenario are
 //! relative to the scenario file.
 
+use super::controllers::ControllerKind;
+use super::expect::Expectation;
 use crate::error::{InputError, check_finite, check_non_negative, check_positive};
+use crate::plant::PlantKind;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -42,7 +45,7 @@ pub struct Scenario {
     #[serde(default)]
     pub robot: Option<PathBuf>,
     /// `rapier`, `coupled`, `planar` or `linear`.
-    pub plant: String,
+    pub plant: PlantKind,
     /// Step, s.
     pub dt_secs: f64,
     /// Length, s.
@@ -73,7 +76,7 @@ pub struct Scenario {
     /// Conditions that make `twin run` exit non-zero when violated, e.g.
     /// `["steady_state_error_pct < 2", "max_pendulum_angle_rad < 0.6"]`.
     #[serde(default)]
-    pub expect: Vec<String>,
+    pub expect: Vec<Expectation>,
 }
 
 /// The ground.
@@ -146,17 +149,22 @@ pub enum ControllerSpec {
 }
 
 impl ControllerSpec {
-    /// The `ctrl` name (`open_loop` for schedules).
+    /// The feedback controller's kind (`None` for open-loop schedules).
+    pub fn kind(&self) -> Option<ControllerKind> {
+        Some(match self {
+            ControllerSpec::OpenLoop(_) => return None,
+            ControllerSpec::Lqr(_) => ControllerKind::Lqr,
+            ControllerSpec::Mrac(_) => ControllerKind::Mrac,
+            ControllerSpec::DobMrac(_) => ControllerKind::DobMrac,
+            ControllerSpec::FuzzyPid(_) => ControllerKind::FuzzyPid,
+            ControllerSpec::PsoAdrc(_) => ControllerKind::PsoAdrc,
+            ControllerSpec::Hsmc(_) => ControllerKind::Hsmc,
+        })
+    }
+
+    /// The name in outputs (`open_loop` for schedules).
     pub fn name(&self) -> &'static str {
-        match self {
-            ControllerSpec::OpenLoop(_) => "open_loop",
-            ControllerSpec::Lqr(_) => "lqr",
-            ControllerSpec::Mrac(_) => "mrac",
-            ControllerSpec::DobMrac(_) => "dob_mrac",
-            ControllerSpec::FuzzyPid(_) => "fuzzy_pid",
-            ControllerSpec::PsoAdrc(_) => "pso_adrc",
-            ControllerSpec::Hsmc(_) => "hsmc",
-        }
+        self.kind().map_or("open_loop", ControllerKind::name)
     }
 }
 
@@ -346,7 +354,7 @@ pub struct SensorSpec {
 #[serde(deny_unknown_fields)]
 pub struct Push {
     /// When, s.
-    pub t_s: f64,
+    pub t_secs: f64,
     /// Impulse, N s (world frame).
     pub impulse_n_s: [f64; 3],
 }
@@ -399,9 +407,6 @@ impl Default for OutputSpec {
     }
 }
 
-/// The plants a scenario may name.
-pub const PLANTS: [&str; 4] = ["rapier", "coupled", "planar", "linear"];
-
 impl Scenario {
     /// Loads a scenario file, applies `--set key=value` overrides (dotted keys, TOML values),
     /// then validates.
@@ -434,14 +439,6 @@ impl Scenario {
 
     /// Checks every value.
     pub fn validate(&self, file: &Path) -> Result<(), InputError> {
-        if !PLANTS.contains(&self.plant.as_str()) {
-            return Err(InputError::field(
-                file,
-                "plant",
-                format!("unknown plant `{}`", self.plant),
-                format!("use one of {}", PLANTS.join(", ")),
-            ));
-        }
         check_positive(file, "dt_secs", self.dt_secs)?;
         check_positive(file, "duration_secs", self.duration_secs)?;
         if self.dt_secs > 0.01 {
@@ -569,7 +566,7 @@ impl Scenario {
             self.disturbances.rolling_resistance_add,
         )?;
         for (i, p) in self.disturbances.push.iter().enumerate() {
-            check_non_negative(file, &format!("disturbances.push[{i}].t_s"), p.t_s)?;
+            check_non_negative(file, &format!("disturbances.push[{i}].t_secs"), p.t_secs)?;
             for v in p.impulse_n_s {
                 check_finite(file, &format!("disturbances.push[{i}].impulse_n_s"), v)?;
             }
@@ -581,16 +578,6 @@ impl Scenario {
                 "must be at least 1",
                 "1 records every step",
             ));
-        }
-        for (i, e) in self.expect.iter().enumerate() {
-            Expectation::parse(e).map_err(|problem| {
-                InputError::field(
-                    file,
-                    format!("expect[{i}]"),
-                    problem,
-                    format!("write `METRIC < VALUE`; metrics: {}", METRICS.join(", ")),
-                )
-            })?;
         }
         Ok(())
     }
@@ -649,66 +636,4 @@ fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), InputError> {
         })?;
     }
     Ok(())
-}
-
-/// The metrics an expectation may test.
-pub const METRICS: [&str; 10] = [
-    "steady_state_error_pct",
-    "max_pendulum_angle_rad",
-    "rise_time_s",
-    "settling_time_2pct_s",
-    "overshoot_pct",
-    "distance_m",
-    "final_speed_m_per_sec",
-    "peak_torque_nm",
-    "max_slip_m_per_sec",
-    "mean_motor_speed_rps",
-];
-
-/// One parsed expectation `METRIC OP VALUE`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Expectation {
-    /// Metric name (one of [`METRICS`]).
-    pub metric: String,
-    /// `<`, `<=`, `>` or `>=`.
-    pub op: String,
-    /// Bound.
-    pub value: f64,
-}
-
-impl Expectation {
-    /// Parses `"steady_state_error_pct < 2"`.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        let parts: Vec<&str> = s.split_whitespace().collect();
-        let [metric, op, value] = parts.as_slice() else {
-            return Err(format!("`{s}` is not `METRIC OP VALUE`"));
-        };
-        if !METRICS.contains(metric) {
-            return Err(format!("unknown metric `{metric}`"));
-        }
-        if !["<", "<=", ">", ">="].contains(op) {
-            return Err(format!("unknown comparison `{op}`"));
-        }
-        let value: f64 = value
-            .parse()
-            .map_err(|_| format!("`{value}` is not a number"))?;
-        if !value.is_finite() {
-            return Err(format!("bound {value} is not finite"));
-        }
-        Ok(Self {
-            metric: metric.to_string(),
-            op: op.to_string(),
-            value,
-        })
-    }
-
-    /// Whether `measured` satisfies it (NaN never does).
-    pub fn holds(&self, measured: f64) -> bool {
-        match self.op.as_str() {
-            "<" => measured < self.value,
-            "<=" => measured <= self.value,
-            ">" => measured > self.value,
-            _ => measured >= self.value,
-        }
-    }
 }

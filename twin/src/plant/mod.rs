@@ -1,0 +1,183 @@
+//! The plants: the one [`Plant`] interface every model implements (apply torques, step,
+//! report the true state, take a push), the analytic ODE plants ([`ode`]) and the Rapier
+//! contact twin ([`rapier`]). What the sensors make of the true state is not a plant's
+//! business: the loop ([`crate::run::sim_loop`]) passes [`TrueState`] through
+//! [`crate::sensors`] to the controller.
+
+pub mod integrate;
+pub mod ode;
+pub mod rapier;
+
+pub use ode::{AnalyticModel, OdePlant};
+
+use ctrl::{MotorLimits, MotorTorques};
+use serde::{Deserialize, Serialize};
+
+/// Which plant a scenario runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantKind {
+    /// The full 3D contact twin in Rapier.
+    Rapier,
+    /// The coupled 4-DOF Euler-Lagrange model.
+    Coupled,
+    /// The two planar nonlinear models, decoupled.
+    Planar,
+    /// The decoupled linear models (A1, B1 / A2, B2).
+    Linear,
+}
+
+impl PlantKind {
+    /// Every plant, the contact twin first.
+    pub const ALL: [PlantKind; 4] = [Self::Rapier, Self::Coupled, Self::Planar, Self::Linear];
+
+    /// The name in scenario files and outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rapier => "rapier",
+            Self::Coupled => "coupled",
+            Self::Planar => "planar",
+            Self::Linear => "linear",
+        }
+    }
+}
+
+impl std::fmt::Display for PlantKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The true state of the robot, in the world frame (x forward, y left, z up).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrueState {
+    /// Simulated time, s.
+    pub t_secs: f64,
+    /// Shell centre, m.
+    pub position_m: [f64; 3],
+    /// Shell centre velocity, m/s.
+    pub velocity_m_per_sec: [f64; 3],
+    /// Shell rolling angles `[θ, φ]` (about +y, +x), integrated from its angular velocity, rad.
+    pub shell_angle_rad: [f64; 2],
+    /// Shell angular velocity about the pitch axle and the roll axis `[θ̇, φ̇]`, rad/s.
+    pub shell_rate_rad_per_sec: [f64; 2],
+    /// Shell angular velocity about world z, rad/s (zero in the analytic models).
+    pub shell_yaw_rate_rad_per_sec: f64,
+    /// Pendulum angles from the vertical `[α, β]`, rad.
+    pub pendulum_rad: [f64; 2],
+    /// Pendulum angle rates `[α̇, β̇]`, rad/s.
+    pub pendulum_rate_rad_per_sec: [f64; 2],
+    /// Torques applied during the last step (after the motor limits), N m.
+    pub applied_torque_nm: [f64; 2],
+    /// Motor speeds (true), rev/s.
+    pub motor_speed_rps: [f64; 2],
+    /// Speed of the shell's material point at the contact relative to the ground, m/s (0 in
+    /// the analytic models, which roll without slip by construction).
+    pub slip_m_per_sec: f64,
+    /// Orientation of the shell, `world_from_shell` as a unit quaternion `[x, y, z, w]`
+    /// (analytic plants: `R_x(φ) R_y(θ)`, for display; the isotropic shell's dynamics do not
+    /// depend on it).
+    pub world_from_shell_xyzw: [f64; 4],
+    /// Orientation of the pendulum, `world_from_pendulum` `[x, y, z, w]` (`R_y(α) R_x(β)` in
+    /// the analytic plants).
+    pub world_from_pendulum_xyzw: [f64; 4],
+    /// Ground contact: unit normal (ground to shell), world frame.
+    pub contact_normal: [f64; 3],
+    /// Ground contact: normal force, N.
+    pub contact_normal_force_n: f64,
+    /// Total mechanical energy, J (kinetic + potential, zero hanging at rest on the start
+    /// height).
+    pub energy_j: f64,
+}
+
+impl TrueState {
+    /// Ground speed of the shell centre, m/s.
+    pub fn speed_m_per_sec(&self) -> f64 {
+        let [vx, vy, _] = self.velocity_m_per_sec;
+        vx.hypot(vy)
+    }
+
+    /// Direction of travel in the ground plane (`atan2(vy, vx)`), rad; 0 when at rest.
+    pub fn heading_rad(&self) -> f64 {
+        let [vx, vy, _] = self.velocity_m_per_sec;
+        if vx.hypot(vy) < 1e-9 {
+            0.0
+        } else {
+            vy.atan2(vx)
+        }
+    }
+}
+
+/// The simulation turned non-finite.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the simulation diverged (state not finite or beyond 1e9) at simulated t = {t_secs:.6} s")]
+pub struct Diverged {
+    /// When, s.
+    pub t_secs: f64,
+}
+
+/// The interface the simulation loop drives: apply, step, true state. Sensing is the loop's
+/// stage, not the plant's.
+pub trait Plant {
+    /// Which plant this is.
+    fn kind(&self) -> PlantKind;
+    /// Sets the motor torques held over the next steps; returns the torques the motors
+    /// deliver (after their limits), N m.
+    fn apply(&mut self, torques: MotorTorques) -> [f64; 2];
+    /// Advances by `dt_secs`.
+    fn step(&mut self, dt_secs: f64) -> Result<(), Diverged>;
+    /// The true state, for evaluation and recording.
+    fn true_state(&self) -> TrueState;
+    /// Applies an impulse at the shell centre, N s, world frame (a push).
+    fn push(&mut self, impulse_n_s: [f64; 3]);
+}
+
+/// The torques a plant's motors really deliver: each limited by [`MotorLimits::saturate`]
+/// at the motor's present speed.
+pub fn limit_torques(
+    limits: &MotorLimits,
+    torques: MotorTorques,
+    motor_speed_rps: [f64; 2],
+) -> [f64; 2] {
+    let [p, r] = torques.as_array();
+    [
+        limits.saturate(p, motor_speed_rps[0]).0,
+        limits.saturate(r, motor_speed_rps[1]).0,
+    ]
+}
+
+/// Unit quaternion `[x, y, z, w]` of a rotation by `angle` about world axis `axis` (0 x, 1 y,
+/// 2 z).
+pub fn quat_axis_angle(axis: usize, angle: f64) -> [f64; 4] {
+    let (s, c) = (0.5 * angle).sin_cos();
+    let mut q = [0.0, 0.0, 0.0, c];
+    q[axis] = s;
+    q
+}
+
+/// Hamilton product `a b` of quaternions `[x, y, z, w]` (rotation b, then a).
+pub fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
+}
+
+/// Any state entry beyond this (rad, rad/s) means the run has left physics: diverged.
+pub const DIVERGENCE_BOUND: f64 = 1e9;
+
+/// Shell rate below which rolling resistance fades out linearly (smoothing), rad/s.
+pub const ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC: f64 = 0.05;
+
+/// Rolling-resistance torque on the shell, `-C_rr N r ω̂`, with `ω̂` the shell's rolling
+/// direction `ω / max(|ω|, ε)` (ε: [`ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC`]), so it
+/// only ever removes energy and has no discontinuity at rest.
+pub fn rolling_resistance_nm(magnitude_nm: f64, shell_rate_rad_per_sec: [f64; 2]) -> [f64; 2] {
+    let [wy, wx] = shell_rate_rad_per_sec;
+    let norm = wy.hypot(wx).max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC);
+    [-magnitude_nm * wy / norm, -magnitude_nm * wx / norm]
+}

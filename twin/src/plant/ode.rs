@@ -1,0 +1,235 @@
+//! The ODE plants: one of the analytic models (linear, planar, coupled) integrated with a
+//! fixed-step scheme.
+
+use super::integrate::Integrator;
+use super::{
+    Diverged, Plant, PlantKind, TrueState, limit_torques, quat_axis_angle, quat_mul,
+    rolling_resistance_nm,
+};
+use crate::models::coupled::CoupledModel;
+use crate::models::linear::LinearModel;
+use crate::models::planar::PlanarModel;
+use crate::models::{FullState, SubState, Subsystem};
+use crate::robot::RobotParams;
+use ctrl::{MotorLimits, MotorTorques};
+use std::f64::consts::TAU;
+
+/// Which analytic model an [`OdePlant`] integrates.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnalyticModel {
+    /// The decoupled linear models (13)-(14).
+    Linear([LinearModel; 2]),
+    /// Both planar nonlinear models, decoupled.
+    Planar(PlanarModel),
+    /// The coupled 4-DOF Euler-Lagrange model.
+    Coupled(CoupledModel),
+}
+
+impl AnalyticModel {
+    /// Builds the analytic model of plant `kind` (`None` for the Rapier twin, which is not
+    /// one).
+    pub fn of_kind(kind: PlantKind, p: &RobotParams) -> Option<Self> {
+        match kind {
+            PlantKind::Linear => Some(Self::Linear([
+                LinearModel::new(p, Subsystem::Linear),
+                LinearModel::new(p, Subsystem::Steering),
+            ])),
+            PlantKind::Planar => Some(Self::Planar(PlanarModel::new(p))),
+            PlantKind::Coupled => Some(Self::Coupled(CoupledModel::new(p))),
+            PlantKind::Rapier => None,
+        }
+    }
+
+    /// `ẋ` for the full state, motor torques `torques_nm` (pitch, roll) and extra torques on
+    /// the shell alone `shell_torque_nm` (about +y, +x: rolling resistance, disturbances).
+    pub fn derivative(
+        &self,
+        x: &FullState,
+        torques_nm: [f64; 2],
+        shell_torque_nm: [f64; 2],
+    ) -> FullState {
+        match self {
+            Self::Linear(models) => {
+                let mut out = FullState::zeros();
+                for (i, m) in models.iter().enumerate() {
+                    let o = 4 * i;
+                    let s = SubState::new(x[o], x[o + 1], x[o + 2], x[o + 3]);
+                    let d = m.derivative(&s, torques_nm[i]) + m.b_shell * shell_torque_nm[i];
+                    out.fixed_rows_mut::<4>(o).copy_from(&d);
+                }
+                out
+            }
+            Self::Planar(m) => m.derivative_full(x, torques_nm, shell_torque_nm),
+            Self::Coupled(m) => m.derivative_full(x, torques_nm, shell_torque_nm),
+        }
+    }
+
+    /// Total energy of the model (the linear model's quadratic energy for `Linear`), J.
+    pub fn energy(&self, x: &FullState) -> f64 {
+        match self {
+            Self::Linear(_) => f64::NAN,
+            Self::Planar(m) => {
+                m.energy(&Subsystem::Linear.of(x)) + m.energy(&Subsystem::Steering.of(x))
+            }
+            Self::Coupled(m) => m.energy(&crate::models::coupled::phase_from_full(x)),
+        }
+    }
+
+    /// Which plant kind integrates this model.
+    pub fn kind(&self) -> PlantKind {
+        match self {
+            Self::Linear(_) => PlantKind::Linear,
+            Self::Planar(_) => PlantKind::Planar,
+            Self::Coupled(_) => PlantKind::Coupled,
+        }
+    }
+}
+
+/// A plant that integrates one of the analytic models with a fixed-step scheme.
+#[derive(Debug, Clone)]
+pub struct OdePlant {
+    model: AnalyticModel,
+    x: FullState,
+    t_secs: f64,
+    torques_nm: [f64; 2],
+    limits: MotorLimits,
+    radius_m: f64,
+    gear_ratio: f64,
+    integrator: Integrator,
+    /// Rolling-resistance torque magnitude `C_rr N r`, N m (0: none).
+    rolling_resistance_nm: f64,
+    /// Total weight, N (the static normal force).
+    weight_n: f64,
+}
+
+impl OdePlant {
+    /// A plant at rest, hanging, integrated by RK4.
+    pub fn new(model: AnalyticModel, p: &RobotParams) -> Self {
+        Self {
+            model,
+            x: FullState::zeros(),
+            t_secs: 0.0,
+            torques_nm: [0.0; 2],
+            limits: MotorLimits {
+                torque_limit_nm: p.motor.torque_limit_nm,
+                speed_limit_rps: p.motor.speed_limit_rps,
+            },
+            radius_m: p.shell.radius_m,
+            gear_ratio: p.motor.gear_ratio,
+            integrator: Integrator::Rk4,
+            rolling_resistance_nm: 0.0,
+            weight_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
+        }
+    }
+
+    /// With another initial state `[θ, θ̇, α, α̇, φ, φ̇, β, β̇]`.
+    pub fn with_state(mut self, x: FullState) -> Self {
+        self.x = x;
+        self
+    }
+
+    /// With motor limits (use [`MotorLimits::NONE`] for model checks).
+    pub fn with_limits(mut self, limits: MotorLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// With an integrator.
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integrator = integrator;
+        self
+    }
+
+    /// With rolling resistance `C_rr` (dimensionless) for total weight `weight_n`.
+    pub fn with_rolling_resistance(mut self, c_rr: f64, weight_n: f64) -> Self {
+        self.rolling_resistance_nm = c_rr * weight_n * self.radius_m;
+        self
+    }
+
+    /// The full ODE state.
+    pub fn state(&self) -> &FullState {
+        &self.x
+    }
+
+    /// The model.
+    pub fn model(&self) -> &AnalyticModel {
+        &self.model
+    }
+
+    /// True motor speeds (gear ratio times the joint rates), rev/s.
+    fn motor_speed_rps(&self) -> [f64; 2] {
+        let x = &self.x;
+        [x[1] - x[3], x[5] - x[7]].map(|w| self.gear_ratio * w / TAU)
+    }
+
+    fn derivative(&self, x: &FullState) -> FullState {
+        let resistance = if self.rolling_resistance_nm > 0.0 {
+            rolling_resistance_nm(self.rolling_resistance_nm, [x[1], x[5]])
+        } else {
+            [0.0; 2]
+        };
+        self.model.derivative(x, self.torques_nm, resistance)
+    }
+}
+
+impl Plant for OdePlant {
+    fn kind(&self) -> PlantKind {
+        self.model.kind()
+    }
+
+    /// A horizontal impulse J at the centre is a generalised impulse `r J_x` on θ and
+    /// `-r J_y` on φ (rolling without slip; the vertical part is taken by the ground). The
+    /// velocity jump `M⁻¹ Q_J` is the model's acceleration response to the same torque on
+    /// the shell, which is linear in it.
+    fn push(&mut self, impulse_n_s: [f64; 3]) {
+        let r = self.radius_m;
+        let q = [r * impulse_n_s[0], -r * impulse_n_s[1]];
+        let with = self.model.derivative(&self.x, [0.0; 2], q);
+        let without = self.model.derivative(&self.x, [0.0; 2], [0.0; 2]);
+        for i in [1, 3, 5, 7] {
+            self.x[i] += with[i] - without[i];
+        }
+    }
+
+    fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
+        self.torques_nm = limit_torques(&self.limits, torques, self.motor_speed_rps());
+        self.torques_nm
+    }
+
+    fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
+        let next = self
+            .integrator
+            .step(|x| self.derivative(x), &self.x, dt_secs);
+        self.t_secs += dt_secs;
+        if next.iter().any(|v| !v.is_finite()) {
+            return Err(Diverged {
+                t_secs: self.t_secs,
+            });
+        }
+        self.x = next;
+        Ok(())
+    }
+
+    fn true_state(&self) -> TrueState {
+        let x = &self.x;
+        let r = self.radius_m;
+        TrueState {
+            t_secs: self.t_secs,
+            position_m: [r * x[0], -r * x[4], r],
+            velocity_m_per_sec: [r * x[1], -r * x[5], 0.0],
+            shell_angle_rad: [x[0], x[4]],
+            shell_rate_rad_per_sec: [x[1], x[5]],
+            shell_yaw_rate_rad_per_sec: 0.0,
+            pendulum_rad: [x[2], x[6]],
+            pendulum_rate_rad_per_sec: [x[3], x[7]],
+            applied_torque_nm: self.torques_nm,
+            motor_speed_rps: self.motor_speed_rps(),
+            slip_m_per_sec: 0.0,
+            world_from_shell_xyzw: quat_mul(quat_axis_angle(0, x[4]), quat_axis_angle(1, x[0])),
+            world_from_pendulum_xyzw: quat_mul(quat_axis_angle(1, x[2]), quat_axis_angle(0, x[6])),
+            contact_normal: [0.0, 0.0, 1.0],
+            contact_normal_force_n: self.weight_n,
+            energy_j: self.model.energy(x),
+        }
+    }
+}

@@ -1,0 +1,269 @@
+//! From a scenario file to the parts of a run: the robot and terrain it names
+//! ([`prepare`]), the plant with its perturbations ([`build_plant`]), the sensors
+//! ([`build_sensors`]), the controller ([`build_controller`]) and the set-points
+//! ([`ScheduleReference`]).
+
+use super::controllers::{ControllerGains, build};
+use super::scenario::{Axis, ControllerSpec, Scenario, TerrainSpec, schedule_at};
+use super::sim_loop::RateReference;
+use crate::error::InputError;
+use crate::plant::rapier::{RapierInit, RapierPlant};
+use crate::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
+use crate::robot::RobotParams;
+use crate::sensors::{SensorConfig, SensorModel};
+use crate::terrain::{Surface, Terrain};
+use ctrl::Controller;
+use ctrl::lqr::LqrWeights;
+use std::path::Path;
+
+/// Everything resolved from a scenario file, ready to run.
+pub struct Prepared {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// The robot the controllers are designed for (nominal).
+    pub robot: RobotParams,
+    /// The terrain.
+    pub terrain: Terrain,
+}
+
+/// Loads the scenario at `path` with overrides, and everything it names.
+pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError> {
+    let scenario = Scenario::load(path, overrides)?;
+    let robot = match &scenario.robot {
+        Some(r) => RobotParams::load(&Scenario::resolve(path, r))?,
+        None => RobotParams::xk1(),
+    };
+    let terrain = match &scenario.terrain {
+        TerrainSpec::Flat(f) => Terrain::Flat(Surface {
+            friction: f.friction,
+            rolling_resistance: f.rolling_resistance,
+        }),
+        TerrainSpec::Heightfield(h) => Terrain::load(&Scenario::resolve(path, &h.file))?,
+    };
+    Ok(Prepared {
+        scenario,
+        robot,
+        terrain,
+    })
+}
+
+/// Set-points from a scenario's schedules.
+pub enum ScheduleReference {
+    /// Per-axis shell rates.
+    Axes {
+        /// Pitch rate schedule.
+        pitch: Vec<[f64; 2]>,
+        /// Roll rate schedule.
+        roll: Vec<[f64; 2]>,
+    },
+    /// A rolling rate along a turning heading.
+    Heading {
+        /// Rolling-rate magnitude schedule.
+        rate: Vec<[f64; 2]>,
+        /// Initial heading, rad.
+        heading0: f64,
+        /// Turn-rate schedule.
+        turn: Vec<[f64; 2]>,
+    },
+}
+
+impl RateReference for ScheduleReference {
+    fn rate_rad_per_sec(&self, t: f64) -> [f64; 2] {
+        match self {
+            ScheduleReference::Axes { pitch, roll } => {
+                [schedule_at(pitch, t), schedule_at(roll, t)]
+            }
+            ScheduleReference::Heading {
+                rate,
+                heading0,
+                turn,
+            } => {
+                let w = schedule_at(rate, t);
+                let psi = heading0 + super::scenario::schedule_integral(turn, t);
+                [w * psi.cos(), -w * psi.sin()]
+            }
+        }
+    }
+}
+
+/// A built plant.
+pub enum BuiltPlant {
+    /// An analytic plant.
+    Ode(OdePlant),
+    /// The Rapier twin.
+    Rapier(Box<RapierPlant>),
+}
+
+impl BuiltPlant {
+    /// As the trait object.
+    pub fn as_plant(&mut self) -> &mut dyn Plant {
+        match self {
+            BuiltPlant::Ode(p) => p,
+            BuiltPlant::Rapier(p) => p.as_mut(),
+        }
+    }
+}
+
+/// The robot the plant is built from: the nominal one with the scenario's perturbations
+/// (the controllers keep the nominal model).
+pub fn plant_robot(prep: &Prepared) -> RobotParams {
+    let mut plant_robot = prep.robot.clone();
+    plant_robot.pendulum.mass_kg *= prep.scenario.disturbances.pendulum_mass_scale;
+    plant_robot
+}
+
+/// The sensors of a prepared scenario: the robot file's (or ideal ones), with the
+/// scenario's interference, extra gyro noise and seed.
+pub fn build_sensors(prep: &Prepared) -> SensorModel {
+    let s = &prep.scenario;
+    let robot = plant_robot(prep);
+    let mut sensors = if s.sensors.ideal {
+        SensorConfig::ideal(robot.motor.gear_ratio)
+    } else {
+        SensorConfig::from_robot(&robot, s.seed)
+    };
+    sensors.interference_rad_per_sec = s.sensors.interference_rad_per_sec;
+    sensors.gyro_noise_rad_per_sec += s.sensors.extra_gyro_noise_rad_per_sec;
+    sensors.seed = s.seed;
+    SensorModel::new(sensors)
+}
+
+/// Builds the plant of a prepared scenario (perturbations applied to the plant only).
+pub fn build_plant(prep: &Prepared) -> BuiltPlant {
+    let s = &prep.scenario;
+    let plant_robot = plant_robot(prep);
+    let surface = prep.terrain.surface();
+    let friction = surface.friction * s.disturbances.friction_scale;
+    let c_rr = surface.rolling_resistance + s.disturbances.rolling_resistance_add;
+    if s.plant == PlantKind::Rapier {
+        let terrain = match &prep.terrain {
+            Terrain::Flat(_) => Terrain::Flat(Surface {
+                friction,
+                rolling_resistance: c_rr,
+            }),
+            Terrain::Heightfield(g, _) => Terrain::Heightfield(
+                g.clone(),
+                Surface {
+                    friction,
+                    rolling_resistance: c_rr,
+                },
+            ),
+        };
+        let init = RapierInit {
+            position_xy_m: s.initial.position_xy_m,
+            pendulum_rad: s.initial.pendulum_rad,
+        };
+        BuiltPlant::Rapier(Box::new(
+            RapierPlant::new(&plant_robot, &terrain, init, s.dt_secs).with_rolling_resistance(c_rr),
+        ))
+    } else {
+        let model = AnalyticModel::of_kind(s.plant, &plant_robot)
+            .unwrap_or_else(|| unreachable!("every plant kind but rapier is analytic"));
+        let [x, y] = s.initial.position_xy_m;
+        let r = plant_robot.shell.radius_m;
+        let [a, b] = s.initial.pendulum_rad;
+        let x0 = crate::models::FullState::from([x / r, 0.0, a, 0.0, -y / r, 0.0, b, 0.0]);
+        let weight = (plant_robot.shell.mass_kg + plant_robot.pendulum.mass_kg)
+            * plant_robot.environment.gravity_m_s2;
+        BuiltPlant::Ode(
+            OdePlant::new(model, &plant_robot)
+                .with_state(x0)
+                .with_rolling_resistance(c_rr, weight),
+        )
+    }
+}
+
+fn axes_mask(axes: &[Axis]) -> [bool; 2] {
+    [axes.contains(&Axis::Pitch), axes.contains(&Axis::Roll)]
+}
+
+/// Builds the feedback controller of a scenario (None for open loop).
+pub fn build_controller(
+    path: &Path,
+    prep: &Prepared,
+) -> Result<Option<Box<dyn Controller>>, InputError> {
+    let mut g = ControllerGains::default();
+    let lqr_w = |q: Option<[f64; 4]>, r: Option<f64>| LqrWeights {
+        q: q.unwrap_or(LqrWeights::default().q),
+        r: r.unwrap_or(LqrWeights::default().r),
+    };
+    let axes = match &prep.scenario.controller {
+        ControllerSpec::OpenLoop(_) => return Ok(None),
+        ControllerSpec::Lqr(c) => {
+            g.lqr = lqr_w(c.q, c.r);
+            axes_mask(&c.axes)
+        }
+        ControllerSpec::Mrac(c) => {
+            c.apply(&mut g.mrac);
+            axes_mask(&c.axes)
+        }
+        ControllerSpec::DobMrac(c) => {
+            c.apply(&mut g.dob_mrac.mrac);
+            if let Some(w) = c.observer_bandwidth_rad_per_sec {
+                g.dob_mrac.observer_bandwidth_rad_per_sec = w;
+            }
+            axes_mask(&c.axes)
+        }
+        ControllerSpec::FuzzyPid(c) => {
+            let f = &mut g.fuzzy_pid;
+            f.base = c.base.unwrap_or(f.base);
+            f.delta = c.delta.unwrap_or(f.delta);
+            f.ke = c.ke.unwrap_or(f.ke);
+            f.kec = c.kec.unwrap_or(f.kec);
+            axes_mask(&c.axes)
+        }
+        ControllerSpec::PsoAdrc(c) => {
+            if let Some(p) = c.params {
+                let plant =
+                    super::controllers::design_plant(&prep.robot, crate::models::Subsystem::Linear);
+                g.adrc = Some(ctrl::adrc::AdrcParams::for_plant(&plant).with_tuned(p));
+            }
+            g.pso.seed = c.pso_seed.unwrap_or(prep.scenario.seed);
+            axes_mask(&c.axes)
+        }
+        ControllerSpec::Hsmc(c) => {
+            let h = &mut g.hsmc;
+            h.c1 = c.c1.unwrap_or(h.c1);
+            h.c2 = c.c2.unwrap_or(h.c2);
+            h.a = c.a.unwrap_or(h.a);
+            h.k = c.k.unwrap_or(h.k);
+            h.eta = c.eta.unwrap_or(h.eta);
+            h.phi = c.phi.unwrap_or(h.phi);
+            axes_mask(&c.axes)
+        }
+    };
+    let kind = prep
+        .scenario
+        .controller
+        .kind()
+        .unwrap_or_else(|| unreachable!("open loop returned above"));
+    build(kind, &prep.robot, axes, &mut g)
+        .map(|c| Some(Box::new(c) as Box<dyn Controller>))
+        .map_err(|e| {
+            InputError::field(
+                path,
+                "controller",
+                e.to_string(),
+                "fix the gains or leave them out for the defaults",
+            )
+        })
+}
+
+/// A plant of `kind` for `p` at rest at the origin, hanging (the Rapier twin on `terrain`
+/// with step `dt_secs`; the analytic plants ignore both).
+pub fn nominal_plant(
+    kind: PlantKind,
+    p: &RobotParams,
+    terrain: &Terrain,
+    dt_secs: f64,
+) -> Box<dyn Plant> {
+    match AnalyticModel::of_kind(kind, p) {
+        Some(model) => Box::new(OdePlant::new(model, p)),
+        None => Box::new(RapierPlant::new(p, terrain, RapierInit::default(), dt_secs)),
+    }
+}
+
+/// Ideal sensors for `p` (exact angles and rates at every step).
+pub fn ideal_sensors(p: &RobotParams) -> SensorModel {
+    SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio))
+}

@@ -1,0 +1,180 @@
+//! Builds any of `ctrl`'s controllers for a robot, by kind, designed on the robot's own
+//! decoupled linear models, on the axes asked for.
+
+use crate::models::Subsystem;
+use crate::models::linear::LinearModel;
+use crate::robot::RobotParams;
+use ctrl::adrc::{Adrc, AdrcParams};
+use ctrl::dob_mrac::{DobMrac, DobMracParams};
+use ctrl::fuzzy_pid::{FuzzyPid, FuzzyPidParams};
+use ctrl::hsmc::{Hsmc, HsmcParams};
+use ctrl::lqr::{LqrController, LqrWeights};
+use ctrl::mrac::{Mrac, MracParams};
+use ctrl::pso::{PsoSettings, tune_adrc};
+use ctrl::{DesignError, DualController, LinearPlant, MotorLimits, SubsystemController};
+use serde::{Deserialize, Serialize};
+
+/// The closed-loop controllers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// LQR on the decoupled linear model.
+    Lqr,
+    /// Fuzzy-PID (outer rate loop, inner lean loop).
+    FuzzyPid,
+    /// PSO-tuned ADRC (outer rate loop, inner lean loop).
+    PsoAdrc,
+    /// Hierarchical sliding mode.
+    Hsmc,
+    /// The paper's Lyapunov MRAC.
+    Mrac,
+    /// MRAC with a disturbance observer (ours).
+    DobMrac,
+}
+
+impl ControllerKind {
+    /// Every controller, in the paper's order plus ours.
+    pub const ALL: [ControllerKind; 6] = [
+        Self::Lqr,
+        Self::FuzzyPid,
+        Self::PsoAdrc,
+        Self::Hsmc,
+        Self::Mrac,
+        Self::DobMrac,
+    ];
+
+    /// The name in scenario files, on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lqr => "lqr",
+            Self::FuzzyPid => "fuzzy_pid",
+            Self::PsoAdrc => "pso_adrc",
+            Self::Hsmc => "hsmc",
+            Self::Mrac => "mrac",
+            Self::DobMrac => "dob_mrac",
+        }
+    }
+
+    /// Every name, comma-separated (for error messages).
+    pub fn known() -> String {
+        Self::ALL.map(Self::name).join(", ")
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Not a controller name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown controller `{0}`; known: {known}", known = ControllerKind::known())]
+pub struct UnknownController(pub String);
+
+impl std::str::FromStr for ControllerKind {
+    type Err = UnknownController;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| UnknownController(s.to_string()))
+    }
+}
+
+/// The nominal design model of one subsystem, as `ctrl` wants it.
+pub fn design_plant(p: &RobotParams, s: Subsystem) -> LinearPlant {
+    let m = LinearModel::new(p, s);
+    LinearPlant { a: m.a, b: m.b }
+}
+
+/// The robot's motor limits.
+pub fn motor_limits(p: &RobotParams) -> MotorLimits {
+    MotorLimits {
+        torque_limit_nm: p.motor.torque_limit_nm,
+        speed_limit_rps: p.motor.speed_limit_rps,
+    }
+}
+
+/// Gains of every controller (defaults: `ControllerGains::default()`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ControllerGains {
+    /// LQR weights (also the reference model of both MRACs unless they set their own).
+    pub lqr: LqrWeights,
+    /// MRAC tuning.
+    pub mrac: MracParams,
+    /// DOB-MRAC tuning.
+    pub dob_mrac: DobMracParams,
+    /// Fuzzy-PID tuning.
+    pub fuzzy_pid: FuzzyPidParams,
+    /// HSMC tuning.
+    pub hsmc: HsmcParams,
+    /// ADRC parameters; `None`: tune them by PSO with `pso` when first built.
+    pub adrc: Option<AdrcParams>,
+    /// PSO settings for tuning the ADRC.
+    pub pso: PsoSettings,
+}
+
+/// A controller's design failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("design of `{kind}` failed: {source}")]
+pub struct BuildError {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// Why.
+    pub source: DesignError,
+}
+
+/// Builds one subsystem's controller of `kind` for the nominal plant `plant`.
+pub fn build_subsystem(
+    kind: ControllerKind,
+    plant: &LinearPlant,
+    gains: &mut ControllerGains,
+) -> Result<Box<dyn SubsystemController>, BuildError> {
+    let wrap = |source| BuildError { kind, source };
+    let c: Box<dyn SubsystemController> = match kind {
+        ControllerKind::Lqr => Box::new(LqrController::new(plant, &gains.lqr).map_err(wrap)?),
+        ControllerKind::Mrac => Box::new(Mrac::new(plant, &gains.mrac).map_err(wrap)?),
+        ControllerKind::DobMrac => Box::new(DobMrac::new(plant, &gains.dob_mrac).map_err(wrap)?),
+        ControllerKind::FuzzyPid => Box::new(FuzzyPid::new(plant, &gains.fuzzy_pid).map_err(wrap)?),
+        ControllerKind::Hsmc => Box::new(Hsmc::new(plant, &gains.hsmc).map_err(wrap)?),
+        ControllerKind::PsoAdrc => {
+            let params = match gains.adrc {
+                Some(p) => p,
+                None => {
+                    let tuned = tune_adrc(plant, &AdrcParams::for_plant(plant), &gains.pso)
+                        .map_err(wrap)?;
+                    gains.adrc = Some(tuned.params);
+                    tuned.params
+                }
+            };
+            Box::new(Adrc::new(plant, &params).map_err(wrap)?)
+        }
+    };
+    Ok(c)
+}
+
+/// Builds a controller of `kind` on the axes marked in `axes` (pitch, roll), with the robot's
+/// motor limits. PSO tuning (for `pso_adrc` without parameters) runs once and is stored
+/// back into `gains`.
+pub fn build(
+    kind: ControllerKind,
+    p: &RobotParams,
+    axes: [bool; 2],
+    gains: &mut ControllerGains,
+) -> Result<DualController, BuildError> {
+    let mut parts: [Option<Box<dyn SubsystemController>>; 2] = [None, None];
+    for s in Subsystem::ALL {
+        if axes[s.index()] {
+            parts[s.index()] = Some(build_subsystem(kind, &design_plant(p, s), gains)?);
+        }
+    }
+    let [pitch, roll] = parts;
+    Ok(DualController::new(
+        kind.name(),
+        pitch,
+        roll,
+        motor_limits(p),
+    ))
+}

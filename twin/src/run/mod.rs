@@ -1,0 +1,14 @@
+//! Running scenarios: the scenario files ([`scenario`], [`expect`]), building the plant,
+//! sensors, controller and set-points from them ([`build`], [`controllers`]), the loop
+//! ([`sim_loop`]), and the figures and summary of a run ([`metrics`], [`summary`]).
+
+pub mod build;
+pub mod controllers;
+pub mod expect;
+pub mod metrics;
+pub mod scenario;
+pub mod sim_loop;
+pub mod summary;
+
+pub use build::{Prepared, prepare};
+pub use summary::{Outcome, Summary, execute};

@@ -1,0 +1,168 @@
+//! The simulation loop, written out once: true state → sensors → controller → motors →
+//! integrate, each recorded step sent to a [`Recorder`].
+
+use crate::plant::{Diverged, Plant};
+use crate::record::{Record, Recorder, Trace};
+use crate::sensors::SensorModel;
+use ctrl::{Controller, MotorTorques, Reference};
+
+/// A shell-rate set-point per axis as a function of time.
+pub trait RateReference {
+    /// `[pitch, roll]` shell-rate set-points at `t_secs`, rad/s.
+    fn rate_rad_per_sec(&self, t_secs: f64) -> [f64; 2];
+}
+
+/// A constant set-point from t = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantRate(pub [f64; 2]);
+
+impl RateReference for ConstantRate {
+    fn rate_rad_per_sec(&self, _t: f64) -> [f64; 2] {
+        self.0
+    }
+}
+
+/// What drives the motors: a feedback controller or an open-loop schedule.
+pub enum Driver<'a> {
+    /// A closed-loop controller.
+    Feedback(&'a mut dyn Controller),
+    /// Torques as a function of time.
+    OpenLoop(&'a dyn Fn(f64) -> MotorTorques),
+}
+
+/// How long, how fine, what to record, and the pushes: the loop's settings in one place.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopSettings {
+    /// Length of the run, s.
+    pub duration_secs: f64,
+    /// Fixed step, s.
+    pub dt_secs: f64,
+    /// Record every n-th step (1: all); the final state is always recorded.
+    pub record_every: usize,
+    /// Impulses at the shell centre `(t_secs, impulse_n_s)`, applied at their step.
+    pub pushes: Vec<(f64, [f64; 3])>,
+}
+
+impl LoopSettings {
+    /// `duration_secs` at `dt_secs`, every step recorded, no pushes.
+    pub fn new(duration_secs: f64, dt_secs: f64) -> Self {
+        Self {
+            duration_secs,
+            dt_secs,
+            record_every: 1,
+            pushes: Vec::new(),
+        }
+    }
+
+    /// Recording every `n`-th step.
+    pub fn record_every(mut self, n: usize) -> Self {
+        self.record_every = n.max(1);
+        self
+    }
+
+    /// With pushes (sorted by time here).
+    pub fn with_pushes(mut self, mut pushes: Vec<(f64, [f64; 3])>) -> Self {
+        pushes.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.pushes = pushes;
+        self
+    }
+
+    /// Number of steps.
+    pub fn steps(&self) -> usize {
+        (self.duration_secs / self.dt_secs).round() as usize
+    }
+}
+
+/// Runs the closed loop for `settings.duration_secs`. Each step: the plant's true state
+/// (computed once), the sensors' reading of it, the driver's torques, the motors'
+/// delivered torques, then the step. Records go to `recorder`; on divergence the error
+/// says when (the records so far have been sent).
+pub fn run(
+    plant: &mut dyn Plant,
+    sensors: &mut SensorModel,
+    mut driver: Driver<'_>,
+    reference: &dyn RateReference,
+    settings: &LoopSettings,
+    recorder: &mut dyn Recorder,
+) -> Result<(), Diverged> {
+    let dt_secs = settings.dt_secs;
+    let steps = settings.steps();
+    let every = settings.record_every.max(1);
+    let signal_names: Vec<String> = match &driver {
+        Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
+        Driver::OpenLoop(_) => Vec::new(),
+    };
+    recorder.begin(&signal_names);
+    let mut next_push = 0;
+    let mut recorded = 0;
+    let mut r = Reference::default();
+    for i in 0..=steps {
+        let t = i as f64 * dt_secs;
+        while let Some((t_push, impulse)) = settings.pushes.get(next_push)
+            && *t_push <= t + 0.5 * dt_secs
+        {
+            plant.push(*impulse);
+            next_push += 1;
+        }
+        r.shell_rate_rad_per_sec = reference.rate_rad_per_sec(t);
+        let mut state = plant.true_state();
+        let m = sensors.measure(&state);
+        let command = match &mut driver {
+            Driver::Feedback(c) => c.update(t, dt_secs, &m, &r),
+            Driver::OpenLoop(f) => f(t),
+        };
+        state.applied_torque_nm = plant.apply(command);
+        if i % every == 0 || i == steps {
+            // The controller's internal signals, only for recorded steps (they are named
+            // strings).
+            let (signals, saturated) = match &driver {
+                Driver::Feedback(c) => {
+                    let mut values = vec![f64::NAN; signal_names.len()];
+                    for (n, v) in c.signals() {
+                        if let Some(k) = signal_names.iter().position(|x| *x == n) {
+                            values[k] = v;
+                        }
+                    }
+                    (values, c.saturated())
+                }
+                Driver::OpenLoop(_) => (Vec::new(), false),
+            };
+            // The loop's clock (i dt) rather than the plant's accumulated sum of steps.
+            state.t_secs = t;
+            recorder.record(
+                recorded,
+                &Record {
+                    state,
+                    reference: r,
+                    command,
+                    signals,
+                    saturated,
+                },
+            );
+            recorded += 1;
+        }
+        if i == steps {
+            break;
+        }
+        plant.step(dt_secs)?;
+        for axis in 0..2 {
+            r.shell_angle_rad[axis] += r.shell_rate_rad_per_sec[axis] * dt_secs;
+        }
+    }
+    Ok(())
+}
+
+/// [`run`] into a fresh in-memory [`Trace`]; on divergence, the error and the trace so far.
+pub fn run_trace(
+    plant: &mut dyn Plant,
+    sensors: &mut SensorModel,
+    driver: Driver<'_>,
+    reference: &dyn RateReference,
+    settings: &LoopSettings,
+) -> Result<Trace, (Diverged, Trace)> {
+    let mut trace = Trace::default();
+    match run(plant, sensors, driver, reference, settings, &mut trace) {
+        Ok(()) => Ok(trace),
+        Err(e) => Err((e, trace)),
+    }
+}
