@@ -1,16 +1,16 @@
-//! `twin model --json` on the bundled robot: the straight-line subsystem's open-loop
-//! eigenvalues are 0, 0 and ±iω with ω the pendulum's natural frequency, measured here
-//! independently from the zero crossings of a small free swing of the nonlinear model.
+//! `twin model --json` on the bundled robot without gearbox friction (its armature kept): the
+//! straight-line subsystem's open-loop eigenvalues are 0, 0 and ±iω with ω the pendulum's
+//! natural frequency, measured here independently from the zero crossings of a small free
+//! swing of the nonlinear model.
 
 use ctrl::MotorLimits;
-use sphere_twin_tests::{repo_path, twin};
+use sphere_twin_tests::twin;
 use twin::models::FullState;
 use twin::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
-use twin::robot::RobotParams;
 
 /// Angular frequency of a small free swing of the planar model, from its zero crossings.
 fn measured_swing_frequency() -> f64 {
-    let p = RobotParams::xk1();
+    let p = sphere_twin_tests::frictionless_xk1();
     let m = AnalyticModel::of_kind(PlantKind::Planar, &p).expect("model");
     let x0 = FullState::from([0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0]);
     let mut pl = OdePlant::new(m, &p)
@@ -35,7 +35,9 @@ fn measured_swing_frequency() -> f64 {
 
 #[test]
 fn linear_eigenvalues_are_two_zeros_and_the_pendulum_pair() {
-    let robot = repo_path("assets/robots/xk1.toml");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let robot = dir.path().join("frictionless.toml");
+    std::fs::write(&robot, sphere_twin_tests::frictionless_xk1_toml()).expect("write");
     let out = twin(&["model", "--robot", robot.to_str().expect("utf8"), "--json"]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     let doc: serde_json::Value = serde_json::from_str(&out.stdout).expect("valid JSON");

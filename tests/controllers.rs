@@ -99,10 +99,7 @@ fn every_controller_stays_bounded_with_interference() {
 
 #[test]
 fn unknown_controller_is_an_error() {
-    let err = "pid9000"
-        .parse::<ControllerKind>()
-        .err()
-        .expect("must fail");
+    let err = "pid9000".parse::<ControllerKind>().expect_err("must fail");
     assert_eq!(err.0, "pid9000");
     assert!(
         err.to_string().contains("mrac"),

@@ -5,10 +5,9 @@
 use ctrl::{MotorLimits, MotorTorques};
 use twin::models::FullState;
 use twin::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
-use twin::robot::RobotParams;
 
 fn plant(model: PlantKind, x0: FullState) -> OdePlant {
-    let p = RobotParams::xk1();
+    let p = sphere_twin_tests::frictionless_xk1();
     let model = AnalyticModel::of_kind(model, &p).expect("known model");
     OdePlant::new(model, &p)
         .with_state(x0)

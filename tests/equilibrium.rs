@@ -1,14 +1,14 @@
 //! The hanging equilibrium is an equilibrium of every analytic model, at any shell angle
 //! (θ and φ are cyclic), and uniform rolling with the pendulum hanging is a relative
-//! equilibrium: the state derivative is `[ω, 0, 0, 0]` per subsystem.
+//! equilibrium: the state derivative is `[ω, 0, 0, 0]` per subsystem (without gearbox
+//! friction, which brakes uniform rolling; the armature stays).
 
 use twin::models::FullState;
 use twin::plant::{AnalyticModel, PlantKind};
-use twin::robot::RobotParams;
 
 #[test]
 fn hanging_rest_and_uniform_rolling_are_equilibria() {
-    let p = RobotParams::xk1();
+    let p = sphere_twin_tests::frictionless_xk1();
     for name in [PlantKind::Linear, PlantKind::Planar, PlantKind::Coupled] {
         let m = AnalyticModel::of_kind(name, &p).expect("model");
         for (theta, phi) in [(0.0, 0.0), (1.3, -0.7), (-25.0, 12.0)] {

@@ -61,3 +61,28 @@ pub fn twin(args: &[&str]) -> CliOutput {
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
+
+/// The bundled XK-I with its gearbox friction zeroed (armature and torque-speed line kept):
+/// for invariants of conservative motion (energy conservation, equilibria, swing frequency).
+pub fn frictionless_xk1() -> twin::RobotParams {
+    let mut p = twin::RobotParams::xk1();
+    p.motor.coulomb_friction_nm = 0.0;
+    p.motor.viscous_friction_nm_per_rad_per_sec = 0.0;
+    p
+}
+
+/// The text of the bundled robot file with its gearbox friction zeroed, for CLI tests that
+/// take a robot file.
+pub fn frictionless_xk1_toml() -> String {
+    let text = std::fs::read_to_string(repo_path("assets/robots/xk1.toml")).expect("robot file");
+    text.lines()
+        .map(|l| {
+            if l.starts_with("coulomb_friction_nm") || l.starts_with("viscous_friction_nm") {
+                format!("{} = 0.0", l.split('=').next().unwrap_or(l).trim())
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}

@@ -1,12 +1,15 @@
 //! The integration tests of sphere-twin, one module per invariant (one binary, one link).
 
+mod bundled;
 mod care_lyapunov;
 mod cli_design;
 mod cli_model;
 mod controllers;
+mod drivetrain;
 mod energy;
 mod equilibrium;
 mod linearization;
+mod loss_of_control;
 mod mass_matrix;
 mod momentum_step;
 mod mrac_lyapunov;

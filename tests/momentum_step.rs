@@ -21,6 +21,8 @@ const INERTIA: GimbalInertia = GimbalInertia {
     yoke_kg_m2: 2e-4,
     pendulum_kg: 0.51,
     pendulum_kg_m2: 0.0017,
+    // The motors' armature: a diagonal, configuration-independent term of M.
+    armature_kg_m2: 1e-3,
 };
 
 fn unit(rng: &mut impl Rng) -> Vector {

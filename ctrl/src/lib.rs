@@ -18,6 +18,7 @@ pub mod care;
 pub mod dob_mrac;
 pub mod error;
 pub mod fuzzy_pid;
+pub mod hold;
 pub mod hsmc;
 pub mod lean;
 pub mod lqr;

@@ -4,7 +4,6 @@
 //! correction removes that.
 
 use super::{largest_change, swing_energies, window_means};
-use twin::robot::RobotParams;
 
 #[test]
 fn free_swing_conserves_energy() {
@@ -26,8 +25,10 @@ fn free_swing_conserves_energy() {
 /// energy every step, read at the half step `q - dt u / 2`. Written out here from the
 /// Lagrangian in `twin/src/models/planar.rs`, independently of the twin's code.
 fn planar_euler_energies(momentum_form: bool, alpha0: f64, dt: f64, secs: f64) -> Vec<f64> {
-    let p = RobotParams::xk1();
+    let p = sphere_twin_tests::frictionless_xk1();
     let (m1, m2) = (p.shell.mass_kg, p.pendulum.mass_kg);
+    // The rotors' reflected inertia on the joint coordinate θ - α.
+    let j = p.motor.rotor_inertia_kg_m2 * p.motor.gear_ratio * p.motor.gear_ratio;
     let (r, l, g) = (
         p.shell.radius_m,
         p.pendulum.length_m,
@@ -37,7 +38,7 @@ fn planar_euler_energies(momentum_form: bool, alpha0: f64, dt: f64, secs: f64) -
     let b = m2 * r * l;
     let c = m2 * l * l + p.pendulum.inertia_kg_m2;
     let k = m2 * g * l;
-    let mass = |al: f64| nalgebra::Matrix2::new(a, -b * al.cos(), -b * al.cos(), c);
+    let mass = |al: f64| nalgebra::Matrix2::new(a + j, -b * al.cos() - j, -b * al.cos() - j, c + j);
     let energy =
         |al: f64, u: nalgebra::Vector2<f64>| 0.5 * u.dot(&(mass(al) * u)) + k * (1.0 - al.cos());
     let (mut al, mut u) = (alpha0, nalgebra::Vector2::zeros());

@@ -16,12 +16,13 @@ mod agrees_with_planar;
 mod free_swing_energy;
 mod implicit_coriolis;
 mod no_tunnelling;
+mod resting_start;
 mod rolling_resistance;
 mod rough_ground_energy;
 mod zero_heightfield;
 
 use ctrl::MotorLimits;
-use sphere_twin_tests::repo_path;
+use sphere_twin_tests::{frictionless_xk1, repo_path};
 use twin::models::FullState;
 use twin::plant::rapier::{RapierInit, RapierPlant};
 use twin::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
@@ -57,7 +58,8 @@ pub fn planar(alpha0: f64) -> OdePlant {
         .with_state(FullState::from([0.0, 0.0, alpha0, 0.0, 0.0, 0.0, 0.0, 0.0]))
 }
 
-/// Energies of a free swing from (α, β) = `pendulum_rad`, sampled every step for `secs`.
+/// Energies of a free swing from (α, β) = `pendulum_rad`, sampled every step for `secs`
+/// (the robot without gearbox friction; its armature stays).
 pub fn swing_energies(
     pendulum_rad: [f64; 2],
     dt: f64,
@@ -65,7 +67,7 @@ pub fn swing_energies(
     secs: f64,
     corrected: bool,
 ) -> Vec<f64> {
-    let p = RobotParams::xk1();
+    let p = frictionless_xk1();
     let mut a = RapierPlant::new(
         &p,
         &flat(),
@@ -100,7 +102,7 @@ pub fn largest_change(e: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The robot at rest at (-4, 0) on the bundled "uneven" field (with `c_rr` instead of the
+/// The robot (without gearbox friction) at rest at (-4, 0) on the bundled "uneven" field (with `c_rr` instead of the
 /// field's rolling resistance, if given), settled for 0.2 s, then pushed along +x by
 /// `kick_m_per_s` times its mass; and the field's grid.
 pub fn pushed_across_uneven(c_rr: Option<f64>, kick_m_per_s: f64) -> (RapierPlant, HeightGrid) {
@@ -108,7 +110,7 @@ pub fn pushed_across_uneven(c_rr: Option<f64>, kick_m_per_s: f64) -> (RapierPlan
     let Terrain::Heightfield(grid, surface) = &terrain else {
         panic!("heightfield")
     };
-    let p = RobotParams::xk1();
+    let p = frictionless_xk1();
     let mut a = RapierPlant::new(
         &p,
         &terrain,

@@ -8,6 +8,8 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 pub const EXIT_DIVERGED: u8 = 3;
 /// Exit code for a run that completed but violated one of its scenario's expectations.
 pub const EXIT_EXPECTATION_FAILED: u8 = 4;
+/// Exit code of a run that lost control (and does not allow it).
+pub const EXIT_LOST_CONTROL: u8 = 5;
 
 /// Something in a user-supplied file or flag is wrong. The message names the file, the
 /// field and, where one is known, the fix.

@@ -37,16 +37,54 @@ pub struct Environment {
     pub gravity_m_s2: f64,
 }
 
-/// One motor group (the pitch and the roll group are identical).
+/// One motor group and its gearbox (the pitch and the roll group are identical). Torques and
+/// friction are joint-side (after the gearbox), speeds motor-side. The drivetrain fields
+/// default to zero, which is an ideal gearbox and a torque clamp with a hard speed cut-off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Motor {
     /// Motor revolutions per joint revolution (assumption: 100).
     pub gear_ratio: f64,
-    /// Largest joint-side torque, N m (assumption: 1.0).
+    /// Largest joint-side torque the driver allows (its current limit), N m.
     pub torque_limit_nm: f64,
-    /// Largest motor-side speed, revolutions per second (assumption: 200).
+    /// Rated motor speed, rev/s: a motor past it is over-speeding (loss of control); with
+    /// `no_load_speed_rps = 0` it is also a hard cut-off of torque that would speed the motor
+    /// up further.
     pub speed_limit_rps: f64,
+    /// Rotor inertia about its own axis, motor side, kg m^2; the joint sees the armature
+    /// `rotor_inertia_kg_m2 * gear_ratio^2`.
+    #[serde(default)]
+    pub rotor_inertia_kg_m2: f64,
+    /// Gearbox Coulomb friction, joint side, N m.
+    #[serde(default)]
+    pub coulomb_friction_nm: f64,
+    /// Gearbox and motor viscous friction, joint side, N m per rad/s of joint rate.
+    #[serde(default)]
+    pub viscous_friction_nm_per_rad_per_sec: f64,
+    /// Joint-side torque at stall at full supply voltage, N m (with `no_load_speed_rps`: the
+    /// DC motor's torque-speed line; 0: none).
+    #[serde(default)]
+    pub stall_torque_nm: f64,
+    /// Motor speed with no load at full supply voltage, rev/s (0: no back-EMF limit).
+    #[serde(default)]
+    pub no_load_speed_rps: f64,
+}
+
+impl Motor {
+    /// The armature: the rotor's inertia reflected through the gearbox onto the joint,
+    /// `J_rotor N^2`, kg m^2.
+    pub fn armature_kg_m2(&self) -> f64 {
+        self.rotor_inertia_kg_m2 * self.gear_ratio * self.gear_ratio
+    }
+
+    /// Whether every drivetrain parameter is zero (ideal gearbox, torque clamp and cut-off).
+    pub fn is_ideal(&self) -> bool {
+        self.rotor_inertia_kg_m2 == 0.0
+            && self.coulomb_friction_nm == 0.0
+            && self.viscous_friction_nm_per_rad_per_sec == 0.0
+            && self.stall_torque_nm == 0.0
+            && self.no_load_speed_rps == 0.0
+    }
 }
 
 /// Sensors: joint encoders, shell gyro, all sampled at one rate.
@@ -115,6 +153,31 @@ impl RobotParams {
         check_positive(file, "motor.gear_ratio", self.motor.gear_ratio)?;
         check_positive(file, "motor.torque_limit_nm", self.motor.torque_limit_nm)?;
         check_positive(file, "motor.speed_limit_rps", self.motor.speed_limit_rps)?;
+        let m = &self.motor;
+        for (field, v) in [
+            ("motor.rotor_inertia_kg_m2", m.rotor_inertia_kg_m2),
+            ("motor.coulomb_friction_nm", m.coulomb_friction_nm),
+            (
+                "motor.viscous_friction_nm_per_rad_per_sec",
+                m.viscous_friction_nm_per_rad_per_sec,
+            ),
+            ("motor.stall_torque_nm", m.stall_torque_nm),
+            ("motor.no_load_speed_rps", m.no_load_speed_rps),
+        ] {
+            check_non_negative(file, field, v)?;
+        }
+        if (m.stall_torque_nm > 0.0) != (m.no_load_speed_rps > 0.0) {
+            return Err(InputError::field(
+                file,
+                if m.stall_torque_nm > 0.0 {
+                    "motor.no_load_speed_rps"
+                } else {
+                    "motor.stall_torque_nm"
+                },
+                "the torque-speed line needs both stall_torque_nm and no_load_speed_rps",
+                "give both (a DC motor's datasheet values, joint-side torque) or set both to 0",
+            ));
+        }
         check_non_negative(
             file,
             "sensors.gyro_noise_rad_per_sec",
@@ -160,6 +223,19 @@ impl RobotParams {
             ));
         }
         Ok(())
+    }
+
+    /// The same robot with every drivetrain parameter zeroed: no armature, no friction, the
+    /// torque clamp and hard speed cut-off of `motor.torque_limit_nm` and
+    /// `motor.speed_limit_rps` (for invariants that need a frictionless robot).
+    pub fn with_ideal_drivetrain(mut self) -> Self {
+        let m = &mut self.motor;
+        m.rotor_inertia_kg_m2 = 0.0;
+        m.coulomb_friction_nm = 0.0;
+        m.viscous_friction_nm_per_rad_per_sec = 0.0;
+        m.stall_torque_nm = 0.0;
+        m.no_load_speed_rps = 0.0;
+        self
     }
 
     /// Shell radius r, m.

@@ -1,9 +1,9 @@
 //! `twin run SCENARIO`: a headless run that writes `timeseries.csv` and `summary.json`
 //! atomically and prints a short summary. Exit codes: 0 ok, 2 bad input, 3 diverged,
-//! 4 an expectation failed.
+//! 4 an expectation failed, 5 the run lost control.
 
 use super::CliError;
-use crate::error::EXIT_EXPECTATION_FAILED;
+use crate::error::{EXIT_EXPECTATION_FAILED, EXIT_LOST_CONTROL};
 use crate::record::csv::CsvRecorder;
 use crate::record::output::write_atomic;
 use crate::run::controllers::ControllerKind;
@@ -181,6 +181,9 @@ fn write_outputs(
             "simulated {:.3} s, {} samples",
             s.simulated_secs, samples
         )?;
+        if let Some(l) = &s.loss_of_control {
+            writeln!(out, "  LOST CONTROL: {l}; the run stopped there")?;
+        }
         for (k, v) in &s.metrics {
             writeln!(out, "  {k:<26} {v:.5}")?;
         }
@@ -203,6 +206,9 @@ fn write_outputs(
     w(out).context("writing output")?;
     if let Some(d) = &outcome.diverged {
         return Err(CliError::Diverged(d.clone()));
+    }
+    if s.loss_of_control.is_some() && !s.loss_of_control_allowed {
+        return Ok(EXIT_LOST_CONTROL);
     }
     if !s.expectations_hold() {
         return Ok(EXIT_EXPECTATION_FAILED);

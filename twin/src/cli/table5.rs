@@ -52,6 +52,9 @@ pub struct Cell {
     pub error_pct: f64,
     /// Variance of the motor speed over the second half, rps².
     pub variance_rps2: f64,
+    /// The loss of control, if the run lost it (then the figures are of the run up to it,
+    /// and the cell is marked).
+    pub loss_of_control: Option<crate::run::loss_of_control::LossOfControl>,
 }
 
 fn scenario_text(
@@ -125,6 +128,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                     mean_rps: mean,
                     error_pct: (mean - target).abs() / target * 100.0,
                     variance_rps2: var,
+                    loss_of_control: outcome.loss_of_control,
                 });
             }
         }
@@ -133,10 +137,14 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         "# Table V on the Rapier twin: motor speed (rps), second half of each run\n\n| ground | set-point | controller | error | mean | variance |\n|---|---|---|---|---|---|\n",
     );
     for c in &cells {
+        let error = match &c.loss_of_control {
+            Some(l) => format!("LOST CONTROL ({}, t = {:.2} s)", l.cause, l.t_secs),
+            None => format!("{:.2} %", c.error_pct),
+        };
         let _ = writeln!(
             md,
-            "| {} | {} rps | {} | {:.2} % | {:.3} | {:.3} |",
-            c.ground, c.target_rps, c.controller, c.error_pct, c.mean_rps, c.variance_rps2
+            "| {} | {} rps | {} | {error} | {:.3} | {:.3} |",
+            c.ground, c.target_rps, c.controller, c.mean_rps, c.variance_rps2
         );
     }
     write_atomic(&a.out.join("table5.md"), md.as_bytes())?;

@@ -51,6 +51,10 @@ pub struct CoupledModel {
     r: f64,
     l: f64,
     g: f64,
+    /// The motors' armature, `J_rotor N²`, kg m².
+    armature: f64,
+    /// Viscous joint friction, N m per rad/s.
+    viscous: f64,
 }
 
 /// `M(q) q̈ + V(q, q̇) = Q`, evaluated at one `(q, q̇)`.
@@ -73,7 +77,16 @@ impl CoupledModel {
             r: p.shell.radius_m,
             l: p.pendulum.length_m,
             g: p.environment.gravity_m_s2,
+            armature: p.motor.armature_kg_m2(),
+            viscous: p.motor.viscous_friction_nm_per_rad_per_sec,
         }
+    }
+
+    /// The joint rates the motors see, rad/s: pitch `θ̇ - α̇`, roll `φ̇ cos α - β̇` (the rates
+    /// whose products with the motor torques are the motor power, see
+    /// [`Self::generalised_forces`]).
+    pub fn joint_rates(z: &PhaseVector<f64>) -> [f64; 2] {
+        [z[4] - z[5], z[6] * z[1].cos() - z[7]]
     }
 
     /// Kinetic energy `T(q, q̇)`, J, for any dual-number type (or `f64`).
@@ -86,7 +99,7 @@ impl CoupledModel {
         let v1x = td.clone() * self.r;
         let v1y = -pd.clone() * self.r;
         let shell = (v1x.clone() * v1x.clone() + v1y.clone() * v1y.clone()) * (0.5 * self.m1)
-            + (td.clone() * td + pd.clone() * pd) * (0.5 * self.i1);
+            + (td.clone() * td.clone() + pd.clone() * pd.clone()) * (0.5 * self.i1);
         // Pendulum offset d = l (-sin α cos β, sin β, -cos α cos β) and its rate.
         let ddx = (-(ca.clone() * cb.clone() * ad.clone()) + sa.clone() * sb.clone() * bd.clone())
             * self.l;
@@ -96,8 +109,13 @@ impl CoupledModel {
         let v2y = v1y + ddy;
         let pendulum = (v2x.clone() * v2x + v2y.clone() * v2y + ddz.clone() * ddz)
             * (0.5 * self.m2)
-            + (ad.clone() * ad + bd.clone() * bd) * (0.5 * self.i2);
-        shell + pendulum
+            + (ad.clone() * ad.clone() + bd.clone() * bd.clone()) * (0.5 * self.i2);
+        // The rotors spin with the joints: ½ j (w_p² + w_r²) with the joint rates of
+        // `joint_rates`.
+        let wp = td - ad;
+        let wr = pd * alpha.cos() - bd;
+        let rotors = (wp.clone() * wp + wr.clone() * wr) * (0.5 * self.armature);
+        shell + pendulum + rotors
     }
 
     /// Potential energy `U(q)`, J, zero hanging at rest.
@@ -151,7 +169,12 @@ impl CoupledModel {
     ) -> PhaseVector<f64> {
         let dyn_ = self.dynamics(z);
         let extra = Vector4::new(shell_torque_nm[0], 0.0, shell_torque_nm[1], 0.0);
-        let rhs = Self::generalised_forces(z[1], torques_nm) + extra - dyn_.bias;
+        let [wp, wr] = Self::joint_rates(z);
+        let joint = [
+            torques_nm[0] - self.viscous * wp,
+            torques_nm[1] - self.viscous * wr,
+        ];
+        let rhs = Self::generalised_forces(z[1], joint) + extra - dyn_.bias;
         let qdd = dyn_
             .mass
             .cholesky()

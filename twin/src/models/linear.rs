@@ -2,7 +2,9 @@
 //! subsystem, from linearising the planar models about the hanging equilibrium
 //! (`α = α̇ = 0`; the shell angle is cyclic, so any θ will do).
 //!
-//! With `Δ = a c - b²`: `θ̈ = ((c - b) u - b k α) / Δ`, `α̈ = ((b - a) u - a k α) / Δ`.
+//! With the armature j and viscous joint friction d folded in (`a' = a + j`, `b' = b + j`,
+//! `c' = c + j`, `Δ = a' c' - b'²`, joint rate `w = θ̇ - α̇`):
+//! `θ̈ = ((c' - b') (u - d w) - b' k α) / Δ`, `α̈ = ((b' - a') (u - d w) - a' k α) / Δ`.
 
 use super::{PlanarCoefficients, SubState, Subsystem};
 use nalgebra::{Matrix4, Vector4};
@@ -23,16 +25,18 @@ pub struct LinearModel {
 impl LinearModel {
     /// Linearises the planar model of `subsystem` for the robot `p`.
     pub fn new(p: &crate::robot::RobotParams, subsystem: Subsystem) -> Self {
-        let PlanarCoefficients { a, b, c, k } = PlanarCoefficients::new(p);
+        let PlanarCoefficients { a, b, c, k, j, d } = PlanarCoefficients::new(p);
+        let (a, b, c) = (a + j, b + j, c + j);
         let det = a * c - b * b;
+        let (gt, ga) = ((c - b) / det, (b - a) / det);
         #[rustfmt::skip]
         let am = Matrix4::new(
             0.0, 1.0, 0.0, 0.0,
-            0.0, 0.0, -b * k / det, 0.0,
+            0.0, -d * gt, -b * k / det, d * gt,
             0.0, 0.0, 0.0, 1.0,
-            0.0, 0.0, -a * k / det, 0.0,
+            0.0, -d * ga, -a * k / det, d * ga,
         );
-        let bm = Vector4::new(0.0, (c - b) / det, 0.0, (b - a) / det);
+        let bm = Vector4::new(0.0, gt, 0.0, ga);
         Self {
             subsystem,
             a: am,

@@ -98,6 +98,12 @@ pub struct PlanarCoefficients {
     pub c: f64,
     /// `m2 g l`, N m.
     pub k: f64,
+    /// The motor's armature on the joint, `J_rotor N²`, kg m² (it adds `½ j (θ̇ - α̇)²` to
+    /// the kinetic energy: `M += j [[1, -1], [-1, 1]]`).
+    pub j: f64,
+    /// Viscous joint friction, N m per rad/s (a torque `-d (θ̇ - α̇)` on the shell, its
+    /// reaction on the pendulum).
+    pub d: f64,
 }
 
 impl PlanarCoefficients {
@@ -110,12 +116,15 @@ impl PlanarCoefficients {
             b: m2 * r * l,
             c: m2 * l * l + p.pendulum.inertia_kg_m2,
             k: m2 * p.environment.gravity_m_s2 * l,
+            j: p.motor.armature_kg_m2(),
+            d: p.motor.viscous_friction_nm_per_rad_per_sec,
         }
     }
 
     /// Natural frequency of the pendulum swinging against the free-rolling shell, rad/s:
-    /// `sqrt(a k / (a c - b²))`.
+    /// `sqrt((a + j) k / ((a + j)(c + j) - (b + j)²))`, the armature included.
     pub fn pendulum_frequency_rad_per_sec(&self) -> f64 {
-        (self.a * self.k / (self.a * self.c - self.b * self.b)).sqrt()
+        let (a, b, c) = (self.a + self.j, self.b + self.j, self.c + self.j);
+        (a * self.k / (a * c - b * b)).sqrt()
     }
 }

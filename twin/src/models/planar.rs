@@ -2,12 +2,13 @@
 //!
 //! With `x = r θ` (no slip) and the pendulum's centre at `(x - l sin α, r - l cos α)`, the
 //! Lagrangian is
-//! `L = ½ a θ̇² - b cos α θ̇ α̇ + ½ c α̇² + k cos α`, and with the motor torque τ on the
-//! shell and -τ on the pendulum the equations of motion are
+//! `L = ½ a θ̇² - b cos α θ̇ α̇ + ½ c α̇² + ½ j (θ̇ - α̇)² + k cos α` (j: the motor's
+//! armature), and with the motor torque τ on the shell and -τ on the pendulum, and the
+//! viscous joint friction `-d (θ̇ - α̇)` likewise, the equations of motion are
 //!
 //! ```text
-//! a θ̈ - b cos α α̈ + b sin α α̇² = τ
-//! -b cos α θ̈ + c α̈ + k sin α   = -τ
+//! (a + j) θ̈ - (b cos α + j) α̈ + b sin α α̇² = τ - d (θ̇ - α̇)
+//! -(b cos α + j) θ̈ + (c + j) α̈ + k sin α   = -τ + d (θ̇ - α̇)
 //! ```
 //!
 //! The steering model is the same system about +x (the centre moves `y = -r φ`). Both are
@@ -33,9 +34,9 @@ impl PlanarModel {
 
     /// The mass matrix `M(α)`, kg m².
     pub fn mass_matrix(&self, alpha_rad: f64) -> Matrix2<f64> {
-        let PlanarCoefficients { a, b, c, .. } = self.coeffs;
-        let off = -b * alpha_rad.cos();
-        Matrix2::new(a, off, off, c)
+        let PlanarCoefficients { a, b, c, j, .. } = self.coeffs;
+        let off = -b * alpha_rad.cos() - j;
+        Matrix2::new(a + j, off, off, c + j)
     }
 
     /// Velocity and gravity terms `h(q, q̇)` with `M q̈ + h = Q`.
@@ -55,16 +56,20 @@ impl PlanarModel {
     /// As [`Self::derivative`], plus a torque `shell_torque_nm` on the shell alone.
     pub fn derivative_with(&self, x: &SubState, torque_nm: f64, shell_torque_nm: f64) -> SubState {
         let m = self.mass_matrix(x[2]);
-        let rhs = Vector2::new(torque_nm + shell_torque_nm, -torque_nm) - self.bias(x[2], x[3]);
+        let joint = torque_nm - self.coeffs.d * (x[1] - x[3]);
+        let rhs = Vector2::new(joint + shell_torque_nm, -joint) - self.bias(x[2], x[3]);
         let qdd = solve2(&m, &rhs);
         SubState::new(x[1], qdd[0], x[3], qdd[1])
     }
 
     /// Total energy (kinetic + potential, zero hanging at rest), J.
     pub fn energy(&self, x: &SubState) -> f64 {
-        let PlanarCoefficients { a, b, c, k } = self.coeffs;
+        let PlanarCoefficients { a, b, c, k, j, .. } = self.coeffs;
         let (td, ad) = (x[1], x[3]);
-        0.5 * a * td * td - b * x[2].cos() * td * ad + 0.5 * c * ad * ad + k * (1.0 - x[2].cos())
+        0.5 * a * td * td - b * x[2].cos() * td * ad
+            + 0.5 * c * ad * ad
+            + 0.5 * j * (td - ad) * (td - ad)
+            + k * (1.0 - x[2].cos())
     }
 
     /// Mechanical power of the motor, W: `τ (θ̇ - α̇)`.

@@ -4,13 +4,14 @@
 //! business: the loop ([`crate::run::sim_loop`]) passes [`TrueState`] through
 //! [`crate::sensors`] to the controller.
 
+pub mod drivetrain;
 pub mod integrate;
 pub mod ode;
 pub mod rapier;
 
 pub use ode::{AnalyticModel, OdePlant};
 
-use ctrl::{MotorLimits, MotorTorques};
+use ctrl::MotorTorques;
 use serde::{Deserialize, Serialize};
 
 /// Which plant a scenario runs.
@@ -130,20 +131,6 @@ pub trait Plant {
     fn true_state(&self) -> TrueState;
     /// Applies an impulse at the shell centre, N s, world frame (a push).
     fn push(&mut self, impulse_n_s: [f64; 3]);
-}
-
-/// The torques a plant's motors really deliver: each limited by [`MotorLimits::saturate`]
-/// at the motor's present speed.
-pub fn limit_torques(
-    limits: &MotorLimits,
-    torques: MotorTorques,
-    motor_speed_rps: [f64; 2],
-) -> [f64; 2] {
-    let [p, r] = torques.as_array();
-    [
-        limits.saturate(p, motor_speed_rps[0]).0,
-        limits.saturate(r, motor_speed_rps[1]).0,
-    ]
 }
 
 /// Unit quaternion `[x, y, z, w]` of a rotation by `angle` about world axis `axis` (0 x, 1 y,

@@ -1,10 +1,10 @@
 //! The ODE plants: one of the analytic models (linear, planar, coupled) integrated with a
 //! fixed-step scheme.
 
+use super::drivetrain::Drivetrain;
 use super::integrate::Integrator;
 use super::{
-    Diverged, Plant, PlantKind, TrueState, limit_torques, quat_axis_angle, quat_mul,
-    rolling_resistance_nm,
+    Diverged, Plant, PlantKind, TrueState, quat_axis_angle, quat_mul, rolling_resistance_nm,
 };
 use crate::models::coupled::CoupledModel;
 use crate::models::linear::LinearModel;
@@ -75,6 +75,17 @@ impl AnalyticModel {
         }
     }
 
+    /// The joint rates the motors see (the shell relative to the pendulum), rad/s: `θ̇ - α̇`
+    /// and `φ̇ - β̇` (the coupled model's roll joint: `φ̇ cos α - β̇`).
+    pub fn joint_rates(&self, x: &FullState) -> [f64; 2] {
+        match self {
+            Self::Coupled(_) => {
+                CoupledModel::joint_rates(&crate::models::coupled::phase_from_full(x))
+            }
+            _ => [x[1] - x[3], x[5] - x[7]],
+        }
+    }
+
     /// Which plant kind integrates this model.
     pub fn kind(&self) -> PlantKind {
         match self {
@@ -92,7 +103,7 @@ pub struct OdePlant {
     x: FullState,
     t_secs: f64,
     torques_nm: [f64; 2],
-    limits: MotorLimits,
+    drivetrain: Drivetrain,
     radius_m: f64,
     gear_ratio: f64,
     integrator: Integrator,
@@ -110,10 +121,7 @@ impl OdePlant {
             x: FullState::zeros(),
             t_secs: 0.0,
             torques_nm: [0.0; 2],
-            limits: MotorLimits {
-                torque_limit_nm: p.motor.torque_limit_nm,
-                speed_limit_rps: p.motor.speed_limit_rps,
-            },
+            drivetrain: Drivetrain::from_robot(p),
             radius_m: p.shell.radius_m,
             gear_ratio: p.motor.gear_ratio,
             integrator: Integrator::Rk4,
@@ -128,9 +136,10 @@ impl OdePlant {
         self
     }
 
-    /// With motor limits (use [`MotorLimits::NONE`] for model checks).
+    /// With ideal motor sources limited only by `limits` (no torque-speed line; use
+    /// [`MotorLimits::NONE`] for model checks); the gearbox friction stays.
     pub fn with_limits(mut self, limits: MotorLimits) -> Self {
-        self.limits = limits;
+        self.drivetrain = self.drivetrain.with_limits(limits);
         self
     }
 
@@ -158,17 +167,22 @@ impl OdePlant {
 
     /// True motor speeds (gear ratio times the joint rates), rev/s.
     fn motor_speed_rps(&self) -> [f64; 2] {
-        let x = &self.x;
-        [x[1] - x[3], x[5] - x[7]].map(|w| self.gear_ratio * w / TAU)
+        self.model
+            .joint_rates(&self.x)
+            .map(|w| self.gear_ratio * w / TAU)
     }
 
+    /// The models hold the armature and the viscous joint friction; the gearbox's Coulomb
+    /// friction is added here to the motor torques.
     fn derivative(&self, x: &FullState) -> FullState {
         let resistance = if self.rolling_resistance_nm > 0.0 {
             rolling_resistance_nm(self.rolling_resistance_nm, [x[1], x[5]])
         } else {
             [0.0; 2]
         };
-        self.model.derivative(x, self.torques_nm, resistance)
+        let rates = self.model.joint_rates(x);
+        let torques = [0, 1].map(|i| self.torques_nm[i] + self.drivetrain.coulomb_nm(rates[i]));
+        self.model.derivative(x, torques, resistance)
     }
 }
 
@@ -192,7 +206,12 @@ impl Plant for OdePlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
-        self.torques_nm = limit_torques(&self.limits, torques, self.motor_speed_rps());
+        let speed = self.motor_speed_rps();
+        let [p, r] = torques.as_array();
+        self.torques_nm = [
+            self.drivetrain.deliver(p, speed[0]),
+            self.drivetrain.deliver(r, speed[1]),
+        ];
         self.torques_nm
     }
 

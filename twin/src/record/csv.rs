@@ -166,8 +166,9 @@ pub fn format_number(v: f64) -> String {
     }
 }
 
-/// Streams records into CSV text in memory; [`CsvRecorder::finish`] writes the file
-/// atomically, so an interrupted run leaves no half-written file.
+/// Streams records into CSV text in memory; the caller writes [`CsvRecorder::into_bytes`]
+/// atomically ([`super::output::write_atomic`]), so an interrupted run leaves no
+/// half-written file.
 pub struct CsvRecorder {
     writer: ::csv::Writer<Vec<u8>>,
     rows: usize,

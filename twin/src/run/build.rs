@@ -3,8 +3,9 @@
 //! ([`build_sensors`]), the controller ([`build_controller`]) and the set-points
 //! ([`ScheduleReference`]).
 
-use super::controllers::{ControllerGains, build};
-use super::scenario::{Axis, ControllerSpec, Scenario, TerrainSpec, schedule_at};
+use super::controllers::{ControllerGains, IdleMotor, build};
+use super::loss_of_control::Limits;
+use super::scenario::{Axis, ControllerSpec, IdleMode, Scenario, TerrainSpec, schedule_slewed};
 use super::sim_loop::RateReference;
 use crate::error::InputError;
 use crate::plant::rapier::{RapierInit, RapierPlant};
@@ -55,11 +56,15 @@ pub enum ScheduleReference {
         pitch: Vec<[f64; 2]>,
         /// Roll rate schedule.
         roll: Vec<[f64; 2]>,
+        /// Slew-rate limit, rad/s² (0: none).
+        slew: f64,
     },
     /// A rolling rate along a turning heading.
     Heading {
         /// Rolling-rate magnitude schedule.
         rate: Vec<[f64; 2]>,
+        /// Slew-rate limit of the magnitude, rad/s² (0: none).
+        slew: f64,
         /// Initial heading, rad.
         heading0: f64,
         /// Turn-rate schedule.
@@ -70,15 +75,17 @@ pub enum ScheduleReference {
 impl RateReference for ScheduleReference {
     fn rate_rad_per_sec(&self, t: f64) -> [f64; 2] {
         match self {
-            ScheduleReference::Axes { pitch, roll } => {
-                [schedule_at(pitch, t), schedule_at(roll, t)]
-            }
+            ScheduleReference::Axes { pitch, roll, slew } => [
+                schedule_slewed(pitch, t, *slew),
+                schedule_slewed(roll, t, *slew),
+            ],
             ScheduleReference::Heading {
                 rate,
+                slew,
                 heading0,
                 turn,
             } => {
-                let w = schedule_at(rate, t);
+                let w = schedule_slewed(rate, t, *slew);
                 let psi = heading0 + super::scenario::schedule_integral(turn, t);
                 [w * psi.cos(), -w * psi.sin()]
             }
@@ -183,6 +190,14 @@ pub fn build_controller(
     prep: &Prepared,
 ) -> Result<Option<Box<dyn Controller>>, InputError> {
     let mut g = ControllerGains::default();
+    let idle = &prep.scenario.idle_motor;
+    g.idle = match idle.mode {
+        IdleMode::Hold => IdleMotor::Hold {
+            kp_nm_per_rad: idle.kp_nm_per_rad,
+            kd_nm_s_per_rad: idle.kd_nm_s_per_rad,
+        },
+        IdleMode::Free => IdleMotor::Free,
+    };
     let lqr_w = |q: Option<[f64; 4]>, r: Option<f64>| LqrWeights {
         q: q.unwrap_or(LqrWeights::default().q),
         r: r.unwrap_or(LqrWeights::default().r),
@@ -266,4 +281,24 @@ pub fn nominal_plant(
 /// Ideal sensors for `p` (exact angles and rates at every step).
 pub fn ideal_sensors(p: &RobotParams) -> SensorModel {
     SensorModel::new(SensorConfig::ideal(p.motor.gear_ratio))
+}
+
+/// The loss-of-control limits of a prepared scenario (the motor-speed limit defaults to the
+/// robot file's rated speed; a heightfield bounds the ground).
+pub fn loss_of_control_limits(prep: &Prepared) -> Limits {
+    let spec = &prep.scenario.loss_of_control;
+    let r = prep.robot.shell.radius_m;
+    Limits {
+        max_pendulum_angle_rad: spec.max_pendulum_angle_rad,
+        max_motor_speed_rps: spec
+            .max_motor_speed_rps
+            .unwrap_or(prep.robot.motor.speed_limit_rps),
+        max_slip_m_per_sec: spec.max_slip_m_per_sec,
+        slip_secs: spec.slip_secs,
+        airborne_secs: spec.airborne_secs,
+        terrain_half_extent_m: match &prep.terrain {
+            Terrain::Flat(_) => None,
+            Terrain::Heightfield(g, _) => Some([0.5 * g.size_x_m - r, 0.5 * g.size_y_m - r]),
+        },
+    }
 }

@@ -114,6 +114,31 @@ pub struct ControllerGains {
     pub adrc: Option<AdrcParams>,
     /// PSO settings for tuning the ADRC.
     pub pso: PsoSettings,
+    /// What the motor of an axis the controller does not drive does.
+    pub idle: IdleMotor,
+}
+
+/// The motor of an axis a controller does not drive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IdleMotor {
+    /// Holds its joint at the starting angle, PD with these gains (N m/rad, N m s/rad).
+    Hold {
+        /// Stiffness, N m/rad.
+        kp_nm_per_rad: f64,
+        /// Damping, N m s/rad.
+        kd_nm_s_per_rad: f64,
+    },
+    /// No torque.
+    Free,
+}
+
+impl Default for IdleMotor {
+    fn default() -> Self {
+        Self::Hold {
+            kp_nm_per_rad: ctrl::hold::DEFAULT_KP_NM_PER_RAD,
+            kd_nm_s_per_rad: ctrl::hold::DEFAULT_KD_NM_S_PER_RAD,
+        }
+    }
 }
 
 /// A controller's design failed.
@@ -156,7 +181,7 @@ pub fn build_subsystem(
 }
 
 /// Builds a controller of `kind` on the axes marked in `axes` (pitch, roll), with the robot's
-/// motor limits. PSO tuning (for `pso_adrc` without parameters) runs once and is stored
+/// motor limits; the other axis's motor does what `gains.idle` says. PSO tuning (for `pso_adrc` without parameters) runs once and is stored
 /// back into `gains`.
 pub fn build(
     kind: ControllerKind,
@@ -166,9 +191,20 @@ pub fn build(
 ) -> Result<DualController, BuildError> {
     let mut parts: [Option<Box<dyn SubsystemController>>; 2] = [None, None];
     for s in Subsystem::ALL {
-        if axes[s.index()] {
-            parts[s.index()] = Some(build_subsystem(kind, &design_plant(p, s), gains)?);
-        }
+        parts[s.index()] = if axes[s.index()] {
+            Some(build_subsystem(kind, &design_plant(p, s), gains)?)
+        } else {
+            match gains.idle {
+                IdleMotor::Hold {
+                    kp_nm_per_rad,
+                    kd_nm_s_per_rad,
+                } => Some(Box::new(ctrl::hold::JointHold::new(
+                    kp_nm_per_rad,
+                    kd_nm_s_per_rad,
+                ))),
+                IdleMotor::Free => None,
+            }
+        };
     }
     let [pitch, roll] = parts;
     Ok(DualController::new(

@@ -48,6 +48,19 @@ metrics! {
     MaxSlipMPerSec => "max_slip_m_per_sec",
     /// Mean pitch motor speed over the evaluation window, rev/s.
     MeanMotorSpeedRps => "mean_motor_speed_rps",
+    /// Table V's error: |mean pitch motor speed over the second half of the run - set-point|,
+    /// % of the set-point.
+    MotorSpeedErrorPct => "motor_speed_error_pct",
+    /// Table V's variance: of the pitch motor speed over the second half of the run, rps².
+    MotorSpeedVarianceRps2 => "motor_speed_variance_rps2",
+    /// 1 if the run lost control (see `[loss_of_control]`), else 0.
+    LostControl => "lost_control",
+    /// When control was lost, s (absent when it was not).
+    LossOfControlSecs => "loss_of_control_secs",
+    /// Largest |motor speed| of either motor, rev/s.
+    MaxMotorSpeedRps => "max_motor_speed_rps",
+    /// Largest |vertical speed| of the shell centre, m/s.
+    MaxVerticalSpeedMPerSec => "max_vertical_speed_m_per_sec",
 }
 
 impl std::fmt::Display for Metric {

@@ -5,6 +5,7 @@
 pub mod build;
 pub mod controllers;
 pub mod expect;
+pub mod loss_of_control;
 pub mod metrics;
 pub mod scenario;
 pub mod sim_loop;

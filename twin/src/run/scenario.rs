@@ -5,6 +5,7 @@
 
 use super::controllers::ControllerKind;
 use super::expect::Expectation;
+use super::loss_of_control::LossOfControlSpec;
 use crate::error::{InputError, check_finite, check_non_negative, check_positive};
 use crate::plant::PlantKind;
 use serde::{Deserialize, Serialize};
@@ -25,6 +26,33 @@ pub fn schedule_integral(s: &[[f64; 2]], t_secs: f64) -> f64 {
         total += v * (t1 - t0).max(0.0);
     }
     total
+}
+
+/// Value at `t_secs` of a schedule followed with a slew-rate limit `rate_per_sec` (units of
+/// the value per second; 0 or less: the steps as they are), from 0 at t = 0: between its
+/// entries the output moves toward the entry's value at that rate and holds it once there.
+pub fn schedule_slewed(s: &[[f64; 2]], t_secs: f64, rate_per_sec: f64) -> f64 {
+    if rate_per_sec <= 0.0 {
+        return schedule_at(s, t_secs);
+    }
+    let mut v = 0.0_f64;
+    let mut t = 0.0_f64;
+    for (i, [t0, target]) in s.iter().enumerate() {
+        if *t0 > t_secs {
+            break;
+        }
+        // Hold the previous value (already reached or still moving) up to this entry.
+        t = t.max(*t0);
+        let end = s.get(i + 1).map_or(t_secs, |n| n[0].min(t_secs)).max(t);
+        let step = rate_per_sec * (end - t);
+        v = if (target - v).abs() <= step {
+            *target
+        } else {
+            v + step * (target - v).signum()
+        };
+        t = end;
+    }
+    v
 }
 
 /// Value of a schedule at `t_secs`.
@@ -73,6 +101,13 @@ pub struct Scenario {
     /// Outputs.
     #[serde(default)]
     pub outputs: OutputSpec,
+    /// What the motor of an axis the controller does not drive does (default: hold its
+    /// joint).
+    #[serde(default)]
+    pub idle_motor: IdleMotorSpec,
+    /// When a run counts as having lost control.
+    #[serde(default)]
+    pub loss_of_control: LossOfControlSpec,
     /// Conditions that make `twin run` exit non-zero when violated, e.g.
     /// `["steady_state_error_pct < 2", "max_pendulum_angle_rad < 0.6"]`.
     #[serde(default)]
@@ -320,6 +355,10 @@ pub struct ReferenceSpec {
     /// Turn rate of the heading `[[t_s, rad_per_sec], ...]` (with `rolling_rate_rad_per_sec`).
     #[serde(default)]
     pub heading_rate_rad_per_sec: Schedule,
+    /// Slew-rate limit of the shell-rate set-points, rad/s² (0: the steps as given): a
+    /// pendulum robot leans to accelerate, so a step in speed swings its pendulum far.
+    #[serde(default)]
+    pub slew_rad_per_sec2: f64,
 }
 
 /// Initial state.
@@ -384,6 +423,50 @@ impl Default for DisturbanceSpec {
             pendulum_mass_scale: 1.0,
             friction_scale: 1.0,
             rolling_resistance_add: 0.0,
+        }
+    }
+}
+
+/// What the motor group of an axis the feedback controller does not drive does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IdleMode {
+    /// Hold the joint at its starting angle (PD on the encoder angle): a geared motor.
+    #[default]
+    Hold,
+    /// No torque: a free hinge (only when asked for).
+    Free,
+}
+
+/// The idle motor: `[idle_motor] mode = "hold" | "free"`, and the hold's gains.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdleMotorSpec {
+    /// Hold or free.
+    #[serde(default)]
+    pub mode: IdleMode,
+    /// Hold stiffness, N m/rad.
+    #[serde(default = "default_hold_kp")]
+    pub kp_nm_per_rad: f64,
+    /// Hold damping, N m s/rad.
+    #[serde(default = "default_hold_kd")]
+    pub kd_nm_s_per_rad: f64,
+}
+
+fn default_hold_kp() -> f64 {
+    ctrl::hold::DEFAULT_KP_NM_PER_RAD
+}
+
+fn default_hold_kd() -> f64 {
+    ctrl::hold::DEFAULT_KD_NM_S_PER_RAD
+}
+
+impl Default for IdleMotorSpec {
+    fn default() -> Self {
+        Self {
+            mode: IdleMode::Hold,
+            kp_nm_per_rad: default_hold_kp(),
+            kd_nm_s_per_rad: default_hold_kd(),
         }
     }
 }
@@ -493,6 +576,11 @@ impl Scenario {
             ));
         }
         check_finite(file, "reference.heading_rad", self.reference.heading_rad)?;
+        check_non_negative(
+            file,
+            "reference.slew_rad_per_sec2",
+            self.reference.slew_rad_per_sec2,
+        )?;
         let per_axis = !self.reference.pitch_rate_rad_per_sec.is_empty()
             || !self.reference.roll_rate_rad_per_sec.is_empty()
             || !self.reference.pitch_motor_rps.is_empty();
@@ -571,6 +659,17 @@ impl Scenario {
                 check_finite(file, &format!("disturbances.push[{i}].impulse_n_s"), v)?;
             }
         }
+        check_non_negative(
+            file,
+            "idle_motor.kp_nm_per_rad",
+            self.idle_motor.kp_nm_per_rad,
+        )?;
+        check_non_negative(
+            file,
+            "idle_motor.kd_nm_s_per_rad",
+            self.idle_motor.kd_nm_s_per_rad,
+        )?;
+        self.loss_of_control.validate(file)?;
         if self.outputs.record_every == 0 {
             return Err(InputError::field(
                 file,

@@ -1,6 +1,7 @@
 //! The simulation loop, written out once: true state → sensors → controller → motors →
 //! integrate, each recorded step sent to a [`Recorder`].
 
+use super::loss_of_control::{Limits, LossOfControl, Monitor};
 use crate::plant::{Diverged, Plant};
 use crate::record::{Record, Recorder, Trace};
 use crate::sensors::SensorModel;
@@ -41,6 +42,8 @@ pub struct LoopSettings {
     pub record_every: usize,
     /// Impulses at the shell centre `(t_secs, impulse_n_s)`, applied at their step.
     pub pushes: Vec<(f64, [f64; 3])>,
+    /// Loss-of-control limits checked at every step (`None`: not watched).
+    pub loss_of_control: Option<Limits>,
 }
 
 impl LoopSettings {
@@ -51,7 +54,14 @@ impl LoopSettings {
             dt_secs,
             record_every: 1,
             pushes: Vec::new(),
+            loss_of_control: None,
         }
+    }
+
+    /// Watching for loss of control with `limits`.
+    pub fn watch(mut self, limits: Limits) -> Self {
+        self.loss_of_control = Some(limits);
+        self
     }
 
     /// Recording every `n`-th step.
@@ -74,9 +84,10 @@ impl LoopSettings {
 }
 
 /// Runs the closed loop for `settings.duration_secs`. Each step: the plant's true state
-/// (computed once), the sensors' reading of it, the driver's torques, the motors'
-/// delivered torques, then the step. Records go to `recorder`; on divergence the error
-/// says when (the records so far have been sent).
+/// (computed once), the loss-of-control check, the sensors' reading of the state, the
+/// driver's torques, the motors' delivered torques, then the step. Records go to
+/// `recorder`. A loss of control records that step and ends the run early with it
+/// (`Ok(Some(..))`); on divergence the error says when (the records so far have been sent).
 pub fn run(
     plant: &mut dyn Plant,
     sensors: &mut SensorModel,
@@ -84,8 +95,9 @@ pub fn run(
     reference: &dyn RateReference,
     settings: &LoopSettings,
     recorder: &mut dyn Recorder,
-) -> Result<(), Diverged> {
+) -> Result<Option<LossOfControl>, Diverged> {
     let dt_secs = settings.dt_secs;
+    let mut monitor = settings.loss_of_control.map(Monitor::new);
     let steps = settings.steps();
     let every = settings.record_every.max(1);
     let signal_names: Vec<String> = match &driver {
@@ -106,13 +118,14 @@ pub fn run(
         }
         r.shell_rate_rad_per_sec = reference.rate_rad_per_sec(t);
         let mut state = plant.true_state();
+        let lost = monitor.as_mut().and_then(|w| w.check(t, &state));
         let m = sensors.measure(&state);
         let command = match &mut driver {
             Driver::Feedback(c) => c.update(t, dt_secs, &m, &r),
             Driver::OpenLoop(f) => f(t),
         };
         state.applied_torque_nm = plant.apply(command);
-        if i % every == 0 || i == steps {
+        if i % every == 0 || i == steps || lost.is_some() {
             // The controller's internal signals, only for recorded steps (they are named
             // strings).
             let (signals, saturated) = match &driver {
@@ -141,6 +154,9 @@ pub fn run(
             );
             recorded += 1;
         }
+        if lost.is_some() {
+            return Ok(lost);
+        }
         if i == steps {
             break;
         }
@@ -149,10 +165,11 @@ pub fn run(
             r.shell_angle_rad[axis] += r.shell_rate_rad_per_sec[axis] * dt_secs;
         }
     }
-    Ok(())
+    Ok(None)
 }
 
-/// [`run`] into a fresh in-memory [`Trace`]; on divergence, the error and the trace so far.
+/// [`run`] into a fresh in-memory [`Trace`] (which ends early at a loss of control, if the
+/// settings watch for one); on divergence, the error and the trace so far.
 pub fn run_trace(
     plant: &mut dyn Plant,
     sensors: &mut SensorModel,
@@ -162,7 +179,7 @@ pub fn run_trace(
 ) -> Result<Trace, (Diverged, Trace)> {
     let mut trace = Trace::default();
     match run(plant, sensors, driver, reference, settings, &mut trace) {
-        Ok(()) => Ok(trace),
+        Ok(_) => Ok(trace),
         Err(e) => Err((e, trace)),
     }
 }

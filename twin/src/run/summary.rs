@@ -1,8 +1,12 @@
 //! Running a prepared scenario ([`execute`]) and summarising it for `summary.json` and the
 //! expectations ([`Summary`]).
 
-use super::build::{Prepared, ScheduleReference, build_controller, build_plant, build_sensors};
+use super::build::{
+    Prepared, ScheduleReference, build_controller, build_plant, build_sensors,
+    loss_of_control_limits,
+};
 use super::expect::{ExpectationResult, Metric};
+use super::loss_of_control::LossOfControl;
 use super::metrics::{StepMetrics, step_metrics};
 use super::scenario::{ControllerSpec, schedule_at};
 use super::sim_loop::{Driver, LoopSettings, run};
@@ -29,7 +33,12 @@ pub struct Summary {
     pub simulated_secs: f64,
     /// Whether the run diverged.
     pub diverged: bool,
-    /// Step-response figures of the pitch shell rate against its final set-point.
+    /// When and why the run lost control (it stopped there), if it did.
+    pub loss_of_control: Option<LossOfControl>,
+    /// Whether a loss of control is allowed (`loss_of_control.allowed`).
+    pub loss_of_control_allowed: bool,
+    /// Step-response figures of the pitch shell rate against its final set-point (absent
+    /// when the run lost control: it is no step response).
     pub step: Option<StepMetrics>,
     /// The run's metrics.
     pub metrics: BTreeMap<Metric, f64>,
@@ -54,6 +63,8 @@ pub struct Outcome {
     pub summary: Summary,
     /// The divergence, if any.
     pub diverged: Option<Diverged>,
+    /// The loss of control, if any.
+    pub loss_of_control: Option<LossOfControl>,
 }
 
 /// The set-points of a scenario.
@@ -73,10 +84,12 @@ pub fn reference(prep: &Prepared) -> ScheduleReference {
         ScheduleReference::Axes {
             pitch: pitch_ref,
             roll: s.reference.roll_rate_rad_per_sec.clone(),
+            slew: s.reference.slew_rad_per_sec2,
         }
     } else {
         ScheduleReference::Heading {
             rate: s.reference.rolling_rate_rad_per_sec.clone(),
+            slew: s.reference.slew_rad_per_sec2,
             heading0: s.reference.heading_rad,
             turn: s.reference.heading_rate_rad_per_sec.clone(),
         }
@@ -88,6 +101,7 @@ pub fn loop_settings(prep: &Prepared) -> LoopSettings {
     let s = &prep.scenario;
     LoopSettings::new(s.duration_secs, s.dt_secs)
         .record_every(s.outputs.record_every)
+        .watch(loss_of_control_limits(prep))
         .with_pushes(
             s.disturbances
                 .push
@@ -138,17 +152,26 @@ pub fn execute(
         &mut Tee(vec![&mut trace, &mut bar, also]),
     );
     bar.finish();
-    let diverged = result.err();
-    let summary = summarise(prep, &trace, diverged.as_ref());
+    let (diverged, loss_of_control) = match result {
+        Ok(lost) => (None, lost),
+        Err(e) => (Some(e), None),
+    };
+    let summary = summarise(prep, &trace, diverged.as_ref(), loss_of_control.as_ref());
     Ok(Outcome {
         trace,
         summary,
         diverged,
+        loss_of_control,
     })
 }
 
 /// The summary of a recorded run.
-pub fn summarise(prep: &Prepared, trace: &Trace, diverged: Option<&Diverged>) -> Summary {
+pub fn summarise(
+    prep: &Prepared,
+    trace: &Trace,
+    diverged: Option<&Diverged>,
+    lost: Option<&LossOfControl>,
+) -> Summary {
     let s = &prep.scenario;
     let recs: &[Record] = &trace.records;
     let t: Vec<f64> = recs.iter().map(|r| r.state.t_secs).collect();
@@ -160,7 +183,8 @@ pub fn summarise(prep: &Prepared, trace: &Trace, diverged: Option<&Diverged>) ->
     let target = recs
         .last()
         .map_or(0.0, |r| r.reference.shell_rate_rad_per_sec[0]);
-    let step = (target != 0.0 && recs.len() > 2).then(|| step_metrics(&t, &y, &u, target));
+    let step = (target != 0.0 && recs.len() > 2 && lost.is_none())
+        .then(|| step_metrics(&t, &y, &u, target));
     let mut m = BTreeMap::new();
     if let Some(st) = &step {
         m.insert(Metric::SteadyStateErrorPct, st.steady_state_error_pct);
@@ -192,8 +216,42 @@ pub fn summarise(prep: &Prepared, trace: &Trace, diverged: Option<&Diverged>) ->
         .map(|r| r.state.slip_m_per_sec)
         .fold(0.0, f64::max);
     m.insert(Metric::MaxSlipMPerSec, max_slip);
+    m.insert(Metric::LostControl, f64::from(u8::from(lost.is_some())));
+    if let Some(l) = lost {
+        m.insert(Metric::LossOfControlSecs, l.t_secs);
+    }
+    let max_motor = recs
+        .iter()
+        .map(|r| {
+            r.state.motor_speed_rps[0]
+                .abs()
+                .max(r.state.motor_speed_rps[1].abs())
+        })
+        .fold(0.0, f64::max);
+    m.insert(Metric::MaxMotorSpeedRps, max_motor);
+    let max_vz = recs
+        .iter()
+        .map(|r| r.state.velocity_m_per_sec[2].abs())
+        .fold(0.0, f64::max);
+    m.insert(Metric::MaxVerticalSpeedMPerSec, max_vz);
+    let half = &recs[recs.len() / 2..];
+    let target_rps = target * prep.robot.motor.gear_ratio / std::f64::consts::TAU;
+    if !half.is_empty() && lost.is_none() && target_rps != 0.0 {
+        let n = half.len() as f64;
+        let mean = half.iter().map(|r| r.state.motor_speed_rps[0]).sum::<f64>() / n;
+        let var = half
+            .iter()
+            .map(|r| (r.state.motor_speed_rps[0] - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        m.insert(
+            Metric::MotorSpeedErrorPct,
+            (mean - target_rps).abs() / target_rps.abs() * 100.0,
+        );
+        m.insert(Metric::MotorSpeedVarianceRps2, var);
+    }
     let tail = &recs[recs.len() * 4 / 5..];
-    if !tail.is_empty() {
+    if !tail.is_empty() && lost.is_none() {
         m.insert(
             Metric::MeanMotorSpeedRps,
             tail.iter().map(|r| r.state.motor_speed_rps[0]).sum::<f64>() / tail.len() as f64,
@@ -207,6 +265,8 @@ pub fn summarise(prep: &Prepared, trace: &Trace, diverged: Option<&Diverged>) ->
         seed: s.seed,
         simulated_secs: recs.last().map_or(0.0, |r| r.state.t_secs),
         diverged: diverged.is_some(),
+        loss_of_control: lost.copied(),
+        loss_of_control_allowed: s.loss_of_control.allowed,
         step,
         metrics: m,
         expectations,

@@ -4,8 +4,10 @@
 //! Rapier's default joint damping zeroed. The inner parts have no colliders.
 //!
 //! - Motors: each motor torque acts as an equal and opposite pair of torques (shell/yoke
-//!   about the axle; yoke/pendulum about the roll axis), limited by the motor's torque and
-//!   speed limits.
+//!   about the axle; yoke/pendulum about the roll axis), as the drivetrain delivers it
+//!   ([`super::drivetrain`]: driver limit, torque-speed line). The rotors' reflected inertia
+//!   is Rapier's per-DoF joint `armature`, the viscous friction its (implicit) joint damping,
+//!   the Coulomb friction a velocity motor per joint capped at the friction torque.
 //! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
 //!   collider's own inertia would be a solid sphere's); the yoke's small mass is taken out of
 //!   the shell's, so the total mass and the centre of mass are the robot's.
@@ -32,9 +34,8 @@
 pub mod momentum;
 pub mod terrain_contact;
 
-use super::{
-    Diverged, Plant, PlantKind, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, limit_torques,
-};
+use super::drivetrain::Drivetrain;
+use super::{Diverged, Plant, PlantKind, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState};
 use crate::robot::RobotParams;
 use crate::terrain::{HeightGrid, Terrain};
 use ctrl::{MotorLimits, MotorTorques};
@@ -48,6 +49,11 @@ use rapier3d_f64::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 use terrain_contact::SphereTerrainDispatcher;
 
+/// Damping factor of the joints' zero-speed velocity motors that stand for Coulomb friction:
+/// large, so the motor stops the joint within a step unless its force cap (the friction)
+/// binds.
+pub const COULOMB_MOTOR_DAMPING: f64 = 1e6;
+
 /// Natural frequency of the contact constraint's softness, Hz.
 pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
 /// Fraction of the shell's mass m1 given to the light yoke between the two gimbal axes (it
@@ -60,7 +66,8 @@ pub const YOKE_INERTIA_FRACTION: f64 = 1e-4;
 /// Initial state of the Rapier twin.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RapierInit {
-    /// Shell centre (x, y) on the ground, m; z follows from the terrain.
+    /// Shell centre (x, y), m; the shell is set down on the terrain there, touching it (the
+    /// lowest centre height with no penetration).
     pub position_xy_m: [f64; 2],
     /// Pendulum angles from the vertical `[α, β]` (the shell starts unrotated, so these are
     /// also the joint angles), rad. The robot starts at rest.
@@ -78,7 +85,7 @@ pub struct RapierPlant {
     shell_collider: ColliderHandle,
     ground_collider: ColliderHandle,
     params: RobotParams,
-    limits: MotorLimits,
+    drivetrain: Drivetrain,
     torques_nm: [f64; 2],
     /// Rolling-resistance coefficient C_rr (dimensionless).
     rolling_resistance_coefficient: f64,
@@ -131,12 +138,12 @@ impl RapierPlant {
         // same with `FrictionModel::Coulomb` to the printed digits.
         ip.friction_model = FrictionModel::Simplified;
         let surface = terrain.surface();
-        let (ground_collider, ground_z) =
-            insert_ground(&mut world, terrain, surface.friction, init.position_xy_m);
         let r = p.shell.radius_m;
+        let (ground_collider, centre_z) =
+            insert_ground(&mut world, terrain, surface.friction, init.position_xy_m, r);
         let l = p.pendulum.length_m;
         let [x0, y0] = init.position_xy_m;
-        let centre = dvec(x0, y0, ground_z + r);
+        let centre = dvec(x0, y0, centre_z);
         let shell = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .translation(centre)
@@ -177,20 +184,40 @@ impl RapierPlant {
         );
         // Pitch about the shell's axle (its local y) through its centre; roll about the
         // yoke's local x; the pendulum's centre of mass hangs l below the pivot.
-        let pitch = RevoluteJointBuilder::new(Vector::Y)
+        let mut pitch = RevoluteJointBuilder::new(Vector::Y)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(Vector::ZERO);
-        let roll = RevoluteJointBuilder::new(Vector::X)
+        let mut roll = RevoluteJointBuilder::new(Vector::X)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(dvec(0.0, 0.0, l));
+        // The gearbox's Coulomb friction as each joint's velocity motor to zero speed whose
+        // force is capped at the friction (MuJoCo's `frictionloss`): solved with the contacts,
+        // it sticks below the cap and slips at it, and never adds energy.
+        if p.motor.coulomb_friction_nm > 0.0 {
+            let f = p.motor.coulomb_friction_nm;
+            pitch = pitch
+                .motor_velocity(0.0, COULOMB_MOTOR_DAMPING)
+                .motor_max_force(f);
+            roll = roll
+                .motor_velocity(0.0, COULOMB_MOTOR_DAMPING)
+                .motor_max_force(f);
+        }
         // Both joints join the shell's multibody; building it cannot fail for this tree of
         // three fresh bodies, so the multibody's index is a hard invariant from here on.
         let h2 = world
             .insert_multibody_joint(shell, yoke, pitch)
             .and_then(|_| world.insert_multibody_joint(yoke, pendulum, roll));
         if let Some((mb, _)) = h2.and_then(|h| world.multibody_joints.get_mut(h)) {
-            // Rapier gives each joint DOF a default damping of 0.1: zero it (and the root's).
+            // Rapier gives each joint DOF a default damping of 0.1: zero it (and the root's);
+            // the joints' own damping is the gearbox's viscous friction, and their armature
+            // the rotors' reflected inertia.
             mb.damping_mut().fill(0.0);
+            if mb.ndofs() >= 8 {
+                for dof in [6, 7] {
+                    mb.damping_mut()[dof] = p.motor.viscous_friction_nm_per_rad_per_sec;
+                    mb.armature_mut()[dof] = p.motor.armature_kg_m2();
+                }
+            }
             // Generalised coordinates: 6 for the free root (the shell), then pitch, roll.
             let ndofs = mb.ndofs();
             let mut disp = vec![0.0; ndofs];
@@ -217,16 +244,13 @@ impl RapierPlant {
             shell_collider,
             ground_collider,
             params: p.clone(),
-            limits: MotorLimits {
-                torque_limit_nm: p.motor.torque_limit_nm,
-                speed_limit_rps: p.motor.speed_limit_rps,
-            },
+            drivetrain: Drivetrain::from_robot(p),
             torques_nm: [0.0; 2],
             rolling_resistance_coefficient: surface.rolling_resistance,
             normal_force_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
             shell_angle_rad: [0.0; 2],
             t_secs: 0.0,
-            start_height_m: ground_z + r,
+            start_height_m: centre_z,
             contact_normal: Vector::Z,
             momentum_correction: true,
             correction: MomentumCorrection::default(),
@@ -242,9 +266,10 @@ impl RapierPlant {
         plant
     }
 
-    /// With motor limits.
+    /// With ideal motor sources limited only by `limits` (no torque-speed line); the
+    /// gearbox friction and armature stay.
     pub fn with_limits(mut self, limits: MotorLimits) -> Self {
-        self.limits = limits;
+        self.drivetrain = self.drivetrain.with_limits(limits);
         self
     }
 
@@ -297,13 +322,11 @@ impl RapierPlant {
         })
     }
 
-    /// True motor speeds, rev/s: the gear ratio times the shell's rate relative to the
-    /// pendulum's about each axis.
+    /// True motor speeds, rev/s: the gear ratio times each joint's rate (the shell relative
+    /// to the pendulum).
     fn motor_speed_rps(&self) -> [f64; 2] {
-        let w = self.world.bodies[self.shell].angvel();
-        let (_, pend_rate) = self.pendulum_angles();
-        let rel = [w.y - pend_rate[0], w.x - pend_rate[1]];
-        rel.map(|x| self.params.motor.gear_ratio * x / TAU)
+        let (_, u) = self.gimbal_state();
+        joint_rates(&u).map(|x| self.params.motor.gear_ratio * x / TAU)
     }
 
     /// Normal contact force of the last step, N.
@@ -329,8 +352,18 @@ impl RapierPlant {
             return;
         }
         let a = nalgebra::SVector::<f64, 8>::from_iterator(acc.iter().copied());
-        let m_a = mass_matrix(&mi, pose) * a;
-        let rhs = (*applied - coriolis(&mi, pose, u)).to_array();
+        let mut m_a = mass_matrix(&mi, pose) * a;
+        let mut rhs = (*applied - coriolis(&mi, pose, u)).to_array();
+        // Rapier's implicit joint damping (the viscous friction): `+ dt D a` on the left,
+        // `- D u` on the right.
+        let (d, dt) = (
+            self.params.motor.viscous_friction_nm_per_rad_per_sec,
+            self.world.integration_parameters.dt,
+        );
+        for (k, rate) in [(6, u.pitch_rad_per_sec), (7, u.roll_rad_per_sec)] {
+            m_a[k] += dt * d * a[k];
+            rhs[k] -= d * rate;
+        }
         let comp = self.last_compensation.to_array();
         let (mut diff, mut size) = (0.0_f64, 0.0_f64);
         for k in 0..8 {
@@ -394,6 +427,7 @@ impl RapierPlant {
             yoke_kg_m2: YOKE_INERTIA_FRACTION * p.pendulum.inertia_kg_m2,
             pendulum_kg: p.pendulum.mass_kg,
             pendulum_kg_m2: p.pendulum.inertia_kg_m2,
+            armature_kg_m2: p.motor.armature_kg_m2(),
         }
     }
 
@@ -431,15 +465,24 @@ impl RapierPlant {
     }
 }
 
+/// The joint rates in the motors' convention (the shell relative to the pendulum), rad/s:
+/// Rapier's joint coordinates turn the child against the parent, hence the sign.
+fn joint_rates(u: &GimbalVelocity) -> [f64; 2] {
+    [-u.pitch_rad_per_sec, -u.roll_rad_per_sec]
+}
+
 fn quat_of(q: &Rotation) -> [f64; 4] {
     [q.x, q.y, q.z, q.w]
 }
 
+/// Inserts the ground; returns its collider and the height of the centre of a ball of radius
+/// `radius_m` set down on it at `xy` (touching, no penetration).
 fn insert_ground(
     world: &mut PhysicsWorld,
     terrain: &Terrain,
     friction: f64,
     xy: [f64; 2],
+    radius_m: f64,
 ) -> (ColliderHandle, f64) {
     match terrain {
         Terrain::Flat(_) => {
@@ -450,7 +493,7 @@ fn insert_ground(
                 ground,
                 &mut world.bodies,
             );
-            (c, 0.0)
+            (c, radius_m)
         }
         Terrain::Heightfield(grid, _) => {
             let ground = world.insert_body(RigidBodyBuilder::fixed());
@@ -459,9 +502,35 @@ fn insert_ground(
                 ground,
                 &mut world.bodies,
             );
-            (c, grid.max_height_near(xy[0], xy[1], 0.3))
+            (c, resting_centre_height(world, c, grid, xy, radius_m))
         }
     }
+}
+
+/// The lowest centre height at `xy` at which a ball of radius `radius_m` touches the
+/// collider `ground` without penetrating it: from above every node within `2 r`, the centre is
+/// lowered by its clearance `d - r` (d its distance to the surface) until the clearance is
+/// below 1e-12 m. The distance changes by at most the height change, so each step stays
+/// clear of the surface, and the iteration ends at the first contact below the start.
+fn resting_centre_height(
+    world: &PhysicsWorld,
+    ground: ColliderHandle,
+    grid: &HeightGrid,
+    xy: [f64; 2],
+    radius_m: f64,
+) -> f64 {
+    let collider = &world.colliders[ground];
+    let (shape, pose) = (collider.shape(), *collider.position());
+    let mut z = grid.max_height_near(xy[0], xy[1], 2.0 * radius_m) + radius_m;
+    for _ in 0..500 {
+        let d = shape.distance_to_point(&pose, dvec(xy[0], xy[1], z), false);
+        let clearance = d - radius_m;
+        if clearance.abs() < 1e-12 {
+            break;
+        }
+        z -= clearance;
+    }
+    z
 }
 
 /// The heightfield as a Rapier collider in the z-up world: parry's heightfield is y-up with
@@ -506,14 +575,21 @@ impl Plant for RapierPlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
-        self.torques_nm = limit_torques(&self.limits, torques, self.motor_speed_rps());
+        let speed = self.motor_speed_rps();
+        let [p, r] = torques.as_array();
+        self.torques_nm = [
+            self.drivetrain.deliver(p, speed[0]),
+            self.drivetrain.deliver(r, speed[1]),
+        ];
         self.torques_nm
     }
 
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
-        let [pitch, roll] = self.torques_nm;
         let (pose, u) = self.gimbal_state();
+        // The motor torques, each on the shell with its reaction on the child (the gearbox's
+        // friction is Rapier's: joint damping and the joints' capped velocity motors).
+        let [pitch, roll] = self.torques_nm;
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut resistance = Vector::ZERO;
         if self.rolling_resistance_coefficient > 0.0 {
@@ -540,7 +616,14 @@ impl Plant for RapierPlant {
                 pitch: a_p.dot(weight_moment) - pitch,
                 roll: a_r.dot(weight_moment) - roll,
             };
-            let compensation = implicit_coriolis_compensation(&mi, &pose, &u, &(base + g), dt_secs);
+            let compensation = implicit_coriolis_compensation(
+                &mi,
+                &pose,
+                &u,
+                &(base + g),
+                self.params.motor.viscous_friction_nm_per_rad_per_sec,
+                dt_secs,
+            );
             g = g + compensation;
             applied = base + g;
             self.last_compensation = compensation;

@@ -53,6 +53,8 @@ pub struct GimbalInertia {
     pub pendulum_kg: f64,
     /// Pendulum inertia about its centre of mass, kg m².
     pub pendulum_kg_m2: f64,
+    /// The motors' armature on each joint (Rapier's per-DoF `armature`), kg m².
+    pub armature_kg_m2: f64,
 }
 
 /// The configuration, as far as the kinetic energy depends on it (world frame).
@@ -138,7 +140,8 @@ pub fn kinetic_energy(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) 
         + m.pendulum_kg * v_pend.length_squared()
         + m.shell_kg_m2 * u.angular_rad_per_sec.length_squared()
         + m.yoke_kg_m2 * w_yoke.length_squared()
-        + m.pendulum_kg_m2 * w_pend.length_squared())
+        + m.pendulum_kg_m2 * w_pend.length_squared()
+        + m.armature_kg_m2 * (u.pitch_rad_per_sec.powi(2) + u.roll_rad_per_sec.powi(2)))
 }
 
 /// Generalised momentum `M(q) u = ∂T/∂u`.
@@ -150,8 +153,8 @@ pub fn momentum(m: &GimbalInertia, pose: &GimbalPose, u: &GimbalVelocity) -> Gen
     Generalised {
         linear: u.linear_m_per_sec * (m.shell_kg + m.yoke_kg) + p_pend,
         angular: u.angular_rad_per_sec * m.shell_kg_m2 + l_yoke + l_pend,
-        pitch: pose.pitch_axis.dot(l_yoke + l_pend),
-        roll: pose.roll_axis.dot(l_pend),
+        pitch: pose.pitch_axis.dot(l_yoke + l_pend) + m.armature_kg_m2 * u.pitch_rad_per_sec,
+        roll: pose.roll_axis.dot(l_pend) + m.armature_kg_m2 * u.roll_rad_per_sec,
     }
 }
 
@@ -328,17 +331,24 @@ pub fn mass_matrix(m: &GimbalInertia, pose: &GimbalPose) -> nalgebra::SMatrix<f6
 /// joints. This returns `dt K a` (with `a = M⁻¹ (F - C u)`, F the `applied` generalised force
 /// without contacts), to be added to F so the step's Coriolis term is the explicit `C(u) u`
 /// the momentum-form correction assumes. `C` is quadratic in u, so
-/// `K w = C(u + w) - C(u) - C(w)` exactly.
+/// `K w = C(u + w) - C(u) - C(w)` exactly. With joint damping `d` on both joints (Rapier's
+/// implicit `(M + dt D) a = F - C u - D u`) the acceleration estimate takes it in too.
 pub fn implicit_coriolis_compensation(
     m: &GimbalInertia,
     pose: &GimbalPose,
     u: &GimbalVelocity,
     applied: &Generalised,
+    joint_damping: f64,
     dt: f64,
 ) -> Generalised {
     let cu = coriolis(m, pose, u);
-    let rhs = nalgebra::SVector::<f64, 8>::from((*applied - cu).to_array());
-    let Some(chol) = mass_matrix(m, pose).cholesky() else {
+    let mut rhs = nalgebra::SVector::<f64, 8>::from((*applied - cu).to_array());
+    let mut mass = mass_matrix(m, pose);
+    for (k, rate) in [(6, u.pitch_rad_per_sec), (7, u.roll_rad_per_sec)] {
+        rhs[k] -= joint_damping * rate;
+        mass[(k, k)] += dt * joint_damping;
+    }
+    let Some(chol) = mass.cholesky() else {
         return Generalised::default();
     };
     let w = chol.solve(&rhs) * dt;

@@ -1,0 +1,75 @@
+//! Loss of control is detected, stops the run, and is reported: `summary.json` says which and
+//! when, the printed summary flags it, the step-response figures are left out, the run exits
+//! 5 (or 0 when `loss_of_control.allowed`), and expectations can test it.
+
+use sphere_twin_tests::run_scenario;
+
+fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write");
+    p
+}
+
+/// A 0.8 N m roll torque with no feedback: past what the pendulum's weight (0.5 N m) can
+/// hold, so it swings over.
+const FLIP: &str = "name = \"flip\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[controller]\nkind = \"open_loop\"\nroll_torque_nm = [[0.0, 0.8]]\n";
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+        .expect("json")
+}
+
+#[test]
+fn pendulum_over_is_detected_and_fails_the_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let f = write(dir.path(), "flip.toml", FLIP);
+    let out = dir.path().join("out");
+    let res = run_scenario(&f, &out, &[]);
+    assert_eq!(res.code, 5, "{}{}", res.stdout, res.stderr);
+    assert!(res.stdout.contains("LOST CONTROL"), "{}", res.stdout);
+    let s = summary(&out);
+    assert_eq!(s["loss_of_control"]["cause"], "pendulum_over");
+    let t = s["loss_of_control"]["t_secs"].as_f64().expect("t");
+    assert!(t > 0.0 && t < 3.0, "when: {t}");
+    assert!(
+        (s["simulated_secs"].as_f64().expect("end") - t).abs() < 1e-9,
+        "stopped there"
+    );
+    assert_eq!(s["metrics"]["lost_control"], 1.0);
+    assert!(s["step"].is_null());
+    // Allowed: exit 0, still reported; and an expectation can test it.
+    let res = run_scenario(
+        &f,
+        &out,
+        &[
+            "--set",
+            "loss_of_control.allowed=true",
+            "--set",
+            "expect=[\"lost_control < 0.5\"]",
+        ],
+    );
+    assert_eq!(res.code, 4, "the expectation fails: {}", res.stdout);
+    let res = run_scenario(&f, &out, &["--set", "loss_of_control.allowed=true"]);
+    assert_eq!(res.code, 0, "{}", res.stdout);
+    assert_eq!(summary(&out)["loss_of_control"]["cause"], "pendulum_over");
+}
+
+#[test]
+fn motor_overspeed_and_leaving_the_terrain_are_detected() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // MRAC at 3 rad/s of shell rate turns the motor at about 48 rps: over a 20 rps limit.
+    let text = "name = \"fast\"\nplant = \"planar\"\ndt_secs = 0.001\nduration_secs = 3.0\n[controller]\nkind = \"mrac\"\n[reference]\npitch_rate_rad_per_sec = [[0.0, 3.0]]\n[loss_of_control]\nmax_motor_speed_rps = 20.0\n";
+    let f = write(dir.path(), "fast.toml", text);
+    let out = dir.path().join("out");
+    assert_eq!(run_scenario(&f, &out, &[]).code, 5);
+    assert_eq!(summary(&out)["loss_of_control"]["cause"], "motor_overspeed");
+    // Pushed off the edge of the 10 m uneven field from near it.
+    let terrain = sphere_twin_tests::repo_path("terrains/uneven.toml");
+    let text = format!(
+        "name = \"edge\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[terrain]\nkind = \"heightfield\"\nfile = \"{}\"\n[controller]\nkind = \"open_loop\"\n[initial]\nposition_xy_m = [4.3, 0.0]\n[[disturbances.push]]\nt_secs = 0.05\nimpulse_n_s = [2.5, 0.0, 0.0]\n",
+        terrain.display()
+    );
+    let f = write(dir.path(), "edge.toml", &text);
+    assert_eq!(run_scenario(&f, &out, &[]).code, 5);
+    assert_eq!(summary(&out)["loss_of_control"]["cause"], "left_terrain");
+}
