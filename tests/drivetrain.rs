@@ -258,7 +258,12 @@ fn friction_only_removes_energy() {
         .chunks_exact(50)
         .map(|w| w.iter().sum::<f64>() / w.len() as f64)
         .collect();
-    if let Some((i, w)) = means.windows(2).enumerate().find(|(_, w)| w[1] >= w[0]) {
+    // (Until the swing has come to rest: 5 % of its energy left, the joints stuck.)
+    if let Some((i, w)) = means
+        .windows(2)
+        .enumerate()
+        .find(|(_, w)| w[0] > 0.05 * e[0] && w[1] >= w[0])
+    {
         panic!("rapier: window {i} -> {}: {} -> {}", i + 1, w[0], w[1]);
     }
     assert!(

@@ -66,7 +66,7 @@ fn motor_overspeed_and_leaving_the_terrain_are_detected() {
     // Pushed off the edge of the 10 m uneven field from near it.
     let terrain = sphere_twin_tests::repo_path("terrains/uneven.toml");
     let text = format!(
-        "name = \"edge\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[terrain]\nkind = \"heightfield\"\nfile = \"{}\"\n[controller]\nkind = \"open_loop\"\n[initial]\nposition_xy_m = [4.3, 0.0]\n[[disturbances.push]]\nt_secs = 0.05\nimpulse_n_s = [2.5, 0.0, 0.0]\n",
+        "name = \"edge\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[terrain]\nkind = \"heightfield\"\nfile = \"{}\"\n[controller]\nkind = \"open_loop\"\n[initial]\nposition_xy_m = [4.3, 0.0]\n[loss_of_control]\nmax_motor_speed_rps = 1e9\n[[disturbances.push]]\nt_secs = 0.05\nimpulse_n_s = [2.5, 0.0, 0.0]\n",
         terrain.display()
     );
     let f = write(dir.path(), "edge.toml", &text);

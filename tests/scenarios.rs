@@ -211,7 +211,7 @@ fn diverging_run_is_exit_code_3() {
         .replace("stall_torque_nm = 2.0", "stall_torque_nm = 0.0")
         .replace("no_load_speed_rps = 250.0", "no_load_speed_rps = 0.0");
     write(dir.path(), "strong.toml", &robot);
-    let text = "name = \"diverge\"\nrobot = \"strong.toml\"\nplant = \"coupled\"\ndt_secs = 0.01\nduration_secs = 5.0\n[controller]\nkind = \"open_loop\"\npitch_torque_nm = [[0.0, 1e4]]\nroll_torque_nm = [[0.0, 1e4]]\n[sensors]\nideal = true\n[loss_of_control]\nmax_pendulum_angle_rad = 1e12\nmax_motor_speed_rps = 1e300\n";
+    let text = "name = \"diverge\"\nrobot = \"strong.toml\"\nplant = \"coupled\"\ndt_secs = 0.01\nduration_secs = 5.0\n[controller]\nkind = \"open_loop\"\npitch_torque_nm = [[0.0, 1e4]]\nroll_torque_nm = [[0.0, 1e4]]\n[sensors]\nideal = true\n[loss_of_control]\nmax_pendulum_angle_rad = 1e300\nmax_motor_speed_rps = 1e300\n";
     let scenario = write(dir.path(), "diverge.toml", text);
     let res = run_scenario(&scenario, &dir.path().join("out"), &[]);
     assert_eq!(res.code, 3, "{}{}", res.stdout, res.stderr);

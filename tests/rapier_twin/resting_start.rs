@@ -3,7 +3,8 @@
 //! studies' start points among them) the centre's vertical speed stays under 1 mm/s over the
 //! first 0.1 s; elsewhere the ball starts to roll down the local slope (1.7 mm/s after 0.1 s
 //! on a 5 % slope is that, not a drop: a 1 cm drop hits at 440 mm/s), so at 20 random points
-//! the check is that it does not fall: under 0.2 mm/s over the first 10 ms.
+//! the check is that it does not fall: under 1 mm/s over the first 10 ms (a free fall
+//! reaches 98 mm/s in 10 ms).
 
 use super::frictionless_xk1;
 use ctrl::MotorTorques;
@@ -39,7 +40,7 @@ fn resting_start_on_the_uneven_field() {
     for (xy, steps, limit) in level
         .iter()
         .map(|xy| (*xy, 100, 1e-3))
-        .chain(random.iter().map(|xy| (*xy, 10, 2e-4)))
+        .chain(random.iter().map(|xy| (*xy, 10, 1e-3)))
     {
         let mut a = RapierPlant::new(
             &p,

@@ -182,11 +182,12 @@ impl Monitor {
             })
         };
         let pend = s.pendulum_rad[0].abs().max(s.pendulum_rad[1].abs());
-        if !(pend <= l.max_pendulum_angle_rad) {
+        // NaN counts as past the limit.
+        if pend.is_nan() || pend > l.max_pendulum_angle_rad {
             return lost(Cause::PendulumOver, pend, l.max_pendulum_angle_rad);
         }
         let speed = s.motor_speed_rps[0].abs().max(s.motor_speed_rps[1].abs());
-        if !(speed <= l.max_motor_speed_rps) {
+        if speed.is_nan() || speed > l.max_motor_speed_rps {
             return lost(Cause::MotorOverspeed, speed, l.max_motor_speed_rps);
         }
         if let Some([hx, hy]) = l.terrain_half_extent_m {
