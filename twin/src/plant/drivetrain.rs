@@ -7,7 +7,7 @@
 //! on the pendulum; a joint rate is the shell's rate relative to the pendulum.
 
 use crate::robot::RobotParams;
-use ctrl::MotorLimits;
+use ctrl::{MotorLimits, MotorTorques};
 
 /// Joint rate below which Coulomb friction fades out linearly (smoothing), rad/s.
 pub const COULOMB_SMOOTHING_RAD_PER_SEC: f64 = 0.02;
@@ -69,6 +69,15 @@ impl Drivetrain {
         } else {
             self.limits.saturate(command_nm, motor_speed_rps).0
         }
+    }
+
+    /// [`Self::deliver`] for both motor groups (pitch, roll) at their speeds.
+    pub fn deliver_both(&self, command: MotorTorques, motor_speed_rps: [f64; 2]) -> [f64; 2] {
+        let [p, r] = command.as_array();
+        [
+            self.deliver(p, motor_speed_rps[0]),
+            self.deliver(r, motor_speed_rps[1]),
+        ]
     }
 
     /// Gearbox friction torque on the shell at joint rate `joint_rate_rad_per_sec` (the

@@ -575,12 +575,9 @@ impl Plant for RapierPlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
-        let speed = self.motor_speed_rps();
-        let [p, r] = torques.as_array();
-        self.torques_nm = [
-            self.drivetrain.deliver(p, speed[0]),
-            self.drivetrain.deliver(r, speed[1]),
-        ];
+        self.torques_nm = self
+            .drivetrain
+            .deliver_both(torques, self.motor_speed_rps());
         self.torques_nm
     }
 
