@@ -247,14 +247,12 @@ fn violated_expectation_is_exit_code_4() {
 
 #[test]
 fn heading_reference_bends_the_path() {
-    // Fig. 12's set-point: 3 rad/s of rolling along a heading that turns by 0.6 rad.
+    // A rolling rate of 3 rad/s along a heading that turns by 0.6 rad, on the decoupled
+    // planar plant (each axis tracks its rate component).
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out");
-    let res = run_scenario(
-        &repo_path("assets/scenarios/curve_mrac.toml"),
-        &out,
-        &["--set", "plant=\"planar\"", "--set", "sensors.ideal=true"],
-    );
+    let text = "name = \"heading\"\nplant = \"planar\"\ndt_secs = 0.001\nduration_secs = 12.0\n[controller]\nkind = \"mrac\"\naxes = [\"pitch\", \"roll\"]\n[reference]\nrolling_rate_rad_per_sec = [[0.0, 3.0]]\nheading_rate_rad_per_sec = [[0.0, 0.0], [2.0, 0.1], [8.0, 0.0]]\n[sensors]\nideal = true\n";
+    let res = run_scenario(&write(dir.path(), "heading.toml", text), &out, &[]);
     assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).expect("csv");
     let last: Vec<f64> = csv

@@ -5,7 +5,9 @@
 //! With `x = [shell angle, shell rate, pendulum angle, pendulum rate]` as the controllers
 //! see it, the joint angle is `x[0] - x[2]` (the encoder) and its rate `x[1] - x[3]`. A motor
 //! torque τ on the shell (its reaction on the pendulum) raises the joint angle, so the hold is
-//! `τ = -kp (e - e0) - kd ė`: a torsion spring and damper across the joint.
+//! `τ = -kp (e - e0 - δ(t)) - kd ė`: a torsion spring and damper across the joint, with an
+//! optional schedule of offsets δ(t) from the starting angle (a held lean of the pendulum,
+//! which is how the robot steers).
 
 use crate::types::SubsystemController;
 use nalgebra::Vector4;
@@ -22,6 +24,8 @@ pub struct JointHold {
     kp_nm_per_rad: f64,
     kd_nm_s_per_rad: f64,
     target_rad: Option<f64>,
+    /// Piecewise-constant offsets `(t_secs, rad)` from the starting angle.
+    offsets: Vec<(f64, f64)>,
 }
 
 impl JointHold {
@@ -32,7 +36,23 @@ impl JointHold {
             kp_nm_per_rad,
             kd_nm_s_per_rad,
             target_rad: None,
+            offsets: Vec::new(),
         }
+    }
+
+    /// Holding the joint at its starting angle plus `offsets` `(t_secs, rad)`: the value of
+    /// the last entry whose time has passed (zero before the first).
+    pub fn with_offsets(mut self, offsets: Vec<(f64, f64)>) -> Self {
+        self.offsets = offsets;
+        self
+    }
+
+    fn offset_at(&self, t_secs: f64) -> f64 {
+        self.offsets
+            .iter()
+            .rev()
+            .find(|(t, _)| *t <= t_secs + 1e-12)
+            .map_or(0.0, |(_, v)| *v)
     }
 }
 
@@ -45,14 +65,14 @@ impl Default for JointHold {
 impl SubsystemController for JointHold {
     fn update(
         &mut self,
-        _t_secs: f64,
+        t_secs: f64,
         _dt_secs: f64,
         x: &Vector4<f64>,
         _x_ref: &Vector4<f64>,
     ) -> f64 {
         let joint = x[0] - x[2];
         let rate = x[1] - x[3];
-        let target = *self.target_rad.get_or_insert(joint);
+        let target = *self.target_rad.get_or_insert(joint) + self.offset_at(t_secs);
         -self.kp_nm_per_rad * (joint - target) - self.kd_nm_s_per_rad * rate
     }
 

@@ -2,6 +2,7 @@
 //! errors map to exit codes (2 bad input, 3 diverged, 4 failed expectation).
 
 mod bench;
+mod crossing;
 mod design;
 mod model;
 #[cfg(feature = "viz")]
@@ -107,6 +108,7 @@ pub fn run(
         Command::Study(a) => match &a.what {
             study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),
             study::StudyKind::Table5(s) => table5::run_table5(s, out).map(|()| 0),
+            study::StudyKind::Crossing(s) => crossing::run_crossing(s, out).map(|()| 0),
         },
     };
     match result {

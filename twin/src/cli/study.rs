@@ -34,6 +34,8 @@ pub enum StudyKind {
     Sim(SimStudyArgs),
     /// The experiment of section 4.2 (Table V) on the Rapier twin, smooth and uneven ground.
     Table5(super::table5::Table5Args),
+    /// Every controller across the uneven field from several start points (loss of control).
+    Crossing(super::crossing::CrossingArgs),
 }
 
 /// Arguments of `twin study sim`.

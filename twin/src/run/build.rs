@@ -192,9 +192,11 @@ pub fn build_controller(
     let mut g = ControllerGains::default();
     let idle = &prep.scenario.idle_motor;
     g.idle = match idle.mode {
+        IdleMode::Regulate => IdleMotor::Regulate,
         IdleMode::Hold => IdleMotor::Hold {
             kp_nm_per_rad: idle.kp_nm_per_rad,
             kd_nm_s_per_rad: idle.kd_nm_s_per_rad,
+            offsets: idle.offset_rad.iter().map(|[t, v]| (*t, *v)).collect(),
         },
         IdleMode::Free => IdleMotor::Free,
     };

@@ -119,26 +119,23 @@ pub struct ControllerGains {
 }
 
 /// The motor of an axis a controller does not drive.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub enum IdleMotor {
+    /// Regulates its axis to rest: LQR (default weights) on the axis's linear model, zero
+    /// set-point; damps the rocking about that axis.
+    #[default]
+    Regulate,
     /// Holds its joint at the starting angle, PD with these gains (N m/rad, N m s/rad).
     Hold {
         /// Stiffness, N m/rad.
         kp_nm_per_rad: f64,
         /// Damping, N m s/rad.
         kd_nm_s_per_rad: f64,
+        /// Offsets `(t_secs, rad)` of the held angle from the start (a held lean).
+        offsets: Vec<(f64, f64)>,
     },
     /// No torque.
     Free,
-}
-
-impl Default for IdleMotor {
-    fn default() -> Self {
-        Self::Hold {
-            kp_nm_per_rad: ctrl::hold::DEFAULT_KP_NM_PER_RAD,
-            kd_nm_s_per_rad: ctrl::hold::DEFAULT_KD_NM_S_PER_RAD,
-        }
-    }
 }
 
 /// A controller's design failed.
@@ -194,14 +191,23 @@ pub fn build(
         parts[s.index()] = if axes[s.index()] {
             Some(build_subsystem(kind, &design_plant(p, s), gains)?)
         } else {
-            match gains.idle {
+            match &gains.idle {
+                IdleMotor::Regulate => Some(Box::new(
+                    LqrController::new(&design_plant(p, s), &LqrWeights::default()).map_err(
+                        |source| BuildError {
+                            kind: ControllerKind::Lqr,
+                            source,
+                        },
+                    )?,
+                )),
                 IdleMotor::Hold {
                     kp_nm_per_rad,
                     kd_nm_s_per_rad,
-                } => Some(Box::new(ctrl::hold::JointHold::new(
-                    kp_nm_per_rad,
-                    kd_nm_s_per_rad,
-                ))),
+                    offsets,
+                } => Some(Box::new(
+                    ctrl::hold::JointHold::new(*kp_nm_per_rad, *kd_nm_s_per_rad)
+                        .with_offsets(offsets.clone()),
+                )),
                 IdleMotor::Free => None,
             }
         };

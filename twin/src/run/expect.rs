@@ -42,6 +42,8 @@ metrics! {
     DistanceM => "distance_m",
     /// Ground speed at the end, m/s.
     FinalSpeedMPerSec => "final_speed_m_per_sec",
+    /// Direction of travel at the end, `atan2(vy, vx)`, rad.
+    FinalHeadingRad => "final_heading_rad",
     /// Largest |pitch torque| delivered, N m.
     PeakTorqueNm => "peak_torque_nm",
     /// Largest contact-point slip speed, m/s.

@@ -431,15 +431,21 @@ impl Default for DisturbanceSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum IdleMode {
-    /// Hold the joint at its starting angle (PD on the encoder angle): a geared motor.
+    /// Regulate the axis to rest: LQR on the axis's linear model with a zero set-point (the
+    /// pendulum hanging, the shell back at its starting angle), which damps the robot's
+    /// rocking about that axis.
     #[default]
+    Regulate,
+    /// Hold the joint at its starting angle plus `offset_rad` (PD on the encoder angle): a
+    /// locked geared motor, or a held lean to steer by.
     Hold,
     /// No torque: a free hinge (only when asked for).
     Free,
 }
 
-/// The idle motor: `[idle_motor] mode = "hold" | "free"`, and the hold's gains.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The idle motor: `[idle_motor] mode = "regulate" | "hold" | "free"`, the hold's gains,
+/// and the offsets of the held joint angle from its start (steering by a held lean).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IdleMotorSpec {
     /// Hold or free.
@@ -451,6 +457,10 @@ pub struct IdleMotorSpec {
     /// Hold damping, N m s/rad.
     #[serde(default = "default_hold_kd")]
     pub kd_nm_s_per_rad: f64,
+    /// Offsets of the held joint angle from its start `[[t_s, rad], ...]` (piecewise
+    /// constant): the steering motor leans the pendulum and the robot turns.
+    #[serde(default)]
+    pub offset_rad: Schedule,
 }
 
 fn default_hold_kp() -> f64 {
@@ -464,9 +474,10 @@ fn default_hold_kd() -> f64 {
 impl Default for IdleMotorSpec {
     fn default() -> Self {
         Self {
-            mode: IdleMode::Hold,
+            mode: IdleMode::Regulate,
             kp_nm_per_rad: default_hold_kp(),
             kd_nm_s_per_rad: default_hold_kd(),
+            offset_rad: Vec::new(),
         }
     }
 }
@@ -669,6 +680,20 @@ impl Scenario {
             "idle_motor.kd_nm_s_per_rad",
             self.idle_motor.kd_nm_s_per_rad,
         )?;
+        check_schedule(file, "idle_motor.offset_rad", &self.idle_motor.offset_rad)?;
+        if let Some([_, v]) = self
+            .idle_motor
+            .offset_rad
+            .iter()
+            .find(|[_, v]| v.abs() >= std::f64::consts::FRAC_PI_2)
+        {
+            return Err(InputError::field(
+                file,
+                "idle_motor.offset_rad",
+                format!("{v} rad would hold the pendulum above its pivot"),
+                "use offsets within ±pi/2 (a few tenths of a radian lean)",
+            ));
+        }
         self.loss_of_control.validate(file)?;
         if self.outputs.record_every == 0 {
             return Err(InputError::field(

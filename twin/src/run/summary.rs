@@ -206,6 +206,7 @@ pub fn summarise(
             .hypot(b.state.position_m[1] - a.state.position_m[1]);
         m.insert(Metric::DistanceM, d);
         m.insert(Metric::FinalSpeedMPerSec, b.state.speed_m_per_sec());
+        m.insert(Metric::FinalHeadingRad, b.state.heading_rad());
     }
     m.insert(
         Metric::PeakTorqueNm,

@@ -322,6 +322,15 @@ impl RapierPlant {
         })
     }
 
+    /// The shell's angular rate about the gimbal's own axes `[pitch, roll]`, rad/s: about the
+    /// axle (the shell's y) and about the yoke's roll axis, as a gyro on the robot sees it
+    /// (on level, straight runs these are the world's y and x components).
+    fn shell_axis_rates(&self) -> [f64; 2] {
+        let (pose, u) = self.gimbal_state();
+        let w = u.angular_rad_per_sec;
+        [w.dot(pose.pitch_axis), w.dot(pose.roll_axis)]
+    }
+
     /// True motor speeds, rev/s: the gear ratio times each joint's rate (the shell relative
     /// to the pendulum).
     fn motor_speed_rps(&self) -> [f64; 2] {
@@ -653,9 +662,9 @@ impl Plant for RapierPlant {
         }
         self.sync_body_velocities();
         self.t_secs += dt_secs;
-        let w = self.world.bodies[self.shell].angvel();
-        self.shell_angle_rad[0] += w.y * dt_secs;
-        self.shell_angle_rad[1] += w.x * dt_secs;
+        let rates = self.shell_axis_rates();
+        self.shell_angle_rad[0] += rates[0] * dt_secs;
+        self.shell_angle_rad[1] += rates[1] * dt_secs;
         let pair = self
             .world
             .narrow_phase
@@ -687,7 +696,7 @@ impl Plant for RapierPlant {
         let v = b.linvel();
         let w = b.angvel();
         let (pend, pend_rate) = self.pendulum_angles();
-        let shell_rate = [w.y, w.x];
+        let shell_rate = self.shell_axis_rates();
         TrueState {
             t_secs: self.t_secs,
             position_m: [c.x, c.y, c.z],
