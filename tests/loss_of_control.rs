@@ -73,3 +73,53 @@ fn motor_overspeed_and_leaving_the_terrain_are_detected() {
     assert_eq!(run_scenario(&f, &out, &[]).code, 5);
     assert_eq!(summary(&out)["loss_of_control"]["cause"], "left_terrain");
 }
+
+#[test]
+fn idle_steering_motor_keeps_the_uneven_run_upright_and_a_free_one_does_not() {
+    // The bundled uneven-ground example drives only the pitch axis. Its steering motor
+    // regulates the roll axis by default; as a free hinge the bumps pump the pendulum's roll
+    // until it swings over.
+    let file = sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let res = run_scenario(&file, &out, &["--set", "idle_motor.mode=\"free\""]);
+    assert_eq!(res.code, 5, "free steering motor: {}", res.stdout);
+    assert_eq!(summary(&out)["loss_of_control"]["cause"], "pendulum_over");
+    for mode in ["regulate", "hold"] {
+        let set = format!("idle_motor.mode=\"{mode}\"");
+        let res = run_scenario(&file, &out, &["--set", &set]);
+        assert_eq!(res.code, 0, "{mode}: {}", res.stdout);
+    }
+}
+
+#[test]
+fn crossing_study_lqr_and_mrac_cross_a_short_stretch() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let res = sphere_twin_tests::twin(&[
+        "study",
+        "crossing",
+        "--out",
+        dir.path().to_str().expect("utf8"),
+        "--scenario",
+        sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml")
+            .to_str()
+            .expect("utf8"),
+        "--controllers",
+        "lqr,mrac",
+        "--start-y-m=-1,0,1",
+        "--distance-m",
+        "2.5",
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let runs: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("crossing.json")).expect("json"),
+    )
+    .expect("valid");
+    let runs = runs.as_array().expect("array");
+    assert_eq!(runs.len(), 2 * 3 * 3);
+    for r in runs {
+        assert!(r["loss_of_control"].is_null(), "lost control: {r}");
+        assert!(r["distance_m"].as_f64().expect("d") > 2.0, "{r}");
+    }
+    assert!(dir.path().join("crossing.md").exists());
+}

@@ -303,3 +303,28 @@ fn table5_study_runs_both_grounds_and_set_points() {
         "{smooth50}"
     );
 }
+
+#[test]
+fn slewed_schedule_is_the_ramp_written_out() {
+    use twin::run::scenario::schedule_slewed;
+    // Up to 3 at 5/s from t = 0 (reached at 0.6 s), down to -1 from t = 2 (reached at 2.8).
+    let s = [[0.0, 3.0], [2.0, -1.0]];
+    for (t, expected) in [
+        (0.0, 0.0),
+        (0.3, 1.5),
+        (0.6, 3.0),
+        (1.9, 3.0),
+        (2.4, 1.0),
+        (2.8, -1.0),
+        (9.0, -1.0),
+    ] {
+        let v = schedule_slewed(&s, t, 5.0);
+        assert!((v - expected).abs() < 1e-12, "t = {t}: {v} vs {expected}");
+    }
+    // A step that is cut short by the next entry keeps moving from where it got to.
+    let s = [[0.0, 10.0], [1.0, 0.0]];
+    assert!((schedule_slewed(&s, 1.0, 2.0) - 2.0).abs() < 1e-12);
+    assert!((schedule_slewed(&s, 1.5, 2.0) - 1.0).abs() < 1e-12);
+    // No limit: the steps as given.
+    assert_eq!(schedule_slewed(&s, 0.5, 0.0), 10.0);
+}

@@ -30,7 +30,12 @@ pub struct CrossingArgs {
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
     /// Lateral start positions y, m (x = -4.5 m).
-    #[arg(long, value_delimiter = ',', default_value = "-2,-1,0,1,2")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_negative_numbers = true,
+        default_value = "-2,-1,0,1,2"
+    )]
     pub start_y_m: Vec<f64>,
     /// Distance each run covers at its set-point, m.
     #[arg(long, default_value_t = 8.5)]

@@ -70,7 +70,7 @@ fn scenario_text(
         "[terrain]\nkind = \"flat\"\nfriction = 1.0\nrolling_resistance = 0.005\n".to_string()
     };
     format!(
-        "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = {seed}\n{terrain}[controller]\nkind = \"{controller}\"\n[reference]\npitch_motor_rps = [[0.0, {target_rps}]]\n[initial]\nposition_xy_m = [-4.5, 0.0]\n"
+        "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = {seed}\n{terrain}[controller]\nkind = \"{controller}\"\n[reference]\npitch_motor_rps = [[0.0, {target_rps}]]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n"
     )
 }
 
