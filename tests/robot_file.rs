@@ -95,3 +95,26 @@ fn file_that_does_not_exist() {
     assert_eq!(out.code, 2);
     assert!(out.stderr.contains("no_such_robot.toml"), "{}", out.stderr);
 }
+
+#[test]
+fn ideal_drivetrain_file_is_xk1_with_the_drivetrain_zeroed() {
+    let p = twin::RobotParams::load(&repo_path("assets/robots/xk1_ideal_drivetrain.toml"))
+        .expect("valid");
+    assert!(p.motor.is_ideal());
+    assert_eq!(p, twin::RobotParams::xk1().with_ideal_drivetrain());
+    assert!(!twin::RobotParams::xk1().motor.is_ideal());
+}
+
+#[test]
+fn half_a_torque_speed_line_is_an_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = std::fs::read_to_string(repo_path("assets/robots/xk1.toml"))
+        .expect("robot")
+        .replace("no_load_speed_rps = 250.0", "no_load_speed_rps = 0.0");
+    let f = dir.path().join("half.toml");
+    std::fs::write(&f, text).expect("write");
+    let out = twin(&["model", "--robot", f.to_str().expect("utf8")]);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(out.stderr.contains("no_load_speed_rps"), "{}", out.stderr);
+    assert!(out.stderr.contains("half.toml"), "{}", out.stderr);
+}

@@ -58,9 +58,11 @@ pub struct TrueState {
     pub position_m: [f64; 3],
     /// Shell centre velocity, m/s.
     pub velocity_m_per_sec: [f64; 3],
-    /// Shell rolling angles `[θ, φ]` (about +y, +x), integrated from its angular velocity, rad.
+    /// Shell rolling angles `[θ, φ]`, integrated from `shell_rate_rad_per_sec`, rad.
     pub shell_angle_rad: [f64; 2],
-    /// Shell angular velocity about the pitch axle and the roll axis `[θ̇, φ̇]`, rad/s.
+    /// Shell angular velocity about the pitch axle and the roll axis `[θ̇, φ̇]`, rad/s (the
+    /// Rapier twin: about the shell's axle and the yoke's roll axis, as an on-board gyro
+    /// reads it; the analytic plants' axles stay along world y and x).
     pub shell_rate_rad_per_sec: [f64; 2],
     /// Shell angular velocity about world z, rad/s (zero in the analytic models).
     pub shell_yaw_rate_rad_per_sec: f64,
