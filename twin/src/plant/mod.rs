@@ -1,7 +1,7 @@
 //! The plants: the one [`Plant`] interface every model implements (apply torques, step,
 //! report the true state, take a push), the analytic ODE plants ([`ode`]) and the Rapier
 //! contact twin ([`rapier`]). What the sensors make of the true state is not a plant's
-//! business: the loop ([`crate::run::sim_loop`]) passes [`TrueState`] through
+//! business: the loop (`run::sim_loop`) passes [`TrueState`] through
 //! [`crate::sensors`] to the controller.
 
 pub mod drivetrain;
