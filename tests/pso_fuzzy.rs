@@ -56,3 +56,42 @@ fn single_rule_defuzzifies_to_centroid() {
     let y = infer(&KP_RULES, -6.0, -6.0);
     assert!((y - 16.0 / 3.0).abs() < 0.02, "centroid {y}");
 }
+
+/// Off-diagonal cells read off the paper's Tables II-IV as printed (headed "EC | E": the row
+/// is EC, the column E), chosen where the transposed reading gives another term and where
+/// the term is interior (its triangle's centroid is its centre): `(E, EC, expected)` with
+/// centres NM = -4, NS = -2, ZE = 0, PS = 2, PM = 4.
+#[test]
+fn rule_tables_read_rows_as_ec_and_columns_as_e() {
+    use ctrl::fuzzy_pid::{KD_RULES, KI_RULES};
+    let c = |t: f64| 2.0 * t; // term index -3..3 to its centre
+    let (nl, nm, ns, ze, ps, pm, pl) = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0);
+    let cells: [(&str, &[[ctrl::fuzzy_pid::Term; 7]; 7], f64, f64, f64); 6] = [
+        // Table II (dKp), row EC = NS: PM PM PM PS ZE NS NM; column E = PL -> NM.
+        ("Kp", &KP_RULES, pl, ns, nm),
+        // Table II, row EC = ZE: PM PS PS ZE NS NM NM; column E = NM -> PS.
+        ("Kp", &KP_RULES, nm, ze, ps),
+        // Table III (dKi), row EC = NL: NL NL NL NM NM ZE ZE; column E = PS -> NM.
+        ("Ki", &KI_RULES, ps, nl, nm),
+        // Table III, row EC = PM: ZE ZE PS PM PM PL PL; column E = ZE -> PM.
+        ("Ki", &KI_RULES, ze, pm, pm),
+        // Table IV (dKd), row EC = NM: NS NS NS NS ZE NS PM; column E = PL -> PM.
+        ("Kd", &KD_RULES, pl, nm, pm),
+        // Table IV, row EC = PL: PS ZE ZE ZE ZE PL PL; column E = NS -> ZE.
+        ("Kd", &KD_RULES, ns, pl, ze),
+    ];
+    for (name, table, e, ec, expected) in cells {
+        let y = infer(table, c(e), c(ec));
+        assert!(
+            (y - c(expected)).abs() < 1e-9,
+            "{name}: E = {e}, EC = {ec}: {y}, the table says {}",
+            c(expected)
+        );
+        // The transposed reading would give something else here.
+        let transposed = infer(table, c(ec), c(e));
+        assert!(
+            (transposed - y).abs() > 0.5,
+            "{name}: cell ({e}, {ec}) does not tell the reading apart"
+        );
+    }
+}

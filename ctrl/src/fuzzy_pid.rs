@@ -5,9 +5,9 @@
 //! - Seven triangular sets {NL, NM, NS, ZE, PS, PM, PL} centred at -6, -4, ..., 6
 //!   (shoulders at the ends), min for AND, max aggregation, centroid defuzzification on a
 //!   grid of the output universe [-6, 6].
-//! - Tables: rows are E (NL..PL), columns EC (NL..PL), as in the classic tables the paper's
-//!   follow (its header "EC \ E" is ambiguous after extraction; Table II's first row,
-//!   PL PL PM PM PS PS ZE, is the classic "E = NB" row).
+//! - Tables as the paper prints them, headed "EC | E": each row is one value of EC (NL..PL
+//!   from the top), each column one value of E (NL..PL from the left), so the rule for
+//!   (E, EC) is `table[EC][E]`.
 //! - The PID's output is a pendulum-angle command for the [`LeanLoop`] (see there for why a
 //!   direct rate-to-torque PID cannot work on XK-I).
 
@@ -38,7 +38,7 @@ impl Term {
     }
 }
 
-/// Table II: dKp. Rows E, columns EC.
+/// Table II: dKp. Rows EC, columns E (as printed).
 pub const KP_RULES: [[Term; 7]; 7] = [
     [PL, PL, PM, PM, PS, PS, ZE],
     [PL, PL, PM, PM, PS, ZE, ZE],
@@ -49,7 +49,7 @@ pub const KP_RULES: [[Term; 7]; 7] = [
     [ZE, NS, NS, NM, NM, NL, NL],
 ];
 
-/// Table III: dKi. Rows E, columns EC.
+/// Table III: dKi. Rows EC, columns E (as printed).
 pub const KI_RULES: [[Term; 7]; 7] = [
     [NL, NL, NL, NM, NM, ZE, ZE],
     [NL, NL, NM, NM, NS, ZE, ZE],
@@ -60,7 +60,7 @@ pub const KI_RULES: [[Term; 7]; 7] = [
     [ZE, ZE, PS, PM, PL, PL, PL],
 ];
 
-/// Table IV: dKd. Rows E, columns EC.
+/// Table IV: dKd. Rows EC, columns E (as printed).
 pub const KD_RULES: [[Term; 7]; 7] = [
     [PS, PS, ZE, ZE, ZE, PL, PL],
     [NS, NS, NS, NS, ZE, NS, PM],
@@ -82,16 +82,17 @@ pub fn memberships(x: f64) -> [f64; 7] {
     mu
 }
 
-/// Mamdani inference on one table: min for AND, max aggregation of clipped output
-/// triangles, centroid by the trapezoidal rule on 121 points of [-6, 6]. Returns a value in [-6, 6].
+/// Mamdani inference on one table (rows EC, columns E): min for AND, max aggregation of
+/// clipped output triangles, centroid by the trapezoidal rule on 121 points of [-6, 6].
+/// Returns a value in [-6, 6].
 pub fn infer(table: &[[Term; 7]; 7], e_q: f64, ec_q: f64) -> f64 {
     let (mu_e, mu_ec) = (memberships(e_q), memberships(ec_q));
     let mut strength = [0.0_f64; 7];
-    for i in 0..7 {
-        for j in 0..7 {
-            let w = mu_e[i].min(mu_ec[j]);
+    for (i, m_e) in mu_e.iter().enumerate() {
+        for (j, m_ec) in mu_ec.iter().enumerate() {
+            let w = m_e.min(*m_ec);
             if w > 0.0 {
-                let t = table[i][j] as usize;
+                let t = table[j][i] as usize;
                 strength[t] = strength[t].max(w);
             }
         }
