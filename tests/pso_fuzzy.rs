@@ -66,7 +66,8 @@ fn rule_tables_read_rows_as_ec_and_columns_as_e() {
     use ctrl::fuzzy_pid::{KD_RULES, KI_RULES};
     let c = |t: f64| 2.0 * t; // term index -3..3 to its centre
     let (nl, nm, ns, ze, ps, pm, pl) = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0);
-    let cells: [(&str, &[[ctrl::fuzzy_pid::Term; 7]; 7], f64, f64, f64); 6] = [
+    type Table = [[ctrl::fuzzy_pid::Term; 7]; 7];
+    let cells: [(&str, &Table, f64, f64, f64); 6] = [
         // Table II (dKp), row EC = NS: PM PM PM PS ZE NS NM; column E = PL -> NM.
         ("Kp", &KP_RULES, pl, ns, nm),
         // Table II, row EC = ZE: PM PS PS ZE NS NM NM; column E = NM -> PS.
