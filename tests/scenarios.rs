@@ -328,3 +328,36 @@ fn slewed_schedule_is_the_ramp_written_out() {
     // No limit: the steps as given.
     assert_eq!(schedule_slewed(&s, 0.5, 0.0), 10.0);
 }
+
+#[test]
+fn the_papers_table5_is_bundled_whole_and_consistent() {
+    use twin::run::controllers::ControllerKind;
+    let table = twin::cli::paper_table5().expect("bundled table parses");
+    assert_eq!(
+        table.cell.len(),
+        2 * 3 * 5,
+        "2 grounds x 3 set-points x 5 controllers"
+    );
+    for c in &table.cell {
+        let n = table
+            .cell
+            .iter()
+            .filter(|d| {
+                d.ground == c.ground && d.target_rps == c.target_rps && d.controller == c.controller
+            })
+            .count();
+        assert_eq!(n, 1, "one cell per condition: {c:?}");
+        assert!(
+            c.controller != ControllerKind::DobMrac,
+            "the paper has no DOB-MRAC"
+        );
+        // The paper's error column is |mean - set-point| / set-point: a misread row or a
+        // transposed cell breaks this.
+        let implied = (c.mean_rps - c.target_rps).abs() / c.target_rps * 100.0;
+        assert!(
+            (implied - c.error_pct).abs() < 0.02,
+            "{c:?}: the mean implies {implied:.3} %"
+        );
+        assert!(c.variance_rps2 >= 0.0);
+    }
+}

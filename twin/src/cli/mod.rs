@@ -9,7 +9,7 @@ mod model;
 mod render;
 mod run;
 mod study;
-mod table5;
+pub mod table5;
 mod terrain;
 mod validate;
 
@@ -118,6 +118,11 @@ pub fn run(
             e.exit_code()
         }
     }
+}
+
+/// The paper's Table V as bundled (`assets/paper/table5.toml`).
+pub fn paper_table5() -> Result<table5::PaperTable, InputError> {
+    table5::paper_table()
 }
 
 /// Loads `--robot FILE`, or the bundled XK-I parameters when no file is given.

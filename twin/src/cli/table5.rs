@@ -5,14 +5,20 @@
 //! window, as in Table V. The robot's real sensors (noise, quantisation) are in the loop.
 
 use super::CliError;
+use crate::error::InputError;
+use crate::models::Subsystem;
 use crate::record::Discard;
 use crate::record::output::{write_atomic, write_json_atomic};
+use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::ControllerKind;
+use crate::run::controllers::design_plant;
 use crate::run::scenario::Scenario;
 use crate::run::{Prepared, execute};
 use crate::terrain::{Surface, Terrain};
 use anyhow::Context;
 use clap::Args;
+use ctrl::adrc::AdrcParams;
+use ctrl::pso::{PsoSettings, tune_adrc};
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -32,9 +38,13 @@ pub struct Table5Args {
     /// Controllers, comma-separated (default: all).
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
-    /// Seed of the sensors.
+    /// Seed of the sensors (of the first run of each uneven cell).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Seeds of sensor noise per uneven-ground cell (seed, seed + 1, ...): the table gives
+    /// their mean and the spread of the error.
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
 }
 
 /// One cell of the table.
@@ -52,13 +62,69 @@ pub struct Cell {
     pub error_pct: f64,
     /// Variance of the motor speed over the second half, rps².
     pub variance_rps2: f64,
-    /// The loss of control, if the run lost it (then the figures are of the run up to it,
-    /// and the cell is marked).
+    /// Standard deviation of the error over the seeds, % (0 for one seed).
+    pub error_spread_pct: f64,
+    /// Seeds run.
+    pub seeds: u64,
+    /// The first loss of control among the seeds, if any (then the figures are of the runs
+    /// up to it, and the cell is marked).
     pub loss_of_control: Option<crate::run::loss_of_control::LossOfControl>,
+    /// The paper's measured value of this cell (LQR, Fuzzy-PID, PSO-ADRC, HSMC, MRAC only).
+    pub paper: Option<PaperCell>,
+}
+
+/// One cell of the paper's Table V (`assets/paper/table5.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperCell {
+    /// `smooth` or `uneven`.
+    #[serde(skip_serializing)]
+    pub ground: Ground,
+    /// Set-point, rps.
+    #[serde(skip_serializing)]
+    pub target_rps: f64,
+    /// Controller.
+    #[serde(skip_serializing)]
+    pub controller: ControllerKind,
+    /// Error, %.
+    pub error_pct: f64,
+    /// Mean, rps.
+    pub mean_rps: f64,
+    /// Variance, rps².
+    pub variance_rps2: f64,
+}
+
+/// The ground of a Table V condition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ground {
+    /// Flat, C_rr 0.005.
+    Smooth,
+    /// The bundled uneven heightfield.
+    Uneven,
+}
+
+/// The paper's Table V as bundled.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperTable {
+    /// Where it was read from.
+    pub source: String,
+    /// Its cells.
+    pub cell: Vec<PaperCell>,
+}
+
+/// The text of `assets/paper/table5.toml`.
+pub const PAPER_TABLE5_TOML: &str = include_str!("../../../assets/paper/table5.toml");
+
+/// The paper's Table V.
+pub fn paper_table() -> Result<PaperTable, InputError> {
+    crate::error::parse_toml(Path::new("assets/paper/table5.toml"), PAPER_TABLE5_TOML)
 }
 
 fn scenario_text(
     controller: &str,
+    adrc_params: Option<[f64; 5]>,
     target_rps: f64,
     uneven: bool,
     duration: f64,
@@ -69,8 +135,14 @@ fn scenario_text(
     } else {
         "[terrain]\nkind = \"flat\"\nfriction = 1.0\nrolling_resistance = 0.005\n".to_string()
     };
+    let adrc = adrc_params.map_or(String::new(), |p| {
+        format!(
+            "params = [{}, {}, {}, {}, {}]\n",
+            p[0], p[1], p[2], p[3], p[4]
+        )
+    });
     format!(
-        "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = {seed}\n{terrain}[controller]\nkind = \"{controller}\"\n[reference]\npitch_motor_rps = [[0.0, {target_rps}]]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n"
+        "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = {seed}\n{terrain}[controller]\nkind = \"{controller}\"\n{adrc}[reference]\npitch_motor_rps = [[0.0, {target_rps}]]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n"
     )
 }
 
@@ -78,77 +150,249 @@ fn scenario_text(
 pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
+    if a.seeds == 0 {
+        return Err(
+            InputError::field(cmd, "--seeds", "must be at least 1", "give --seeds 3").into(),
+        );
+    }
     let uneven = Terrain::load(&a.terrain)?;
     let robot = crate::robot::RobotParams::xk1();
+    let paper = paper_table()?;
     let kinds: Vec<ControllerKind> = if a.controllers.is_empty() {
         ControllerKind::ALL.to_vec()
     } else {
         a.controllers.clone()
     };
+    // PSO-ADRC is tuned once (the scenario's seed) and the gains reused in every cell.
+    let adrc = if kinds.contains(&ControllerKind::PsoAdrc) {
+        let plant = design_plant(&robot, Subsystem::Linear);
+        let settings = PsoSettings {
+            seed: a.seed,
+            ..PsoSettings::default()
+        };
+        let tuned = tune_adrc(&plant, &AdrcParams::for_plant(&plant), &settings)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        Some(tuned.params.tuned())
+    } else {
+        None
+    };
     let mut cells = Vec::new();
+    // Motor speed against time of the first seed, per (ground, set-point), per controller.
+    let mut curves: Vec<(Ground, f64, Vec<Series>)> = Vec::new();
     for (ground, terrain) in [
         (
-            "smooth",
+            Ground::Smooth,
             Terrain::Flat(Surface {
                 friction: 1.0,
                 rolling_resistance: 0.005,
             }),
         ),
-        ("uneven", uneven.clone()),
+        (Ground::Uneven, uneven.clone()),
     ] {
         for target in [50.0, 100.0, 150.0] {
+            let mut series = Vec::new();
             for kind in &kinds {
                 let name = kind.name();
-                let text = scenario_text(name, target, ground == "uneven", a.duration_secs, a.seed);
-                let scenario: Scenario = crate::error::parse_toml(
-                    cmd,
-                    &text.replace("TERRAIN", &a.terrain.display().to_string()),
-                )?;
-                scenario.validate(cmd)?;
-                let prep = Prepared {
-                    scenario,
-                    robot: robot.clone(),
-                    terrain: terrain.clone(),
-                };
-                let outcome = execute(cmd, &prep, false, &mut Discard)?;
-                if let Some(d) = outcome.diverged {
-                    return Err(CliError::Diverged(d));
+                let seeds = if ground == Ground::Uneven { a.seeds } else { 1 };
+                let (mut errors, mut means, mut vars, mut lost) = (vec![], vec![], vec![], None);
+                for seed in a.seed..a.seed + seeds {
+                    let params = (*kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
+                    let text = scenario_text(
+                        name,
+                        params,
+                        target,
+                        ground == Ground::Uneven,
+                        a.duration_secs,
+                        seed,
+                    );
+                    let scenario: Scenario = crate::error::parse_toml(
+                        cmd,
+                        &text.replace("TERRAIN", &a.terrain.display().to_string()),
+                    )?;
+                    scenario.validate(cmd)?;
+                    let prep = Prepared {
+                        scenario,
+                        robot: robot.clone(),
+                        terrain: terrain.clone(),
+                    };
+                    let outcome = execute(cmd, &prep, false, &mut Discard)?;
+                    if let Some(d) = outcome.diverged {
+                        return Err(CliError::Diverged(d));
+                    }
+                    let recs = &outcome.trace.records;
+                    if seed == a.seed {
+                        series.push(Series {
+                            label: name.into(),
+                            points: recs
+                                .iter()
+                                .map(|r| (r.state.t_secs, r.state.motor_speed_rps[0]))
+                                .collect(),
+                            dashed: false,
+                        });
+                    }
+                    let half: Vec<f64> = recs[recs.len() / 2..]
+                        .iter()
+                        .map(|r| r.state.motor_speed_rps[0])
+                        .collect();
+                    let mean = half.iter().sum::<f64>() / half.len() as f64;
+                    let var =
+                        half.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / half.len() as f64;
+                    errors.push((mean - target).abs() / target * 100.0);
+                    means.push(mean);
+                    vars.push(var);
+                    lost = lost.or(outcome.loss_of_control);
                 }
-                let recs = &outcome.trace.records;
-                let half: Vec<f64> = recs[recs.len() / 2..]
-                    .iter()
-                    .map(|r| r.state.motor_speed_rps[0])
-                    .collect();
-                let mean = half.iter().sum::<f64>() / half.len() as f64;
-                let var = half.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / half.len() as f64;
+                let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+                let e = avg(&errors);
+                let spread = (errors.iter().map(|x| (x - e).powi(2)).sum::<f64>()
+                    / errors.len() as f64)
+                    .sqrt();
                 cells.push(Cell {
-                    ground: ground.into(),
+                    ground: match ground {
+                        Ground::Smooth => "smooth".into(),
+                        Ground::Uneven => "uneven".into(),
+                    },
                     target_rps: target,
                     controller: name.to_string(),
-                    mean_rps: mean,
-                    error_pct: (mean - target).abs() / target * 100.0,
-                    variance_rps2: var,
-                    loss_of_control: outcome.loss_of_control,
+                    mean_rps: avg(&means),
+                    error_pct: e,
+                    variance_rps2: avg(&vars),
+                    error_spread_pct: spread,
+                    seeds,
+                    loss_of_control: lost,
+                    paper: paper.cell.iter().copied().find(|p| {
+                        p.ground == ground && p.target_rps == target && p.controller == *kind
+                    }),
                 });
             }
+            let end = a.duration_secs;
+            series.push(Series {
+                label: "set-point".into(),
+                points: vec![(0.0, target), (end, target)],
+                dashed: true,
+            });
+            curves.push((ground, target, series));
         }
     }
-    let mut md = String::from(
-        "# Table V on the Rapier twin: motor speed (rps), second half of each run\n\n| ground | set-point | controller | error | mean | variance |\n|---|---|---|---|---|---|\n",
-    );
-    for c in &cells {
-        let error = match &c.loss_of_control {
-            Some(l) => format!("LOST CONTROL ({}, t = {:.2} s)", l.cause, l.t_secs),
-            None => format!("{:.2} %", c.error_pct),
-        };
-        let _ = writeln!(
-            md,
-            "| {} | {} rps | {} | {error} | {:.3} | {:.3} |",
-            c.ground, c.target_rps, c.controller, c.mean_rps, c.variance_rps2
-        );
+    let md = markdown(&cells, &kinds, &paper, a);
+    for (ground, fig, file) in [
+        (Ground::Smooth, "Fig. 8", "fig8_smooth.png"),
+        (Ground::Uneven, "Fig. 9", "fig9_uneven.png"),
+    ] {
+        let panels: Vec<Panel> = curves
+            .iter()
+            .filter(|(g, _, _)| *g == ground)
+            .map(|(_, target, series)| Panel {
+                title: format!("{target} rps"),
+                x_label: "t (s)".into(),
+                y_label: "motor speed (rps)".into(),
+                series: series.clone(),
+            })
+            .collect();
+        write_figure(
+            &a.out.join(file),
+            &format!("{fig} on the twin: pitch motor speed, {ground:?} ground"),
+            &panels,
+            3,
+            (1500, 450),
+        )?;
     }
     write_atomic(&a.out.join("table5.md"), md.as_bytes())?;
     write_json_atomic(&a.out.join("table5.json"), &cells)?;
     write!(out, "{md}").context("writing output")?;
     Ok(())
+}
+
+/// The table in the paper's layout (rows: ground, set-point, statistic; columns:
+/// controllers), each cell "twin / paper", then the paper's orderings checked.
+fn markdown(
+    cells: &[Cell],
+    kinds: &[ControllerKind],
+    paper: &PaperTable,
+    a: &Table5Args,
+) -> String {
+    let mut md = format!(
+        "# Table V: the Rapier twin beside the paper\n\nMotor speed (rps) over the second half of {} s runs; each cell is twin / paper (the paper: {}). Uneven-ground cells are the mean over {} seeds of sensor noise, the error with its spread (±1 sd). LOST marks a run that lost control.\n\n| ground | set-point | statistic |",
+        a.duration_secs, paper.source, a.seeds
+    );
+    for k in kinds {
+        let _ = write!(md, " {} |", k.name());
+    }
+    md.push_str("\n|---|---|---|");
+    for _ in kinds {
+        md.push_str("---|");
+    }
+    md.push('\n');
+    let find = |g: &str, t: f64, k: &ControllerKind| {
+        cells
+            .iter()
+            .find(|c| c.ground == g && c.target_rps == t && c.controller == k.name())
+    };
+    for g in ["smooth", "uneven"] {
+        for t in [50.0, 100.0, 150.0] {
+            for stat in ["error", "mean", "variance"] {
+                let _ = write!(md, "| {g} | {t} rps | {stat} |");
+                for k in kinds {
+                    let Some(c) = find(g, t, k) else {
+                        md.push_str(" |");
+                        continue;
+                    };
+                    let twin = match (stat, &c.loss_of_control) {
+                        (_, Some(l)) if stat == "error" => {
+                            format!("LOST ({}, {:.2} s)", l.cause, l.t_secs)
+                        }
+                        ("error", _) if c.seeds > 1 => {
+                            format!("{:.2} ± {:.2} %", c.error_pct, c.error_spread_pct)
+                        }
+                        ("error", _) => format!("{:.2} %", c.error_pct),
+                        ("mean", _) => format!("{:.2}", c.mean_rps),
+                        _ => format!("{:.2}", c.variance_rps2),
+                    };
+                    let theirs = c.paper.map_or("-".to_string(), |p| match stat {
+                        "error" => format!("{:.2} %", p.error_pct),
+                        "mean" => format!("{:.2}", p.mean_rps),
+                        _ => format!("{:.2}", p.variance_rps2),
+                    });
+                    let _ = write!(md, " {twin} / {theirs} |");
+                }
+                md.push('\n');
+            }
+        }
+    }
+    // The paper's claim for smooth ground: error and variance MRAC < Fuzzy-PID < HSMC <
+    // PSO-ADRC < LQR.
+    let order = [
+        ControllerKind::Mrac,
+        ControllerKind::FuzzyPid,
+        ControllerKind::Hsmc,
+        ControllerKind::PsoAdrc,
+        ControllerKind::Lqr,
+    ];
+    if order.iter().all(|k| kinds.contains(k)) {
+        let _ = writeln!(
+            md,
+            "\nThe paper's smooth-ground ordering, error and variance MRAC < Fuzzy-PID < HSMC < PSO-ADRC < LQR, on the twin:\n"
+        );
+        for t in [50.0, 100.0, 150.0] {
+            for (stat, get) in [
+                ("error", (|c: &Cell| c.error_pct) as fn(&Cell) -> f64),
+                ("variance", |c: &Cell| c.variance_rps2),
+            ] {
+                let mut ranked: Vec<(ControllerKind, f64)> = order
+                    .iter()
+                    .filter_map(|k| find("smooth", t, k).map(|c| (*k, get(c))))
+                    .collect();
+                ranked.sort_by(|x, y| x.1.total_cmp(&y.1));
+                let twin: Vec<&str> = ranked.iter().map(|(k, _)| k.name()).collect();
+                let holds = ranked.iter().map(|(k, _)| *k).eq(order.iter().copied());
+                let _ = writeln!(
+                    md,
+                    "- {t} rps, {stat}: {} ({})",
+                    twin.join(" < "),
+                    if holds { "holds" } else { "does not hold" }
+                );
+            }
+        }
+    }
+    md
 }

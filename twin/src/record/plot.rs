@@ -47,8 +47,8 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
     RGBColor(60, 60, 60),
 ];
 
