@@ -123,3 +123,35 @@ fn crossing_study_lqr_and_mrac_cross_a_short_stretch() {
     }
     assert!(dir.path().join("crossing.md").exists());
 }
+
+#[test]
+fn robustness_study_runs_every_case() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let res = sphere_twin_tests::twin(&[
+        "study",
+        "robustness",
+        "--out",
+        dir.path().to_str().expect("utf8"),
+        "--scenario",
+        sphere_twin_tests::repo_path("assets/scenarios/default.toml")
+            .to_str()
+            .expect("utf8"),
+        "--controllers",
+        "lqr,mrac",
+        "--duration-secs",
+        "2.0",
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let runs: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("robustness.json")).expect("json"),
+    )
+    .expect("valid");
+    let runs = runs.as_array().expect("array");
+    assert_eq!(runs.len(), 13 * 2);
+    for r in runs {
+        assert!(r["loss_of_control"].is_null(), "{r}");
+        let e = r["error_pct"].as_f64().expect("error");
+        assert!(e.is_finite() && e < 20.0, "{r}");
+    }
+    assert!(dir.path().join("robustness.png").exists());
+}

@@ -7,6 +7,7 @@ mod design;
 mod model;
 #[cfg(feature = "viz")]
 mod render;
+mod robustness;
 mod run;
 mod study;
 pub mod table5;
@@ -109,6 +110,7 @@ pub fn run(
             study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),
             study::StudyKind::Table5(s) => table5::run_table5(s, out).map(|()| 0),
             study::StudyKind::Crossing(s) => crossing::run_crossing(s, out).map(|()| 0),
+            study::StudyKind::Robustness(s) => robustness::run_robustness(s, out).map(|()| 0),
         },
     };
     match result {

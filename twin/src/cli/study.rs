@@ -36,6 +36,8 @@ pub enum StudyKind {
     Table5(super::table5::Table5Args),
     /// Every controller across the uneven field from several start points (loss of control).
     Crossing(super::crossing::CrossingArgs),
+    /// Every controller on a perturbed plant (pendulum mass, C_rr, friction, noise).
+    Robustness(super::robustness::RobustnessArgs),
 }
 
 /// Arguments of `twin study sim`.

@@ -38,6 +38,11 @@ metrics! {
     SettlingTime2PctSecs => "settling_time_2pct_secs",
     /// Overshoot, % of the set-point.
     OvershootPct => "overshoot_pct",
+    /// First time at 90 % of the set-point, s.
+    TimeTo90PctSecs => "time_to_90pct_secs",
+    /// The non-minimum-phase dip: largest excursion in the wrong direction, % of the
+    /// set-point.
+    UndershootPct => "undershoot_pct",
     /// Straight-line distance from start to end, m.
     DistanceM => "distance_m",
     /// Ground speed at the end, m/s.

@@ -12,6 +12,11 @@ pub struct StepMetrics {
     pub settling_time_2pct_secs: f64,
     /// Largest excursion beyond the set-point, % of the set-point.
     pub overshoot_pct: f64,
+    /// First time the response reaches 90 % of the set-point, s (NaN: never).
+    pub time_to_90pct_secs: f64,
+    /// Largest excursion in the wrong direction (the non-minimum-phase dip at the start),
+    /// % of the set-point.
+    pub undershoot_pct: f64,
     /// Mean |error| over the last 20 % of the run, % of the set-point.
     pub steady_state_error_pct: f64,
     /// |error| at t = 0.5 s, in the signal's unit.
@@ -31,6 +36,8 @@ pub fn step_metrics(t: &[f64], y: &[f64], u: &[f64], target: f64) -> StepMetrics
             rise_time_secs: f64::NAN,
             settling_time_2pct_secs: f64::NAN,
             overshoot_pct: f64::NAN,
+            time_to_90pct_secs: f64::NAN,
+            undershoot_pct: f64::NAN,
             steady_state_error_pct: f64::NAN,
             error_at_0_5_secs: f64::NAN,
             iae: f64::NAN,
@@ -52,6 +59,8 @@ pub fn step_metrics(t: &[f64], y: &[f64], u: &[f64], target: f64) -> StepMetrics
         Some(_) => f64::NAN,
     };
     let overshoot_pct = frac.iter().fold(0.0_f64, |m, f| m.max((f - 1.0) * 100.0));
+    let undershoot_pct = frac.iter().fold(0.0_f64, |m, f| m.max(-f * 100.0));
+    let time_to_90pct_secs = t90.unwrap_or(f64::NAN);
     let tail = (n * 4) / 5;
     let steady_state_error_pct =
         frac[tail..].iter().map(|f| (f - 1.0).abs()).sum::<f64>() / (n - tail) as f64 * 100.0;
@@ -67,6 +76,8 @@ pub fn step_metrics(t: &[f64], y: &[f64], u: &[f64], target: f64) -> StepMetrics
         rise_time_secs,
         settling_time_2pct_secs,
         overshoot_pct,
+        time_to_90pct_secs,
+        undershoot_pct,
         steady_state_error_pct,
         error_at_0_5_secs,
         iae,

@@ -191,6 +191,8 @@ pub fn summarise(
         m.insert(Metric::RiseTimeSecs, st.rise_time_secs);
         m.insert(Metric::SettlingTime2PctSecs, st.settling_time_2pct_secs);
         m.insert(Metric::OvershootPct, st.overshoot_pct);
+        m.insert(Metric::TimeTo90PctSecs, st.time_to_90pct_secs);
+        m.insert(Metric::UndershootPct, st.undershoot_pct);
     }
     let max_pend = recs
         .iter()

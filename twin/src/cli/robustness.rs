@@ -1,0 +1,281 @@
+//! `twin study robustness`: every controller designed on the nominal robot, run on a
+//! perturbed plant (pendulum mass scaled 0.7-1.3, rolling resistance C_rr up to 0.05, ground
+//! friction scaled 0.5-1.0, random interference on the rate feedback up to the paper's
+//! 1 rad/s), the Rapier twin on flat ground at 3 rad/s of shell rate (the bundled default
+//! scenario with the perturbation as overrides). Per case: the rate error over the last 20 %
+//! of the run, the motor-speed variance, the rise time, and loss of control. This is where
+//! MRAC's adaptation should show, or not.
+
+use super::CliError;
+use crate::models::Subsystem;
+use crate::record::Discard;
+use crate::record::output::{write_atomic, write_json_atomic};
+use crate::record::plot::{Panel, Series, write_figure};
+use crate::run::controllers::{ControllerKind, design_plant};
+use crate::run::expect::Metric;
+use crate::run::loss_of_control::LossOfControl;
+use crate::run::{execute, prepare};
+use anyhow::Context;
+use clap::Args;
+use ctrl::adrc::AdrcParams;
+use ctrl::pso::{PsoSettings, tune_adrc};
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Arguments of `twin study robustness`.
+#[derive(Debug, Args)]
+pub struct RobustnessArgs {
+    /// The scenario every run starts from.
+    #[arg(long, default_value = "assets/scenarios/default.toml")]
+    pub scenario: PathBuf,
+    /// Output folder for robustness.md, robustness.json and robustness.png.
+    #[arg(long, default_value = "out/study_robustness")]
+    pub out: PathBuf,
+    /// Controllers (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub controllers: Vec<ControllerKind>,
+    /// Length of each run, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub duration_secs: f64,
+}
+
+/// One perturbation.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Case {
+    /// Which parameter (`nominal`, `pendulum_mass_scale`, `rolling_resistance_add`,
+    /// `friction_scale`, `interference_rad_per_sec`).
+    pub parameter: &'static str,
+    /// Its value.
+    pub value: f64,
+}
+
+impl Case {
+    fn set(&self) -> Option<String> {
+        match self.parameter {
+            "nominal" => None,
+            "interference_rad_per_sec" => {
+                Some(format!("sensors.interference_rad_per_sec={}", self.value))
+            }
+            p => Some(format!("disturbances.{p}={}", self.value)),
+        }
+    }
+}
+
+/// The cases: nominal, then each parameter over its range.
+pub const CASES: [Case; 13] = [
+    Case {
+        parameter: "nominal",
+        value: 0.0,
+    },
+    Case {
+        parameter: "pendulum_mass_scale",
+        value: 0.7,
+    },
+    Case {
+        parameter: "pendulum_mass_scale",
+        value: 0.85,
+    },
+    Case {
+        parameter: "pendulum_mass_scale",
+        value: 1.15,
+    },
+    Case {
+        parameter: "pendulum_mass_scale",
+        value: 1.3,
+    },
+    Case {
+        parameter: "rolling_resistance_add",
+        value: 0.01,
+    },
+    Case {
+        parameter: "rolling_resistance_add",
+        value: 0.025,
+    },
+    Case {
+        parameter: "rolling_resistance_add",
+        value: 0.05,
+    },
+    Case {
+        parameter: "friction_scale",
+        value: 0.75,
+    },
+    Case {
+        parameter: "friction_scale",
+        value: 0.5,
+    },
+    Case {
+        parameter: "interference_rad_per_sec",
+        value: 0.25,
+    },
+    Case {
+        parameter: "interference_rad_per_sec",
+        value: 0.5,
+    },
+    Case {
+        parameter: "interference_rad_per_sec",
+        value: 1.0,
+    },
+];
+
+/// One run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RobustnessRun {
+    /// The perturbation.
+    pub case: Case,
+    /// Controller.
+    pub controller: String,
+    /// Rate error over the last 20 % of the run, % (absent when control was lost).
+    pub error_pct: Option<f64>,
+    /// Motor-speed variance over the second half, rps².
+    pub variance_rps2: Option<f64>,
+    /// 10-90 % rise time of the shell rate, s.
+    pub rise_time_secs: Option<f64>,
+    /// The loss of control, if any.
+    pub loss_of_control: Option<LossOfControl>,
+}
+
+/// Runs the study.
+pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let kinds = if a.controllers.is_empty() {
+        ControllerKind::ALL.to_vec()
+    } else {
+        a.controllers.clone()
+    };
+    let robot = prepare(&a.scenario, &[])?.robot;
+    // PSO-ADRC tuned once on the nominal design model, like every other design here.
+    let plant = design_plant(&robot, Subsystem::Linear);
+    let adrc = tune_adrc(
+        &plant,
+        &AdrcParams::for_plant(&plant),
+        &PsoSettings::default(),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?
+    .params
+    .tuned();
+    let mut runs = Vec::new();
+    for case in CASES {
+        for kind in &kinds {
+            let mut set = vec![
+                format!("controller.kind=\"{}\"", kind.name()),
+                format!("duration_secs={}", a.duration_secs),
+                "expect=[]".to_string(),
+                "loss_of_control.allowed=true".to_string(),
+            ];
+            if *kind == ControllerKind::PsoAdrc {
+                set.push(format!(
+                    "controller.params=[{}, {}, {}, {}, {}]",
+                    adrc[0], adrc[1], adrc[2], adrc[3], adrc[4]
+                ));
+            }
+            set.extend(case.set());
+            let prep = prepare(&a.scenario, &set)?;
+            let o = execute(&a.scenario, &prep, false, &mut Discard)?;
+            if let Some(d) = o.diverged {
+                return Err(CliError::Diverged(d));
+            }
+            let m = &o.summary.metrics;
+            runs.push(RobustnessRun {
+                case,
+                controller: kind.name().to_string(),
+                error_pct: m.get(&Metric::SteadyStateErrorPct).copied(),
+                variance_rps2: m.get(&Metric::MotorSpeedVarianceRps2).copied(),
+                rise_time_secs: m.get(&Metric::RiseTimeSecs).copied(),
+                loss_of_control: o.loss_of_control,
+            });
+        }
+    }
+    let mut md = format!(
+        "# Robustness: controllers designed on the nominal robot, run on a perturbed twin\n\n{}, {} s per run. Each cell: rate error over the last 20 % / motor-speed variance (rps²) / rise time (s); LOST: lost control.\n\n| case |",
+        a.scenario.display(),
+        a.duration_secs
+    );
+    for k in &kinds {
+        let _ = write!(md, " {} |", k.name());
+    }
+    md.push_str("\n|---|");
+    for _ in &kinds {
+        md.push_str("---|");
+    }
+    md.push('\n');
+    let fmt = |v: Option<f64>, p: usize| v.map_or("-".to_string(), |x| format!("{x:.p$}"));
+    for case in CASES {
+        let label = if case.parameter == "nominal" {
+            "nominal".to_string()
+        } else {
+            format!("{} = {}", case.parameter, case.value)
+        };
+        let _ = write!(md, "| {label} |");
+        for k in &kinds {
+            let r = runs
+                .iter()
+                .find(|r| r.case == case && r.controller == k.name());
+            let cell = match r {
+                Some(RobustnessRun {
+                    loss_of_control: Some(l),
+                    ..
+                }) => format!("LOST ({}, {:.2} s)", l.cause, l.t_secs),
+                Some(r) => format!(
+                    "{} % / {} / {}",
+                    fmt(r.error_pct, 2),
+                    fmt(r.variance_rps2, 2),
+                    fmt(r.rise_time_secs, 2)
+                ),
+                None => String::new(),
+            };
+            let _ = write!(md, " {cell} |");
+        }
+        md.push('\n');
+    }
+    // One panel per parameter: the error against its value, one line per controller.
+    let panels: Vec<Panel> = [
+        ("pendulum_mass_scale", "pendulum mass scale"),
+        ("rolling_resistance_add", "added C_rr"),
+        ("friction_scale", "ground friction scale"),
+        ("interference_rad_per_sec", "interference (rad/s)"),
+    ]
+    .iter()
+    .map(|(p, x_label)| Panel {
+        title: format!("rate error against {x_label}"),
+        x_label: (*x_label).into(),
+        y_label: "error (%)".into(),
+        series: kinds
+            .iter()
+            .map(|k| {
+                let mut points: Vec<(f64, f64)> = runs
+                    .iter()
+                    .filter(|r| r.controller == k.name())
+                    .filter_map(|r| {
+                        let x = match r.case.parameter {
+                            "nominal" => match *p {
+                                "pendulum_mass_scale" | "friction_scale" => 1.0,
+                                _ => 0.0,
+                            },
+                            q if q == *p => r.case.value,
+                            _ => return None,
+                        };
+                        Some((x, r.error_pct.unwrap_or(f64::NAN)))
+                    })
+                    .collect();
+                points.sort_by(|x, y| x.0.total_cmp(&y.0));
+                Series {
+                    label: k.name().into(),
+                    points,
+                    dashed: false,
+                }
+            })
+            .collect(),
+    })
+    .collect();
+    write_figure(
+        &a.out.join("robustness.png"),
+        "Robustness: rate error of each controller under perturbations",
+        &panels,
+        2,
+        (1200, 800),
+    )?;
+    write_atomic(&a.out.join("robustness.md"), md.as_bytes())?;
+    write_json_atomic(&a.out.join("robustness.json"), &runs)?;
+    write!(out, "{md}").context("writing output")?;
+    Ok(())
+}
