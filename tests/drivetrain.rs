@@ -22,17 +22,7 @@ use twin::terrain::{Surface, Terrain};
 
 /// `(ω_free, ω_locked)` from the closed forms above, rad/s.
 fn closed_form_frequencies(p: &RobotParams) -> (f64, f64) {
-    let (m1, m2) = (p.shell.mass_kg, p.pendulum.mass_kg);
-    let (r, l, g) = (
-        p.shell.radius_m,
-        p.pendulum.length_m,
-        p.environment.gravity_m_s2,
-    );
-    let a = (m1 + m2) * r * r + p.shell.inertia_kg_m2;
-    let b = m2 * r * l;
-    let c = m2 * l * l + p.pendulum.inertia_kg_m2;
-    let k = m2 * g * l;
-    let j = p.motor.rotor_inertia_kg_m2 * p.motor.gear_ratio.powi(2);
+    let (a, b, c, k, j) = sphere_twin_tests::planar_coefficients(p);
     let free = ((a + j) * k / ((a + j) * (c + j) - (b + j).powi(2))).sqrt();
     let locked = (k / (a - 2.0 * b + c)).sqrt();
     (free, locked)
@@ -138,13 +128,8 @@ fn linear_models_carry_the_armature_and_the_viscous_friction() {
     let p = RobotParams::xk1();
     let d = p.motor.viscous_friction_nm_per_rad_per_sec;
     assert!(d > 0.0);
-    let (m1, m2) = (p.shell.mass_kg, p.pendulum.mass_kg);
-    let (r, l) = (p.shell.radius_m, p.pendulum.length_m);
-    let j = p.motor.armature_kg_m2();
-    let a = (m1 + m2) * r * r + p.shell.inertia_kg_m2 + j;
-    let b = m2 * r * l + j;
-    let c = m2 * l * l + p.pendulum.inertia_kg_m2 + j;
-    let k = m2 * p.environment.gravity_m_s2 * l;
+    let (a, b, c, k, j) = sphere_twin_tests::planar_coefficients(&p);
+    let (a, b, c) = (a + j, b + j, c + j);
     let ev = LinearModel::new(&p, Subsystem::Linear).eigenvalues();
     let mut damped = 0;
     for (re, im) in ev {

@@ -86,3 +86,23 @@ pub fn frictionless_xk1_toml() -> String {
         .collect::<Vec<_>>()
         .join("\n")
 }
+
+/// The planar model's coefficients written out here from the robot's raw parameters,
+/// independently of the twin's code: `(a, b, c, k, j)` with `a = (m1 + m2) r² + I1`,
+/// `b = m2 r l`, `c = m2 l² + I2`, `k = m2 g l` and the armature `j = J_rotor N²` (the
+/// Lagrangian `½ a θ̇² - b cos α θ̇ α̇ + ½ c α̇² + ½ j (θ̇ - α̇)² + k cos α`).
+pub fn planar_coefficients(p: &twin::RobotParams) -> (f64, f64, f64, f64, f64) {
+    let (m1, m2) = (p.shell.mass_kg, p.pendulum.mass_kg);
+    let (r, l, g) = (
+        p.shell.radius_m,
+        p.pendulum.length_m,
+        p.environment.gravity_m_s2,
+    );
+    (
+        (m1 + m2) * r * r + p.shell.inertia_kg_m2,
+        m2 * r * l,
+        m2 * l * l + p.pendulum.inertia_kg_m2,
+        m2 * g * l,
+        p.motor.rotor_inertia_kg_m2 * p.motor.gear_ratio * p.motor.gear_ratio,
+    )
+}

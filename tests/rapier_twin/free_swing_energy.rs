@@ -26,18 +26,8 @@ fn free_swing_conserves_energy() {
 /// Lagrangian in `twin/src/models/planar.rs`, independently of the twin's code.
 fn planar_euler_energies(momentum_form: bool, alpha0: f64, dt: f64, secs: f64) -> Vec<f64> {
     let p = sphere_twin_tests::frictionless_xk1();
-    let (m1, m2) = (p.shell.mass_kg, p.pendulum.mass_kg);
-    // The rotors' reflected inertia on the joint coordinate θ - α.
-    let j = p.motor.rotor_inertia_kg_m2 * p.motor.gear_ratio * p.motor.gear_ratio;
-    let (r, l, g) = (
-        p.shell.radius_m,
-        p.pendulum.length_m,
-        p.environment.gravity_m_s2,
-    );
-    let a = (m1 + m2) * r * r + p.shell.inertia_kg_m2;
-    let b = m2 * r * l;
-    let c = m2 * l * l + p.pendulum.inertia_kg_m2;
-    let k = m2 * g * l;
+    // j: the rotors' reflected inertia on the joint coordinate θ - α.
+    let (a, b, c, k, j) = sphere_twin_tests::planar_coefficients(&p);
     let mass = |al: f64| nalgebra::Matrix2::new(a + j, -b * al.cos() - j, -b * al.cos() - j, c + j);
     let energy =
         |al: f64, u: nalgebra::Vector2<f64>| 0.5 * u.dot(&(mass(al) * u)) + k * (1.0 - al.cos());
