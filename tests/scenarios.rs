@@ -361,3 +361,20 @@ fn the_papers_table5_is_bundled_whole_and_consistent() {
         assert!(c.variance_rps2 >= 0.0);
     }
 }
+
+#[test]
+fn csv_numbers_are_shortest_round_trip() {
+    use rand::Rng;
+    use twin::record::csv::format_number;
+    assert_eq!(format_number(4.440892098500626e-16), "4.440892098500626e-16");
+    assert_eq!(format_number(0.0), "0");
+    assert_eq!(format_number(1.5), "1.5");
+    assert_eq!(format_number(f64::NAN), "");
+    let mut g = sphere_twin_tests::rng(9);
+    for _ in 0..10_000 {
+        let v: f64 = g.random_range(-1.0..1.0) * 10f64.powi(g.random_range(-20..20));
+        let text = format_number(v);
+        assert_eq!(text.parse::<f64>().expect("number"), v, "{text}");
+        assert!(text.len() <= 24, "short: {text}");
+    }
+}
