@@ -155,3 +155,89 @@ fn robustness_study_runs_every_case() {
     }
     assert!(dir.path().join("robustness.png").exists());
 }
+
+#[test]
+fn tune_writes_gains_that_table5_reads_and_bundled_gains_are_valid() {
+    use twin::run::controllers::ControllerKind;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let gains = dir.path().join("gains");
+    let g = gains.to_str().expect("utf8");
+    let smooth = sphere_twin_tests::repo_path("assets/scenarios/table5_smooth.toml");
+    let uneven = sphere_twin_tests::repo_path("terrains/uneven.toml");
+    let res = sphere_twin_tests::twin(&[
+        "tune",
+        "hsmc",
+        "--scenarios",
+        smooth.to_str().expect("utf8"),
+        "--out",
+        g,
+        "--population",
+        "2",
+        "--iterations",
+        "1",
+        "--duration-secs",
+        "0.5",
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let text = std::fs::read_to_string(gains.join("hsmc.toml")).expect("gains file");
+    assert!(
+        text.contains("[controller]") && text.contains("kind = \"hsmc\""),
+        "{text}"
+    );
+    let out = dir.path().join("t5");
+    let res = sphere_twin_tests::twin(&[
+        "study",
+        "table5",
+        "--out",
+        out.to_str().expect("utf8"),
+        "--terrain",
+        uneven.to_str().expect("utf8"),
+        "--controllers",
+        "hsmc",
+        "--gains",
+        g,
+        "--duration-secs",
+        "0.5",
+        "--seeds",
+        "1",
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    // A gains file under another controller's name is refused with its file and field.
+    std::fs::write(gains.join("lqr.toml"), text).expect("write");
+    let res = sphere_twin_tests::twin(&[
+        "study",
+        "table5",
+        "--out",
+        out.to_str().expect("utf8"),
+        "--terrain",
+        uneven.to_str().expect("utf8"),
+        "--controllers",
+        "lqr",
+        "--gains",
+        g,
+        "--duration-secs",
+        "0.5",
+    ]);
+    assert_eq!(res.code, 2, "{}", res.stderr);
+    assert!(res.stderr.contains("lqr.toml") && res.stderr.contains("controller.kind"));
+    // The bundled gains: one file per controller, each builds its controller.
+    let bundled = sphere_twin_tests::repo_path("assets/gains");
+    for kind in ControllerKind::ALL {
+        let f = bundled.join(format!("{}.toml", kind.name()));
+        let table: toml::Table = std::fs::read_to_string(&f)
+            .unwrap_or_else(|_| panic!("{} missing", f.display()))
+            .parse()
+            .expect("valid TOML");
+        let c = table["controller"].as_table().expect("[controller]");
+        assert_eq!(c["kind"].as_str(), Some(kind.name()), "{}", f.display());
+        let sets: Vec<String> = c
+            .iter()
+            .map(|(k, v)| format!("controller.{k}={v}"))
+            .collect();
+        let prep =
+            twin::run::prepare(&smooth, &sets).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let c = twin::run::build::build_controller(&smooth, &prep)
+            .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        assert!(c.is_some(), "{}: a feedback controller", f.display());
+    }
+}

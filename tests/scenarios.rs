@@ -366,7 +366,10 @@ fn the_papers_table5_is_bundled_whole_and_consistent() {
 fn csv_numbers_are_shortest_round_trip() {
     use rand::Rng;
     use twin::record::csv::format_number;
-    assert_eq!(format_number(4.440892098500626e-16), "4.440892098500626e-16");
+    assert_eq!(
+        format_number(4.440892098500626e-16),
+        "4.440892098500626e-16"
+    );
     assert_eq!(format_number(0.0), "0");
     assert_eq!(format_number(1.5), "1.5");
     assert_eq!(format_number(f64::NAN), "");

@@ -198,3 +198,88 @@ pub fn tune_adrc(
         evaluations,
     })
 }
+
+/// A cost of a parameter vector, for [`minimize`].
+struct ClosureCost<'a> {
+    cost: &'a dyn Fn(&[f64]) -> f64,
+    evaluations: std::sync::atomic::AtomicU64,
+}
+
+impl CostFunction for ClosureCost<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
+        self.evaluations
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let c = (self.cost)(p);
+        Ok(if c.is_finite() { c } else { PENALTY })
+    }
+}
+
+/// The best point a seeded particle swarm found, its cost and the number of evaluations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Minimum {
+    /// The best point.
+    pub position: Vec<f64>,
+    /// Its cost.
+    pub cost: f64,
+    /// Cost evaluations made.
+    pub evaluations: u64,
+}
+
+/// Minimises `cost` over the box `[lower, upper]` with argmin's particle swarm (`population`
+/// particles, `iterations` iterations, seeded by `seed`): the one optimiser every
+/// controller's tuning uses. A non-finite cost counts as a large penalty.
+pub fn minimize(
+    cost: &dyn Fn(&[f64]) -> f64,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    population: usize,
+    iterations: u64,
+    seed: u64,
+) -> Result<Minimum, DesignError> {
+    if lower.len() != upper.len()
+        || lower
+            .iter()
+            .zip(&upper)
+            .any(|(l, u)| l.is_nan() || u.is_nan() || l >= u)
+    {
+        return Err(DesignError::Dimension(
+            "PSO bounds must be lower < upper, one pair per parameter".into(),
+        ));
+    }
+    if population == 0 || iterations == 0 {
+        return Err(DesignError::Dimension(
+            "PSO needs a population and iterations".into(),
+        ));
+    }
+    let problem = ClosureCost {
+        cost,
+        evaluations: std::sync::atomic::AtomicU64::new(0),
+    };
+    let solver = ParticleSwarm::new((lower, upper), population)
+        .with_rng_generator(ChaCha8Rng::seed_from_u64(seed));
+    let result = Executor::new(problem, solver)
+        .configure(|state| state.max_iters(iterations))
+        .run()
+        .map_err(|e| DesignError::NoConvergence {
+            solver: "PSO",
+            detail: e.to_string(),
+        })?;
+    let evaluations = result.problem.problem.as_ref().map_or(0, |p| {
+        p.evaluations.load(std::sync::atomic::Ordering::Relaxed)
+    });
+    let best = result
+        .state()
+        .get_best_param()
+        .ok_or_else(|| DesignError::NoConvergence {
+            solver: "PSO",
+            detail: "no particle evaluated".into(),
+        })?;
+    Ok(Minimum {
+        position: best.position.clone(),
+        cost: best.cost,
+        evaluations,
+    })
+}

@@ -12,6 +12,7 @@ mod run;
 mod study;
 pub mod table5;
 mod terrain;
+mod tune;
 mod validate;
 
 use crate::error::{EXIT_BAD_INPUT, InputError};
@@ -45,6 +46,8 @@ pub enum Command {
     Terrain(terrain::TerrainArgs),
     /// Validate the linear, planar and coupled models against the Rapier contact twin.
     Validate(validate::ValidateArgs),
+    /// Tune a controller: `twin tune lqr` (the same swarm, budget and cost for every one).
+    Tune(tune::TuneArgs),
     /// Steps per second of every plant, and PSO tuning time.
     Bench(bench::BenchArgs),
     /// Render a scenario headless to PNG frames and a GIF (wgpu; CPU rendering works).
@@ -102,6 +105,7 @@ pub fn run(
         Command::Terrain(a) => terrain::run(a, out).map(|()| 0),
         Command::Validate(a) => validate::run_validate(a, out).map(|()| 0),
         Command::Bench(a) => bench::run_bench(a, out).map(|()| 0),
+        Command::Tune(a) => tune::run_tune(a, out).map(|()| 0),
         #[cfg(feature = "viz")]
         Command::Render(a) => render::run_render(a, out).map(|()| 0),
         Command::Model(a) => model::run(a, out).map(|()| 0),

@@ -45,6 +45,11 @@ pub struct Table5Args {
     /// their mean and the spread of the error.
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
+    /// Folder of tuned gains (`twin tune`, e.g. `assets/gains`): a controller with a
+    /// `NAME.toml` there runs with those gains; the others (and every controller without this
+    /// flag) with their untuned, paper-style defaults.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
 }
 
 /// One cell of the table.
@@ -124,6 +129,7 @@ pub fn paper_table() -> Result<PaperTable, InputError> {
 
 fn scenario_text(
     controller: &str,
+    gains: Option<&str>,
     adrc_params: Option<[f64; 5]>,
     target_rps: f64,
     uneven: bool,
@@ -135,12 +141,14 @@ fn scenario_text(
     } else {
         "[terrain]\nkind = \"flat\"\nfriction = 1.0\nrolling_resistance = 0.005\n".to_string()
     };
-    let adrc = adrc_params.map_or(String::new(), |p| {
-        format!(
+    let adrc = match (gains, adrc_params) {
+        (Some(g), _) => g.to_string(),
+        (None, Some(p)) => format!(
             "params = [{}, {}, {}, {}, {}]\n",
             p[0], p[1], p[2], p[3], p[4]
-        )
-    });
+        ),
+        (None, None) => String::new(),
+    };
     format!(
         "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = {seed}\n{terrain}[controller]\nkind = \"{controller}\"\n{adrc}[reference]\npitch_motor_rps = [[0.0, {target_rps}]]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n"
     )
@@ -195,10 +203,15 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                 let name = kind.name();
                 let seeds = if ground == Ground::Uneven { a.seeds } else { 1 };
                 let (mut errors, mut means, mut vars, mut lost) = (vec![], vec![], vec![], None);
+                let gains = match &a.gains {
+                    Some(dir) => super::tune::gains_lines(dir, *kind)?,
+                    None => None,
+                };
                 for seed in a.seed..a.seed + seeds {
                     let params = (*kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
                     let text = scenario_text(
                         name,
+                        gains.as_deref(),
                         params,
                         target,
                         ground == Ground::Uneven,
