@@ -70,7 +70,6 @@ pub struct PsoResult {
 
 /// Cost of a parameter vector: `log10` of the five tuned ADRC parameters.
 struct AdrcCost {
-    evaluations: std::sync::atomic::AtomicU64,
     plant: LinearPlant,
     base: AdrcParams,
     settings: PsoSettings,
@@ -81,8 +80,6 @@ const PENALTY: f64 = 1e9;
 
 impl AdrcCost {
     fn evaluate(&self, log_params: &[f64]) -> f64 {
-        self.evaluations
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let mut p = [0.0; 5];
         for (dst, lp) in p.iter_mut().zip(log_params) {
             *dst = 10f64.powf(*lp);
@@ -136,15 +133,6 @@ impl AdrcCost {
     }
 }
 
-impl CostFunction for AdrcCost {
-    type Param = Vec<f64>;
-    type Output = f64;
-
-    fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
-        Ok(self.evaluate(p))
-    }
-}
-
 /// Tunes `[r, b0, β01, β02, β03]` of an ADRC (other fields from `base`) on `plant`.
 pub fn tune_adrc(
     plant: &LinearPlant,
@@ -157,37 +145,19 @@ pub fn tune_adrc(
             "PSO bounds must satisfy 0 < low < high, got ({lo}, {hi})"
         )));
     }
-    if settings.population == 0 || settings.iterations == 0 {
-        return Err(DesignError::Dimension(
-            "PSO needs a population and iterations".into(),
-        ));
-    }
     let problem = AdrcCost {
-        evaluations: std::sync::atomic::AtomicU64::new(0),
         plant: *plant,
         base: *base,
         settings: *settings,
     };
-    let bounds = (vec![lo.log10(); 5], vec![hi.log10(); 5]);
-    let solver = ParticleSwarm::new(bounds, settings.population)
-        .with_rng_generator(ChaCha8Rng::seed_from_u64(settings.seed));
-    let result = Executor::new(problem, solver)
-        .configure(|state| state.max_iters(settings.iterations))
-        .run()
-        .map_err(|e| DesignError::NoConvergence {
-            solver: "PSO",
-            detail: e.to_string(),
-        })?;
-    let evaluations = result.problem.problem.as_ref().map_or(0, |p| {
-        p.evaluations.load(std::sync::atomic::Ordering::Relaxed)
-    });
-    let state = result.state();
-    let best = state
-        .get_best_param()
-        .ok_or_else(|| DesignError::NoConvergence {
-            solver: "PSO",
-            detail: "no particle evaluated".into(),
-        })?;
+    let best = minimize(
+        &|p: &[f64]| problem.evaluate(p),
+        vec![lo.log10(); 5],
+        vec![hi.log10(); 5],
+        settings.population,
+        settings.iterations,
+        settings.seed,
+    )?;
     let mut p = [0.0; 5];
     for (dst, lp) in p.iter_mut().zip(&best.position) {
         *dst = 10f64.powf(*lp);
@@ -195,7 +165,7 @@ pub fn tune_adrc(
     Ok(PsoResult {
         params: base.with_tuned(p),
         cost: best.cost,
-        evaluations,
+        evaluations: best.evaluations,
     })
 }
 
