@@ -122,6 +122,32 @@ fn crossing_study_lqr_and_mrac_cross_a_short_stretch() {
         assert!(r["distance_m"].as_f64().expect("d") > 2.0, "{r}");
     }
     assert!(dir.path().join("crossing.md").exists());
+    // The same with the bundled tuned gains.
+    let res = sphere_twin_tests::twin(&[
+        "study",
+        "crossing",
+        "--out",
+        dir.path().to_str().expect("utf8"),
+        "--scenario",
+        sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml")
+            .to_str()
+            .expect("utf8"),
+        "--controllers",
+        "lqr,mrac",
+        "--start-y-m=-1,0,1",
+        "--distance-m",
+        "2.5",
+        "--gains",
+        sphere_twin_tests::repo_path("assets/gains")
+            .to_str()
+            .expect("utf8"),
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    assert!(
+        res.stdout.contains("18 of 18 runs crossed"),
+        "{}",
+        res.stdout
+    );
 }
 
 #[test]

@@ -40,6 +40,10 @@ pub struct CrossingArgs {
     /// Distance each run covers at its set-point, m.
     #[arg(long, default_value_t = 8.5)]
     pub distance_m: f64,
+    /// Folder of tuned gains (`twin tune`, e.g. `assets/gains`); without it every controller
+    /// runs with its untuned defaults.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
 }
 
 /// One run.
@@ -73,18 +77,23 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
     let robot = prepare(&a.scenario, &[])?.robot;
     let mut runs = Vec::new();
     for kind in &kinds {
+        let gains = match &a.gains {
+            Some(dir) => super::tune::gains_lines(dir, *kind)?,
+            None => None,
+        };
         for rps in [50.0, 100.0, 150.0] {
             let speed_m_per_sec =
                 rps * std::f64::consts::TAU / robot.motor.gear_ratio * robot.shell.radius_m;
             let duration = (a.distance_m / speed_m_per_sec + 1.0).min(60.0);
             for y in &a.start_y_m {
-                let set = vec![
+                let mut set = vec![
                     format!("controller.kind=\"{}\"", kind.name()),
                     format!("reference.pitch_motor_rps=[[0.0, {rps}]]"),
                     format!("initial.position_xy_m=[-4.5, {y}]"),
                     format!("duration_secs={duration}"),
                     "expect=[]".to_string(),
                 ];
+                set.extend(super::tune::gains_overrides(gains.as_deref()));
                 let prep = prepare(&a.scenario, &set)?;
                 let o = execute(&a.scenario, &prep, false, &mut Discard)?;
                 if let Some(d) = o.diverged {

@@ -162,6 +162,11 @@ pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
     out
 }
 
+/// `--set` overrides of gains lines (none for `None`).
+pub fn gains_overrides(lines: Option<&str>) -> Vec<String> {
+    lines.map_or_else(Vec::new, overrides)
+}
+
 /// `--set` overrides of the `[controller]` lines.
 fn overrides(lines: &str) -> Vec<String> {
     lines
