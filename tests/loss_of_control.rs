@@ -92,24 +92,30 @@ fn idle_steering_motor_keeps_the_uneven_run_upright_and_a_free_one_does_not() {
     }
 }
 
-#[test]
-fn crossing_study_lqr_and_mrac_cross_a_short_stretch() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let res = sphere_twin_tests::twin(&[
+/// `twin study crossing` of LQR and MRAC over 2.5 m from y = -1, 0, 1 into `out`, plus `extra`.
+fn short_crossing(out: &std::path::Path, extra: &[&str]) -> sphere_twin_tests::CliOutput {
+    let scenario = sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml");
+    let mut args = vec![
         "study",
         "crossing",
         "--out",
-        dir.path().to_str().expect("utf8"),
+        out.to_str().expect("utf8"),
         "--scenario",
-        sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml")
-            .to_str()
-            .expect("utf8"),
+        scenario.to_str().expect("utf8"),
         "--controllers",
         "lqr,mrac",
         "--start-y-m=-1,0,1",
         "--distance-m",
         "2.5",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    sphere_twin_tests::twin(&args)
+}
+
+#[test]
+fn crossing_study_lqr_and_mrac_cross_a_short_stretch() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let res = short_crossing(dir.path(), &[]);
     assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
     let runs: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("crossing.json")).expect("json"),
@@ -123,25 +129,8 @@ fn crossing_study_lqr_and_mrac_cross_a_short_stretch() {
     }
     assert!(dir.path().join("crossing.md").exists());
     // The same with the bundled tuned gains.
-    let res = sphere_twin_tests::twin(&[
-        "study",
-        "crossing",
-        "--out",
-        dir.path().to_str().expect("utf8"),
-        "--scenario",
-        sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml")
-            .to_str()
-            .expect("utf8"),
-        "--controllers",
-        "lqr,mrac",
-        "--start-y-m=-1,0,1",
-        "--distance-m",
-        "2.5",
-        "--gains",
-        sphere_twin_tests::repo_path("assets/gains")
-            .to_str()
-            .expect("utf8"),
-    ]);
+    let gains = sphere_twin_tests::repo_path("assets/gains");
+    let res = short_crossing(dir.path(), &["--gains", gains.to_str().expect("utf8")]);
     assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
     assert!(
         res.stdout.contains("18 of 18 runs crossed"),

@@ -247,9 +247,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                         .iter()
                         .map(|r| r.state.motor_speed_rps[0])
                         .collect();
-                    let mean = half.iter().sum::<f64>() / half.len() as f64;
-                    let var =
-                        half.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / half.len() as f64;
+                    let (mean, var) = crate::run::metrics::mean_and_variance(&half);
                     errors.push((mean - target).abs() / target * 100.0);
                     means.push(mean);
                     vars.push(var);

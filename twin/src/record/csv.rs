@@ -5,7 +5,7 @@
 //! `_rad_per_sec`, `_nm`, `_rps`, `_j`); numbers are written in shortest round-trip form
 //! ([`format_number`]).
 
-use super::{Record, Recorder, Trace};
+use super::{Record, Recorder};
 use anyhow::{Context, Result};
 
 /// One fixed column: its name and how it is read off a record.
@@ -134,14 +134,6 @@ pub fn row(r: &Record) -> Vec<f64> {
         .collect()
 }
 
-/// A whole trace as header and rows.
-pub fn table(trace: &Trace) -> (Vec<String>, Vec<Vec<f64>>) {
-    (
-        header(&trace.signal_names),
-        trace.records.iter().map(row).collect(),
-    )
-}
-
 /// Serialises rows to CSV in memory (header first), for [`super::output::write_atomic`].
 pub fn to_bytes(header: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>> {
     let mut w = ::csv::Writer::from_writer(Vec::new());
@@ -171,7 +163,6 @@ pub fn format_number(v: f64) -> String {
 /// half-written file.
 pub struct CsvRecorder {
     writer: ::csv::Writer<Vec<u8>>,
-    rows: usize,
     error: Option<::csv::Error>,
 }
 
@@ -179,18 +170,12 @@ impl Default for CsvRecorder {
     fn default() -> Self {
         Self {
             writer: ::csv::Writer::from_writer(Vec::new()),
-            rows: 0,
             error: None,
         }
     }
 }
 
 impl CsvRecorder {
-    /// Rows recorded so far.
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
     /// The CSV text (header and every row).
     pub fn into_bytes(mut self) -> Result<Vec<u8>> {
         if let Some(e) = self.error.take() {
@@ -217,6 +202,5 @@ impl Recorder for CsvRecorder {
             .writer
             .write_record(row(record).into_iter().map(format_number));
         self.keep(r);
-        self.rows += 1;
     }
 }

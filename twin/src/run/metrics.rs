@@ -84,3 +84,12 @@ pub fn step_metrics(t: &[f64], y: &[f64], u: &[f64], target: f64) -> StepMetrics
         peak_torque_nm,
     }
 }
+
+/// Mean and (population) variance of `values`, as Table V reports a motor speed: `(NaN, NaN)`
+/// for none.
+pub fn mean_and_variance(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var)
+}

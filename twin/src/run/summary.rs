@@ -7,7 +7,7 @@ use super::build::{
 };
 use super::expect::{ExpectationResult, Metric};
 use super::loss_of_control::LossOfControl;
-use super::metrics::{StepMetrics, step_metrics};
+use super::metrics::{StepMetrics, mean_and_variance, step_metrics};
 use super::scenario::{ControllerSpec, schedule_at};
 use super::sim_loop::{Driver, LoopSettings, run};
 use crate::error::InputError;
@@ -240,13 +240,8 @@ pub fn summarise(
     let half = &recs[recs.len() / 2..];
     let target_rps = target * prep.robot.motor.gear_ratio / std::f64::consts::TAU;
     if !half.is_empty() && lost.is_none() && target_rps != 0.0 {
-        let n = half.len() as f64;
-        let mean = half.iter().map(|r| r.state.motor_speed_rps[0]).sum::<f64>() / n;
-        let var = half
-            .iter()
-            .map(|r| (r.state.motor_speed_rps[0] - mean).powi(2))
-            .sum::<f64>()
-            / n;
+        let speeds: Vec<f64> = half.iter().map(|r| r.state.motor_speed_rps[0]).collect();
+        let (mean, var) = mean_and_variance(&speeds);
         m.insert(
             Metric::MotorSpeedErrorPct,
             (mean - target_rps).abs() / target_rps.abs() * 100.0,

@@ -325,8 +325,7 @@ impl RapierPlant {
     /// The shell's angular rate about the gimbal's own axes `[pitch, roll]`, rad/s: about the
     /// axle (the shell's y) and about the yoke's roll axis, as a gyro on the robot sees it
     /// (on level, straight runs these are the world's y and x components).
-    fn shell_axis_rates(&self) -> [f64; 2] {
-        let (pose, u) = self.gimbal_state();
+    fn shell_axis_rates(pose: &GimbalPose, u: &GimbalVelocity) -> [f64; 2] {
         let w = u.angular_rad_per_sec;
         [w.dot(pose.pitch_axis), w.dot(pose.roll_axis)]
     }
@@ -335,7 +334,11 @@ impl RapierPlant {
     /// to the pendulum).
     fn motor_speed_rps(&self) -> [f64; 2] {
         let (_, u) = self.gimbal_state();
-        joint_rates(&u).map(|x| self.params.motor.gear_ratio * x / TAU)
+        self.motor_speed_of(&u)
+    }
+
+    fn motor_speed_of(&self, u: &GimbalVelocity) -> [f64; 2] {
+        joint_rates(u).map(|x| self.params.motor.gear_ratio * x / TAU)
     }
 
     /// Normal contact force of the last step, N.
@@ -457,11 +460,10 @@ impl RapierPlant {
     /// of `t - dt/2`. The configuration is moved back to `t - dt/2` with those velocities
     /// ([`momentum::advance`]) and the kinetic and potential energy taken there.
     /// Read at `t` instead, the energy of a free swing oscillates by ±1 % at dt = 1 ms.
-    fn kinetic_potential_energy(&self) -> f64 {
+    fn kinetic_potential_energy(&self, pose: &GimbalPose, u: &GimbalVelocity) -> f64 {
         let g = self.params.environment.gravity_m_s2;
         let half_dt = 0.5 * self.world.integration_parameters.dt;
-        let (pose, u) = self.gimbal_state();
-        let mid = advance(&pose, &u, -half_dt);
+        let mid = advance(pose, u, -half_dt);
         let m = self.gimbal_inertia();
         let centre_z =
             self.world.bodies[self.shell].center_of_mass().z - u.linear_m_per_sec.z * half_dt;
@@ -470,7 +472,7 @@ impl RapierPlant {
         let p = &self.params;
         let rest = p.shell.mass_kg * g * self.start_height_m
             + p.pendulum.mass_kg * g * (self.start_height_m - p.pendulum.length_m);
-        kinetic_energy(&m, &mid, &u) + potential - rest
+        kinetic_energy(&m, &mid, u) + potential - rest
     }
 }
 
@@ -662,7 +664,8 @@ impl Plant for RapierPlant {
         }
         self.sync_body_velocities();
         self.t_secs += dt_secs;
-        let rates = self.shell_axis_rates();
+        let (pose_after, u_after) = self.gimbal_state();
+        let rates = Self::shell_axis_rates(&pose_after, &u_after);
         self.shell_angle_rad[0] += rates[0] * dt_secs;
         self.shell_angle_rad[1] += rates[1] * dt_secs;
         let pair = self
@@ -696,7 +699,9 @@ impl Plant for RapierPlant {
         let v = b.linvel();
         let w = b.angvel();
         let (pend, pend_rate) = self.pendulum_angles();
-        let shell_rate = self.shell_axis_rates();
+        // The gimbal's pose and velocity once, for the rates, motor speeds and energy.
+        let (pose, u) = self.gimbal_state();
+        let shell_rate = Self::shell_axis_rates(&pose, &u);
         TrueState {
             t_secs: self.t_secs,
             position_m: [c.x, c.y, c.z],
@@ -707,7 +712,7 @@ impl Plant for RapierPlant {
             pendulum_rad: pend,
             pendulum_rate_rad_per_sec: pend_rate,
             applied_torque_nm: self.torques_nm,
-            motor_speed_rps: self.motor_speed_rps(),
+            motor_speed_rps: self.motor_speed_of(&u),
             world_from_shell_xyzw: quat_of(self.world.bodies[self.shell].rotation()),
             world_from_pendulum_xyzw: quat_of(self.world.bodies[self.pendulum].rotation()),
             contact_normal: [
@@ -720,7 +725,7 @@ impl Plant for RapierPlant {
                 let [vx, vy, vz] = self.contact_point_velocity();
                 (vx * vx + vy * vy + vz * vz).sqrt()
             },
-            energy_j: self.kinetic_potential_energy(),
+            energy_j: self.kinetic_potential_energy(&pose, &u),
         }
     }
 }
