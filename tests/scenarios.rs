@@ -170,6 +170,10 @@ fn bad_scenarios_are_exit_code_2() {
         &SMALL.replace("seed = 3", "seed = 3\nexpect = [\"speed_of_light < 3\"]"),
         "expect",
     );
+    expect_bad(
+        &format!("{SMALL}\n[idle_motor]\nmode = \"hold\"\noffset_rad = [[0.0, 2.0]]\n"),
+        "idle_motor.offset_rad",
+    );
 }
 
 #[test]
