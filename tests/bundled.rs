@@ -32,6 +32,21 @@ fn every_bundled_scenario_carries_expectations_and_passes_them() {
             res.stdout,
             res.stderr
         );
+        // The steering joint stays inside its end stops (the twin enforces them as a joint
+        // limit; riding a stop would be a steering command the robot cannot follow).
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.path().join("summary.json")).expect("summary"),
+        )
+        .expect("json");
+        let joint = summary["metrics"]["max_steering_joint_rad"]
+            .as_f64()
+            .expect("steering joint metric");
+        assert!(
+            joint < prep.robot.pendulum.steering_range_rad,
+            "{}: steering joint reached {joint} rad of ±{}",
+            f.display(),
+            prep.robot.pendulum.steering_range_rad
+        );
     }
 }
 

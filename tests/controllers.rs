@@ -41,7 +41,7 @@ fn closed_loop(
         &mut plant,
         &mut SensorModel::new(sensors),
         Driver::Feedback(&mut c),
-        &ConstantRate(rate),
+        &mut ConstantRate(rate),
         &LoopSettings::new(6.0, 1e-3),
     )
     .unwrap_or_else(|(e, _)| panic!("{name}: {e}"))

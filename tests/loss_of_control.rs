@@ -10,9 +10,10 @@ fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
     p
 }
 
-/// A 0.8 N m roll torque with no feedback: past what the pendulum's weight (0.5 N m) can
-/// hold, so it swings over.
-const FLIP: &str = "name = \"flip\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[controller]\nkind = \"open_loop\"\nroll_torque_nm = [[0.0, 0.8]]\n";
+/// A 0.8 N m pitch torque with no feedback: past what the pendulum's weight (0.5 N m) can
+/// hold, so it swings over the axle. (About the roll axis the steering joint's end stops,
+/// ±0.5 rad, would catch it.)
+const FLIP: &str = "name = \"flip\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[controller]\nkind = \"open_loop\"\npitch_torque_nm = [[0.0, 0.8]]\n";
 
 fn summary(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
@@ -75,20 +76,29 @@ fn motor_overspeed_and_leaving_the_terrain_are_detected() {
 }
 
 #[test]
-fn idle_steering_motor_keeps_the_uneven_run_upright_and_a_free_one_does_not() {
+fn idle_steering_motor_keeps_the_uneven_run_on_course_and_a_free_one_does_not() {
     // The bundled uneven-ground example drives only the pitch axis. Its steering motor
-    // regulates the roll axis by default; as a free hinge the bumps pump the pendulum's roll
-    // until it swings over.
+    // regulates the roll axis by default. As a free hinge (before the steering joint had
+    // end stops, the bumps pumped the pendulum's roll until it swung over) the pendulum
+    // rocks into the joint's stops and the robot veers off by a quarter turn.
     let file = sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml");
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out");
-    let res = run_scenario(&file, &out, &["--set", "idle_motor.mode=\"free\""]);
-    assert_eq!(res.code, 5, "free steering motor: {}", res.stdout);
-    assert_eq!(summary(&out)["loss_of_control"]["cause"], "pendulum_over");
+    let heading = |out: &std::path::Path| {
+        summary(out)["metrics"]["final_heading_rad"]
+            .as_f64()
+            .expect("heading")
+            .abs()
+    };
+    run_scenario(&file, &out, &["--set", "idle_motor.mode=\"free\""]);
+    let free = heading(&out);
+    assert!(free > 1.2, "free steering motor veers by {free} rad only");
     for mode in ["regulate", "hold"] {
         let set = format!("idle_motor.mode=\"{mode}\"");
         let res = run_scenario(&file, &out, &["--set", &set]);
         assert_eq!(res.code, 0, "{mode}: {}", res.stdout);
+        let h = heading(&out);
+        assert!(h < 0.9, "{mode}: veers by {h} rad");
     }
 }
 

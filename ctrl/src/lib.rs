@@ -25,7 +25,9 @@ pub mod lqr;
 pub mod lyapunov;
 pub mod mrac;
 pub mod nominal;
+pub mod path;
 pub mod pso;
+pub mod steer;
 pub mod types;
 
 pub use error::DesignError;

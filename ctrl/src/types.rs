@@ -18,6 +18,15 @@ pub struct Measurement {
     pub shell_angle_rad: [f64; 2],
     /// Motor speeds (gear ratio times encoder rate), revolutions per second.
     pub motor_speed_rps: [f64; 2],
+    /// An attitude estimate of the pendulum (an IMU on the pendulum, its gravity-referenced
+    /// filter taken as ideal): its angles from the vertical `[α, β]`, rad.
+    pub pendulum_attitude_rad: [f64; 2],
+    /// The pendulum's angular rates `[α̇, β̇]` from that IMU, rad/s.
+    pub pendulum_attitude_rate_rad_per_sec: [f64; 2],
+    /// Localisation: the shell centre in the ground plane, m (world frame).
+    pub position_xy_m: [f64; 2],
+    /// Localisation: the heading, square to the drive axle, rad (world frame).
+    pub heading_rad: f64,
 }
 
 impl Measurement {
@@ -36,22 +45,27 @@ impl Measurement {
     }
 }
 
-/// The set-point: shell rolling rate per axis and the angle it integrates to.
+/// The set-point: shell rolling rate per axis and the angle it integrates to, and the
+/// pendulum's lean (the steering set-point of the roll axis).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Reference {
     /// Reference shell angle (the integral of the rate set-point), rad.
     pub shell_angle_rad: [f64; 2],
     /// Reference shell rate, rad/s.
     pub shell_rate_rad_per_sec: [f64; 2],
+    /// Reference pendulum angle from the vertical per axis, rad: 0 (hanging) but on a
+    /// steering roll axis, where it is the lean that turns the robot.
+    pub lean_rad: [f64; 2],
 }
 
 impl Reference {
-    /// The reference 4-state of one subsystem: `[angle, rate, 0, 0]` (pendulum hanging).
+    /// The reference 4-state of one subsystem: `[angle, rate, lean, 0]` (the lean is 0, the
+    /// pendulum hanging, unless the axis steers).
     pub fn subsystem_state(&self, axis: usize) -> Vector4<f64> {
         Vector4::new(
             self.shell_angle_rad[axis],
             self.shell_rate_rad_per_sec[axis],
-            0.0,
+            self.lean_rad[axis],
             0.0,
         )
     }
@@ -126,6 +140,19 @@ pub struct LinearPlant {
 pub trait SubsystemController: Send {
     /// The unsaturated torque for this subsystem's motor, N m.
     fn update(&mut self, t_secs: f64, dt_secs: f64, x: &Vector4<f64>, x_ref: &Vector4<f64>) -> f64;
+    /// The same from the whole measurement of `axis` (default: [`Self::update`] on the
+    /// 4-state the encoders and the gyro give, [`Measurement::subsystem_state`]); a
+    /// controller that needs another sensor reads it here.
+    fn update_measured(
+        &mut self,
+        t_secs: f64,
+        dt_secs: f64,
+        m: &Measurement,
+        axis: usize,
+        x_ref: &Vector4<f64>,
+    ) -> f64 {
+        self.update(t_secs, dt_secs, &m.subsystem_state(axis), x_ref)
+    }
     /// Tells the controller which torque was really applied (after saturation), for
     /// controllers with internal models (observers, reference models). Default: ignore.
     fn applied(&mut self, _torque_nm: f64, _dt_secs: f64) {}
@@ -198,9 +225,8 @@ impl Controller for DualController {
         self.saturated = false;
         for (axis, part) in self.axes.iter_mut().enumerate() {
             if let Some(c) = part {
-                let x = m.subsystem_state(axis);
                 let x_ref = r.subsystem_state(axis);
-                let raw = c.update(t_secs, dt_secs, &x, &x_ref);
+                let raw = c.update_measured(t_secs, dt_secs, m, axis, &x_ref);
                 let (t, sat) = self.limits.saturate(raw, m.motor_speed_rps[axis]);
                 c.applied(t, dt_secs);
                 self.saturated |= sat;

@@ -27,6 +27,14 @@ pub struct Pendulum {
     pub length_m: f64,
     /// I2 about its own centre of mass (isotropic), kg m^2 (Table I: 0.0017).
     pub inertia_kg_m2: f64,
+    /// Mechanical range of the steering (roll) joint, ± rad: the gimbal's end stops
+    /// (assumption: 0.5, the paper gives none). The Rapier twin enforces it as a joint limit.
+    #[serde(default = "default_steering_range_rad")]
+    pub steering_range_rad: f64,
+}
+
+fn default_steering_range_rad() -> f64 {
+    0.5
 }
 
 /// The environment.
@@ -145,6 +153,22 @@ impl RobotParams {
         check_positive(file, "pendulum.mass_kg", self.pendulum.mass_kg)?;
         check_positive(file, "pendulum.length_m", self.pendulum.length_m)?;
         check_positive(file, "pendulum.inertia_kg_m2", self.pendulum.inertia_kg_m2)?;
+        check_positive(
+            file,
+            "pendulum.steering_range_rad",
+            self.pendulum.steering_range_rad,
+        )?;
+        if self.pendulum.steering_range_rad > std::f64::consts::FRAC_PI_2 {
+            return Err(InputError::field(
+                file,
+                "pendulum.steering_range_rad",
+                format!(
+                    "is {} rad, past the pendulum's horizontal",
+                    self.pendulum.steering_range_rad
+                ),
+                "give the gimbal's end stop, at most pi/2 (e.g. 0.5)",
+            ));
+        }
         check_positive(
             file,
             "environment.gravity_m_s2",

@@ -93,12 +93,25 @@ impl SensorModel {
                 return last;
             }
         }
+        // Localisation (a motion-capture or odometry fix) and the pendulum's attitude (an
+        // IMU on it) are taken as ideal: what steering and path following need, not what
+        // the paper's experiments measured.
         let mut m = Measurement {
             t_secs: s.t_secs,
+            pendulum_attitude_rad: s.pendulum_rad,
+            pendulum_attitude_rate_rad_per_sec: s.pendulum_rate_rad_per_sec,
+            position_xy_m: [s.position_m[0], s.position_m[1]],
+            heading_rad: s.axle_heading_rad,
             ..Measurement::default()
         };
         for axis in 0..2 {
-            let encoder_true = s.shell_angle_rad[axis] - s.pendulum_rad[axis];
+            // The roll encoder reads the steering joint itself (on the Rapier twin the
+            // integrated roll angle minus the lean is that only to first order).
+            let encoder_true = if axis == 1 {
+                s.steering_joint_rad
+            } else {
+                s.shell_angle_rad[axis] - s.pendulum_rad[axis]
+            };
             let encoder_rate_true =
                 s.shell_rate_rad_per_sec[axis] - s.pendulum_rate_rad_per_sec[axis];
             let (enc, enc_rate) = match (self.config.encoder_quantum_rad, self.last) {

@@ -140,7 +140,7 @@ pub fn run_bench(a: &BenchArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 plant.as_mut(),
                 &mut sensors,
                 Driver::Feedback(&mut c),
-                &ConstantRate([3.0, 0.0]),
+                &mut ConstantRate([3.0, 0.0]),
                 &LoopSettings::new(a.seconds, dt).record_every(usize::MAX),
                 &mut Discard,
             )

@@ -26,8 +26,9 @@ use std::path::PathBuf;
 /// Arguments of `twin study robustness`.
 #[derive(Debug, Args)]
 pub struct RobustnessArgs {
-    /// The scenario every run starts from.
-    #[arg(long, default_value = "assets/scenarios/default.toml")]
+    /// The scenario every run starts from (by default Table V's smooth-ground condition at
+    /// 100 rps, the conditions `twin tune` tunes in).
+    #[arg(long, default_value = "assets/scenarios/table5_smooth.toml")]
     pub scenario: PathBuf,
     /// Output folder for robustness.md, robustness.json and robustness.png.
     #[arg(long, default_value = "out/study_robustness")]
@@ -38,6 +39,10 @@ pub struct RobustnessArgs {
     /// Length of each run, s.
     #[arg(long, default_value_t = 5.0)]
     pub duration_secs: f64,
+    /// Folder of tuned gains (`twin tune`, e.g. `assets/gains`); without it every controller
+    /// runs with its untuned defaults.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
 }
 
 /// One perturbation.
@@ -153,38 +158,58 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     .map_err(|e| anyhow::anyhow!("{e}"))?
     .params
     .tuned();
-    let mut runs = Vec::new();
+    let mut gains = Vec::new();
+    for kind in &kinds {
+        gains.push(match &a.gains {
+            Some(dir) => super::tune::gains_lines(dir, *kind)?,
+            None => None,
+        });
+    }
+    let mut jobs = Vec::new();
     for case in CASES {
-        for kind in &kinds {
-            let mut set = vec![
-                format!("controller.kind=\"{}\"", kind.name()),
-                format!("duration_secs={}", a.duration_secs),
-                "expect=[]".to_string(),
-                "loss_of_control.allowed=true".to_string(),
-            ];
-            if *kind == ControllerKind::PsoAdrc {
-                set.push(format!(
-                    "controller.params=[{}, {}, {}, {}, {}]",
-                    adrc[0], adrc[1], adrc[2], adrc[3], adrc[4]
-                ));
-            }
-            set.extend(case.set());
-            let prep = prepare(&a.scenario, &set)?;
-            let o = execute(&a.scenario, &prep, false, &mut Discard)?;
-            if let Some(d) = o.diverged {
-                return Err(CliError::Diverged(d));
-            }
-            let m = &o.summary.metrics;
-            runs.push(RobustnessRun {
-                case,
-                controller: kind.name().to_string(),
-                error_pct: m.get(&Metric::SteadyStateErrorPct).copied(),
-                variance_rps2: m.get(&Metric::MotorSpeedVarianceRps2).copied(),
-                rise_time_secs: m.get(&Metric::RiseTimeSecs).copied(),
-                loss_of_control: o.loss_of_control,
-            });
+        for ki in 0..kinds.len() {
+            jobs.push((case, ki));
         }
     }
+    // Each run is deterministic; rayon spreads them over the cores, in the table's order.
+    let run_one = |&(case, ki): &(Case, usize)| {
+        let kind = kinds[ki];
+        let mut set = vec![
+            format!("controller.kind=\"{}\"", kind.name()),
+            format!("duration_secs={}", a.duration_secs),
+            "expect=[]".to_string(),
+            "loss_of_control.allowed=true".to_string(),
+        ];
+        match &gains[ki] {
+            Some(lines) => set.extend(super::tune::gains_overrides(Some(lines))),
+            None if kind == ControllerKind::PsoAdrc => set.push(format!(
+                "controller.params=[{}, {}, {}, {}, {}]",
+                adrc[0], adrc[1], adrc[2], adrc[3], adrc[4]
+            )),
+            None => {}
+        }
+        set.extend(case.set());
+        let prep = prepare(&a.scenario, &set)?;
+        let o = execute(&a.scenario, &prep, false, &mut Discard)?;
+        if let Some(d) = o.diverged {
+            return Err(CliError::Diverged(d));
+        }
+        let m = &o.summary.metrics;
+        Ok(RobustnessRun {
+            case,
+            controller: kind.name().to_string(),
+            error_pct: m.get(&Metric::SteadyStateErrorPct).copied(),
+            variance_rps2: m.get(&Metric::MotorSpeedVarianceRps2).copied(),
+            rise_time_secs: m.get(&Metric::RiseTimeSecs).copied(),
+            loss_of_control: o.loss_of_control,
+        })
+    };
+    let runs: Vec<RobustnessRun> = {
+        use rayon::prelude::*;
+        jobs.par_iter()
+            .map(run_one)
+            .collect::<Result<_, CliError>>()?
+    };
     let mut md = format!(
         "# Robustness: controllers designed on the nominal robot, run on a perturbed twin\n\n{}, {} s per run. Each cell: rate error over the last 20 % / motor-speed variance (rps²) / rise time (s); LOST: lost control.\n\n| case |",
         a.scenario.display(),

@@ -204,7 +204,7 @@ fn run_case(
             &mut plant,
             &mut SensorModel::new(sensors),
             Driver::Feedback(&mut c),
-            &ConstantRate(rate),
+            &mut ConstantRate(rate),
             &LoopSettings::new(a.duration_secs, a.dt_secs),
         ) {
             Ok(t) => (t, false),

@@ -184,10 +184,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     } else {
         None
     };
-    let mut cells = Vec::new();
-    // Motor speed against time of the first seed, per (ground, set-point), per controller.
-    let mut curves: Vec<(Ground, f64, Vec<Series>)> = Vec::new();
-    for (ground, terrain) in [
+    let grounds = [
         (
             Ground::Smooth,
             Terrain::Flat(Surface {
@@ -196,42 +193,84 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             }),
         ),
         (Ground::Uneven, uneven.clone()),
-    ] {
+    ];
+    let mut gains = Vec::new();
+    for kind in &kinds {
+        gains.push(match &a.gains {
+            Some(dir) => super::tune::gains_lines(dir, *kind)?,
+            None => None,
+        });
+    }
+    // Every run of the table, in the table's order; they run in parallel (rayon) and each
+    // is deterministic, so the table does not depend on the number of threads.
+    let mut jobs = Vec::new();
+    for (gi, (ground, _)) in grounds.iter().enumerate() {
+        for target in [50.0, 100.0, 150.0] {
+            for ki in 0..kinds.len() {
+                let seeds = if *ground == Ground::Uneven {
+                    a.seeds
+                } else {
+                    1
+                };
+                for seed in a.seed..a.seed + seeds {
+                    jobs.push((gi, target, ki, seed));
+                }
+            }
+        }
+    }
+    let run_one = |&(gi, target, ki, seed): &(usize, f64, usize, u64)| {
+        let (ground, terrain) = &grounds[gi];
+        let kind = kinds[ki];
+        let params = (kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
+        let text = scenario_text(
+            kind.name(),
+            gains[ki].as_deref(),
+            params,
+            target,
+            *ground == Ground::Uneven,
+            a.duration_secs,
+            seed,
+        );
+        let scenario: Scenario = crate::error::parse_toml(
+            cmd,
+            &text.replace("TERRAIN", &a.terrain.display().to_string()),
+        )?;
+        scenario.validate(cmd)?;
+        let prep = Prepared {
+            scenario,
+            robot: robot.clone(),
+            terrain: terrain.clone(),
+            path: None,
+        };
+        let outcome = execute(cmd, &prep, false, &mut Discard)?;
+        if let Some(d) = outcome.diverged {
+            return Err(CliError::Diverged(d));
+        }
+        Ok::<_, CliError>(outcome)
+    };
+    let outcomes: Vec<_> = {
+        use rayon::prelude::*;
+        jobs.par_iter().map(run_one).collect::<Result<_, _>>()?
+    };
+    let mut cells = Vec::new();
+    // Motor speed against time of the first seed, per (ground, set-point), per controller.
+    let mut curves: Vec<(Ground, f64, Vec<Series>)> = Vec::new();
+    let mut runs = jobs.iter().zip(&outcomes).peekable();
+    for (ground, _) in &grounds {
         for target in [50.0, 100.0, 150.0] {
             let mut series = Vec::new();
             for kind in &kinds {
                 let name = kind.name();
-                let seeds = if ground == Ground::Uneven { a.seeds } else { 1 };
-                let (mut errors, mut means, mut vars, mut lost) = (vec![], vec![], vec![], None);
-                let gains = match &a.gains {
-                    Some(dir) => super::tune::gains_lines(dir, *kind)?,
-                    None => None,
+                let seeds = if *ground == Ground::Uneven {
+                    a.seeds
+                } else {
+                    1
                 };
-                for seed in a.seed..a.seed + seeds {
-                    let params = (*kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
-                    let text = scenario_text(
-                        name,
-                        gains.as_deref(),
-                        params,
-                        target,
-                        ground == Ground::Uneven,
-                        a.duration_secs,
-                        seed,
-                    );
-                    let scenario: Scenario = crate::error::parse_toml(
-                        cmd,
-                        &text.replace("TERRAIN", &a.terrain.display().to_string()),
-                    )?;
-                    scenario.validate(cmd)?;
-                    let prep = Prepared {
-                        scenario,
-                        robot: robot.clone(),
-                        terrain: terrain.clone(),
+                let (mut errors, mut means, mut vars, mut lost) = (vec![], vec![], vec![], None);
+                for _ in 0..seeds {
+                    let Some((&(_, _, _, seed), outcome)) = runs.next() else {
+                        unreachable!("one outcome per job");
                     };
-                    let outcome = execute(cmd, &prep, false, &mut Discard)?;
-                    if let Some(d) = outcome.diverged {
-                        return Err(CliError::Diverged(d));
-                    }
                     let recs = &outcome.trace.records;
                     if seed == a.seed {
                         series.push(Series {
@@ -272,7 +311,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                     seeds,
                     loss_of_control: lost,
                     paper: paper.cell.iter().copied().find(|p| {
-                        p.ground == ground && p.target_rps == target && p.controller == *kind
+                        p.ground == *ground && p.target_rps == target && p.controller == *kind
                     }),
                 });
             }
@@ -282,7 +321,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                 points: vec![(0.0, target), (end, target)],
                 dashed: true,
             });
-            curves.push((ground, target, series));
+            curves.push((*ground, target, series));
         }
     }
     let md = markdown(&cells, &kinds, &paper, a);

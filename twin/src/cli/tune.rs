@@ -4,9 +4,10 @@
 //! controllers in: the Rapier twin with the bundled robot's drivetrain, limits and sensors,
 //! flat ground with C_rr 0.005, the set-points 50, 100 and 150 motor rps ramped at 5 rad/s²
 //! (`assets/scenarios/table5_smooth.toml`), and the same set-points on the bundled uneven
-//! field (`assets/scenarios/uneven_mrac.toml`), one sensor seed. The cost of a gain vector
+//! field (`assets/scenarios/uneven_mrac.toml`), each with 3 seeds of sensor noise. The cost of a gain vector
 //! is, summed over the six runs, the ITAE of the motor-speed error relative to the
-//! set-point, plus an effort term `w ∫ u² dt`, plus a penalty of 100 (and the share of the
+//! set-point and of the shell-rate error relative to the rate that speed gives (a motor at
+//! speed does not stop shell and pendulum rocking together), plus an effort term `w ∫ u² dt`, plus a penalty of 100 (and the share of the
 //! run left) for a loss of control.
 //!
 //! Each controller's free parameters are named ([`free_parameters`]); the tuned values are
@@ -49,9 +50,13 @@ pub struct TuneArgs {
     /// Length of each evaluation run, s (Table V's runs are 5 s).
     #[arg(long, default_value_t = 5.0)]
     pub duration_secs: f64,
-    /// Seed of the swarm (the sensors keep the scenario's seed).
+    /// Seed of the swarm.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Sensor seeds per condition (the scenario's seed, seed + 1, ...; Table V runs 3 per
+    /// uneven cell): gains tuned on one noise sequence can lose control on the next.
+    #[arg(long, default_value_t = 3)]
+    pub sensor_seeds: u64,
 }
 
 /// One free parameter: its scenario key (with an index into an array key), its range and
@@ -68,6 +73,27 @@ pub struct Free {
     pub upper: f64,
     /// Searched in log10.
     pub log: bool,
+}
+
+impl Free {
+    /// The swarm's coordinate range: the bounds, or their log10 (of the magnitude, for a
+    /// negative parameter).
+    pub fn coordinates(&self) -> (f64, f64) {
+        if !self.log {
+            return (self.lower, self.upper);
+        }
+        let (a, b) = (self.lower.abs().log10(), self.upper.abs().log10());
+        (a.min(b), a.max(b))
+    }
+
+    /// The parameter's value at swarm coordinate `x`.
+    pub fn value(&self, x: f64) -> f64 {
+        match (self.log, self.upper < 0.0) {
+            (false, _) => x,
+            (true, false) => 10f64.powf(x),
+            (true, true) => -(10f64.powf(x)),
+        }
+    }
 }
 
 const fn f(key: &'static str, index: Option<usize>, lower: f64, upper: f64, log: bool) -> Free {
@@ -106,7 +132,8 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
         ControllerKind::Hsmc => vec![
             f("c1", None, 0.1, 100.0, true),
             f("c2", None, 0.1, 100.0, true),
-            f("a", None, -50.0, -0.5, false),
+            // Negative: searched in log10 of its magnitude.
+            f("a", None, -10.0, -0.01, true),
             f("k", None, 0.1, 100.0, true),
             f("eta", None, 0.01, 10.0, true),
             f("phi", None, 0.01, 10.0, true),
@@ -121,16 +148,26 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
             f("ke", None, 0.05, 20.0, true),
             f("kec", None, 0.005, 5.0, true),
         ],
-        ControllerKind::PsoAdrc => (0..5)
-            .map(|i| f("params", Some(i), 1e-4, 1e5, true))
-            .collect(),
+        // About the hand design `AdrcParams::for_plant` (r = 20, b0 = -A23 = 21.8,
+        // observer bandwidth 30 rad/s, controller 4 rad/s), 3 to 6 decades each like the
+        // others' boxes. The paper's own box (1e-4 to 1e5 in every parameter) is 9 decades
+        // wide; with this budget the swarm finds nothing in it.
+        ControllerKind::PsoAdrc => vec![
+            f("params", Some(0), 1.0, 1000.0, true),
+            f("params", Some(1), 1.0, 500.0, true),
+            f("params", Some(2), 1.0, 1e4, true),
+            f("params", Some(3), 10.0, 1e6, true),
+            f("params", Some(4), 10.0, 1e7, true),
+            f("k1", None, 0.1, 1000.0, true),
+            f("k2", None, 0.1, 100.0, true),
+        ],
     }
 }
 
 /// The `[controller]` lines of a point of the search space (values from swarm coordinates).
 pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
     let free = free_parameters(kind);
-    let value = |p: &Free, x: f64| if p.log { 10f64.powf(x) } else { x };
+    let value = |p: &Free, x: f64| p.value(x);
     let mut keys: Vec<&str> = Vec::new();
     for p in &free {
         if !keys.contains(&p.key) {
@@ -176,39 +213,64 @@ fn overrides(lines: &str) -> Vec<String> {
         .collect()
 }
 
-/// The cost of one gain vector under the judged conditions.
+/// The cost of one gain vector under the judged conditions (its runs in parallel; each run
+/// is deterministic and the sum is taken in a fixed order, so the cost does not depend on
+/// the number of threads).
 fn cost(a: &TuneArgs, lines: &str) -> f64 {
-    let mut total = 0.0;
-    for (scenario, rps) in a
+    use rayon::prelude::*;
+    let runs: Vec<(&PathBuf, f64, u64)> = a
         .scenarios
         .iter()
-        .flat_map(|s| [50.0, 100.0, 150.0].map(|r| (s, r)))
-    {
-        let mut set = overrides(lines);
-        set.push(format!("reference.pitch_motor_rps=[[0.0, {rps}]]"));
-        set.push(format!("duration_secs={}", a.duration_secs));
-        set.push("expect=[]".into());
-        set.push("loss_of_control.allowed=true".into());
-        let Ok(prep) = prepare(scenario, &set) else {
+        .flat_map(|s| {
+            [50.0, 100.0, 150.0]
+                .into_iter()
+                .flat_map(move |r| (0..a.sensor_seeds).map(move |k| (s, r, k)))
+        })
+        .collect();
+    let costs: Vec<f64> = runs
+        .par_iter()
+        .map(|(scenario, rps, k)| run_cost(a, lines, scenario, *rps, *k))
+        .collect();
+    costs.iter().sum()
+}
+
+/// The cost of one run: `scenario` at `rps`, sensor seed offset `k`.
+fn run_cost(a: &TuneArgs, lines: &str, scenario: &Path, rps: f64, k: u64) -> f64 {
+    let mut set = overrides(lines);
+    if k > 0 {
+        let Ok(base) = prepare(scenario, &[]) else {
             return f64::INFINITY;
         };
-        let Ok(o) = execute(scenario, &prep, false, &mut Discard) else {
-            return f64::INFINITY;
-        };
-        if o.diverged.is_some() {
-            return f64::INFINITY;
-        }
-        let recs = &o.trace.records;
-        let dt = prep.scenario.dt_secs * prep.scenario.outputs.record_every as f64;
-        let (mut itae, mut effort) = (0.0, 0.0);
-        for r in recs {
-            itae += r.state.t_secs * ((r.state.motor_speed_rps[0] - rps) / rps).abs() * dt;
-            effort += r.state.applied_torque_nm[0].powi(2) * dt;
-        }
-        total += itae + EFFORT_WEIGHT * effort;
-        if let Some(l) = o.loss_of_control {
-            total += 100.0 * (1.0 + (a.duration_secs - l.t_secs) / a.duration_secs);
-        }
+        set.push(format!("seed={}", base.scenario.seed + k));
+    }
+    set.push(format!("reference.pitch_motor_rps=[[0.0, {rps}]]"));
+    set.push(format!("duration_secs={}", a.duration_secs));
+    set.push("expect=[]".into());
+    set.push("loss_of_control.allowed=true".into());
+    let Ok(prep) = prepare(scenario, &set) else {
+        return f64::INFINITY;
+    };
+    let Ok(o) = execute(scenario, &prep, false, &mut Discard) else {
+        return f64::INFINITY;
+    };
+    if o.diverged.is_some() {
+        return f64::INFINITY;
+    }
+    let recs = &o.trace.records;
+    let dt = prep.scenario.dt_secs * prep.scenario.outputs.record_every as f64;
+    let (mut itae, mut effort) = (0.0, 0.0);
+    // The motor speed (what Table V measures) and the shell's rate (what the robot does):
+    // with the motor at speed, shell and pendulum can still rock together.
+    let rate = rps * std::f64::consts::TAU / prep.robot.motor.gear_ratio;
+    for r in recs {
+        let motor = ((r.state.motor_speed_rps[0] - rps) / rps).abs();
+        let shell = ((r.state.shell_rate_rad_per_sec[0] - rate) / rate).abs();
+        itae += r.state.t_secs * (motor + shell) * dt;
+        effort += r.state.applied_torque_nm[0].powi(2) * dt;
+    }
+    let mut total = itae + EFFORT_WEIGHT * effort;
+    if let Some(l) = o.loss_of_control {
+        total += 100.0 * (1.0 + (a.duration_secs - l.t_secs) / a.duration_secs);
     }
     total
 }
@@ -220,12 +282,12 @@ pub const EFFORT_WEIGHT: f64 = 0.1;
 pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
-    if a.population == 0 || a.iterations == 0 {
+    if a.population == 0 || a.iterations == 0 || a.sensor_seeds == 0 {
         return Err(InputError::field(
             cmd,
-            "--population/--iterations",
+            "--population/--iterations/--sensor-seeds",
             "must be at least 1",
-            "give e.g. --population 12 --iterations 10",
+            "give e.g. --population 12 --iterations 10 --sensor-seeds 3",
         )
         .into());
     }
@@ -234,9 +296,8 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
         prepare(s, &[])?;
     }
     let free = free_parameters(a.controller);
-    let bound = |x: f64, log: bool| if log { x.log10() } else { x };
-    let lower: Vec<f64> = free.iter().map(|p| bound(p.lower, p.log)).collect();
-    let upper: Vec<f64> = free.iter().map(|p| bound(p.upper, p.log)).collect();
+    let lower: Vec<f64> = free.iter().map(|p| p.coordinates().0).collect();
+    let upper: Vec<f64> = free.iter().map(|p| p.coordinates().1).collect();
     let t0 = std::time::Instant::now();
     let best = ctrl::pso::minimize(
         &|x: &[f64]| cost(a, &controller_lines(a.controller, x)),
@@ -250,7 +311,7 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let lines = controller_lines(a.controller, &best.position);
     let file = a.out.join(format!("{}.toml", a.controller.name()));
     let text = format!(
-        "# `twin tune {name}`: particle swarm of {pop} x {it} on {scenario} at 50/100/150 rps, {dur} s\n# per run, swarm seed {seed}; cost (ITAE of the relative motor-speed error + {w} ∫u²dt\n# + loss-of-control penalty, summed over the set-points) {cost:.6}, {evals} evaluations.\n[controller]\n{lines}",
+        "# `twin tune {name}`: particle swarm of {pop} x {it} on {scenario} at 50/100/150 rps x {seeds} sensor seeds,\n# {dur} s per run, swarm seed {seed}; cost (ITAE of the relative motor-speed and shell-rate errors + {w} ∫u²dt\n# + loss-of-control penalty, summed over the set-points) {cost:.6}, {evals} evaluations.\n[controller]\n{lines}",
         name = a.controller.name(),
         pop = a.population,
         it = a.iterations,
@@ -262,6 +323,7 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
             .join(" and "),
         dur = a.duration_secs,
         seed = a.seed,
+        seeds = a.sensor_seeds,
         w = EFFORT_WEIGHT,
         cost = best.cost,
         evals = best.evaluations,

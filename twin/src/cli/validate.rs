@@ -96,14 +96,14 @@ fn simulate(p: &RobotParams, plant: PlantKind, case: &Case) -> Result<Trace, Cli
     let dt = 1e-3;
     let mut boxed = nominal_plant(plant, p, &Terrain::Flat(Surface::default()), dt);
     let mut sensors = ideal_sensors(p);
-    let reference = ConstantRate(case.rate);
+    let mut reference = ConstantRate(case.rate);
     let settings = LoopSettings::new(case.duration_secs, dt);
     let result = match case.torque {
         Some(f) => run_trace(
             boxed.as_mut(),
             &mut sensors,
             Driver::OpenLoop(&f),
-            &reference,
+            &mut reference,
             &settings,
         ),
         None => {
@@ -118,7 +118,7 @@ fn simulate(p: &RobotParams, plant: PlantKind, case: &Case) -> Result<Trace, Cli
                 boxed.as_mut(),
                 &mut sensors,
                 Driver::Feedback(&mut c),
-                &reference,
+                &mut reference,
                 &settings,
             )
         }

@@ -15,6 +15,7 @@
 pub mod coupled;
 pub mod linear;
 pub mod planar;
+pub mod turning;
 
 use nalgebra::SVector;
 

@@ -66,8 +66,18 @@ pub struct TrueState {
     pub shell_rate_rad_per_sec: [f64; 2],
     /// Shell angular velocity about world z, rad/s (zero in the analytic models).
     pub shell_yaw_rate_rad_per_sec: f64,
-    /// Pendulum angles from the vertical `[α, β]`, rad.
+    /// Pendulum angles from the vertical `[α, β]`, rad: α about the axle, β the sideways
+    /// lean about the robot's forward direction (the Rapier twin: in the frame of the axle's
+    /// heading, so a turned robot's lean is still β).
     pub pendulum_rad: [f64; 2],
+    /// The steering joint's angle, the shell relative to the pendulum about the roll axis
+    /// (what the roll encoder reads), rad. The Rapier twin limits it to the robot file's
+    /// `pendulum.steering_range_rad`.
+    pub steering_joint_rad: f64,
+    /// The robot's heading: the direction in the ground plane square to the drive axle
+    /// (forward for a positive pitch rate), rad, as an on-board compass reads it; defined at
+    /// rest too (the analytic plants: 0, their axle stays along world y).
+    pub axle_heading_rad: f64,
     /// Pendulum angle rates `[α̇, β̇]`, rad/s.
     pub pendulum_rate_rad_per_sec: [f64; 2],
     /// Torques applied during the last step (after the motor limits), N m.

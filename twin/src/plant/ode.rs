@@ -237,6 +237,8 @@ impl Plant for OdePlant {
             shell_rate_rad_per_sec: [x[1], x[5]],
             shell_yaw_rate_rad_per_sec: 0.0,
             pendulum_rad: [x[2], x[6]],
+            steering_joint_rad: x[4] - x[6],
+            axle_heading_rad: 0.0,
             pendulum_rate_rad_per_sec: [x[3], x[7]],
             applied_torque_nm: self.torques_nm,
             motor_speed_rps: self.motor_speed_rps(),

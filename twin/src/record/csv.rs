@@ -35,13 +35,15 @@ pub const PENDULUM_ROLL: &str = "pendulum_roll_rad";
 pub const TORQUE_PITCH: &str = "torque_pitch_nm";
 /// Column name: `torque_roll_nm`.
 pub const TORQUE_ROLL: &str = "torque_roll_nm";
+/// Column name: `steering_joint_rad` (the shell relative to the pendulum about the roll axis).
+pub const STEERING_JOINT: &str = "steering_joint_rad";
 /// Column name: `reference_pitch_rad_per_sec`.
 pub const REFERENCE_PITCH: &str = "reference_pitch_rad_per_sec";
 /// Column name: `reference_roll_rad_per_sec`.
 pub const REFERENCE_ROLL: &str = "reference_roll_rad_per_sec";
 
 /// The fixed columns of every time series, in order.
-pub const COLUMNS: [Column; 18] = [
+pub const COLUMNS: [Column; 21] = [
     Column {
         name: "t_secs",
         value: |r| r.state.t_secs,
@@ -105,6 +107,18 @@ pub const COLUMNS: [Column; 18] = [
     Column {
         name: REFERENCE_ROLL,
         value: |r| r.reference.shell_rate_rad_per_sec[1],
+    },
+    Column {
+        name: STEERING_JOINT,
+        value: |r| r.state.steering_joint_rad,
+    },
+    Column {
+        name: "reference_lean_roll_rad",
+        value: |r| r.reference.lean_rad[1],
+    },
+    Column {
+        name: "axle_heading_rad",
+        value: |r| r.state.axle_heading_rad,
     },
     Column {
         name: "energy_j",

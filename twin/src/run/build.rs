@@ -5,16 +5,21 @@
 
 use super::controllers::{ControllerGains, IdleMotor, build};
 use super::loss_of_control::Limits;
-use super::scenario::{Axis, ControllerSpec, IdleMode, Scenario, TerrainSpec, schedule_slewed};
-use super::sim_loop::RateReference;
+use super::scenario::{
+    Axis, ControllerSpec, IdleMode, PathKind, PathSpec, Scenario, TerrainSpec, schedule_at,
+    schedule_slewed,
+};
+use super::sim_loop::{SetpointSource, Setpoints};
 use crate::error::InputError;
 use crate::plant::rapier::{RapierInit, RapierPlant};
 use crate::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
 use crate::robot::RobotParams;
 use crate::sensors::{SensorConfig, SensorModel};
 use crate::terrain::{Surface, Terrain};
-use ctrl::Controller;
 use ctrl::lqr::LqrWeights;
+use ctrl::path::PurePursuit;
+use ctrl::steer::TurnModel;
+use ctrl::{Controller, Measurement};
 use std::path::Path;
 
 /// Everything resolved from a scenario file, ready to run.
@@ -25,6 +30,8 @@ pub struct Prepared {
     pub robot: RobotParams,
     /// The terrain.
     pub terrain: Terrain,
+    /// The path of the scenario's `[path]`, if any.
+    pub path: Option<ctrl::path::Path>,
 }
 
 /// Loads the scenario at `path` with overrides, and everything it names.
@@ -41,16 +48,100 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError
         }),
         TerrainSpec::Heightfield(h) => Terrain::load(&Scenario::resolve(path, &h.file))?,
     };
+    let path_geometry = match &scenario.path {
+        Some(spec) => Some(build_path(path, spec, scenario.initial.position_xy_m)?),
+        None => None,
+    };
     Ok(Prepared {
         scenario,
         robot,
         terrain,
+        path: path_geometry,
     })
 }
 
-/// Set-points from a scenario's schedules.
+/// The geometry of a `[path]` (the circle, figure-eight and line start at `start`, heading
+/// +x; waypoints as given, or read from their CSV relative to the scenario `file`).
+pub fn build_path(
+    file: &Path,
+    spec: &PathSpec,
+    start: [f64; 2],
+) -> Result<ctrl::path::Path, InputError> {
+    let radius = spec.radius_m.unwrap_or(1.0);
+    let laps = spec.laps.max(1);
+    let built = match spec.kind {
+        PathKind::Circle => {
+            let side = if spec.clockwise { -1.0 } else { 1.0 };
+            let centre = [start[0], start[1] + side * radius];
+            let from_centre = (start[1] - centre[1]).atan2(start[0] - centre[0]);
+            ctrl::path::Path::circle(centre, radius, from_centre, spec.clockwise, f64::from(laps))
+        }
+        PathKind::FigureEight => ctrl::path::Path::figure_eight(start, 0.0, radius, laps as usize),
+        PathKind::Line => {
+            let l = spec.length_m.unwrap_or(1.0);
+            let (c, s) = (spec.heading_rad.cos(), spec.heading_rad.sin());
+            ctrl::path::Path::polyline(vec![start, [start[0] + l * c, start[1] + l * s]])
+        }
+        PathKind::Waypoints => {
+            let points = match &spec.file {
+                Some(f) => read_waypoints(&Scenario::resolve(file, f))?,
+                None => spec.points_xy_m.clone(),
+            };
+            ctrl::path::Path::polyline(points)
+        }
+    };
+    built.ok_or_else(|| {
+        InputError::field(
+            file,
+            "path",
+            "does not make a path (fewer than two distinct points)",
+            "give at least two distinct waypoints, or a positive radius or length",
+        )
+    })
+}
+
+/// Waypoints from a CSV with the header `x_m,y_m`.
+fn read_waypoints(file: &Path) -> Result<Vec<[f64; 2]>, InputError> {
+    let bad = |what: String| {
+        InputError::field(
+            file,
+            "x_m,y_m",
+            what,
+            "write a CSV with the header x_m,y_m and one waypoint per line, in metres",
+        )
+    };
+    let mut reader =
+        csv::Reader::from_path(file).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| bad(format!("has no header: {e}")))?
+        .clone();
+    if headers.iter().collect::<Vec<_>>() != ["x_m", "y_m"] {
+        return Err(bad(format!(
+            "the header is `{}`",
+            headers.iter().collect::<Vec<_>>().join(",")
+        )));
+    }
+    let mut points = Vec::new();
+    for (i, row) in reader.records().enumerate() {
+        let row = row.map_err(|e| bad(format!("line {}: {e}", i + 2)))?;
+        let mut p = [0.0; 2];
+        for (k, v) in p.iter_mut().enumerate() {
+            *v = row
+                .get(k)
+                .and_then(|x| x.trim().parse::<f64>().ok())
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| bad(format!("line {}: not two finite numbers", i + 2)))?;
+        }
+        points.push(p);
+    }
+    Ok(points)
+}
+
+/// Set-points from a scenario's schedules, or from its path's guidance.
 pub enum ScheduleReference {
-    /// Per-axis shell rates.
+    /// Per-axis shell-rate schedules (with a slew limit), and the steering: a lean
+    /// schedule, or a curvature schedule turned into a lean at the measured speed.
     Axes {
         /// Pitch rate schedule.
         pitch: Vec<[f64; 2]>,
@@ -58,8 +149,16 @@ pub enum ScheduleReference {
         roll: Vec<[f64; 2]>,
         /// Slew-rate limit, rad/s² (0: none).
         slew: f64,
+        /// Lean schedule of the roll axis, rad.
+        lean: Vec<[f64; 2]>,
+        /// Curvature schedule, 1/m.
+        curvature: Vec<[f64; 2]>,
+        /// The steady-turn model for the curvature.
+        turn: TurnModel,
+        /// Shell radius, m (speed from the shell rate).
+        radius_m: f64,
     },
-    /// A rolling rate along a turning heading.
+    /// A rolling rate along a turning heading (the analytic plants' sideways rolling).
     Heading {
         /// Rolling-rate magnitude schedule.
         rate: Vec<[f64; 2]>,
@@ -70,15 +169,50 @@ pub enum ScheduleReference {
         /// Turn-rate schedule.
         turn: Vec<[f64; 2]>,
     },
+    /// Pure pursuit along a path.
+    Path {
+        /// The guidance.
+        guidance: Box<PurePursuit>,
+        /// Shell radius, m.
+        radius_m: f64,
+        /// Slew-rate limit of the speed set-point, rad/s² of shell rate (0: none).
+        slew: f64,
+        /// The last shell-rate set-point and its time (for the slew limit).
+        last: Option<(f64, f64)>,
+    },
 }
 
-impl RateReference for ScheduleReference {
-    fn rate_rad_per_sec(&self, t: f64) -> [f64; 2] {
+/// The speed a measurement gives: the pitch gyro's shell rate times the radius, m/s.
+fn measured_speed(m: &Measurement, radius_m: f64) -> f64 {
+    m.shell_rate_rad_per_sec[0] * radius_m
+}
+
+impl SetpointSource for ScheduleReference {
+    fn setpoints(&mut self, t: f64, m: &Measurement) -> Setpoints {
         match self {
-            ScheduleReference::Axes { pitch, roll, slew } => [
-                schedule_slewed(pitch, t, *slew),
-                schedule_slewed(roll, t, *slew),
-            ],
+            ScheduleReference::Axes {
+                pitch,
+                roll,
+                slew,
+                lean,
+                curvature,
+                turn,
+                radius_m,
+            } => {
+                let steer = if !curvature.is_empty() {
+                    let v = measured_speed(m, *radius_m).abs().max(0.05);
+                    turn.lean_rad(schedule_at(curvature, t), v)
+                } else {
+                    schedule_at(lean, t)
+                };
+                Setpoints {
+                    rate_rad_per_sec: [
+                        schedule_slewed(pitch, t, *slew),
+                        schedule_slewed(roll, t, *slew),
+                    ],
+                    lean_rad: [0.0, steer],
+                }
+            }
             ScheduleReference::Heading {
                 rate,
                 slew,
@@ -86,8 +220,32 @@ impl RateReference for ScheduleReference {
                 turn,
             } => {
                 let w = schedule_slewed(rate, t, *slew);
-                let psi = heading0 + super::scenario::schedule_integral(turn, t);
-                [w * psi.cos(), -w * psi.sin()]
+                let psi = *heading0 + super::scenario::schedule_integral(turn, t);
+                Setpoints {
+                    rate_rad_per_sec: [w * psi.cos(), -w * psi.sin()],
+                    lean_rad: [0.0; 2],
+                }
+            }
+            ScheduleReference::Path {
+                guidance,
+                radius_m,
+                slew,
+                last,
+            } => {
+                let v = measured_speed(m, *radius_m);
+                let g = guidance.update(m.position_xy_m, m.heading_rad, v);
+                let mut rate = g.speed_m_per_sec / *radius_m;
+                if let Some((t0, r0)) = *last
+                    && *slew > 0.0
+                {
+                    let step = *slew * (t - t0).max(0.0);
+                    rate = rate.clamp(r0 - step, r0 + step);
+                }
+                *last = Some((t, rate));
+                Setpoints {
+                    rate_rad_per_sec: [rate, 0.0],
+                    lean_rad: [0.0, g.lean_rad],
+                }
             }
         }
     }
@@ -199,6 +357,7 @@ pub fn build_controller(
             offsets: idle.offset_rad.iter().map(|[t, v]| (*t, *v)).collect(),
         },
         IdleMode::Free => IdleMotor::Free,
+        IdleMode::Steer => IdleMotor::Steer,
     };
     let lqr_w = |q: Option<[f64; 4]>, r: Option<f64>| LqrWeights {
         q: q.unwrap_or(LqrWeights::default().q),
@@ -233,7 +392,17 @@ pub fn build_controller(
             if let Some(p) = c.params {
                 let plant =
                     super::controllers::design_plant(&prep.robot, crate::models::Subsystem::Linear);
-                g.adrc = Some(ctrl::adrc::AdrcParams::for_plant(&plant).with_tuned(p));
+                let mut params = ctrl::adrc::AdrcParams::for_plant(&plant).with_tuned(p);
+                params.k1 = c.k1.unwrap_or(params.k1);
+                params.k2 = c.k2.unwrap_or(params.k2);
+                g.adrc = Some(params);
+            } else if c.k1.is_some() || c.k2.is_some() {
+                return Err(InputError::field(
+                    path,
+                    "controller.k1",
+                    "k1/k2 are set but `params` is not (the PSO of the untuned ADRC tunes the other five only)",
+                    "give `params = [r, b0, beta01, beta02, beta03]` too, or leave k1/k2 out",
+                ));
             }
             g.pso.seed = c.pso_seed.unwrap_or(prep.scenario.seed);
             axes_mask(&c.axes)
@@ -246,6 +415,7 @@ pub fn build_controller(
             h.k = c.k.unwrap_or(h.k);
             h.eta = c.eta.unwrap_or(h.eta);
             h.phi = c.phi.unwrap_or(h.phi);
+            h.max_lean_rad = c.max_lean_rad.unwrap_or(h.max_lean_rad);
             axes_mask(&c.axes)
         }
     };

@@ -136,6 +136,9 @@ pub enum IdleMotor {
     },
     /// No torque.
     Free,
+    /// The steering servo: holds the pendulum's lean at the reference's lean
+    /// ([`ctrl::steer::LeanServo`], designed on the axis's linear model).
+    Steer,
 }
 
 /// A controller's design failed.
@@ -209,6 +212,13 @@ pub fn build(
                         .with_offsets(offsets.clone()),
                 )),
                 IdleMotor::Free => None,
+                IdleMotor::Steer => Some(Box::new(
+                    ctrl::steer::LeanServo::default_for(
+                        &design_plant(p, s),
+                        p.motor.torque_limit_nm,
+                    )
+                    .map_err(|source| BuildError { kind, source })?,
+                )),
             }
         };
     }

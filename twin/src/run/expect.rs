@@ -68,6 +68,22 @@ metrics! {
     MaxMotorSpeedRps => "max_motor_speed_rps",
     /// Largest |vertical speed| of the shell centre, m/s.
     MaxVerticalSpeedMPerSec => "max_vertical_speed_m_per_sec",
+    /// Largest |steering joint angle| (shell relative to pendulum about the roll axis), rad.
+    MaxSteeringJointRad => "max_steering_joint_rad",
+    /// Length of the centre's track over the run, m.
+    TravelledM => "travelled_m",
+    /// Path runs: RMS distance to the path after `path.settle_m` of progress, m.
+    CrossTrackRmsM => "cross_track_rms_m",
+    /// Path runs: largest distance to the path after `path.settle_m` of progress, m.
+    CrossTrackMaxM => "cross_track_max_m",
+    /// Path runs: RMS of the heading against the path's direction after `path.settle_m`, rad.
+    HeadingErrorRmsRad => "heading_error_rms_rad",
+    /// Path runs: when the end of the path was reached, s (absent if it was not).
+    CompletionSecs => "completion_secs",
+    /// Path runs: the path's length, m.
+    PathLengthM => "path_length_m",
+    /// Path runs: progress along the path at the end of the run, m.
+    PathProgressM => "path_progress_m",
 }
 
 impl std::fmt::Display for Metric {

@@ -105,6 +105,10 @@ pub struct Scenario {
     /// joint).
     #[serde(default)]
     pub idle_motor: IdleMotorSpec,
+    /// A path to follow (pure pursuit on the speed and steering loops); absent: the
+    /// reference schedules.
+    #[serde(default)]
+    pub path: Option<PathSpec>,
     /// When a run counts as having lost control.
     #[serde(default)]
     pub loss_of_control: LossOfControlSpec,
@@ -200,6 +204,20 @@ impl ControllerSpec {
     /// The name in outputs (`open_loop` for schedules).
     pub fn name(&self) -> &'static str {
         self.kind().map_or("open_loop", ControllerKind::name)
+    }
+
+    /// Whether the roll motor is the controller's (an open-loop schedule drives both).
+    pub fn drives_roll(&self) -> bool {
+        let axes = match self {
+            ControllerSpec::OpenLoop(_) => return true,
+            ControllerSpec::Lqr(c) => &c.axes,
+            ControllerSpec::Mrac(c) => &c.axes,
+            ControllerSpec::DobMrac(c) => &c.axes,
+            ControllerSpec::FuzzyPid(c) => &c.axes,
+            ControllerSpec::PsoAdrc(c) => &c.axes,
+            ControllerSpec::Hsmc(c) => &c.axes,
+        };
+        axes.contains(&Axis::Roll)
     }
 }
 
@@ -305,6 +323,10 @@ pub struct PsoAdrcSpec {
     pub axes: Vec<Axis>,
     /// Tuned `[r, b0, beta01, beta02, beta03]`; absent: tune by PSO with `pso_seed`.
     pub params: Option<[f64; 5]>,
+    /// NLSEF angle gain k1, 1/s² (absent: the hand design's).
+    pub k1: Option<f64>,
+    /// NLSEF rate gain k2, 1/s (absent: the hand design's).
+    pub k2: Option<f64>,
     /// Seed of the swarm.
     pub pso_seed: Option<u64>,
 }
@@ -328,6 +350,8 @@ pub struct HsmcSpec {
     pub eta: Option<f64>,
     /// Φ.
     pub phi: Option<f64>,
+    /// Largest lean the surface asks for, rad.
+    pub max_lean_rad: Option<f64>,
 }
 
 /// Set-points: shell rate or motor speed, per axis, over time.
@@ -355,6 +379,15 @@ pub struct ReferenceSpec {
     /// Turn rate of the heading `[[t_s, rad_per_sec], ...]` (with `rolling_rate_rad_per_sec`).
     #[serde(default)]
     pub heading_rate_rad_per_sec: Schedule,
+    /// Steering by lean `[[t_s, rad], ...]` (piecewise constant): the pendulum's sideways
+    /// lean from the vertical that the steering servo holds (`[idle_motor] mode = "steer"`);
+    /// positive leans left and turns left.
+    #[serde(default)]
+    pub lean_rad: Schedule,
+    /// Steering by curvature `[[t_s, 1/m], ...]` (piecewise constant, positive: left): the
+    /// steering servo leans by what the steady-turn model asks at the measured speed.
+    #[serde(default)]
+    pub curvature_per_m: Schedule,
     /// Slew-rate limit of the shell-rate set-points, rad/s² (0: the steps as given): a
     /// pendulum robot leans to accelerate, so a step in speed swings its pendulum far.
     #[serde(default)]
@@ -427,6 +460,64 @@ impl Default for DisturbanceSpec {
     }
 }
 
+/// The shape of a `[path]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PathKind {
+    /// A circle through the start, tangent to the start heading (+x).
+    Circle,
+    /// Two circles tangent at the start: a left lobe, then a right lobe.
+    FigureEight,
+    /// A straight line from the start.
+    Line,
+    /// A polyline through `points_xy_m` or the points of a CSV `file` (`x_m,y_m`).
+    Waypoints,
+}
+
+/// `[path]`: what to follow and how. Paths are in the world frame; the circle, the
+/// figure-eight and the line start at `initial.position_xy_m`, heading +x.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathSpec {
+    /// The shape.
+    pub kind: PathKind,
+    /// Radius of the circle or of each figure-eight lobe, m.
+    pub radius_m: Option<f64>,
+    /// The circle turns clockwise (right) instead of left.
+    #[serde(default)]
+    pub clockwise: bool,
+    /// Length of the line, m.
+    pub length_m: Option<f64>,
+    /// Direction of the line, rad.
+    #[serde(default)]
+    pub heading_rad: f64,
+    /// Waypoints `[[x_m, y_m], ...]`.
+    #[serde(default)]
+    pub points_xy_m: Vec<[f64; 2]>,
+    /// A CSV of waypoints with a header `x_m,y_m` (relative to the scenario file).
+    pub file: Option<PathBuf>,
+    /// Times round a circle or a figure-eight.
+    #[serde(default = "one_lap")]
+    pub laps: u32,
+    /// Cruise speed along the path, m/s.
+    pub speed_m_per_sec: f64,
+    /// Pure pursuit's lookahead along the path, m.
+    #[serde(default = "default_lookahead")]
+    pub lookahead_m: f64,
+    /// The path metrics (cross-track and heading error) skip the first `settle_m` of
+    /// progress along the path (e.g. one lap), m.
+    #[serde(default)]
+    pub settle_m: f64,
+}
+
+fn one_lap() -> u32 {
+    1
+}
+
+fn default_lookahead() -> f64 {
+    0.8
+}
+
 /// What the motor group of an axis the feedback controller does not drive does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -441,9 +532,13 @@ pub enum IdleMode {
     Hold,
     /// No torque: a free hinge (only when asked for).
     Free,
+    /// Steer: hold the pendulum's lean from the vertical at `reference.lean_rad`, at the lean
+    /// `reference.curvature_per_m` asks, or at what the `[path]` guidance asks (the roll
+    /// axis's lean servo, `ctrl::steer::LeanServo`).
+    Steer,
 }
 
-/// The idle motor: `[idle_motor] mode = "regulate" | "hold" | "free"`, the hold's gains,
+/// The idle motor: `[idle_motor] mode = "regulate" | "hold" | "free" | "steer"`, the hold's gains,
 /// and the offsets of the held joint angle from its start (steering by a held lean).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -586,6 +681,13 @@ impl Scenario {
                 "give one set-point per axis",
             ));
         }
+        check_schedule(file, "reference.lean_rad", &self.reference.lean_rad)?;
+        check_schedule(
+            file,
+            "reference.curvature_per_m",
+            &self.reference.curvature_per_m,
+        )?;
+        self.validate_steering(file)?;
         check_finite(file, "reference.heading_rad", self.reference.heading_rad)?;
         check_non_negative(
             file,
@@ -704,6 +806,136 @@ impl Scenario {
             ));
         }
         Ok(())
+    }
+}
+
+impl Scenario {
+    /// Steering set-points (a lean, a curvature or a path) need the steering servo on the
+    /// roll axis, one of them at a time, and the Rapier twin (the analytic plants do not
+    /// turn); a path gives the speed too.
+    fn validate_steering(&self, file: &Path) -> Result<(), InputError> {
+        let r = &self.reference;
+        let sources = [
+            ("reference.lean_rad", !r.lean_rad.is_empty()),
+            ("reference.curvature_per_m", !r.curvature_per_m.is_empty()),
+            ("path", self.path.is_some()),
+        ];
+        let given: Vec<&str> = sources
+            .iter()
+            .filter(|(_, on)| *on)
+            .map(|(n, _)| *n)
+            .collect();
+        if given.len() > 1 {
+            return Err(InputError::field(
+                file,
+                given[1],
+                format!("given together with `{}`", given[0]),
+                "steer by one of a lean, a curvature or a path",
+            ));
+        }
+        let steer = self.idle_motor.mode == IdleMode::Steer;
+        if let Some(field) = given.first() {
+            if !steer {
+                return Err(InputError::field(
+                    file,
+                    *field,
+                    "steers, but the roll motor is not the steering servo",
+                    "set [idle_motor] mode = \"steer\"",
+                ));
+            }
+            if self.plant != PlantKind::Rapier {
+                return Err(InputError::field(
+                    file,
+                    *field,
+                    format!("the {} plant does not turn", self.plant.name()),
+                    "steer on plant = \"rapier\"",
+                ));
+            }
+        }
+        if !r.rolling_rate_rad_per_sec.is_empty() && self.plant == PlantKind::Rapier {
+            return Err(InputError::field(
+                file,
+                "reference.rolling_rate_rad_per_sec",
+                "asks the Rapier twin to roll sideways along a heading; XK-I turns by leaning",
+                "steer with reference.lean_rad, reference.curvature_per_m or a [path] (idle_motor mode = \"steer\")",
+            ));
+        }
+        if steer && self.controller.drives_roll() {
+            return Err(InputError::field(
+                file,
+                "controller.axes",
+                "the controller drives the roll axis, which the steering servo holds",
+                "use axes = [\"pitch\"] with [idle_motor] mode = \"steer\"",
+            ));
+        }
+        if let Some(p) = &self.path {
+            if !r.pitch_rate_rad_per_sec.is_empty() || !r.pitch_motor_rps.is_empty() {
+                return Err(InputError::field(
+                    file,
+                    "reference",
+                    "a [path] sets the speed; the pitch set-point would be ignored",
+                    "remove reference.pitch_rate_rad_per_sec / pitch_motor_rps, or the [path]",
+                ));
+            }
+            p.validate(file)?;
+        }
+        Ok(())
+    }
+}
+
+impl PathSpec {
+    fn validate(&self, file: &Path) -> Result<(), InputError> {
+        check_positive(file, "path.speed_m_per_sec", self.speed_m_per_sec)?;
+        check_positive(file, "path.lookahead_m", self.lookahead_m)?;
+        check_non_negative(file, "path.settle_m", self.settle_m)?;
+        check_finite(file, "path.heading_rad", self.heading_rad)?;
+        if self.laps == 0 {
+            return Err(InputError::field(
+                file,
+                "path.laps",
+                "must be at least 1",
+                "laps = 1",
+            ));
+        }
+        let need = |field: &str, v: Option<f64>, example: &str| match v {
+            Some(v) => check_positive(file, field, v),
+            None => Err(InputError::field(
+                file,
+                field,
+                format!("is needed for kind = \"{}\"", self.kind_name()),
+                format!("add {field} = {example}"),
+            )),
+        };
+        match self.kind {
+            PathKind::Circle | PathKind::FigureEight => need("path.radius_m", self.radius_m, "1.0"),
+            PathKind::Line => need("path.length_m", self.length_m, "5.0"),
+            PathKind::Waypoints => {
+                if self.points_xy_m.is_empty() == self.file.is_none() {
+                    return Err(InputError::field(
+                        file,
+                        "path.points_xy_m",
+                        "waypoints need exactly one of points_xy_m and file",
+                        "give points_xy_m = [[0.0, 0.0], [2.0, 1.0], ...] or file = \"path.csv\"",
+                    ));
+                }
+                for (i, p) in self.points_xy_m.iter().enumerate() {
+                    for v in p {
+                        check_finite(file, &format!("path.points_xy_m[{i}]"), *v)?;
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The kind as written in the file.
+    pub fn kind_name(&self) -> &'static str {
+        match self.kind {
+            PathKind::Circle => "circle",
+            PathKind::FigureEight => "figure_eight",
+            PathKind::Line => "line",
+            PathKind::Waypoints => "waypoints",
+        }
     }
 }
 

@@ -1,25 +1,39 @@
-//! The simulation loop, written out once: true state → sensors → controller → motors →
-//! integrate, each recorded step sent to a [`Recorder`].
+//! The simulation loop, written out once: true state → sensors → set-points → controller →
+//! motors → integrate, each recorded step sent to a [`Recorder`].
 
 use super::loss_of_control::{Limits, LossOfControl, Monitor};
 use crate::plant::{Diverged, Plant};
 use crate::record::{Record, Recorder, Trace};
 use crate::sensors::SensorModel;
-use ctrl::{Controller, MotorTorques, Reference};
+use ctrl::{Controller, Measurement, MotorTorques, Reference};
 
-/// A shell-rate set-point per axis as a function of time.
-pub trait RateReference {
-    /// `[pitch, roll]` shell-rate set-points at `t_secs`, rad/s.
-    fn rate_rad_per_sec(&self, t_secs: f64) -> [f64; 2];
+/// The set-points of one step: a shell rate per axis, and the pendulum's lean per axis
+/// (zero but on a steering roll axis).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Setpoints {
+    /// `[pitch, roll]` shell-rate set-points, rad/s.
+    pub rate_rad_per_sec: [f64; 2],
+    /// `[pitch, roll]` pendulum-lean set-points, rad.
+    pub lean_rad: [f64; 2],
 }
 
-/// A constant set-point from t = 0.
+/// Where the set-points come from: a schedule in time, or a guidance layer that reads the
+/// latest measurement (position, heading, speed).
+pub trait SetpointSource {
+    /// The set-points at `t_secs`, given the sensors' latest reading.
+    fn setpoints(&mut self, t_secs: f64, m: &Measurement) -> Setpoints;
+}
+
+/// A constant shell-rate set-point from t = 0, no lean.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConstantRate(pub [f64; 2]);
 
-impl RateReference for ConstantRate {
-    fn rate_rad_per_sec(&self, _t: f64) -> [f64; 2] {
-        self.0
+impl SetpointSource for ConstantRate {
+    fn setpoints(&mut self, _t: f64, _m: &Measurement) -> Setpoints {
+        Setpoints {
+            rate_rad_per_sec: self.0,
+            lean_rad: [0.0; 2],
+        }
     }
 }
 
@@ -92,7 +106,7 @@ pub fn run(
     plant: &mut dyn Plant,
     sensors: &mut SensorModel,
     mut driver: Driver<'_>,
-    reference: &dyn RateReference,
+    reference: &mut dyn SetpointSource,
     settings: &LoopSettings,
     recorder: &mut dyn Recorder,
 ) -> Result<Option<LossOfControl>, Diverged> {
@@ -116,10 +130,12 @@ pub fn run(
             plant.push(*impulse);
             next_push += 1;
         }
-        r.shell_rate_rad_per_sec = reference.rate_rad_per_sec(t);
         let mut state = plant.true_state();
         let lost = monitor.as_mut().and_then(|w| w.check(t, &state));
         let m = sensors.measure(&state);
+        let sp = reference.setpoints(t, &m);
+        r.shell_rate_rad_per_sec = sp.rate_rad_per_sec;
+        r.lean_rad = sp.lean_rad;
         let command = match &mut driver {
             Driver::Feedback(c) => c.update(t, dt_secs, &m, &r),
             Driver::OpenLoop(f) => f(t),
@@ -174,7 +190,7 @@ pub fn run_trace(
     plant: &mut dyn Plant,
     sensors: &mut SensorModel,
     driver: Driver<'_>,
-    reference: &dyn RateReference,
+    reference: &mut dyn SetpointSource,
     settings: &LoopSettings,
 ) -> Result<Trace, (Diverged, Trace)> {
     let mut trace = Trace::default();

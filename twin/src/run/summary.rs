@@ -67,10 +67,25 @@ pub struct Outcome {
     pub loss_of_control: Option<LossOfControl>,
 }
 
-/// The set-points of a scenario.
+/// The set-points of a scenario: its schedules, or its path's guidance.
 pub fn reference(prep: &Prepared) -> ScheduleReference {
     let s = &prep.scenario;
     let gear = prep.robot.motor.gear_ratio;
+    let radius_m = prep.robot.shell.radius_m;
+    let turn = crate::models::turning::turn_model(&prep.robot);
+    if let (Some(path), Some(spec)) = (&prep.path, &s.path) {
+        return ScheduleReference::Path {
+            guidance: Box::new(ctrl::path::PurePursuit::new(
+                path.clone(),
+                spec.speed_m_per_sec,
+                spec.lookahead_m,
+                turn,
+            )),
+            radius_m,
+            slew: s.reference.slew_rad_per_sec2,
+            last: None,
+        };
+    }
     let pitch_ref: Vec<[f64; 2]> = if s.reference.pitch_motor_rps.is_empty() {
         s.reference.pitch_rate_rad_per_sec.clone()
     } else {
@@ -85,6 +100,10 @@ pub fn reference(prep: &Prepared) -> ScheduleReference {
             pitch: pitch_ref,
             roll: s.reference.roll_rate_rad_per_sec.clone(),
             slew: s.reference.slew_rad_per_sec2,
+            lean: s.reference.lean_rad.clone(),
+            curvature: s.reference.curvature_per_m.clone(),
+            turn,
+            radius_m,
         }
     } else {
         ScheduleReference::Heading {
@@ -123,7 +142,7 @@ pub fn execute(
     let mut plant = build_plant(prep);
     let mut sensors = build_sensors(prep);
     let mut controller = build_controller(path, prep)?;
-    let reference = reference(prep);
+    let mut reference = reference(prep);
     let open_loop = match &s.controller {
         ControllerSpec::OpenLoop(o) => Some(o.clone()),
         _ => None,
@@ -147,7 +166,7 @@ pub fn execute(
         plant.as_plant(),
         &mut sensors,
         driver,
-        &reference,
+        &mut reference,
         &settings,
         &mut Tee(vec![&mut trace, &mut bar, also]),
     );
@@ -237,6 +256,22 @@ pub fn summarise(
         .map(|r| r.state.velocity_m_per_sec[2].abs())
         .fold(0.0, f64::max);
     m.insert(Metric::MaxVerticalSpeedMPerSec, max_vz);
+    let max_steer = recs
+        .iter()
+        .map(|r| r.state.steering_joint_rad.abs())
+        .fold(0.0, f64::max);
+    m.insert(Metric::MaxSteeringJointRad, max_steer);
+    let travelled: f64 = recs
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0].state.position_m, w[1].state.position_m);
+            (b[0] - a[0]).hypot(b[1] - a[1])
+        })
+        .sum();
+    m.insert(Metric::TravelledM, travelled);
+    if let (Some(path), Some(spec)) = (&prep.path, &s.path) {
+        path_metrics(path, spec.settle_m, recs, &mut m);
+    }
     let half = &recs[recs.len() / 2..];
     let target_rps = target * prep.robot.motor.gear_ratio / std::f64::consts::TAU;
     if !half.is_empty() && lost.is_none() && target_rps != 0.0 {
@@ -270,4 +305,49 @@ pub fn summarise(
         expectations,
         conventions: crate::models::CONVENTIONS,
     }
+}
+
+/// Distance to the path, heading error, completion and progress of a path run. Progress is
+/// tracked along the recorded positions the way the guidance tracks it (monotone, searched
+/// near the last progress), so a figure-eight's crossing or a circle's later laps are
+/// measured against the right stretch of path.
+pub fn path_metrics(
+    path: &ctrl::path::Path,
+    settle_m: f64,
+    recs: &[Record],
+    m: &mut BTreeMap<Metric, f64>,
+) {
+    let total = path.length_m();
+    let mut progress: f64 = 0.0;
+    let (mut sum2, mut max, mut n) = (0.0, 0.0_f64, 0usize);
+    let mut heading2 = 0.0;
+    let mut completion = None;
+    for r in recs {
+        let p = [r.state.position_m[0], r.state.position_m[1]];
+        let proj = path.project_within(p, progress - 0.1, progress + 1.0);
+        progress = progress.max(proj.s_m);
+        if completion.is_none() && total - progress < 0.02 {
+            completion = Some(r.state.t_secs);
+        }
+        if progress >= settle_m && completion.is_none() {
+            let d = proj.cross_track_m.abs();
+            sum2 += d * d;
+            max = max.max(d);
+            let e = (r.state.axle_heading_rad - proj.heading_rad + std::f64::consts::PI)
+                .rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            heading2 += e * e;
+            n += 1;
+        }
+    }
+    if n > 0 {
+        m.insert(Metric::CrossTrackRmsM, (sum2 / n as f64).sqrt());
+        m.insert(Metric::CrossTrackMaxM, max);
+        m.insert(Metric::HeadingErrorRmsRad, (heading2 / n as f64).sqrt());
+    }
+    if let Some(t) = completion {
+        m.insert(Metric::CompletionSecs, t);
+    }
+    m.insert(Metric::PathLengthM, total);
+    m.insert(Metric::PathProgressM, progress);
 }

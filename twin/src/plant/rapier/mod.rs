@@ -187,9 +187,12 @@ impl RapierPlant {
         let mut pitch = RevoluteJointBuilder::new(Vector::Y)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(Vector::ZERO);
+        // The steering joint's end stops (the robot file's range).
+        let range = p.pendulum.steering_range_rad;
         let mut roll = RevoluteJointBuilder::new(Vector::X)
             .local_anchor1(Vector::ZERO)
-            .local_anchor2(dvec(0.0, 0.0, l));
+            .local_anchor2(dvec(0.0, 0.0, l))
+            .limits([-range, range]);
         // The gearbox's Coulomb friction as each joint's velocity motor to zero speed whose
         // force is capped at the friction (MuJoCo's `frictionloss`): solved with the contacts,
         // it sticks below the cap and slips at it, and never adds energy.
@@ -446,12 +449,36 @@ impl RapierPlant {
     /// The pendulum's absolute angles and rates from its orientation and angular velocity.
     fn pendulum_angles(&self) -> ([f64; 2], [f64; 2]) {
         let b = &self.world.bodies[self.pendulum];
+        let (forward, axle) = self.heading_frame();
         let down = *b.rotation() * dvec(0.0, 0.0, -1.0);
-        let beta = down.y.clamp(-1.0, 1.0).asin();
-        let alpha = (-down.x).atan2(-down.z);
+        let beta = down.dot(axle).clamp(-1.0, 1.0).asin();
+        let alpha = (-down.dot(forward)).atan2(-down.z);
         let w = b.angvel();
-        let e_r = dvec(alpha.cos(), 0.0, -alpha.sin());
-        ([alpha, beta], [w.y, w.dot(e_r)])
+        let e_r = forward * alpha.cos() - Vector::Z * alpha.sin();
+        ([alpha, beta], [w.dot(axle), w.dot(e_r)])
+    }
+
+    /// The robot's heading frame: unit vectors along the ground plane, forward (square to
+    /// the axle) and along the axle's horizontal projection (left).
+    fn heading_frame(&self) -> (Vector, Vector) {
+        let a = *self.world.bodies[self.shell].rotation() * Vector::Y;
+        let h = dvec(a.x, a.y, 0.0);
+        // The axle is never vertical while the ball rolls on it (the pendulum keeps it
+        // within the steering range of horizontal); fall back to world y if it were.
+        let axle = if h.length() > 1e-9 {
+            h.normalize()
+        } else {
+            Vector::Y
+        };
+        (axle.cross(Vector::Z), axle)
+    }
+
+    /// The steering joint's angle, shell relative to pendulum about the yoke's x axis, rad.
+    fn steering_joint_angle(&self) -> f64 {
+        let yoke = self.world.bodies[self.yoke].rotation();
+        let pend = self.world.bodies[self.pendulum].rotation();
+        let rel = yoke.inverse() * *pend;
+        -2.0 * rel.x.atan2(rel.w)
     }
 
     /// Mechanical energy (zero hanging at rest on the start height), J, evaluated half a step
@@ -710,6 +737,11 @@ impl Plant for RapierPlant {
             shell_rate_rad_per_sec: shell_rate,
             shell_yaw_rate_rad_per_sec: w.z,
             pendulum_rad: pend,
+            steering_joint_rad: self.steering_joint_angle(),
+            axle_heading_rad: {
+                let (f, _) = self.heading_frame();
+                f.y.atan2(f.x)
+            },
             pendulum_rate_rad_per_sec: pend_rate,
             applied_torque_nm: self.torques_nm,
             motor_speed_rps: self.motor_speed_of(&u),
