@@ -12,7 +12,7 @@ fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
 
 /// A 0.8 N m pitch torque with no feedback: past what the pendulum's weight (0.5 N m) can
 /// hold, so it swings over the axle. (About the roll axis the steering joint's end stops,
-/// ±0.5 rad, would catch it.)
+/// ±0.8 rad, would catch it.)
 const FLIP: &str = "name = \"flip\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 3.0\n[controller]\nkind = \"open_loop\"\npitch_torque_nm = [[0.0, 0.8]]\n";
 
 fn summary(dir: &std::path::Path) -> serde_json::Value {

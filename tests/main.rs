@@ -21,4 +21,5 @@ mod reduction;
 mod robot_file;
 mod scenarios;
 mod terrain_contact;
+mod turning;
 mod viz;

@@ -128,7 +128,7 @@ impl SubsystemController for LeanServo {
 
 /// The steady turn of a rolling, leaning XK-I: a quasi-static balance of moments about the
 /// shell's centre for the robot running at speed `v` on a circle of curvature `κ`, its
-/// pendulum leaning by `β` toward the centre (derivation in `docs/turning.md`):
+/// pendulum leaning by `β` toward the centre (derived in the docs of `twin::models::turning`):
 ///
 /// `m₂ l (g sin β + v² κ cos β) = v² κ (m r + I₁ / r)`,
 ///

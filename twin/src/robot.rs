@@ -28,13 +28,13 @@ pub struct Pendulum {
     /// I2 about its own centre of mass (isotropic), kg m^2 (Table I: 0.0017).
     pub inertia_kg_m2: f64,
     /// Mechanical range of the steering (roll) joint, ± rad: the gimbal's end stops
-    /// (assumption: 0.5, the paper gives none). The Rapier twin enforces it as a joint limit.
+    /// (assumption: 0.8, the paper gives none). The Rapier twin enforces it as a joint limit.
     #[serde(default = "default_steering_range_rad")]
     pub steering_range_rad: f64,
 }
 
 fn default_steering_range_rad() -> f64 {
-    0.5
+    0.8
 }
 
 /// The environment.

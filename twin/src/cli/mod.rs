@@ -13,6 +13,7 @@ mod study;
 pub mod table5;
 mod terrain;
 mod tune;
+mod turning;
 mod validate;
 
 use crate::error::{EXIT_BAD_INPUT, InputError};
@@ -115,6 +116,7 @@ pub fn run(
             study::StudyKind::Table5(s) => table5::run_table5(s, out).map(|()| 0),
             study::StudyKind::Crossing(s) => crossing::run_crossing(s, out).map(|()| 0),
             study::StudyKind::Robustness(s) => robustness::run_robustness(s, out).map(|()| 0),
+            study::StudyKind::Turning(s) => turning::run_turning(s, out).map(|()| 0),
         },
     };
     match result {

@@ -290,6 +290,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
                 }
             })
             .collect(),
+        equal_axes: false,
     })
     .collect();
     write_figure(

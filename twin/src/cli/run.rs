@@ -101,12 +101,17 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             )?;
             let mut both = crate::record::Tee(vec![&mut csv, &mut live]);
             let outcome = crate::run::execute(&a.scenario, &prep, !a.quiet, &mut both)?;
-            live.finish(&outcome.trace, &events(&prep, &outcome))?;
+            let intended = crate::run::paths::intended_path(&prep, &outcome.trace);
+            live.finish(&outcome.trace, &intended, &events(&prep, &outcome))?;
             outcome
         };
         #[cfg(not(feature = "viz"))]
         let outcome = crate::run::execute(&a.scenario, &prep, !a.quiet, &mut csv)?;
         code = code.max(write_outputs(&outcome, csv, dir, out)?);
+        if steers(&prep) {
+            write_path_figure(&prep, &outcome, &dir.join("path.png"))?;
+            writeln!(out, "wrote {}", dir.join("path.png").display()).context("writing output")?;
+        }
     }
     #[cfg(feature = "viz")]
     for rec in &streams {
@@ -252,4 +257,77 @@ pub fn events(prep: &Prepared, outcome: &Outcome) -> Vec<(f64, String, bool)> {
         ));
     }
     out
+}
+
+/// Whether a run steers (a path, a lean or a curvature schedule): then it gets `path.png`.
+fn steers(prep: &Prepared) -> bool {
+    let r = &prep.scenario.reference;
+    prep.path.is_some() || !r.lean_rad.is_empty() || !r.curvature_per_m.is_empty()
+}
+
+/// `path.png`: the centre's track against the intended path, and the deviation over time.
+fn write_path_figure(
+    prep: &Prepared,
+    outcome: &Outcome,
+    file: &std::path::Path,
+) -> Result<(), CliError> {
+    use crate::record::plot::{Panel, Series, write_figure};
+    let intended = crate::run::paths::intended_path(prep, &outcome.trace);
+    let track: Vec<(f64, f64)> = outcome
+        .trace
+        .records
+        .iter()
+        .map(|r| (r.state.position_m[0], r.state.position_m[1]))
+        .collect();
+    let what = if prep.path.is_some() {
+        "path"
+    } else {
+        "intended curve (set-points, open loop on position)"
+    };
+    let panels = [
+        Panel {
+            title: "centre in the ground plane".into(),
+            x_label: "x (m)".into(),
+            y_label: "y (m)".into(),
+            series: vec![
+                Series {
+                    label: "twin".into(),
+                    points: track,
+                    dashed: false,
+                },
+                Series {
+                    label: what.into(),
+                    points: intended.iter().map(|p| (p[0], p[1])).collect(),
+                    dashed: true,
+                },
+            ],
+            equal_axes: true,
+        },
+        Panel {
+            title: format!(
+                "distance to the {}",
+                if prep.path.is_some() {
+                    "path"
+                } else {
+                    "intended curve"
+                }
+            ),
+            x_label: "t (s)".into(),
+            y_label: "m".into(),
+            series: vec![Series {
+                label: "deviation".into(),
+                points: crate::run::paths::deviation(&intended, &outcome.trace),
+                dashed: false,
+            }],
+            equal_axes: false,
+        },
+    ];
+    write_figure(
+        file,
+        &format!("{}: {}", prep.scenario.name, outcome.summary.controller),
+        &panels,
+        2,
+        (1200, 560),
+    )?;
+    Ok(())
 }

@@ -38,6 +38,8 @@ pub enum StudyKind {
     Crossing(super::crossing::CrossingArgs),
     /// Every controller on a perturbed plant (pendulum mass, C_rr, friction, noise).
     Robustness(super::robustness::RobustnessArgs),
+    /// The steady turn radius of the twin against the steady-turn model (speeds x leans).
+    Turning(super::turning::TurningArgs),
 }
 
 /// Arguments of `twin study sim`.
@@ -281,12 +283,14 @@ fn run_case(
             x_label: "t (s)".into(),
             y_label: "shell rate (rad/s)".into(),
             series: response,
+            equal_axes: false,
         },
         Panel {
             title: format!("Error, {label}"),
             x_label: "t (s)".into(),
             y_label: "reference - rate (rad/s)".into(),
             series: error,
+            equal_axes: false,
         },
     ];
     Ok((rows, header, results, panels))

@@ -337,6 +337,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                 x_label: "t (s)".into(),
                 y_label: "motor speed (rps)".into(),
                 series: series.clone(),
+                equal_axes: false,
             })
             .collect();
         write_figure(

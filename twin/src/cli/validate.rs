@@ -244,12 +244,14 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
                 x_label: "t (s)".into(),
                 y_label: "rad/s".into(),
                 series: series(|s| s.shell_rate_rad_per_sec[0]),
+                equal_axes: false,
             },
             Panel {
                 title: "Pendulum angle (pitch)".into(),
                 x_label: "t (s)".into(),
                 y_label: "rad".into(),
                 series: series(|s| s.pendulum_rad[0]),
+                equal_axes: false,
             },
         ];
         let png = format!("validate_{}.png", case.name);

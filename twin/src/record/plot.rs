@@ -38,6 +38,8 @@ pub struct Panel {
     pub y_label: String,
     /// The lines.
     pub series: Vec<Series>,
+    /// The same scale on both axes (a path in the ground plane).
+    pub equal_axes: bool,
 }
 
 /// Distinct colours for up to eight series, then they repeat.
@@ -68,6 +70,12 @@ fn bounds(panel: &Panel) -> (f64, f64, f64, f64) {
     }
     if !b.0.is_finite() {
         return (0.0, 1.0, -1.0, 1.0);
+    }
+    if panel.equal_axes {
+        // A square box about the data's centre (the figure's panels are drawn square).
+        let half = 0.55 * (b.1 - b.0).max(b.3 - b.2).max(1e-6);
+        let (cx, cy) = (0.5 * (b.0 + b.1), 0.5 * (b.2 + b.3));
+        return (cx - half, cx + half, cy - half, cy + half);
     }
     let pad = ((b.3 - b.2) * 0.05).max(1e-6);
     (b.0, b.1.max(b.0 + 1e-9), b.2 - pad, b.3 + pad)

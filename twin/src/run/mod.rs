@@ -1,12 +1,14 @@
 //! Running scenarios: the scenario files ([`scenario`], [`expect`]), building the plant,
 //! sensors, controller and set-points from them ([`build`], [`controllers`]), the loop
-//! ([`sim_loop`]), and the figures and summary of a run ([`metrics`], [`summary`]).
+//! ([`sim_loop`]), and the figures and summary of a run ([`metrics`], [`summary`], the
+//! intended path and the deviation from it: [`paths`]).
 
 pub mod build;
 pub mod controllers;
 pub mod expect;
 pub mod loss_of_control;
 pub mod metrics;
+pub mod paths;
 pub mod scenario;
 pub mod sim_loop;
 pub mod summary;

@@ -298,30 +298,25 @@ impl<'a> LiveLog<'a> {
         Ok(())
     }
 
-    /// Logs the reference path and the events `(t_secs, text, is_warning)` (pushes,
-    /// saturation, failed expectations); returns the first error met while logging live.
-    pub fn finish(mut self, trace: &Trace, events: &[(f64, String, bool)]) -> Result<()> {
+    /// Logs the intended path `reference_path` (ground plane, m; drawn at the start height)
+    /// and the events `(t_secs, text, is_warning)` (pushes, saturation, failed
+    /// expectations); returns the first error met while logging live.
+    pub fn finish(
+        mut self,
+        trace: &Trace,
+        reference_path: &[[f64; 2]],
+        events: &[(f64, String, bool)],
+    ) -> Result<()> {
         if let Some(e) = self.error.take() {
             return Err(e);
         }
         let prefix = self.prefix.clone();
         let e = |rest: &str| format!("{prefix}/{rest}");
-        let r = self.radius_m;
-        // Reference path: the reference rates integrated into the ideal rolling path.
-        let mut refpath = Vec::with_capacity(trace.records.len());
-        let mut pos = trace
-            .records
-            .first()
-            .map_or([0.0; 3], |x| x.state.position_m);
-        let mut last_t = trace.records.first().map_or(0.0, |x| x.state.t_secs);
-        for x in &trace.records {
-            let dt = x.state.t_secs - last_t;
-            last_t = x.state.t_secs;
-            let [wy, wx] = x.reference.shell_rate_rad_per_sec;
-            pos[0] += r * wy * dt;
-            pos[1] -= r * wx * dt;
-            refpath.push(f32x3(pos));
-        }
+        let z = trace.records.first().map_or(0.0, |x| x.state.position_m[2]);
+        let refpath: Vec<[f32; 3]> = reference_path
+            .iter()
+            .map(|p| f32x3([p[0], p[1], z]))
+            .collect();
         for rec in self.streams {
             rec.log_static(
                 e("world/reference_path"),

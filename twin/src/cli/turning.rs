@@ -1,0 +1,199 @@
+//! `twin study turning`: the steady turn radius of the Rapier twin against the independent
+//! steady-turn model (`twin::models::turning`, derived in its module docs), over a grid of
+//! speeds and leans on flat ground. Each run holds a speed (MRAC on the drive axle) and a
+//! lean (the steering servo) and measures, over the last 40 % of the run, the mean speed, the
+//! mean lean and the yaw rate (a least-squares slope of the unwrapped heading); the twin's
+//! radius is speed / yaw rate, the model's is evaluated at the measured speed and lean.
+//! The model assumes no rolling resistance, so the runs have none.
+
+use super::CliError;
+use crate::models::turning::turn_radius_m;
+use crate::record::Discard;
+use crate::record::output::{write_atomic, write_json_atomic};
+use crate::record::plot::{Panel, Series, write_figure};
+use crate::run::{execute, prepare};
+use anyhow::Context;
+use clap::Args;
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `twin study turning`.
+#[derive(Debug, Args)]
+pub struct TurningArgs {
+    /// Speeds, m/s.
+    #[arg(long, value_delimiter = ',', default_value = "0.3,0.45,0.6")]
+    pub speeds_m_per_sec: Vec<f64>,
+    /// Pendulum leans, rad.
+    #[arg(long, value_delimiter = ',', default_value = "0.05,0.1,0.15,0.2")]
+    pub leans_rad: Vec<f64>,
+    /// Length of each run, s (the lean starts at 1 s; the last 40 % is measured).
+    #[arg(long, default_value_t = 12.0)]
+    pub duration_secs: f64,
+    /// Output folder for turning.md, turning.json and turning.png.
+    #[arg(long, default_value = "out/study_turning")]
+    pub out: PathBuf,
+}
+
+/// One cell: the twin's steady turn against the model's.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TurnCell {
+    /// Speed set-point, m/s.
+    pub speed_m_per_sec: f64,
+    /// Lean set-point, rad.
+    pub lean_rad: f64,
+    /// Measured mean speed, m/s.
+    pub measured_speed_m_per_sec: f64,
+    /// Measured mean lean, rad.
+    pub measured_lean_rad: f64,
+    /// The twin's radius, m.
+    pub twin_radius_m: f64,
+    /// The model's radius at the measured speed and lean, m.
+    pub model_radius_m: f64,
+    /// (twin - model) / model, %.
+    pub difference_pct: f64,
+    /// Largest contact slip speed, m/s (the model assumes rolling without slip).
+    pub max_slip_m_per_sec: f64,
+}
+
+fn scenario_text(speed: f64, lean: f64, radius_m: f64, duration: f64) -> String {
+    format!(
+        "name = \"turning\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = 1\n[terrain]\nkind = \"flat\"\nrolling_resistance = 0.0\n[controller]\nkind = \"mrac\"\naxes = [\"pitch\"]\n[reference]\npitch_rate_rad_per_sec = [[0.0, {rate}]]\nslew_rad_per_sec2 = 5.0\nlean_rad = [[0.0, 0.0], [1.0, {lean}]]\n[idle_motor]\nmode = \"steer\"\n[outputs]\nrecord_every = 10\n",
+        rate = speed / radius_m
+    )
+}
+
+/// Runs one cell.
+fn cell(a: &TurningArgs, dir: &Path, speed: f64, lean: f64) -> Result<TurnCell, CliError> {
+    let robot = crate::robot::RobotParams::xk1();
+    let file = dir.join(format!("turn_{speed}_{lean}.toml"));
+    std::fs::write(
+        &file,
+        scenario_text(speed, lean, robot.shell.radius_m, a.duration_secs),
+    )
+    .with_context(|| format!("writing {}", file.display()))?;
+    let prep = prepare(&file, &[])?;
+    let o = execute(&file, &prep, false, &mut Discard)?;
+    if let Some(d) = o.diverged {
+        return Err(CliError::Diverged(d));
+    }
+    let recs = &o.trace.records;
+    let tail = &recs[recs.len() * 3 / 5..];
+    let n = tail.len() as f64;
+    let mean = |f: &dyn Fn(&crate::record::Record) -> f64| tail.iter().map(f).sum::<f64>() / n;
+    let v = mean(&|r| r.state.speed_m_per_sec());
+    let beta = mean(&|r| r.state.pendulum_rad[1]);
+    // Unwrapped heading, then its least-squares slope.
+    let mut unwrapped = Vec::with_capacity(tail.len());
+    let mut last = tail.first().map_or(0.0, |r| r.state.axle_heading_rad);
+    let mut acc = last;
+    for r in tail {
+        let h = r.state.axle_heading_rad;
+        let d = (h - last + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        acc += d;
+        last = h;
+        unwrapped.push((r.state.t_secs, acc));
+    }
+    let (tm, hm) = (
+        unwrapped.iter().map(|p| p.0).sum::<f64>() / n,
+        unwrapped.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let (sxy, sxx) = unwrapped.iter().fold((0.0, 0.0), |(sxy, sxx), (t, h)| {
+        (sxy + (t - tm) * (h - hm), sxx + (t - tm) * (t - tm))
+    });
+    let yaw_rate = sxy / sxx;
+    let twin = v / yaw_rate;
+    let model = turn_radius_m(&robot, beta, v);
+    let max_slip = recs
+        .iter()
+        .map(|r| r.state.slip_m_per_sec)
+        .fold(0.0, f64::max);
+    Ok(TurnCell {
+        speed_m_per_sec: speed,
+        lean_rad: lean,
+        measured_speed_m_per_sec: v,
+        measured_lean_rad: beta,
+        twin_radius_m: twin,
+        model_radius_m: model,
+        difference_pct: (twin - model) / model * 100.0,
+        max_slip_m_per_sec: max_slip,
+    })
+}
+
+/// Runs the study.
+pub fn run_turning(a: &TurningArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let cmd = Path::new("<command line>");
+    crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
+    for v in &a.speeds_m_per_sec {
+        crate::error::check_positive(cmd, "--speeds-m-per-sec", *v)?;
+    }
+    for l in &a.leans_rad {
+        crate::error::check_positive(cmd, "--leans-rad", *l)?;
+    }
+    let scratch = tempfile::tempdir().context("scratch folder")?;
+    let jobs: Vec<(f64, f64)> = a
+        .speeds_m_per_sec
+        .iter()
+        .flat_map(|v| a.leans_rad.iter().map(move |l| (*v, *l)))
+        .collect();
+    let cells: Vec<TurnCell> = {
+        use rayon::prelude::*;
+        jobs.par_iter()
+            .map(|(v, l)| cell(a, scratch.path(), *v, *l))
+            .collect::<Result<_, _>>()?
+    };
+    let mut md = String::from(
+        "# Steady turn radius: the Rapier twin against the steady-turn model\n\nFlat ground, no rolling resistance; MRAC holds the speed, the steering servo the lean. Radii in m; the model at the measured speed and lean.\n\n| speed (m/s) | lean (rad) | measured lean (rad) | twin R | model R | difference | max slip (m/s) |\n|---|---|---|---|---|---|---|\n",
+    );
+    for c in &cells {
+        let _ = writeln!(
+            md,
+            "| {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {:+.1} % | {:.1e} |",
+            c.measured_speed_m_per_sec,
+            c.lean_rad,
+            c.measured_lean_rad,
+            c.twin_radius_m,
+            c.model_radius_m,
+            c.difference_pct,
+            c.max_slip_m_per_sec
+        );
+    }
+    let mut series = Vec::new();
+    for v in &a.speeds_m_per_sec {
+        let mine: Vec<&TurnCell> = cells.iter().filter(|c| c.speed_m_per_sec == *v).collect();
+        series.push(Series {
+            label: format!("twin, {v} m/s"),
+            points: mine
+                .iter()
+                .map(|c| (c.measured_lean_rad, c.twin_radius_m))
+                .collect(),
+            dashed: false,
+        });
+        series.push(Series {
+            label: format!("model, {v} m/s"),
+            points: mine
+                .iter()
+                .map(|c| (c.measured_lean_rad, c.model_radius_m))
+                .collect(),
+            dashed: true,
+        });
+    }
+    write_figure(
+        &a.out.join("turning.png"),
+        "Steady turn radius against lean: twin and model",
+        &[Panel {
+            title: "turn radius".into(),
+            x_label: "pendulum lean (rad)".into(),
+            y_label: "radius (m)".into(),
+            series,
+            equal_axes: false,
+        }],
+        1,
+        (900, 600),
+    )?;
+    write_atomic(&a.out.join("turning.md"), md.as_bytes())?;
+    write_json_atomic(&a.out.join("turning.json"), &cells)?;
+    write!(out, "{md}").context("writing output")?;
+    Ok(())
+}
