@@ -20,6 +20,7 @@ mod rapier_twin;
 mod reduction;
 mod robot_file;
 mod scenarios;
+mod sweep;
 mod terrain_contact;
 mod turning;
 mod viz;

@@ -21,6 +21,7 @@ pub mod record;
 pub mod robot;
 pub mod run;
 pub mod sensors;
+pub mod sweep;
 pub mod terrain;
 #[cfg(feature = "viz")]
 pub mod viz;

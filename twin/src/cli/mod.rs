@@ -10,6 +10,7 @@ mod render;
 mod robustness;
 mod run;
 mod study;
+mod sweep;
 pub mod table5;
 mod terrain;
 mod tune;
@@ -51,6 +52,10 @@ pub enum Command {
     Tune(tune::TuneArgs),
     /// Steps per second of every plant, and PSO tuning time.
     Bench(bench::BenchArgs),
+    /// Run a study spec: a grid or sample of runs, parallel, resumable, shardable.
+    Sweep(sweep::SweepArgs),
+    /// Join the outputs of a sweep's shards into one.
+    Merge(sweep::MergeArgs),
     /// Render a scenario headless to PNG frames and a GIF (wgpu; CPU rendering works).
     #[cfg(feature = "viz")]
     Render(render::RenderArgs),
@@ -110,6 +115,8 @@ pub fn run(
         #[cfg(feature = "viz")]
         Command::Render(a) => render::run_render(a, out).map(|()| 0),
         Command::Model(a) => model::run(a, out).map(|()| 0),
+        Command::Sweep(a) => sweep::run_sweep(a, out).map(|()| 0),
+        Command::Merge(a) => sweep::run_merge(a, out).map(|()| 0),
         Command::Design(a) => design::run(a, out).map(|()| 0),
         Command::Study(a) => match &a.what {
             study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),

@@ -199,19 +199,9 @@ pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
     out
 }
 
-/// `--set` overrides of gains lines (none for `None`).
-pub fn gains_overrides(lines: Option<&str>) -> Vec<String> {
-    lines.map_or_else(Vec::new, overrides)
-}
+pub use crate::run::controllers::{gains_lines, gains_overrides};
 
-/// `--set` overrides of the `[controller]` lines.
-fn overrides(lines: &str) -> Vec<String> {
-    lines
-        .lines()
-        .filter_map(|l| l.split_once(" = "))
-        .map(|(k, v)| format!("controller.{k}={v}"))
-        .collect()
-}
+use crate::run::controllers::gains_line_overrides as overrides;
 
 /// The cost of one gain vector under the judged conditions (its runs in parallel; each run
 /// is deterministic and the sum is taken in a fixed order, so the cost does not depend on
@@ -337,35 +327,4 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
     )
     .context("writing output")?;
     Ok(())
-}
-
-/// The `[controller]` lines (without `kind`) of `DIR/NAME.toml`, if that gains file exists.
-pub fn gains_lines(dir: &Path, kind: ControllerKind) -> Result<Option<String>, InputError> {
-    let file = dir.join(format!("{}.toml", kind.name()));
-    if !file.exists() {
-        return Ok(None);
-    }
-    let table: toml::Table = crate::error::load_toml(&file)?;
-    let Some(toml::Value::Table(c)) = table.get("controller") else {
-        return Err(InputError::field(
-            &file,
-            "controller",
-            "no [controller] table",
-            "write it with `twin tune`",
-        ));
-    };
-    if c.get("kind").and_then(toml::Value::as_str) != Some(kind.name()) {
-        return Err(InputError::field(
-            &file,
-            "controller.kind",
-            format!("is not `{}`", kind.name()),
-            "each gains file holds the gains of the controller it is named after",
-        ));
-    }
-    Ok(Some(
-        c.iter()
-            .filter(|(k, _)| *k != "kind")
-            .map(|(k, v)| format!("{k} = {v}\n"))
-            .collect(),
-    ))
 }

@@ -164,3 +164,229 @@ fn draw_panel(
         .context("drawing legend")?;
     Ok(())
 }
+
+/// One heatmap: a value per (x, y) cell, `None` for no value; `lost` cells are marked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeatPanel {
+    /// Chart title.
+    pub title: String,
+    /// X-axis label.
+    pub x_label: String,
+    /// Y-axis label.
+    pub y_label: String,
+    /// Column labels (x values).
+    pub xs: Vec<String>,
+    /// Row labels (y values).
+    pub ys: Vec<String>,
+    /// `values[row][col]`.
+    pub values: Vec<Vec<Option<f64>>>,
+    /// `lost[row][col]`: a run of the cell lost control.
+    pub lost: Vec<Vec<bool>>,
+    /// The value the colour scale saturates at.
+    pub max_value: f64,
+}
+
+/// One line with its spread: `(x, mean, low, high)` points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpreadLine {
+    /// Legend label.
+    pub label: String,
+    /// `(x, mean, low, high)`.
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// A chart of lines with error bars.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpreadPanel {
+    /// Chart title.
+    pub title: String,
+    /// X-axis label.
+    pub x_label: String,
+    /// Y-axis label.
+    pub y_label: String,
+    /// The lines.
+    pub lines: Vec<SpreadLine>,
+}
+
+fn write_png(
+    path: &Path,
+    title: &str,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<()>,
+) -> Result<()> {
+    register_font();
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let tmp = path.with_extension("tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).context("drawing")?;
+        let root = root
+            .titled(title, ("sans-serif", 22))
+            .context("drawing title")?;
+        draw(&root)?;
+        root.present().context("encoding PNG")?;
+    }
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+/// Heatmaps in a grid of `columns`, each cell coloured white to red up to its panel's
+/// `max_value` and labelled with its value; cells that lost control are dark and say so.
+pub fn write_heatmaps(
+    path: &Path,
+    title: &str,
+    panels: &[HeatPanel],
+    columns: usize,
+    size: (u32, u32),
+) -> Result<()> {
+    write_png(path, title, size, |root| {
+        let rows = panels.len().div_ceil(columns.max(1));
+        let areas = root.split_evenly((rows.max(1), columns.max(1)));
+        for (p, area) in panels.iter().zip(areas.iter()) {
+            let (nx, ny) = (p.xs.len().max(1), p.ys.len().max(1));
+            let mut chart = ChartBuilder::on(area)
+                .caption(&p.title, ("sans-serif", 16))
+                .margin(8)
+                .x_label_area_size(32)
+                .y_label_area_size(52)
+                .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)
+                .context("building chart")?;
+            let label = |labels: &[String], v: f64| {
+                let i = v.round();
+                if (v - i).abs() < 1e-6 && i >= 0.0 {
+                    labels.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            };
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(&p.x_label)
+                .y_desc(&p.y_label)
+                .x_labels(nx)
+                .y_labels(ny)
+                .x_label_formatter(&|v| label(&p.xs, *v))
+                .y_label_formatter(&|v| label(&p.ys, *v))
+                .label_style(("sans-serif", 12))
+                .draw()
+                .context("drawing axes")?;
+            for (r, row) in p.values.iter().enumerate() {
+                for (c, v) in row.iter().enumerate() {
+                    let lost = p
+                        .lost
+                        .get(r)
+                        .and_then(|l| l.get(c))
+                        .copied()
+                        .unwrap_or(false);
+                    let (fill, text) = match (lost, v) {
+                        (true, _) => (RGBColor(40, 40, 40), "LOST".to_string()),
+                        (false, Some(v)) => {
+                            let f = (v / p.max_value.max(1e-12)).clamp(0.0, 1.0);
+                            let g = (255.0 * (1.0 - 0.85 * f)) as u8;
+                            (RGBColor(255, g, g), format!("{v:.2}"))
+                        }
+                        (false, None) => (RGBColor(220, 220, 220), "-".to_string()),
+                    };
+                    let (x, y) = (c as f64, r as f64);
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
+                            fill.filled(),
+                        )))
+                        .context("drawing cell")?;
+                    let colour = if lost { WHITE } else { BLACK };
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            text,
+                            (x - 0.2, y + 0.1),
+                            ("sans-serif", 13).into_font().color(&colour),
+                        )))
+                        .context("drawing label")?;
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Lines with vertical error bars (their spread), one panel per entry, `columns` wide.
+pub fn write_spread_curves(
+    path: &Path,
+    title: &str,
+    panels: &[SpreadPanel],
+    columns: usize,
+    size: (u32, u32),
+) -> Result<()> {
+    write_png(path, title, size, |root| {
+        let rows = panels.len().div_ceil(columns.max(1));
+        let areas = root.split_evenly((rows.max(1), columns.max(1)));
+        for (p, area) in panels.iter().zip(areas.iter()) {
+            let pts = p.lines.iter().flat_map(|l| l.points.iter());
+            let (mut x0, mut x1, mut y0, mut y1) =
+                (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64, f64::NEG_INFINITY);
+            for &(x, _, lo, hi) in
+                pts.filter(|q| q.0.is_finite() && q.2.is_finite() && q.3.is_finite())
+            {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(lo);
+                y1 = y1.max(hi);
+            }
+            if !x0.is_finite() {
+                (x0, x1, y1) = (0.0, 1.0, 1.0);
+            }
+            let pad_x = ((x1 - x0) * 0.05).max(1e-6);
+            let pad_y = ((y1 - y0) * 0.05).max(1e-6);
+            let mut chart = ChartBuilder::on(area)
+                .caption(&p.title, ("sans-serif", 16))
+                .margin(8)
+                .x_label_area_size(32)
+                .y_label_area_size(52)
+                .build_cartesian_2d(x0 - pad_x..x1 + pad_x, y0..y1 + pad_y)
+                .context("building chart")?;
+            chart
+                .configure_mesh()
+                .x_desc(&p.x_label)
+                .y_desc(&p.y_label)
+                .label_style(("sans-serif", 12))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .context("drawing axes")?;
+            for (i, l) in p.lines.iter().enumerate() {
+                let colour = PALETTE[i % PALETTE.len()];
+                let style = ShapeStyle::from(&colour).stroke_width(2);
+                let finite: Vec<(f64, f64, f64, f64)> = l
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|q| q.0.is_finite() && q.1.is_finite())
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(finite.iter().map(|q| (q.0, q.1)), style))
+                    .context("drawing line")?
+                    .label(&l.label)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+                chart
+                    .draw_series(
+                        finite.iter().map(|q| {
+                            ErrorBar::new_vertical(q.0, q.2, q.1, q.3, colour.filled(), 6)
+                        }),
+                    )
+                    .context("drawing spread")?;
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .context("drawing legend")?;
+        }
+        Ok(())
+    })
+}

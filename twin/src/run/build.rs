@@ -34,6 +34,22 @@ pub struct Prepared {
     pub path: Option<ctrl::path::Path>,
 }
 
+/// Checks the scenario at `path` with overrides, and everything it names, as [`prepare`]
+/// does, without generating a generated terrain (its parameters are checked).
+pub fn check(path: &Path, overrides: &[String]) -> Result<(), InputError> {
+    let scenario = Scenario::load(path, overrides)?;
+    if let Some(r) = &scenario.robot {
+        RobotParams::load(&Scenario::resolve(path, r))?;
+    }
+    if let TerrainSpec::Heightfield(h) = &scenario.terrain {
+        Terrain::load(&Scenario::resolve(path, &h.file))?;
+    }
+    if let Some(spec) = &scenario.path {
+        build_path(path, spec, scenario.initial.position_xy_m)?;
+    }
+    Ok(())
+}
+
 /// Loads the scenario at `path` with overrides, and everything it names.
 pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError> {
     let scenario = Scenario::load(path, overrides)?;
@@ -47,6 +63,7 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError
             rolling_resistance: f.rolling_resistance,
         }),
         TerrainSpec::Heightfield(h) => Terrain::load(&Scenario::resolve(path, &h.file))?,
+        TerrainSpec::Generated(g) => Terrain::Heightfield(g.generate(), g.surface()),
     };
     let path_geometry = match &scenario.path {
         Some(spec) => Some(build_path(path, spec, scenario.initial.position_xy_m)?),

@@ -1,6 +1,7 @@
 //! Builds any of `ctrl`'s controllers for a robot, by kind, designed on the robot's own
 //! decoupled linear models, on the axes asked for.
 
+use crate::error::InputError;
 use crate::models::Subsystem;
 use crate::models::linear::LinearModel;
 use crate::robot::RobotParams;
@@ -13,6 +14,7 @@ use ctrl::mrac::{Mrac, MracParams};
 use ctrl::pso::{PsoSettings, tune_adrc};
 use ctrl::{DesignError, DualController, LinearPlant, MotorLimits, SubsystemController};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// The closed-loop controllers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -228,5 +230,50 @@ pub fn build(
         pitch,
         roll,
         motor_limits(p),
+    ))
+}
+
+/// `--set` overrides of gains lines (none for `None`).
+pub fn gains_overrides(lines: Option<&str>) -> Vec<String> {
+    lines.map_or_else(Vec::new, gains_line_overrides)
+}
+
+/// `--set` overrides of the `[controller]` lines.
+pub fn gains_line_overrides(lines: &str) -> Vec<String> {
+    lines
+        .lines()
+        .filter_map(|l| l.split_once(" = "))
+        .map(|(k, v)| format!("controller.{k}={v}"))
+        .collect()
+}
+
+/// The `[controller]` lines (without `kind`) of `DIR/NAME.toml`, if that gains file exists.
+pub fn gains_lines(dir: &Path, kind: ControllerKind) -> Result<Option<String>, InputError> {
+    let file = dir.join(format!("{}.toml", kind.name()));
+    if !file.exists() {
+        return Ok(None);
+    }
+    let table: toml::Table = crate::error::load_toml(&file)?;
+    let Some(toml::Value::Table(c)) = table.get("controller") else {
+        return Err(InputError::field(
+            &file,
+            "controller",
+            "no [controller] table",
+            "write it with `twin tune`",
+        ));
+    };
+    if c.get("kind").and_then(toml::Value::as_str) != Some(kind.name()) {
+        return Err(InputError::field(
+            &file,
+            "controller.kind",
+            format!("is not `{}`", kind.name()),
+            "each gains file holds the gains of the controller it is named after",
+        ));
+    }
+    Ok(Some(
+        c.iter()
+            .filter(|(k, _)| *k != "kind")
+            .map(|(k, v)| format!("{k} = {v}\n"))
+            .collect(),
     ))
 }

@@ -72,6 +72,11 @@ metrics! {
     MaxSteeringJointRad => "max_steering_joint_rad",
     /// Length of the centre's track over the run, m.
     TravelledM => "travelled_m",
+    /// Mechanical work of both motors, `∫ Σ |τ w| dt` over the recorded samples (joint-side
+    /// torque times joint rate), J.
+    MotorWorkJ => "motor_work_j",
+    /// Motor work per metre travelled, J/m.
+    EnergyPerMJPerM => "energy_per_m_j_per_m",
     /// Path runs: RMS distance to the path after `path.settle_m` of progress, m.
     CrossTrackRmsM => "cross_track_rms_m",
     /// Path runs: largest distance to the path after `path.settle_m` of progress, m.

@@ -126,6 +126,8 @@ pub enum TerrainSpec {
     Flat(FlatSpec),
     /// A heightfield file (its TOML sidecar).
     Heightfield(HeightfieldSpec),
+    /// A heightfield generated from a family and its parameters (`crate::terrain::families`).
+    Generated(crate::terrain::GeneratedTerrain),
 }
 
 impl Default for TerrainSpec {
@@ -649,6 +651,9 @@ impl Scenario {
         if let TerrainSpec::Flat(f) = &self.terrain {
             check_non_negative(file, "terrain.friction", f.friction)?;
             check_non_negative(file, "terrain.rolling_resistance", f.rolling_resistance)?;
+        }
+        if let TerrainSpec::Generated(g) = &self.terrain {
+            g.validate(file, "terrain.")?;
         }
         for (name, s) in [
             (

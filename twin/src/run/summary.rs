@@ -269,6 +269,21 @@ pub fn summarise(
         })
         .sum();
     m.insert(Metric::TravelledM, travelled);
+    let joint_rate = std::f64::consts::TAU / prep.robot.motor.gear_ratio;
+    let work: f64 = recs
+        .windows(2)
+        .map(|w| {
+            let (a, dt) = (&w[0].state, w[1].state.t_secs - w[0].state.t_secs);
+            (0..2)
+                .map(|i| (a.applied_torque_nm[i] * a.motor_speed_rps[i] * joint_rate).abs())
+                .sum::<f64>()
+                * dt
+        })
+        .sum();
+    m.insert(Metric::MotorWorkJ, work);
+    if travelled > 0.0 {
+        m.insert(Metric::EnergyPerMJPerM, work / travelled);
+    }
     if let (Some(path), Some(spec)) = (&prep.path, &s.path) {
         path_metrics(path, spec.settle_m, recs, &mut m);
     }

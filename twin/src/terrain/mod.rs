@@ -1,5 +1,5 @@
-//! Terrain: flat ground or a heightfield from files, and a procedural rough-terrain
-//! generator.
+//! Terrain: flat ground or a heightfield from files, a procedural rough-terrain generator,
+//! and the generated families of roughness studies ([`families`]).
 //!
 //! # File format
 //! A heightfield is a TOML sidecar plus a CSV grid next to it:
@@ -16,6 +16,10 @@
 //! ```
 //!
 //! The grid is centred on the world origin; heights are world z.
+
+pub mod families;
+
+pub use families::{Family, GeneratedTerrain};
 
 use crate::error::{InputError, check_non_negative, check_positive, load_toml};
 use rand::{Rng, SeedableRng};
@@ -290,15 +294,11 @@ pub fn generate_rough(spec: &RoughSpec) -> HeightGrid {
         size_y_m: spec.size_m,
         heights_m: vec![0.0; n * n],
     };
-    for row in 0..n {
-        for col in 0..n {
-            let (x, y) = grid.node_xy(row, col);
-            grid.heights_m[row * n + col] = modes
-                .iter()
-                .map(|(kx, ky, ph)| (kx * x + ky * y + ph).cos())
-                .sum();
-        }
-    }
+    let waves: Vec<(f64, f64, f64, f64)> = modes
+        .iter()
+        .map(|(kx, ky, ph)| (*kx, *ky, *ph, 1.0))
+        .collect();
+    grid.heights_m = plane_wave_sum(&grid, &waves);
     let mean = grid.heights_m.iter().sum::<f64>() / (n * n) as f64;
     let rms = grid.rms_m();
     let scale = if rms > 0.0 { spec.rms_m / rms } else { 0.0 };
@@ -306,6 +306,31 @@ pub fn generate_rough(spec: &RoughSpec) -> HeightGrid {
         *h = (*h - mean) * scale;
     }
     grid
+}
+
+/// `Σ a cos(kx x + ky y + φ)` over `waves = [(kx, ky, φ, a)]` at every node of `grid`
+/// (row-major), by the separable form `cos(kx x) cos(ky y + φ) - sin(kx x) sin(ky y + φ)`:
+/// two products a node and a wave instead of a cosine.
+pub fn plane_wave_sum(grid: &HeightGrid, waves: &[(f64, f64, f64, f64)]) -> Vec<f64> {
+    let (rows, cols) = (grid.rows, grid.cols);
+    let xs: Vec<f64> = (0..cols).map(|c| grid.node_xy(0, c).0).collect();
+    let ys: Vec<f64> = (0..rows).map(|r| grid.node_xy(r, 0).1).collect();
+    let mut out = vec![0.0; rows * cols];
+    let (mut cx, mut sx) = (vec![0.0; cols], vec![0.0; cols]);
+    for &(kx, ky, ph, a) in waves {
+        for (c, x) in xs.iter().enumerate() {
+            (sx[c], cx[c]) = (kx * x).sin_cos();
+        }
+        for (r, y) in ys.iter().enumerate() {
+            let (sy, cy) = (ky * y + ph).sin_cos();
+            let (acy, asy) = (a * cy, a * sy);
+            let row = &mut out[r * cols..(r + 1) * cols];
+            for c in 0..cols {
+                row[c] += cx[c] * acy - sx[c] * asy;
+            }
+        }
+    }
+    out
 }
 
 /// Writes a grid as `DIR/NAME.csv` + `DIR/NAME.toml` (atomically), with the given surface.

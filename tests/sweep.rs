@@ -1,0 +1,380 @@
+//! `twin sweep` and `twin merge`: one tidy row per run, resumable (a rerun runs nothing, an
+//! interrupted sweep completes to the same CSV), sharded (two shards merged equal the
+//! unsharded output byte for byte), shards of different specs refused, and bad specs refused
+//! before any run starts. And the terrain families against closed forms.
+
+use sphere_twin_tests::{repo_path, twin};
+use std::path::Path;
+
+fn sweep(spec: &Path, out: &Path, extra: &[&str]) -> sphere_twin_tests::CliOutput {
+    let mut args = vec![
+        "sweep",
+        spec.to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    twin(&args)
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn the_144_run_grid_gives_one_row_per_run_and_a_rerun_runs_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("g");
+    let spec = repo_path("assets/studies/gaussian_roughness.toml");
+    let res = sweep(&spec, &out, &["--duration-secs", "0.05"]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    let csv = String::from_utf8(read(&out.join("runs.csv"))).expect("utf8");
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let header = reader.headers().expect("header").clone();
+    for col in [
+        "terrain.rms_height_m",
+        "terrain.correlation_m",
+        "controller",
+        "seed",
+        "motor_speed_error_pct",
+        "motor_speed_variance_rps2",
+        "lost_control",
+        "energy_per_m_j_per_m",
+        "twin_run_args",
+    ] {
+        assert!(
+            header.iter().any(|h| h == col),
+            "column {col} in {header:?}"
+        );
+    }
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.expect("row")).collect();
+    assert_eq!(rows.len(), 4 * 3 * 6 * 2, "one row per run");
+    let mut ids: Vec<&str> = rows.iter().map(|r| &r[1]).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids.len(), 144, "every run has its own id");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&read(&out.join("sweep.json"))).expect("manifest");
+    assert_eq!(manifest["runs_total"], 144);
+    assert_eq!(manifest["runs_here"], 144);
+    assert!(
+        manifest["spec_sha256"]
+            .as_str()
+            .is_some_and(|h| h.len() == 64)
+    );
+    for fig in [
+        "heatmap_error.png",
+        "heatmap_variance.png",
+        "curves_error.png",
+        "sweep.md",
+    ] {
+        assert!(out.join(fig).exists(), "{fig}");
+    }
+    // Rerun into the same output: nothing runs, the CSV is unchanged.
+    let before = read(&out.join("runs.csv"));
+    let res = sweep(&spec, &out, &["--duration-secs", "0.05"]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(
+        res.stdout.contains("144 already in") && res.stdout.contains("ran 0"),
+        "{}",
+        res.stdout
+    );
+    assert_eq!(read(&out.join("runs.csv")), before);
+}
+
+#[test]
+fn an_interrupted_sweep_completes_to_the_same_csv() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = repo_path("assets/studies/smoke.toml");
+    let whole = dir.path().join("whole");
+    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
+    // Stopped after 3 runs, then resumed.
+    let part = dir.path().join("part");
+    let res = sweep(&spec, &part, &["--max-runs", "3"]);
+    assert!(res.stdout.contains("5 left"), "{}", res.stdout);
+    let res = sweep(&spec, &part, &[]);
+    assert!(res.stdout.contains("3 already in"), "{}", res.stdout);
+    assert_eq!(read(&part.join("runs.csv")), read(&whole.join("runs.csv")));
+    assert_eq!(
+        read(&part.join("sweep.json")),
+        read(&whole.join("sweep.json"))
+    );
+    // Killed for real while running (one worker), then rerun.
+    let killed = dir.path().join("killed");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_twin-cli"))
+        .current_dir(sphere_twin_tests::repo_root())
+        .args([
+            "sweep",
+            spec.to_str().expect("utf8"),
+            "--jobs",
+            "1",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&killed)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let t0 = std::time::Instant::now();
+    while t0.elapsed().as_secs() < 120 {
+        let done = std::fs::read_dir(killed.join("runs"))
+            .map(|d| {
+                d.flatten()
+                    .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
+                    .count()
+            })
+            .unwrap_or(0);
+        if done >= 1 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let res = sweep(&spec, &killed, &[]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert_eq!(
+        read(&killed.join("runs.csv")),
+        read(&whole.join("runs.csv"))
+    );
+}
+
+#[test]
+fn two_shards_merged_equal_the_whole_and_other_specs_are_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = repo_path("assets/studies/smoke.toml");
+    let whole = dir.path().join("whole");
+    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
+    let (s0, s1) = (dir.path().join("s0"), dir.path().join("s1"));
+    assert_eq!(sweep(&spec, &s0, &["--shard", "0/2"]).code, 0);
+    assert_eq!(sweep(&spec, &s1, &["--shard", "1/2"]).code, 0);
+    let shard_rows = |d: &Path| {
+        String::from_utf8(read(&d.join("runs.csv")))
+            .expect("utf8")
+            .lines()
+            .count()
+            - 1
+    };
+    assert_eq!(shard_rows(&s0) + shard_rows(&s1), 8);
+    let merged = dir.path().join("merged");
+    let res = twin(&[
+        "merge",
+        s0.to_str().expect("utf8"),
+        s1.to_str().expect("utf8"),
+        "--out",
+        merged.to_str().expect("utf8"),
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    assert_eq!(
+        read(&merged.join("runs.csv")),
+        read(&whole.join("runs.csv"))
+    );
+    assert_eq!(
+        read(&merged.join("sweep.json")),
+        read(&whole.join("sweep.json"))
+    );
+    // A shard of another spec (here: another run length) is refused, nothing written.
+    let other = dir.path().join("other");
+    assert_eq!(
+        sweep(&spec, &other, &["--shard", "1/2", "--duration-secs", "0.5"]).code,
+        0
+    );
+    let refused = dir.path().join("refused");
+    let res = twin(&[
+        "merge",
+        s0.to_str().expect("utf8"),
+        other.to_str().expect("utf8"),
+        "--out",
+        refused.to_str().expect("utf8"),
+    ]);
+    assert_eq!(res.code, 2, "{}", res.stderr);
+    assert!(
+        res.stderr.contains("spec_sha256") && res.stderr.contains("sweep.json"),
+        "{}",
+        res.stderr
+    );
+    assert!(!refused.exists());
+}
+
+#[test]
+fn bad_specs_are_refused_before_any_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let smoke = std::fs::read_to_string(repo_path("assets/studies/smoke.toml")).expect("smoke");
+    let smoke = smoke
+        .replace(
+            "\"../scenarios/",
+            &format!("\"{}/", repo_path("assets/scenarios").display()),
+        )
+        .replace(
+            "\"../gains\"",
+            &format!("\"{}\"", repo_path("assets/gains").display()),
+        );
+    for (what, text, needle) in [
+        (
+            "unknown key",
+            smoke.replace("duration_secs = 1.5", "duration_secs = 1.5\nrepeats = 3"),
+            "repeats",
+        ),
+        (
+            "empty axis",
+            smoke.replace("seed = [1, 2]", "seed = []"),
+            "grid.seed",
+        ),
+        (
+            "negative RMS",
+            smoke.replace("[0.004, 0.012]", "[0.004, -0.012]"),
+            "terrain.rms_height_m",
+        ),
+        (
+            "unknown controller",
+            smoke.replace("[\"lqr\", \"mrac\"]", "[\"lqr\", \"pid9000\"]"),
+            "grid.controller",
+        ),
+        (
+            "unknown axis",
+            smoke.replace("seed = [1, 2]", "speed = [1, 2]"),
+            "grid.speed",
+        ),
+    ] {
+        let f = dir.path().join("bad_spec.toml");
+        std::fs::write(&f, &text).expect("write");
+        let out = dir.path().join("out");
+        let res = sweep(&f, &out, &[]);
+        assert_eq!(res.code, 2, "{what}: {}{}", res.stdout, res.stderr);
+        assert!(
+            res.stderr.contains("bad_spec.toml"),
+            "{what}: names the file: {}",
+            res.stderr
+        );
+        assert!(
+            res.stderr.contains(needle),
+            "{what}: names `{needle}`: {}",
+            res.stderr
+        );
+        assert!(!res.stderr.contains("panicked"), "{}", res.stderr);
+        assert!(!out.exists(), "{what}: nothing ran or was written");
+    }
+    let res = sweep(
+        &repo_path("assets/studies/smoke.toml"),
+        &dir.path().join("x"),
+        &["--shard", "2/2"],
+    );
+    assert_eq!(res.code, 2);
+    assert!(res.stderr.contains("--shard"), "{}", res.stderr);
+}
+
+#[test]
+fn terrain_families_match_their_closed_forms() {
+    use twin::terrain::families::{Family, GeneratedTerrain, ISO_N0_PER_M, iso8608_class_gd};
+    let base = |family| GeneratedTerrain {
+        family,
+        seed: 3,
+        size_m: 20.0,
+        cells: 256,
+        friction: 0.8,
+        rolling_resistance: 0.0,
+        rms_height_m: None,
+        correlation_m: None,
+        class: None,
+        gd_n0_m3: None,
+        waviness: 2.0,
+        length_scale: 0.1,
+        obstacle: Default::default(),
+        height_m: None,
+        spacing_m: None,
+        width_m: 0.3,
+        slope_rad: None,
+    };
+    // ISO 8608, w = 2: the variance over the band [lo, hi] of road frequencies is
+    // Gd(n0) n0² (1/lo - 1/hi), times the scale² of the heights.
+    for class in ["B", "D", "F"] {
+        let t = GeneratedTerrain {
+            class: Some(class.into()),
+            ..base(Family::Iso8608)
+        };
+        let g = t.generate();
+        let gd = iso8608_class_gd(class).expect("class");
+        let cell = t.size_m / (t.cells - 1) as f64;
+        let (lo, hi) = (t.length_scale / t.size_m, t.length_scale / (2.0 * cell));
+        let expected =
+            (gd * ISO_N0_PER_M * ISO_N0_PER_M * (1.0 / lo - 1.0 / hi)).sqrt() * t.length_scale;
+        let rms = g.rms_m();
+        assert!(
+            (rms - expected).abs() / expected < 0.25,
+            "class {class}: RMS {rms} vs {expected}"
+        );
+    }
+    assert_eq!(iso8608_class_gd("A"), Some(16e-6));
+    assert!((iso8608_class_gd("h").expect("h") - 16e-6 * 4f64.powi(7)).abs() < 1e-12);
+    assert!(iso8608_class_gd("Z").is_none());
+    // Slope: h = x tan(slope) at every node.
+    let t = GeneratedTerrain {
+        slope_rad: Some(0.05),
+        cells: 32,
+        ..base(Family::Slope)
+    };
+    let g = t.generate();
+    for row in [0, 7, 31] {
+        for col in [0, 13, 31] {
+            let (x, _) = g.node_xy(row, col);
+            assert!((g.at(row, col) - x * 0.05f64.tan()).abs() < 1e-12);
+        }
+    }
+    // Bumps: the tallest node is the bump height, and the flat ground between is zero.
+    let t = GeneratedTerrain {
+        height_m: Some(0.02),
+        spacing_m: Some(2.0),
+        cells: 201,
+        ..base(Family::Obstacles)
+    };
+    let g = t.generate();
+    let max = g.heights_m.iter().copied().fold(0.0, f64::max);
+    assert!((max - 0.02).abs() < 1e-9, "bump height {max}");
+    let zeros = g.heights_m.iter().filter(|h| **h == 0.0).count();
+    assert!(zeros > g.heights_m.len() / 2, "mostly flat between bumps");
+    // Generated terrain is reproducible from its parameters alone.
+    let a = GeneratedTerrain {
+        class: Some("C".into()),
+        ..base(Family::Iso8608)
+    };
+    assert_eq!(a.generate(), a.clone().generate());
+}
+
+#[test]
+fn the_slurm_array_example_runs_shards_that_merge_to_the_whole() {
+    // The bundled job script, run as Slurm would run two array tasks (its environment), on
+    // the smoke study; then merged and compared with the unsharded sweep.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = repo_path("assets/studies/smoke.toml");
+    for i in 0..2 {
+        let status = std::process::Command::new("bash")
+            .arg(repo_path("assets/cluster/slurm-array.sbatch"))
+            .arg(&spec)
+            .current_dir(dir.path())
+            .env("SLURM_ARRAY_TASK_COUNT", "2")
+            .env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .env("TWIN", env!("CARGO_BIN_EXE_twin-cli"))
+            .status()
+            .expect("bash");
+        assert!(status.success(), "array task {i}");
+    }
+    let shards = dir.path().join("out/cluster/smoke");
+    let merged = dir.path().join("merged");
+    let res = twin(&[
+        "merge",
+        shards.join("shard_0").to_str().expect("utf8"),
+        shards.join("shard_1").to_str().expect("utf8"),
+        "--out",
+        merged.to_str().expect("utf8"),
+    ]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    let whole = dir.path().join("whole");
+    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
+    assert_eq!(
+        read(&merged.join("runs.csv")),
+        read(&whole.join("runs.csv"))
+    );
+}

@@ -1,0 +1,126 @@
+//! `twin sweep SPEC` and `twin merge DIR...` (see [`crate::sweep`]).
+
+use super::CliError;
+use crate::sweep::spec::{Sweep, parse_shard};
+use crate::sweep::{Options, execute, merge};
+use anyhow::Context;
+use clap::Args;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `twin sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The study spec (TOML, e.g. `assets/studies/smoke.toml`).
+    pub spec: PathBuf,
+    /// Output folder (default: `out/sweep_NAME`); a rerun into it skips the runs there.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Only shard `i/n` of the runs (every n-th from the i-th, i from 0), for array jobs.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Length of each run, s, instead of the spec's (a different sweep: its hash changes).
+    #[arg(long)]
+    pub duration_secs: Option<f64>,
+    /// Run at most this many runs now; a later call into the same output runs the rest.
+    #[arg(long)]
+    pub max_runs: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `twin merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Shard output folders of one sweep.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// The merged output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `twin sweep`.
+pub fn run_sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let cmd = Path::new("<command line>");
+    let shard = match &a.shard {
+        Some(s) => Some(parse_shard(s).map_err(|e| {
+            crate::error::InputError::field(
+                cmd,
+                "--shard",
+                e,
+                "give --shard 0/4 for the first of four",
+            )
+        })?),
+        None => None,
+    };
+    if a.jobs == Some(0) {
+        return Err(crate::error::InputError::field(
+            cmd,
+            "--jobs",
+            "must be at least 1",
+            "give --jobs 2",
+        )
+        .into());
+    }
+    // The whole spec is expanded and every run checked before anything runs or is written.
+    let sweep = Sweep::load(&a.spec, a.duration_secs)?;
+    let dir = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("out/sweep_{}", sweep.spec.name)));
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let t0 = std::time::Instant::now();
+    let p = execute(
+        &sweep,
+        &Options {
+            out: dir.clone(),
+            jobs,
+            shard,
+            max_runs: a.max_runs,
+            progress: !a.quiet,
+        },
+    )?;
+    let secs = t0.elapsed().as_secs_f64();
+    writeln!(
+        out,
+        "sweep {}: {} runs{}; {} already in {}, ran {} in {:.1} s ({:.2} runs/s, {} jobs), {} left",
+        sweep.spec.name,
+        sweep.runs.len(),
+        a.shard
+            .as_ref()
+            .map_or_else(String::new, |s| format!(", shard {s}")),
+        p.skipped,
+        dir.display(),
+        p.ran,
+        secs,
+        if secs > 0.0 { p.ran as f64 / secs } else { 0.0 },
+        jobs,
+        p.remaining,
+    )
+    .context("writing output")?;
+    writeln!(out, "wrote {}/runs.csv and sweep.json", dir.display()).context("writing output")?;
+    Ok(())
+}
+
+/// Runs `twin merge`.
+pub fn run_merge(a: &MergeArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let m = merge(&a.dirs, &a.out)?;
+    writeln!(
+        out,
+        "merged {} folders of sweep {}: {} of {} runs in {}",
+        a.dirs.len(),
+        m.name,
+        m.runs_here,
+        m.runs_total,
+        a.out.display()
+    )
+    .context("writing output")?;
+    Ok(())
+}
