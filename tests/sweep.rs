@@ -378,3 +378,62 @@ fn the_slurm_array_example_runs_shards_that_merge_to_the_whole() {
         read(&whole.join("runs.csv"))
     );
 }
+
+#[test]
+fn any_row_is_reproduced_alone_by_its_twin_run_arguments() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("s");
+    let spec = repo_path("assets/studies/smoke.toml");
+    assert_eq!(sweep(&spec, &out, &[]).code, 0);
+    let csv = std::fs::read_to_string(out.join("runs.csv")).expect("csv");
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let header = reader.headers().expect("header").clone();
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
+    let row = reader.records().nth(5).expect("row 5").expect("row");
+    // `SCENARIO --set 'k=v' --set 'k=v' ...`, as a shell would split it.
+    let args_text = &row[col("twin_run_args")];
+    let mut parts = args_text.splitn(2, ' ');
+    let scenario = parts.next().expect("scenario");
+    let mut args: Vec<String> = vec!["run".into(), scenario.into()];
+    for piece in parts.next().unwrap_or("").split("--set '").skip(1) {
+        args.push("--set".into());
+        args.push(piece.trim_end().trim_end_matches('\'').to_string());
+    }
+    let run_out = dir.path().join("alone");
+    args.extend([
+        "--out".into(),
+        run_out.to_str().expect("utf8").into(),
+        "--quiet".into(),
+    ]);
+    // The spec's paths are relative to the repository root.
+    let root = sphere_twin_tests::repo_root();
+    let abs: Vec<String> = args
+        .iter()
+        .map(|a| {
+            if a.starts_with("assets/") {
+                root.join(a).display().to_string()
+            } else {
+                a.clone()
+            }
+        })
+        .collect();
+    let refs: Vec<&str> = abs.iter().map(String::as_str).collect();
+    let res = twin(&refs);
+    assert!(
+        res.code == 0 || res.code == 5,
+        "{}{}",
+        res.stdout,
+        res.stderr
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&read(&run_out.join("summary.json"))).expect("summary");
+    for m in [
+        "motor_speed_error_pct",
+        "max_pendulum_angle_rad",
+        "travelled_m",
+    ] {
+        let alone = summary["metrics"][m].as_f64().expect(m);
+        let in_sweep: f64 = row[col(m)].parse().expect(m);
+        assert_eq!(alone, in_sweep, "{m}: the row's run, rerun alone");
+    }
+}
