@@ -419,8 +419,10 @@ fn any_row_is_reproduced_alone_by_its_twin_run_arguments() {
         .collect();
     let refs: Vec<&str> = abs.iter().map(String::as_str).collect();
     let res = twin(&refs);
+    // The template's own expectations may fail on a study's terrain (exit 4): the run is
+    // the same.
     assert!(
-        res.code == 0 || res.code == 5,
+        [0, 4, 5].contains(&res.code),
         "{}{}",
         res.stdout,
         res.stderr
