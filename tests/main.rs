@@ -23,4 +23,5 @@ mod scenarios;
 mod sweep;
 mod terrain_contact;
 mod turning;
+mod viewer;
 mod viz;

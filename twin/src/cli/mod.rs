@@ -59,6 +59,9 @@ pub enum Command {
     /// Render a scenario headless to PNG frames and a GIF (wgpu; CPU rendering works).
     #[cfg(feature = "viz")]
     Render(render::RenderArgs),
+    /// The interactive desktop twin: drive the robot, tune it live, watch it (a window).
+    #[cfg(feature = "view")]
+    View(crate::viz::view::ViewArgs),
 }
 
 /// A failure of a subcommand, carrying its exit code.
@@ -114,6 +117,8 @@ pub fn run(
         Command::Tune(a) => tune::run_tune(a, out).map(|()| 0),
         #[cfg(feature = "viz")]
         Command::Render(a) => render::run_render(a, out).map(|()| 0),
+        #[cfg(feature = "view")]
+        Command::View(a) => crate::viz::view::run_view(a, out).map(|()| 0),
         Command::Model(a) => model::run(a, out).map(|()| 0),
         Command::Sweep(a) => sweep::run_sweep(a, out).map(|()| 0),
         Command::Merge(a) => sweep::run_merge(a, out).map(|()| 0),

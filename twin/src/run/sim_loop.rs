@@ -97,11 +97,137 @@ impl LoopSettings {
     }
 }
 
-/// Runs the closed loop for `settings.duration_secs`. Each step: the plant's true state
-/// (computed once), the loss-of-control check, the sensors' reading of the state, the
-/// driver's torques, the motors' delivered torques, then the step. Records go to
-/// `recorder`. A loss of control records that step and ends the run early with it
-/// (`Ok(Some(..))`); on divergence the error says when (the records so far have been sent).
+/// The loop's own state between steps: the step count, the set-points so far (their
+/// integrated angles), the next push, the loss-of-control watch and the record count.
+pub struct LoopState {
+    /// Steps taken.
+    pub step: usize,
+    /// The set-points of the last step.
+    pub reference: Reference,
+    next_push: usize,
+    monitor: Option<Monitor>,
+    recorded: usize,
+    signal_names: Vec<String>,
+}
+
+/// What one step of the loop did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutcome {
+    /// The true state at the start of the step, with the torques then delivered.
+    pub state: crate::plant::TrueState,
+    /// The loss of control detected at this step, if any (the plant was not stepped).
+    pub lost: Option<LossOfControl>,
+}
+
+impl LoopState {
+    /// The state before the first step; tells `recorder` the driver's signal names.
+    pub fn begin(
+        driver: &Driver<'_>,
+        settings: &LoopSettings,
+        recorder: &mut dyn Recorder,
+    ) -> Self {
+        let signal_names: Vec<String> = match driver {
+            Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
+            Driver::OpenLoop(_) => Vec::new(),
+        };
+        recorder.begin(&signal_names);
+        Self {
+            step: 0,
+            reference: Reference::default(),
+            next_push: 0,
+            monitor: settings.loss_of_control.map(Monitor::new),
+            recorded: 0,
+            signal_names,
+        }
+    }
+
+    /// Takes the signal names of a new driver (a controller swapped mid-run).
+    pub fn rename_signals(&mut self, driver: &Driver<'_>) {
+        self.signal_names = match driver {
+            Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
+            Driver::OpenLoop(_) => Vec::new(),
+        };
+    }
+
+    /// One step of the loop at `t = step dt`: pushes due, the true state (computed once), the
+    /// loss-of-control check, the sensors, the set-points, the driver, the delivered torques,
+    /// the record (every `record_every`-th step, and always when `last` or lost), then the
+    /// plant's step unless `last` or lost.
+    pub fn step(
+        &mut self,
+        plant: &mut dyn Plant,
+        sensors: &mut SensorModel,
+        driver: &mut Driver<'_>,
+        reference: &mut dyn SetpointSource,
+        settings: &LoopSettings,
+        recorder: &mut dyn Recorder,
+        last: bool,
+    ) -> Result<StepOutcome, Diverged> {
+        let dt_secs = settings.dt_secs;
+        let t = self.step as f64 * dt_secs;
+        while let Some((t_push, impulse)) = settings.pushes.get(self.next_push)
+            && *t_push <= t + 0.5 * dt_secs
+        {
+            plant.push(*impulse);
+            self.next_push += 1;
+        }
+        let mut state = plant.true_state();
+        let lost = self.monitor.as_mut().and_then(|w| w.check(t, &state));
+        let m = sensors.measure(&state);
+        let sp = reference.setpoints(t, &m);
+        let r = &mut self.reference;
+        r.shell_rate_rad_per_sec = sp.rate_rad_per_sec;
+        r.lean_rad = sp.lean_rad;
+        let command = match driver {
+            Driver::Feedback(c) => c.update(t, dt_secs, &m, r),
+            Driver::OpenLoop(f) => f(t),
+        };
+        state.applied_torque_nm = plant.apply(command);
+        // The loop's clock (i dt) rather than the plant's accumulated sum of steps.
+        state.t_secs = t;
+        let every = settings.record_every.max(1);
+        if self.step.is_multiple_of(every) || last || lost.is_some() {
+            // The controller's internal signals, only for recorded steps (they are named
+            // strings).
+            let (signals, saturated) = match driver {
+                Driver::Feedback(c) => {
+                    let mut values = vec![f64::NAN; self.signal_names.len()];
+                    for (n, v) in c.signals() {
+                        if let Some(k) = self.signal_names.iter().position(|x| *x == n) {
+                            values[k] = v;
+                        }
+                    }
+                    (values, c.saturated())
+                }
+                Driver::OpenLoop(_) => (Vec::new(), false),
+            };
+            recorder.record(
+                self.recorded,
+                &Record {
+                    state,
+                    reference: *r,
+                    command,
+                    signals,
+                    saturated,
+                },
+            );
+            self.recorded += 1;
+        }
+        if lost.is_none() && !last {
+            plant.step(dt_secs)?;
+            for axis in 0..2 {
+                r.shell_angle_rad[axis] += r.shell_rate_rad_per_sec[axis] * dt_secs;
+            }
+            self.step += 1;
+        }
+        Ok(StepOutcome { state, lost })
+    }
+}
+
+/// Runs the closed loop for `settings.duration_secs` ([`LoopState::step`] after step).
+/// Records go to `recorder`. A loss of control records that step and ends the run early with
+/// it (`Ok(Some(..))`); on divergence the error says when (the records so far have been
+/// sent).
 pub fn run(
     plant: &mut dyn Plant,
     sensors: &mut SensorModel,
@@ -110,75 +236,20 @@ pub fn run(
     settings: &LoopSettings,
     recorder: &mut dyn Recorder,
 ) -> Result<Option<LossOfControl>, Diverged> {
-    let dt_secs = settings.dt_secs;
-    let mut monitor = settings.loss_of_control.map(Monitor::new);
     let steps = settings.steps();
-    let every = settings.record_every.max(1);
-    let signal_names: Vec<String> = match &driver {
-        Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
-        Driver::OpenLoop(_) => Vec::new(),
-    };
-    recorder.begin(&signal_names);
-    let mut next_push = 0;
-    let mut recorded = 0;
-    let mut r = Reference::default();
+    let mut state = LoopState::begin(&driver, settings, recorder);
     for i in 0..=steps {
-        let t = i as f64 * dt_secs;
-        while let Some((t_push, impulse)) = settings.pushes.get(next_push)
-            && *t_push <= t + 0.5 * dt_secs
-        {
-            plant.push(*impulse);
-            next_push += 1;
-        }
-        let mut state = plant.true_state();
-        let lost = monitor.as_mut().and_then(|w| w.check(t, &state));
-        let m = sensors.measure(&state);
-        let sp = reference.setpoints(t, &m);
-        r.shell_rate_rad_per_sec = sp.rate_rad_per_sec;
-        r.lean_rad = sp.lean_rad;
-        let command = match &mut driver {
-            Driver::Feedback(c) => c.update(t, dt_secs, &m, &r),
-            Driver::OpenLoop(f) => f(t),
-        };
-        state.applied_torque_nm = plant.apply(command);
-        if i % every == 0 || i == steps || lost.is_some() {
-            // The controller's internal signals, only for recorded steps (they are named
-            // strings).
-            let (signals, saturated) = match &driver {
-                Driver::Feedback(c) => {
-                    let mut values = vec![f64::NAN; signal_names.len()];
-                    for (n, v) in c.signals() {
-                        if let Some(k) = signal_names.iter().position(|x| *x == n) {
-                            values[k] = v;
-                        }
-                    }
-                    (values, c.saturated())
-                }
-                Driver::OpenLoop(_) => (Vec::new(), false),
-            };
-            // The loop's clock (i dt) rather than the plant's accumulated sum of steps.
-            state.t_secs = t;
-            recorder.record(
-                recorded,
-                &Record {
-                    state,
-                    reference: r,
-                    command,
-                    signals,
-                    saturated,
-                },
-            );
-            recorded += 1;
-        }
-        if lost.is_some() {
-            return Ok(lost);
-        }
-        if i == steps {
-            break;
-        }
-        plant.step(dt_secs)?;
-        for axis in 0..2 {
-            r.shell_angle_rad[axis] += r.shell_rate_rad_per_sec[axis] * dt_secs;
+        let o = state.step(
+            plant,
+            sensors,
+            &mut driver,
+            reference,
+            settings,
+            recorder,
+            i == steps,
+        )?;
+        if o.lost.is_some() {
+            return Ok(o.lost);
         }
     }
     Ok(None)

@@ -1,0 +1,209 @@
+//! The desktop viewer (`twin view`) for real, under a virtual X server with software
+//! rendering (Debian's `xvfb`, `xdotool` and Mesa; `.ci/run` installs what a fresh machine
+//! lacks): it opens a window on a scenario, the forward arrow key drives the robot, and a
+//! screenshot shows the 3D scene and the panels drawn. Without a display it exits 2.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn twin_cli() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_twin-cli"));
+    c.current_dir(sphere_twin_tests::repo_root());
+    c
+}
+
+/// `xdotool ARGS` on `display`, at most 60 s.
+fn xdotool(display: &str, args: &[&str]) -> String {
+    let out = Command::new("timeout")
+        .arg("60")
+        .arg("xdotool")
+        .args(args)
+        .env("DISPLAY", display)
+        .output()
+        .expect("xdotool (apt-get install xdotool; .ci/run installs it)");
+    assert!(
+        out.status.success(),
+        "xdotool {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+#[test]
+fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let n = 70 + std::process::id() % 20;
+    let display = format!(":{n}");
+    let mut xvfb = Command::new("Xvfb")
+        .args([
+            display.as_str(),
+            "-screen",
+            "0",
+            "1280x720x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("Xvfb (apt-get install xvfb; .ci/run installs it)");
+    // Ready when a client can talk to it.
+    let socket = format!("/tmp/.X11-unix/X{n}");
+    let t0 = Instant::now();
+    loop {
+        let ok = Path::new(&socket).exists()
+            && Command::new("xdotool")
+                .arg("getmouselocation")
+                .env("DISPLAY", &display)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success());
+        if ok {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "Xvfb {display} did not start"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let shot = dir.path().join("shot.png");
+    let report = dir.path().join("report.json");
+    let scenario = sphere_twin_tests::repo_path("assets/scenarios/default.toml");
+    let mut viewer = twin_cli()
+        .arg("view")
+        .arg(&scenario)
+        .args([
+            "--quit-after-secs",
+            "12",
+            "--screenshot-after-secs",
+            "10",
+            "--screenshot",
+        ])
+        .arg(&shot)
+        .arg("--report")
+        .arg(&report)
+        .env("DISPLAY", &display)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("viewer");
+    // The window, focused; the forward arrow held for 3 s.
+    let window = xdotool(&display, &["search", "--sync", "--name", "sphere-twin"]);
+    let window = window.lines().next().unwrap_or_default().to_string();
+    xdotool(&display, &["windowfocus", "--sync", &window]);
+    std::thread::sleep(Duration::from_millis(500));
+    xdotool(&display, &["keydown", "Up"]);
+    std::thread::sleep(Duration::from_secs(3));
+    xdotool(&display, &["keyup", "Up"]);
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = viewer.try_wait().expect("wait") {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "viewer did not close"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let _ = xvfb.kill();
+    let _ = xvfb.wait();
+    let mut err = String::new();
+    if let Some(mut e) = viewer.stderr.take() {
+        let _ = std::io::Read::read_to_string(&mut e, &mut err);
+    }
+    assert!(status.success(), "viewer exit {status}: {err}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("json");
+    // The robot moved forward after the key went down.
+    let key_at = r["forward_key_secs"]
+        .as_f64()
+        .expect("the forward key reached the viewer");
+    let track = r["track"].as_array().expect("track");
+    let x_at = |t: f64| {
+        track
+            .iter()
+            .filter_map(|p| Some((p[0].as_f64()?, p[1].as_f64()?)))
+            .find(|(w, _)| *w >= t)
+            .map_or(f64::NAN, |(_, x)| x)
+    };
+    let end = track.last().and_then(|p| p[1].as_f64()).expect("end");
+    let moved = end - x_at(key_at);
+    assert!(moved > 0.3, "moved {moved} m forward after the key");
+    assert!(
+        x_at(key_at).abs() < 0.05,
+        "at rest before the key: {}",
+        x_at(key_at)
+    );
+    // About real time: the simulation kept up with the wall clock (loosely: the rest of the
+    // test suite runs beside it on two cores, and a frame steps at most 0.25 s).
+    let (sim, wall) = (
+        r["simulated_secs"].as_f64().expect("sim"),
+        r["wall_secs"].as_f64().expect("wall"),
+    );
+    assert!(sim > 0.6 * wall, "simulated {sim} s in {wall} s");
+    // The screenshot: the 3D scene (sky, ground, the robot) and the panels (text) are drawn.
+    assert!(r["screenshot_saved"] == true, "screenshot saved");
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&shot).expect("png"),
+    ));
+    let mut reader = decoder.read_info().expect("png info");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("png frame");
+    let (w, h) = (info.width as usize, info.height as usize);
+    assert_eq!((w, h), (1280, 720));
+    let ch = info.line_size / w;
+    let px = |x: usize, y: usize| {
+        let i = y * info.line_size + x * ch;
+        [buf[i], buf[i + 1], buf[i + 2]]
+    };
+    let count =
+        |xs: std::ops::Range<usize>, ys: std::ops::Range<usize>, f: &dyn Fn([u8; 3]) -> bool| {
+            let mut n = 0;
+            for y in ys.clone() {
+                for x in xs.clone() {
+                    n += usize::from(f(px(x, y)));
+                }
+            }
+            n
+        };
+    // Panel text: bright pixels on the dark side panel.
+    let text = count(0..260, 0..700, &|p| p[0] > 150 && p[1] > 150 && p[2] > 150);
+    assert!(text > 2000, "side panel text pixels: {text}");
+    // The scene: sky (blue over red), ground (grey), and the shell's red stripes.
+    let sky = count(300..1250, 10..200, &|p| {
+        i32::from(p[2]) > i32::from(p[0]) + 20
+    });
+    let ground = count(300..1250, 300..520, &|p| {
+        p[0].abs_diff(p[1]) < 10 && p[1].abs_diff(p[2]) < 10 && p[0] > 100
+    });
+    let red = count(300..1250, 10..520, &|p| {
+        i32::from(p[0]) > i32::from(p[1]) + 60
+    });
+    assert!(
+        sky > 10_000 && ground > 10_000 && red > 50,
+        "sky {sky}, ground {ground}, red {red}"
+    );
+}
+
+#[test]
+fn no_display_is_a_clear_error_with_exit_2() {
+    let out = twin_cli()
+        .args(["view", "assets/scenarios/default.toml"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("viewer");
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("DISPLAY") && err.contains("xvfb"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -1,0 +1,1136 @@
+//! `twin view`: the interactive desktop twin (eframe / egui-wgpu on wgpu and winit), behind
+//! the `view` feature. The 3D scene is drawn by the same renderer as `twin render`
+//! ([`super::render::Renderer`], offscreen, shown as a texture), the simulation is the same
+//! loop as every run ([`crate::run::sim_loop::LoopState::step`]) stepped in real time (or
+//! faster or slower), and the panels drive it:
+//!
+//! - run: pause, single step, reset, time factor; sim steps/s and FPS on screen;
+//! - drive: speed and lean set-points (sliders), the arrow keys as a joystick (held: forward
+//!   or back at the speed limit, lean left or right), pushes (button or `P` / `O`);
+//! - controller: pick one, edit its gains (the scenario's `[controller]` keys) and apply them
+//!   live;
+//! - terrain: flat, the bundled uneven field, or a generated Gaussian field (RMS and
+//!   correlation sliders, regenerate);
+//! - robot: pendulum mass, ground friction and C_rr perturbations (applied on reset);
+//! - plots (egui_plot): speed against its set-point, torques, pendulum angles, controller
+//!   signals (MRAC's adaptation);
+//! - record: what was driven, saved as `.rrd` and CSV when the toggle is turned off.
+//!
+//! Camera: drag to orbit, scroll to zoom, follow or fixed. For tests and measurements,
+//! `--screenshot`, `--quit-after-secs` and `--report` (frames, FPS, the robot's track).
+
+use crate::cli::CliError;
+use crate::error::InputError;
+use crate::record::csv::CsvRecorder;
+use crate::record::{Record, Recorder, Tee, Trace};
+use crate::run::build::{
+    BuiltPlant, build_controller, build_plant, build_sensors, loss_of_control_limits,
+};
+use crate::run::controllers::ControllerKind;
+use crate::run::sim_loop::{Driver, LoopSettings, LoopState, SetpointSource, Setpoints};
+use crate::run::{Prepared, prepare};
+use crate::viz::render::{Camera, FrameState, Renderer};
+use anyhow::Context as _;
+use clap::Args;
+use ctrl::{Controller, Measurement};
+use eframe::egui;
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// Arguments of `twin view`.
+#[derive(Debug, Clone, Args)]
+pub struct ViewArgs {
+    /// The scenario to start from (robot, terrain, controller).
+    #[arg(default_value = "assets/scenarios/default.toml")]
+    pub scenario: PathBuf,
+    /// Window size, `WIDTHxHEIGHT`.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    pub time_factor: f64,
+    /// Save a screenshot of the window (PNG) at `--screenshot-after-secs`.
+    #[arg(long)]
+    pub screenshot: Option<PathBuf>,
+    /// When to take the screenshot, wall seconds after start.
+    #[arg(long, default_value_t = 3.0)]
+    pub screenshot_after_secs: f64,
+    /// Close after this many wall seconds.
+    #[arg(long)]
+    pub quit_after_secs: Option<f64>,
+    /// Write a JSON report on exit: frames, FPS, sim steps/s, the robot's positions.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// What `--report` writes.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ViewReport {
+    /// Frames drawn.
+    pub frames: u64,
+    /// Wall time open, s.
+    pub wall_secs: f64,
+    /// Mean frames per second.
+    pub fps: f64,
+    /// Simulated time, s.
+    pub simulated_secs: f64,
+    /// Simulation steps per wall second.
+    pub sim_steps_per_sec: f64,
+    /// Window size, px.
+    pub window: [u32; 2],
+    /// The 3D view's size, px.
+    pub scene: [u32; 2],
+    /// The renderer's adapter.
+    pub adapter: String,
+    /// The robot's centre `(wall s, x, y)` once per frame.
+    pub track: Vec<[f64; 3]>,
+    /// Wall seconds at which the forward key went down, if it did.
+    pub forward_key_secs: Option<f64>,
+    /// Whether the screenshot was saved.
+    pub screenshot_saved: bool,
+    /// Mean wall time of the 3D render (offscreen, with readback) per frame, ms.
+    pub scene_render_ms: f64,
+    /// Mean wall time of the app's own frame work (simulation, panels, plots, render), ms.
+    pub app_frame_ms: f64,
+}
+
+/// Set-points from the panel's sliders and the arrow keys: the speed asked for is reached
+/// at `accel_m_per_sec2` (a pendulum robot leans to accelerate; a step would swing it over).
+#[derive(Debug, Clone, Copy, Default)]
+struct Joystick {
+    speed_m_per_sec: f64,
+    lean_rad: f64,
+    radius_m: f64,
+    accel_m_per_sec2: f64,
+    ramped_m_per_sec: f64,
+    last_t: f64,
+}
+
+impl SetpointSource for Joystick {
+    fn setpoints(&mut self, t: f64, _m: &Measurement) -> Setpoints {
+        let step = self.accel_m_per_sec2 * (t - self.last_t).max(0.0);
+        self.last_t = t;
+        self.ramped_m_per_sec += (self.speed_m_per_sec - self.ramped_m_per_sec).clamp(-step, step);
+        Setpoints {
+            rate_rad_per_sec: [self.ramped_m_per_sec / self.radius_m.max(1e-6), 0.0],
+            lean_rad: [0.0, self.lean_rad],
+        }
+    }
+}
+
+/// The plot history: the last `PLOT_SECS` of records.
+const PLOT_SECS: f64 = 10.0;
+
+/// Which terrain the panel asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum TerrainChoice {
+    Scenario,
+    Flat,
+    Gaussian {
+        rms_m: f64,
+        correlation_m: f64,
+        seed: u64,
+    },
+}
+
+/// One simulation: plant, sensors, controller, loop state.
+struct Sim {
+    prep: Prepared,
+    plant: BuiltPlant,
+    sensors: crate::sensors::SensorModel,
+    controller: Box<dyn Controller>,
+    settings: LoopSettings,
+    loop_state: LoopState,
+    history: VecDeque<Record>,
+    signal_names: Vec<String>,
+}
+
+/// Keeps the last records for the plots, and tees to a recording when one is on.
+struct ViewRecorder<'a> {
+    history: &'a mut VecDeque<Record>,
+    recording: Option<&'a mut Recording>,
+}
+
+impl Recorder for ViewRecorder<'_> {
+    fn begin(&mut self, signal_names: &[String]) {
+        if let Some(r) = self.recording.as_deref_mut() {
+            r.csv.begin(signal_names);
+            r.trace.begin(signal_names);
+        }
+    }
+
+    fn record(&mut self, index: usize, r: &Record) {
+        self.history.push_back(r.clone());
+        while self
+            .history
+            .front()
+            .is_some_and(|f| r.state.t_secs - f.state.t_secs > PLOT_SECS)
+        {
+            self.history.pop_front();
+        }
+        if let Some(rec) = self.recording.as_deref_mut() {
+            let mut both = Tee(vec![&mut rec.csv, &mut rec.trace]);
+            both.record(index, r);
+        }
+    }
+}
+
+/// A recording in progress.
+struct Recording {
+    csv: CsvRecorder,
+    trace: Trace,
+    dir: PathBuf,
+}
+
+/// Scenario overrides the viewer applies: the roll motor steers (lean set-points), the run
+/// never ends by itself, no expectations.
+fn view_overrides(
+    kind: Option<ControllerKind>,
+    gains: &str,
+    terrain: TerrainChoice,
+    perturb: &Perturb,
+) -> Vec<String> {
+    let mut set = vec![
+        "idle_motor.mode=\"steer\"".to_string(),
+        "expect=[]".to_string(),
+        "loss_of_control.allowed=true".to_string(),
+        "duration_secs=40000".to_string(),
+        "outputs.record_every=10".to_string(),
+        format!(
+            "disturbances.pendulum_mass_scale={}",
+            perturb.pendulum_mass_scale
+        ),
+        format!("disturbances.friction_scale={}", perturb.friction_scale),
+        format!(
+            "disturbances.rolling_resistance_add={}",
+            perturb.rolling_resistance_add
+        ),
+    ];
+    if let Some(k) = kind {
+        set.push(format!(
+            "controller={{kind = \"{}\", axes = [\"pitch\"]}}",
+            k.name()
+        ));
+        set.extend(crate::run::controllers::gains_line_overrides(gains));
+    }
+    match terrain {
+        TerrainChoice::Scenario => {}
+        TerrainChoice::Flat => set.push("terrain={kind = \"flat\"}".into()),
+        TerrainChoice::Gaussian { rms_m, correlation_m, seed } => set.push(format!(
+            "terrain={{kind = \"generated\", family = \"gaussian\", rms_height_m = {rms_m}, correlation_m = {correlation_m}, seed = {seed}, size_m = 20.0, cells = 256}}"
+        )),
+    }
+    set
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Perturb {
+    pendulum_mass_scale: f64,
+    friction_scale: f64,
+    rolling_resistance_add: f64,
+}
+
+impl Default for Perturb {
+    fn default() -> Self {
+        Self {
+            pendulum_mass_scale: 1.0,
+            friction_scale: 1.0,
+            rolling_resistance_add: 0.0,
+        }
+    }
+}
+
+impl Sim {
+    fn new(scenario: &Path, set: &[String]) -> Result<Self, InputError> {
+        let prep = prepare(scenario, set)?;
+        let mut controller = build_controller(scenario, &prep)?.ok_or_else(|| {
+            InputError::field(
+                scenario,
+                "controller",
+                "is an open-loop schedule; the viewer drives a feedback controller",
+                "pick a controller in the panel, or start from a closed-loop scenario",
+            )
+        })?;
+        let plant = build_plant(&prep);
+        let sensors = build_sensors(&prep);
+        let settings = LoopSettings::new(1e9, prep.scenario.dt_secs)
+            .record_every(prep.scenario.outputs.record_every)
+            .watch(loss_of_control_limits(&prep));
+        let signal_names = controller.signals().into_iter().map(|(n, _)| n).collect();
+        let mut history = VecDeque::new();
+        let loop_state = {
+            let mut rec = ViewRecorder {
+                history: &mut history,
+                recording: None,
+            };
+            LoopState::begin(&Driver::Feedback(controller.as_mut()), &settings, &mut rec)
+        };
+        Ok(Self {
+            prep,
+            plant,
+            sensors,
+            controller,
+            settings,
+            loop_state,
+            history,
+            signal_names,
+        })
+    }
+
+    fn t_secs(&self) -> f64 {
+        self.loop_state.step as f64 * self.settings.dt_secs
+    }
+}
+
+/// The camera: orbit about the robot (follow) or about the start (fixed).
+#[derive(Debug, Clone, Copy)]
+struct Orbit {
+    yaw_rad: f64,
+    pitch_rad: f64,
+    distance_m: f64,
+    follow: bool,
+}
+
+impl Orbit {
+    fn camera(&self, robot: [f64; 3]) -> Camera {
+        let target = if self.follow { robot } else { [0.0, 0.0, 0.15] };
+        let (cy, sy, cp, sp) = (
+            self.yaw_rad.cos(),
+            self.yaw_rad.sin(),
+            self.pitch_rad.cos(),
+            self.pitch_rad.sin(),
+        );
+        Camera {
+            eye: [
+                target[0] - self.distance_m * cp * cy,
+                target[1] - self.distance_m * cp * sy,
+                target[2] + self.distance_m * sp,
+            ],
+            target,
+            fov_y_rad: 50f64.to_radians(),
+            near_m: 0.05,
+            far_m: 200.0,
+        }
+    }
+}
+
+struct ViewApp {
+    args: ViewArgs,
+    sim: Sim,
+    joystick: Joystick,
+    kind: ControllerKind,
+    gains_text: String,
+    terrain: TerrainChoice,
+    perturb: Perturb,
+    renderer: Renderer,
+    scene_size: [u32; 2],
+    texture: Option<egui::TextureHandle>,
+    orbit: Orbit,
+    paused: bool,
+    single_step: bool,
+    time_factor: f64,
+    recording: Option<Recording>,
+    status: String,
+    trail: Vec<[f64; 3]>,
+    started: Instant,
+    last_frame: Instant,
+    frames: u64,
+    fps: f64,
+    steps_per_sec: f64,
+    steps_window: (Instant, usize),
+    report: Arc<Mutex<ViewReport>>,
+    screenshot_requested: bool,
+    render_ms_sum: f64,
+    app_ms_sum: f64,
+}
+
+fn renderer_for(prep: &Prepared, size: [u32; 2]) -> anyhow::Result<Renderer> {
+    let half = match &prep.terrain {
+        crate::terrain::Terrain::Heightfield(g, _) => 0.5 * g.size_x_m.max(g.size_y_m),
+        crate::terrain::Terrain::Flat(_) => 10.0,
+    };
+    Renderer::new(
+        size[0],
+        size[1],
+        &prep.terrain,
+        prep.robot.shell.radius_m,
+        prep.robot.pendulum.length_m,
+        half,
+    )
+}
+
+impl ViewApp {
+    fn rebuild(&mut self) {
+        let set = view_overrides(
+            Some(self.kind),
+            &self.gains_text,
+            self.terrain,
+            &self.perturb,
+        );
+        match Sim::new(&self.args.scenario, &set) {
+            Ok(sim) => {
+                let terrain_changed = sim.prep.terrain != self.sim.prep.terrain;
+                self.sim = sim;
+                self.trail.clear();
+                self.joystick.ramped_m_per_sec = 0.0;
+                self.joystick.last_t = 0.0;
+                if terrain_changed {
+                    match renderer_for(&self.sim.prep, self.scene_size) {
+                        Ok(r) => self.renderer = r,
+                        Err(e) => self.status = format!("renderer: {e:#}"),
+                    }
+                }
+                self.status = format!(
+                    "reset: {} on {}",
+                    self.kind.name(),
+                    terrain_name(self.terrain)
+                );
+            }
+            Err(e) => self.status = format!("not applied: {e}"),
+        }
+    }
+
+    /// Swaps the controller without touching the plant (live gains).
+    fn apply_gains(&mut self) {
+        let set = view_overrides(
+            Some(self.kind),
+            &self.gains_text,
+            self.terrain,
+            &self.perturb,
+        );
+        match prepare(&self.args.scenario, &set)
+            .and_then(|p| build_controller(&self.args.scenario, &p))
+        {
+            Ok(Some(mut c)) => {
+                self.sim.signal_names = c.signals().into_iter().map(|(n, _)| n).collect();
+                self.sim
+                    .loop_state
+                    .rename_signals(&Driver::Feedback(c.as_mut()));
+                self.sim.controller = c;
+                self.status = format!("gains applied to {}", self.kind.name());
+            }
+            Ok(None) => self.status = "open loop: nothing to apply".into(),
+            Err(e) => self.status = format!("gains not applied: {e}"),
+        }
+    }
+
+    fn step_sim(&mut self, steps: usize) {
+        let sim = &mut self.sim;
+        for _ in 0..steps {
+            let mut rec = ViewRecorder {
+                history: &mut sim.history,
+                recording: self.recording.as_mut(),
+            };
+            let mut driver = Driver::Feedback(sim.controller.as_mut());
+            match sim.loop_state.step(
+                sim.plant.as_plant(),
+                &mut sim.sensors,
+                &mut driver,
+                &mut self.joystick,
+                &sim.settings,
+                &mut rec,
+                false,
+            ) {
+                Ok(o) => {
+                    if let Some(l) = o.lost {
+                        self.status = format!("LOST CONTROL: {l}; reset to go on");
+                        self.paused = true;
+                        return;
+                    }
+                }
+                Err(e) => {
+                    self.status = format!("{e}; reset to go on");
+                    self.paused = true;
+                    return;
+                }
+            }
+        }
+    }
+
+    fn toggle_recording(&mut self) {
+        match self.recording.take() {
+            None => {
+                let dir = PathBuf::from(format!("out/view/recording_{}", self.frames));
+                self.recording = Some(Recording {
+                    csv: CsvRecorder::default(),
+                    trace: Trace::default(),
+                    dir,
+                });
+                if let Some(r) = self.recording.as_mut() {
+                    r.csv.begin(&self.sim.signal_names);
+                    r.trace.begin(&self.sim.signal_names);
+                }
+                self.status = "recording".into();
+            }
+            Some(r) => {
+                self.status = match save_recording(r, &self.sim.prep) {
+                    Ok(dir) => format!("saved {dir}/timeseries.csv and run.rrd"),
+                    Err(e) => format!("recording not saved: {e:#}"),
+                };
+            }
+        }
+    }
+
+    fn frame_state(&self) -> FrameState {
+        let s = self
+            .sim
+            .history
+            .back()
+            .map(|r| r.state)
+            .unwrap_or_else(|| self.sim.plant_state());
+        FrameState {
+            position_m: s.position_m,
+            world_from_shell_xyzw: s.world_from_shell_xyzw,
+            world_from_pendulum_xyzw: s.world_from_pendulum_xyzw,
+            trail: self.trail.clone(),
+            show_shell: true,
+        }
+    }
+}
+
+impl Sim {
+    fn plant_state(&self) -> crate::plant::TrueState {
+        // `true_state` needs `&self` of the plant only.
+        match &self.plant {
+            BuiltPlant::Ode(p) => crate::plant::Plant::true_state(p),
+            BuiltPlant::Rapier(p) => crate::plant::Plant::true_state(p.as_ref()),
+        }
+    }
+}
+
+fn save_recording(r: Recording, prep: &Prepared) -> anyhow::Result<String> {
+    std::fs::create_dir_all(&r.dir)?;
+    crate::record::output::write_atomic(&r.dir.join("timeseries.csv"), &r.csv.into_bytes()?)?;
+    let targets = crate::viz::rerun_sink::RerunTargets {
+        rrd: Some(r.dir.join("run.rrd")),
+        ..Default::default()
+    };
+    let mut warnings = Vec::new();
+    let streams = crate::viz::rerun_sink::open(&targets, &["view".to_string()], &mut warnings)?;
+    let mut live =
+        crate::viz::rerun_sink::LiveLog::start(&streams, "view", &prep.robot, &prep.terrain)?;
+    let names: Vec<String> = Vec::new();
+    live.begin(&names);
+    for (i, rec) in r.trace.records.iter().enumerate() {
+        live.record(i, rec);
+    }
+    let path: Vec<[f64; 2]> = r
+        .trace
+        .records
+        .iter()
+        .map(|x| [x.state.position_m[0], x.state.position_m[1]])
+        .collect();
+    live.finish(&r.trace, &path, &[])?;
+    for s in &streams {
+        s.flush_blocking()
+            .map_err(|e| anyhow::anyhow!("flushing the recording: {e}"))?;
+    }
+    Ok(r.dir.display().to_string())
+}
+
+fn terrain_name(t: TerrainChoice) -> String {
+    match t {
+        TerrainChoice::Scenario => "the scenario's terrain".into(),
+        TerrainChoice::Flat => "flat ground".into(),
+        TerrainChoice::Gaussian {
+            rms_m,
+            correlation_m,
+            ..
+        } => {
+            format!(
+                "Gaussian terrain, RMS {:.1} mm, correlation {correlation_m:.2} m",
+                rms_m * 1e3
+            )
+        }
+    }
+}
+
+impl eframe::App for ViewApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        let now = Instant::now();
+        let frame_start = now;
+        let wall = now.duration_since(self.started).as_secs_f64();
+        let dt_wall = now.duration_since(self.last_frame).as_secs_f64();
+        self.last_frame = now;
+        self.frames += 1;
+        if dt_wall > 0.0 {
+            self.fps = 0.9 * self.fps + 0.1 / dt_wall;
+        }
+        // Keys: the arrows as a joystick, P / O push, Space pause.
+        let (up, down, left, right, push_fwd, push_side, space) = ctx.input(|i| {
+            (
+                i.key_down(egui::Key::ArrowUp),
+                i.key_down(egui::Key::ArrowDown),
+                i.key_down(egui::Key::ArrowLeft),
+                i.key_down(egui::Key::ArrowRight),
+                i.key_pressed(egui::Key::P),
+                i.key_pressed(egui::Key::O),
+                i.key_pressed(egui::Key::Space),
+            )
+        });
+        if up
+            && let Ok(mut r) = self.report.lock()
+            && r.forward_key_secs.is_none()
+        {
+            r.forward_key_secs = Some(wall);
+        }
+        if space {
+            self.paused = !self.paused;
+        }
+        let mut joystick = self.joystick;
+        // The sliders are the set-points; a held arrow key overrides them for as long as it
+        // is held.
+        if up {
+            joystick.speed_m_per_sec = JOYSTICK_SPEED_M_PER_SEC;
+        } else if down {
+            joystick.speed_m_per_sec = -JOYSTICK_SPEED_M_PER_SEC;
+        }
+        if left {
+            joystick.lean_rad = JOYSTICK_LEAN_RAD;
+        } else if right {
+            joystick.lean_rad = -JOYSTICK_LEAN_RAD;
+        }
+        let sliders = (self.joystick.speed_m_per_sec, self.joystick.lean_rad);
+        self.joystick = joystick;
+        let heading = self
+            .sim
+            .history
+            .back()
+            .map_or(0.0, |r| r.state.axle_heading_rad);
+        if push_fwd {
+            self.sim
+                .plant
+                .as_plant()
+                .push([0.3 * heading.cos(), 0.3 * heading.sin(), 0.0]);
+        }
+        if push_side {
+            self.sim
+                .plant
+                .as_plant()
+                .push([-0.3 * heading.sin(), 0.3 * heading.cos(), 0.0]);
+        }
+        // Advance the simulation by the wall time elapsed times the factor (at most 0.25 s a
+        // frame, so a stalled frame does not snowball).
+        let t0 = Instant::now();
+        let dt = self.sim.settings.dt_secs;
+        let steps = if self.paused {
+            usize::from(std::mem::take(&mut self.single_step))
+                * ((0.01 / dt).round() as usize).max(1)
+        } else {
+            ((dt_wall.min(0.25) * self.time_factor) / dt).round() as usize
+        };
+        self.step_sim(steps);
+        (self.joystick.speed_m_per_sec, self.joystick.lean_rad) = sliders;
+        let sim_secs = t0.elapsed().as_secs_f64();
+        let (w0, n0) = self.steps_window;
+        self.steps_window = (w0, n0 + steps);
+        if now.duration_since(w0).as_secs_f64() > 1.0 {
+            self.steps_per_sec = self.steps_window.1 as f64 / now.duration_since(w0).as_secs_f64();
+            self.steps_window = (now, 0);
+        }
+        let state = self
+            .sim
+            .history
+            .back()
+            .map(|r| r.state)
+            .unwrap_or_else(|| self.sim.plant_state());
+        if self
+            .trail
+            .last()
+            .is_none_or(|p| (p[0] - state.position_m[0]).hypot(p[1] - state.position_m[1]) > 0.02)
+        {
+            self.trail.push(state.position_m);
+            if self.trail.len() > 5000 {
+                self.trail.remove(0);
+            }
+        }
+        if let Ok(mut r) = self.report.lock() {
+            r.frames = self.frames;
+            r.wall_secs = wall;
+            r.simulated_secs = self.sim.t_secs();
+            r.track
+                .push([wall, state.position_m[0], state.position_m[1]]);
+        }
+        self.panels(ui, sim_secs);
+        // The scene: rendered offscreen by the shared renderer, shown as a texture.
+        egui::CentralPanel::default().show(ui, |ui| {
+            let avail = ui.available_size();
+            let camera = self.orbit.camera(state.position_m);
+            let ground = state.position_m[2] - self.sim.prep.robot.shell.radius_m;
+            let r0 = Instant::now();
+            let rendered = self.renderer.render(&camera, &self.frame_state(), ground);
+            self.render_ms_sum += r0.elapsed().as_secs_f64() * 1e3;
+            match rendered {
+                Ok(rgba) => {
+                    let image = egui::ColorImage::from_rgba_unmultiplied(
+                        [self.scene_size[0] as usize, self.scene_size[1] as usize],
+                        &rgba,
+                    );
+                    match &mut self.texture {
+                        Some(t) => t.set(image, egui::TextureOptions::LINEAR),
+                        None => {
+                            self.texture =
+                                Some(ctx.load_texture("scene", image, egui::TextureOptions::LINEAR))
+                        }
+                    }
+                }
+                Err(e) => self.status = format!("render: {e:#}"),
+            }
+            if let Some(t) = &self.texture {
+                let aspect = self.scene_size[0] as f32 / self.scene_size[1] as f32;
+                let w = avail.x.min(avail.y * aspect);
+                let resp = ui.add(
+                    egui::Image::new((t.id(), egui::vec2(w, w / aspect)))
+                        .sense(egui::Sense::click_and_drag()),
+                );
+                if resp.dragged() {
+                    let d = resp.drag_delta();
+                    self.orbit.yaw_rad -= f64::from(d.x) * 0.01;
+                    self.orbit.pitch_rad =
+                        (self.orbit.pitch_rad + f64::from(d.y) * 0.01).clamp(0.05, 1.5);
+                }
+                if resp.hovered() {
+                    let scroll = ctx.input(|i| i.smooth_scroll_delta.y);
+                    self.orbit.distance_m = (self.orbit.distance_m
+                        * (1.0 - f64::from(scroll) * 0.002))
+                        .clamp(0.3, 50.0);
+                }
+            }
+        });
+        // Test hooks: a screenshot, then quit.
+        if let Some(path) = self.args.screenshot.clone()
+            && !self.screenshot_requested
+            && wall >= self.args.screenshot_after_secs
+        {
+            self.screenshot_requested = true;
+            let report = self.report.clone();
+            ctx.send_viewport_cmd(egui::ViewportCommand::Screenshot(
+                egui::ScreenshotCallback::new(move |image| {
+                    let [w, h] = image.size;
+                    let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+                    let ok =
+                        crate::viz::render::write_png(&path, w as u32, h as u32, &bytes).is_ok();
+                    if let Ok(mut r) = report.lock() {
+                        r.screenshot_saved = ok;
+                    }
+                }),
+            ));
+        }
+        if let Some(q) = self.args.quit_after_secs
+            && wall >= q
+        {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        self.app_ms_sum += frame_start.elapsed().as_secs_f64() * 1e3;
+        ctx.request_repaint();
+    }
+
+    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
+        // Opaque: nothing shows through the window, and the surface needs no blending.
+        [0.05, 0.05, 0.05, 1.0]
+    }
+
+    fn on_exit(&mut self) {
+        if let Ok(mut r) = self.report.lock() {
+            r.fps = if r.wall_secs > 0.0 {
+                r.frames as f64 / r.wall_secs
+            } else {
+                0.0
+            };
+            r.sim_steps_per_sec = if r.wall_secs > 0.0 {
+                self.sim.loop_state.step as f64 / r.wall_secs
+            } else {
+                0.0
+            };
+            r.scene = self.scene_size;
+            r.scene_render_ms = self.render_ms_sum / self.frames.max(1) as f64;
+            r.app_frame_ms = self.app_ms_sum / self.frames.max(1) as f64;
+        }
+    }
+}
+
+/// Speed of the held forward/back key, m/s.
+const JOYSTICK_SPEED_M_PER_SEC: f64 = 0.45;
+/// Lean of the held left/right key, rad.
+const JOYSTICK_LEAN_RAD: f64 = 0.15;
+
+impl ViewApp {
+    fn panels(&mut self, ui: &mut egui::Ui, sim_secs: f64) {
+        egui::Panel::left("controls")
+            .resizable(false)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    ui.heading("sphere-twin");
+                    ui.label(format!(
+                        "t = {:.2} s | {:.0} FPS | {:.0} sim steps/s ({:.1} ms/frame)",
+                        self.sim.t_secs(),
+                        self.fps,
+                        self.steps_per_sec,
+                        sim_secs * 1e3
+                    ));
+                    ui.horizontal(|ui| {
+                        if ui
+                            .button(if self.paused { "Run" } else { "Pause" })
+                            .clicked()
+                        {
+                            self.paused = !self.paused;
+                        }
+                        if ui.button("Step").clicked() {
+                            self.paused = true;
+                            self.single_step = true;
+                        }
+                        if ui.button("Reset").clicked() {
+                            self.rebuild();
+                        }
+                    });
+                    ui.add(egui::Slider::new(&mut self.time_factor, 0.1..=4.0).text("time factor"));
+                    ui.separator();
+                    ui.label("Drive (arrow keys: joystick; P / O: push)");
+                    ui.add(
+                        egui::Slider::new(&mut self.joystick.speed_m_per_sec, -0.8..=0.8)
+                            .text("speed (m/s)"),
+                    );
+                    ui.add(
+                        egui::Slider::new(&mut self.joystick.lean_rad, -0.3..=0.3)
+                            .text("lean (rad)"),
+                    );
+                    ui.horizontal(|ui| {
+                        let heading = self
+                            .sim
+                            .history
+                            .back()
+                            .map_or(0.0, |r| r.state.axle_heading_rad);
+                        if ui.button("Push forward").clicked() {
+                            self.sim.plant.as_plant().push([
+                                0.3 * heading.cos(),
+                                0.3 * heading.sin(),
+                                0.0,
+                            ]);
+                        }
+                        if ui.button("Push sideways").clicked() {
+                            self.sim.plant.as_plant().push([
+                                -0.3 * heading.sin(),
+                                0.3 * heading.cos(),
+                                0.0,
+                            ]);
+                        }
+                    });
+                    ui.checkbox(&mut self.orbit.follow, "follow camera");
+                    ui.separator();
+                    ui.label("Controller");
+                    let before = self.kind;
+                    egui::ComboBox::from_id_salt("controller")
+                        .selected_text(self.kind.name())
+                        .show_ui(ui, |ui| {
+                            for k in ControllerKind::ALL {
+                                ui.selectable_value(&mut self.kind, k, k.name());
+                            }
+                        });
+                    if self.kind != before {
+                        self.gains_text = tuned_gains(self.kind);
+                        self.apply_gains();
+                    }
+                    ui.label("gains (`key = value` lines of [controller])");
+                    ui.add(
+                        egui::TextEdit::multiline(&mut self.gains_text)
+                            .desired_rows(4)
+                            .code_editor(),
+                    );
+                    if ui.button("Apply gains").clicked() {
+                        self.apply_gains();
+                    }
+                    ui.separator();
+                    ui.label("Terrain");
+                    let mut choice = match self.terrain {
+                        TerrainChoice::Scenario => 0,
+                        TerrainChoice::Flat => 1,
+                        TerrainChoice::Gaussian { .. } => 2,
+                    };
+                    ui.horizontal(|ui| {
+                        ui.radio_value(&mut choice, 0, "scenario");
+                        ui.radio_value(&mut choice, 1, "flat");
+                        ui.radio_value(&mut choice, 2, "Gaussian");
+                    });
+                    let (mut rms, mut corr, mut seed) = match self.terrain {
+                        TerrainChoice::Gaussian {
+                            rms_m,
+                            correlation_m,
+                            seed,
+                        } => (rms_m, correlation_m, seed),
+                        _ => (0.008, 0.25, 1),
+                    };
+                    if choice == 2 {
+                        ui.add(egui::Slider::new(&mut rms, 0.0..=0.04).text("RMS (m)"));
+                        ui.add(egui::Slider::new(&mut corr, 0.05..=1.0).text("correlation (m)"));
+                    }
+                    let wanted = match choice {
+                        0 => TerrainChoice::Scenario,
+                        1 => TerrainChoice::Flat,
+                        _ => TerrainChoice::Gaussian {
+                            rms_m: rms,
+                            correlation_m: corr,
+                            seed,
+                        },
+                    };
+                    let regenerate = ui.button("Regenerate terrain").clicked();
+                    if regenerate {
+                        if let TerrainChoice::Gaussian { .. } = wanted {
+                            seed += 1;
+                        }
+                        self.terrain = match wanted {
+                            TerrainChoice::Gaussian {
+                                rms_m,
+                                correlation_m,
+                                ..
+                            } => TerrainChoice::Gaussian {
+                                rms_m,
+                                correlation_m,
+                                seed,
+                            },
+                            other => other,
+                        };
+                        self.rebuild();
+                    } else {
+                        self.terrain = wanted;
+                    }
+                    ui.separator();
+                    ui.label("Robot (applied on Reset)");
+                    ui.add(
+                        egui::Slider::new(&mut self.perturb.pendulum_mass_scale, 0.5..=1.5)
+                            .text("pendulum mass x"),
+                    );
+                    ui.add(
+                        egui::Slider::new(&mut self.perturb.friction_scale, 0.2..=1.0)
+                            .text("friction x"),
+                    );
+                    ui.add(
+                        egui::Slider::new(&mut self.perturb.rolling_resistance_add, 0.0..=0.05)
+                            .text("C_rr +"),
+                    );
+                    ui.separator();
+                    let label = if self.recording.is_some() {
+                        "Stop and save recording"
+                    } else {
+                        "Record"
+                    };
+                    if ui.button(label).clicked() {
+                        self.toggle_recording();
+                    }
+                    ui.label(&self.status);
+                });
+            });
+        egui::Panel::bottom("plots")
+            .resizable(false)
+            .show(ui, |ui| {
+                self.plots(ui);
+            });
+    }
+
+    fn plots(&self, ui: &mut egui::Ui) {
+        use egui_plot::{Legend, Line, Plot};
+        let h = &self.sim.history;
+        let r = self.sim.prep.robot.shell.radius_m;
+        let series = |f: &dyn Fn(&Record) -> f64| -> Vec<[f64; 2]> {
+            h.iter().map(|x| [x.state.t_secs, f(x)]).collect()
+        };
+        ui.columns(4, |cols| {
+            Plot::new("speed")
+                .height(150.0)
+                .legend(Legend::default())
+                .show(&mut cols[0], |p| {
+                    p.line(Line::new(
+                        "set-point (m/s)",
+                        series(&|x| x.reference.shell_rate_rad_per_sec[0] * r),
+                    ));
+                    p.line(Line::new(
+                        "speed (m/s)",
+                        series(&|x| x.state.shell_rate_rad_per_sec[0] * r),
+                    ));
+                });
+            Plot::new("torques")
+                .height(150.0)
+                .legend(Legend::default())
+                .show(&mut cols[1], |p| {
+                    p.line(Line::new(
+                        "pitch (N m)",
+                        series(&|x| x.state.applied_torque_nm[0]),
+                    ));
+                    p.line(Line::new(
+                        "roll (N m)",
+                        series(&|x| x.state.applied_torque_nm[1]),
+                    ));
+                });
+            Plot::new("pendulum")
+                .height(150.0)
+                .legend(Legend::default())
+                .show(&mut cols[2], |p| {
+                    p.line(Line::new(
+                        "alpha (rad)",
+                        series(&|x| x.state.pendulum_rad[0]),
+                    ));
+                    p.line(Line::new(
+                        "beta (rad)",
+                        series(&|x| x.state.pendulum_rad[1]),
+                    ));
+                    p.line(Line::new(
+                        "lean set-point (rad)",
+                        series(&|x| x.reference.lean_rad[1]),
+                    ));
+                });
+            Plot::new("signals")
+                .height(150.0)
+                .legend(Legend::default())
+                .show(&mut cols[3], |p| {
+                    for (k, name) in self.sim.signal_names.iter().enumerate().take(4) {
+                        p.line(Line::new(
+                            name.clone(),
+                            series(&|x| x.signals.get(k).copied().unwrap_or(f64::NAN)),
+                        ));
+                    }
+                });
+        });
+    }
+}
+
+/// The bundled tuned gains of `kind` as `key = value` lines (empty: the defaults).
+fn tuned_gains(kind: ControllerKind) -> String {
+    crate::run::controllers::gains_lines(Path::new("assets/gains"), kind)
+        .ok()
+        .flatten()
+        .unwrap_or_default()
+}
+
+fn parse_size(s: &str) -> Result<[u32; 2], InputError> {
+    let bad = || {
+        InputError::field(
+            Path::new("<command line>"),
+            "--size",
+            format!("`{s}` is not WIDTHxHEIGHT"),
+            "give e.g. --size 1280x720",
+        )
+    };
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if !(320..=4096).contains(&w) || !(240..=4096).contains(&h) {
+        return Err(bad());
+    }
+    Ok([w, h])
+}
+
+/// Runs `twin view`. No display (neither `DISPLAY` nor `WAYLAND_DISPLAY`) or no adapter is a
+/// clear error with exit code 2.
+pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let cmd = Path::new("<command line>");
+    let window = parse_size(&a.size)?;
+    crate::error::check_positive(cmd, "--time-factor", a.time_factor)?;
+    let has_display = std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty())
+        || std::env::var_os("WAYLAND_DISPLAY").is_some_and(|d| !d.is_empty());
+    if !has_display {
+        return Err(InputError::field(
+            cmd,
+            "DISPLAY",
+            "no display to open the viewer on (neither DISPLAY nor WAYLAND_DISPLAY is set)",
+            "run it on a desktop, or under a virtual X server: xvfb-run -s '-screen 0 1280x720x24' twin view",
+        )
+        .into());
+    }
+    let kind = {
+        let p = prepare(&a.scenario, &[])?;
+        p.scenario.controller.kind().unwrap_or(ControllerKind::Mrac)
+    };
+    let gains_text = tuned_gains(kind);
+    let terrain = TerrainChoice::Scenario;
+    let perturb = Perturb::default();
+    let sim = Sim::new(
+        &a.scenario,
+        &view_overrides(Some(kind), &gains_text, terrain, &perturb),
+    )?;
+    // The 3D view: the window less the side panel and the plots.
+    let scene_size = [
+        window[0].saturating_sub(330).max(320),
+        window[1].saturating_sub(200).max(240),
+    ];
+    let renderer = renderer_for(&sim.prep, scene_size).map_err(|e| {
+        InputError::field(
+            cmd,
+            "GPU adapter",
+            format!("{e:#}"),
+            "install Mesa's software drivers: apt-get install -y mesa-vulkan-drivers libvulkan1",
+        )
+    })?;
+    let report = Arc::new(Mutex::new(ViewReport {
+        window,
+        scene: scene_size,
+        adapter: renderer.adapter.clone(),
+        ..ViewReport::default()
+    }));
+    let radius_m = sim.prep.robot.shell.radius_m;
+    let app = ViewApp {
+        args: a.clone(),
+        sim,
+        joystick: Joystick {
+            radius_m,
+            accel_m_per_sec2: 0.75,
+            ..Joystick::default()
+        },
+        kind,
+        gains_text,
+        terrain,
+        perturb,
+        renderer,
+        scene_size,
+        texture: None,
+        orbit: Orbit {
+            yaw_rad: -0.6,
+            pitch_rad: 0.45,
+            distance_m: 2.2,
+            follow: true,
+        },
+        paused: false,
+        single_step: false,
+        time_factor: a.time_factor,
+        recording: None,
+        status: String::new(),
+        trail: Vec::new(),
+        started: Instant::now(),
+        last_frame: Instant::now(),
+        frames: 0,
+        fps: 0.0,
+        steps_per_sec: 0.0,
+        steps_window: (Instant::now(), 0),
+        report: report.clone(),
+        screenshot_requested: false,
+        render_ms_sum: 0.0,
+        app_ms_sum: 0.0,
+    };
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("sphere-twin")
+            .with_inner_size([window[0] as f32, window[1] as f32]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    eframe::run_native("sphere-twin", options, Box::new(|_cc| Ok(Box::new(app)))).map_err(|e| {
+        InputError::field(
+            cmd,
+            "display",
+            format!("the viewer could not open a window: {e}"),
+            "check DISPLAY, or run under xvfb-run with Mesa's drivers installed",
+        )
+    })?;
+    let r = report.lock().map(|r| r.clone()).unwrap_or_default();
+    if let Some(p) = &a.report {
+        crate::record::output::write_json_atomic(p, &r)?;
+    }
+    writeln!(
+        out,
+        "viewer closed: {} frames in {:.1} s ({:.1} FPS), {:.1} s simulated ({:.0} steps/s), scene {}x{} on {}",
+        r.frames, r.wall_secs, r.fps, r.simulated_secs, r.sim_steps_per_sec, r.scene[0], r.scene[1], r.adapter
+    )
+    .context("writing output")?;
+    Ok(())
+}
