@@ -90,10 +90,48 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("viewer");
-    // The window, focused; the forward arrow held for 3 s.
-    let window = xdotool(&display, &["search", "--sync", "--name", "sphere-twin"]);
-    let window = window.lines().next().unwrap_or_default().to_string();
-    xdotool(&display, &["windowfocus", "--sync", &window]);
+    // The window, once it is mapped, focused (retried: winit maps it a moment after
+    // creating it); then the forward arrow held for 3 s.
+    let t0 = Instant::now();
+    loop {
+        let found = Command::new("timeout")
+            .args([
+                "10",
+                "xdotool",
+                "search",
+                "--sync",
+                "--onlyvisible",
+                "--name",
+                "sphere-twin",
+            ])
+            .env("DISPLAY", &display)
+            .output()
+            .expect("xdotool (apt-get install xdotool; .ci/run installs it)");
+        let window = String::from_utf8_lossy(&found.stdout)
+            .lines()
+            .next()
+            .unwrap_or_default()
+            .to_string();
+        let focused = !window.is_empty()
+            && Command::new("xdotool")
+                .args(["windowfocus", "--sync", &window])
+                .env("DISPLAY", &display)
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success());
+        if focused {
+            break;
+        }
+        assert!(
+            viewer.try_wait().expect("wait").is_none(),
+            "the viewer exited before its window could be focused"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no viewer window to focus on {display}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
     std::thread::sleep(Duration::from_millis(500));
     xdotool(&display, &["keydown", "Up"]);
     std::thread::sleep(Duration::from_secs(3));

@@ -7,6 +7,8 @@ mod design;
 mod model;
 #[cfg(feature = "viz")]
 mod render;
+#[cfg(feature = "viz")]
+pub use render::parse_size;
 mod robustness;
 mod run;
 mod study;

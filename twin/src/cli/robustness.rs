@@ -158,13 +158,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     .map_err(|e| anyhow::anyhow!("{e}"))?
     .params
     .tuned();
-    let mut gains = Vec::new();
-    for kind in &kinds {
-        gains.push(match &a.gains {
-            Some(dir) => super::tune::gains_lines(dir, *kind)?,
-            None => None,
-        });
-    }
+    let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
     let mut jobs = Vec::new();
     for case in CASES {
         for ki in 0..kinds.len() {

@@ -194,13 +194,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         ),
         (Ground::Uneven, uneven.clone()),
     ];
-    let mut gains = Vec::new();
-    for kind in &kinds {
-        gains.push(match &a.gains {
-            Some(dir) => super::tune::gains_lines(dir, *kind)?,
-            None => None,
-        });
-    }
+    let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
     // Every run of the table, in the table's order; they run in parallel (rayon) and each
     // is deterministic, so the table does not depend on the number of threads.
     let mut jobs = Vec::new();

@@ -89,27 +89,14 @@ pub fn write_figure(
     columns: usize,
     size: (u32, u32),
 ) -> Result<()> {
-    register_font();
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let tmp = path.with_extension("tmp.png");
-    {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-        root.fill(&WHITE).context("drawing")?;
-        let root = root
-            .titled(title, ("sans-serif", 22))
-            .context("drawing title")?;
+    write_png(path, title, size, |root| {
         let rows = panels.len().div_ceil(columns.max(1));
         let areas = root.split_evenly((rows.max(1), columns.max(1)));
         for (panel, area) in panels.iter().zip(areas.iter()) {
             draw_panel(area, panel)?;
         }
-        root.present().context("encoding PNG")?;
-    }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 fn draw_panel(
@@ -208,6 +195,8 @@ pub struct SpreadPanel {
     pub lines: Vec<SpreadLine>,
 }
 
+/// A titled white PNG of `size` at `path`, drawn by `draw`, written atomically (to a
+/// temporary file next to it, then renamed).
 fn write_png(
     path: &Path,
     title: &str,

@@ -277,3 +277,18 @@ pub fn gains_lines(dir: &Path, kind: ControllerKind) -> Result<Option<String>, I
             .collect(),
     ))
 }
+
+/// The gains lines of each of `kinds` in `dir` (`None` for a controller without a gains
+/// file there, or for every one when there is no `dir`).
+pub fn gains_of_each(
+    dir: Option<&Path>,
+    kinds: &[ControllerKind],
+) -> Result<Vec<Option<String>>, InputError> {
+    kinds
+        .iter()
+        .map(|k| match dir {
+            Some(d) => gains_lines(d, *k),
+            None => Ok(None),
+        })
+        .collect()
+}

@@ -1004,19 +1004,16 @@ fn tuned_gains(kind: ControllerKind) -> String {
         .unwrap_or_default()
 }
 
+/// `--size`, at least 320x240 (the panels need room).
 fn parse_size(s: &str) -> Result<[u32; 2], InputError> {
-    let bad = || {
-        InputError::field(
+    let (w, h) = crate::cli::parse_size(s)?;
+    if w < 320 || h < 240 {
+        return Err(InputError::field(
             Path::new("<command line>"),
             "--size",
-            format!("`{s}` is not WIDTHxHEIGHT"),
-            "give e.g. --size 1280x720",
-        )
-    };
-    let (w, h) = s.split_once('x').ok_or_else(bad)?;
-    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-    if !(320..=4096).contains(&w) || !(240..=4096).contains(&h) {
-        return Err(bad());
+            format!("{w}x{h} is too small for the panels"),
+            "give at least 320x240, e.g. --size 1280x720",
+        ));
     }
     Ok([w, h])
 }
