@@ -99,26 +99,53 @@ pub fn write_figure(
     })
 }
 
+/// A chart on `area` with the project's captions, label areas and light grid, over the
+/// given ranges.
+fn line_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<
+    ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(52)
+        .build_cartesian_2d(x, y)
+        .context("building chart")?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 12))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .context("drawing axes")?;
+    Ok(chart)
+}
+
 fn draw_panel(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
     panel: &Panel,
 ) -> Result<()> {
     let (x0, x1, y0, y1) = bounds(panel);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(32)
-        .y_label_area_size(52)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .context("building chart")?;
-    chart
-        .configure_mesh()
-        .x_desc(&panel.x_label)
-        .y_desc(&panel.y_label)
-        .label_style(("sans-serif", 12))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .context("drawing axes")?;
+    let mut chart = line_chart(
+        area,
+        &panel.title,
+        &panel.x_label,
+        &panel.y_label,
+        x0..x1,
+        y0..y1,
+    )?;
     for (i, s) in panel.series.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         let style = ShapeStyle::from(&color).stroke_width(if s.dashed { 1 } else { 2 });
@@ -330,21 +357,14 @@ pub fn write_spread_curves(
             }
             let pad_x = ((x1 - x0) * 0.05).max(1e-6);
             let pad_y = ((y1 - y0) * 0.05).max(1e-6);
-            let mut chart = ChartBuilder::on(area)
-                .caption(&p.title, ("sans-serif", 16))
-                .margin(8)
-                .x_label_area_size(32)
-                .y_label_area_size(52)
-                .build_cartesian_2d(x0 - pad_x..x1 + pad_x, y0..y1 + pad_y)
-                .context("building chart")?;
-            chart
-                .configure_mesh()
-                .x_desc(&p.x_label)
-                .y_desc(&p.y_label)
-                .label_style(("sans-serif", 12))
-                .light_line_style(RGBColor(235, 235, 235))
-                .draw()
-                .context("drawing axes")?;
+            let mut chart = line_chart(
+                area,
+                &p.title,
+                &p.x_label,
+                &p.y_label,
+                x0 - pad_x..x1 + pad_x,
+                y0..y1 + pad_y,
+            )?;
             for (i, l) in p.lines.iter().enumerate() {
                 let colour = PALETTE[i % PALETTE.len()];
                 let style = ShapeStyle::from(&colour).stroke_width(2);
