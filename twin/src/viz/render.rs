@@ -98,11 +98,13 @@ struct VOut { @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @lo
   var o: VOut;
   o.clip = u.clip_from_local * vec4<f32>(v.pos, 1.0);
   o.n = (u.world_from_local * vec4<f32>(v.normal, 0.0)).xyz;
-  o.color = v.color;
+  // Linear colour per vertex, not per fragment: the meshes' colours are flat per face
+  // or smooth across it, and a software rasterizer pays for every per-fragment pow.
+  o.color = vec4<f32>(pow(v.color.rgb, vec3<f32>(2.2)), v.color.a);
   return o;
 }
 @fragment fn fs_main(i: VOut) -> @location(0) vec4<f32> {
-  let base = pow(i.color.rgb, vec3<f32>(2.2));
+  let base = i.color.rgb;
   var shade = 1.0;
   if (u.tint.x < 0.5) {
     let d = max(dot(normalize(i.n), normalize(u.light.xyz)), 0.0);
@@ -122,16 +124,77 @@ struct GpuMesh {
     count: u32,
 }
 
-/// An offscreen renderer.
-pub struct Renderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+/// The render targets at one size: colour (sRGB RGBA8), depth, and the readback buffer.
+struct Targets {
     width: u32,
     height: u32,
     color: wgpu::Texture,
+    color_view: wgpu::TextureView,
     depth: wgpu::TextureView,
     readback: wgpu::Buffer,
     padded_row: u32,
+}
+
+impl Targets {
+    fn new(device: &wgpu::Device, width: u32, height: u32) -> Result<Self> {
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            bail!("image size {width}x{height} is out of range (1 to 8192)");
+        }
+        let target = |label, format, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let color = target(
+            "color",
+            FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let color_view = color.create_view(&wgpu::TextureViewDescriptor::default());
+        let depth = target(
+            "depth",
+            wgpu::TextureFormat::Depth32Float,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        )
+        .create_view(&wgpu::TextureViewDescriptor::default());
+        let padded_row = (width * 4).div_ceil(256) * 256;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: u64::from(padded_row) * u64::from(height),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            width,
+            height,
+            color,
+            color_view,
+            depth,
+            readback,
+            padded_row,
+        })
+    }
+}
+
+/// The scene renderer, shared by `twin render` (headless, its own device, frames read back)
+/// and `twin view` (the window's device, frames encoded into the window's command stream).
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    targets: Targets,
     uniforms: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     solid: wgpu::RenderPipeline,
@@ -209,7 +272,8 @@ fn pose(t: [f64; 3], q: [f64; 4]) -> Matrix4<f64> {
 
 impl Renderer {
     /// Creates a renderer of `width` x `height` for a robot of shell radius `radius_m` on
-    /// `terrain`, on any adapter wgpu finds through Vulkan or GL (CPU ones included).
+    /// `terrain`, on its own device from any adapter wgpu finds through Vulkan or GL (CPU
+    /// ones included).
     pub fn new(
         width: u32,
         height: u32,
@@ -235,40 +299,32 @@ impl Renderer {
             ..Default::default()
         }))
         .context("creating the wgpu device")?;
-        let target = |label, format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let color = target(
-            "color",
-            FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        );
-        let depth = target(
-            "depth",
-            wgpu::TextureFormat::Depth32Float,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        Self::on_device(
+            device,
+            queue,
+            adapter_summary(&info),
+            [width, height],
+            terrain,
+            radius_m,
+            pendulum_length_m,
+            terrain_half_extent_m,
         )
-        .create_view(&wgpu::TextureViewDescriptor::default());
-        let padded_row = (width * 4).div_ceil(256) * 256;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: u64::from(padded_row) * u64::from(height),
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+    }
+
+    /// Creates a renderer on a device somebody else owns (the viewer's window), drawing
+    /// into its own targets of `size` px.
+    #[allow(clippy::too_many_arguments)]
+    pub fn on_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter: String,
+        size: [u32; 2],
+        terrain: &Terrain,
+        radius_m: f64,
+        pendulum_length_m: f64,
+        terrain_half_extent_m: f64,
+    ) -> Result<Self> {
+        let targets = Targets::new(&device, size[0], size[1])?;
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniforms"),
             size: UNIFORM_STRIDE * SLOTS,
@@ -310,7 +366,8 @@ impl Renderer {
             source: wgpu::ShaderSource::Wgsl(SHADER.into()),
         });
         let attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Unorm8x4];
-        let make = |topology: wgpu::PrimitiveTopology, depth_write: bool| {
+        // Opaque meshes are drawn without blending (no read of the target per fragment).
+        let make = |topology: wgpu::PrimitiveTopology, depth_write: bool, blend: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: None,
                 layout: Some(&layout),
@@ -342,7 +399,7 @@ impl Renderer {
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: FORMAT,
-                        blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                        blend: blend.then_some(wgpu::BlendState::ALPHA_BLENDING),
                         write_mask: wgpu::ColorWrites::ALL,
                     })],
                 }),
@@ -350,9 +407,9 @@ impl Renderer {
                 cache: None,
             })
         };
-        let solid = make(wgpu::PrimitiveTopology::TriangleList, true);
-        let translucent = make(wgpu::PrimitiveTopology::TriangleList, false);
-        let lines = make(wgpu::PrimitiveTopology::LineStrip, true);
+        let solid = make(wgpu::PrimitiveTopology::TriangleList, true, false);
+        let translucent = make(wgpu::PrimitiveTopology::TriangleList, false, true);
+        let lines = make(wgpu::PrimitiveTopology::LineStrip, true, false);
         let rod = mesh::cuboid([0.004, 0.004, 0.5 * pendulum_length_m], [90, 90, 90, 255]);
         Ok(Self {
             terrain: upload(&device, &mesh::terrain(terrain, terrain_half_extent_m)),
@@ -366,35 +423,109 @@ impl Renderer {
             pendulum_length_m,
             device,
             queue,
-            width,
-            height,
-            color,
-            depth,
-            readback,
-            padded_row,
+            targets,
             uniforms,
             bind_group,
             solid,
             translucent,
             lines,
-            adapter: format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type),
+            adapter,
         })
     }
 
     /// Image width, px.
     pub fn width(&self) -> u32 {
-        self.width
+        self.targets.width
     }
 
     /// Image height, px.
     pub fn height(&self) -> u32 {
-        self.height
+        self.targets.height
+    }
+
+    /// Resizes the targets (a no-op at the same size).
+    pub fn resize(&mut self, width: u32, height: u32) -> Result<()> {
+        if [width, height] != [self.targets.width, self.targets.height] {
+            self.targets = Targets::new(&self.device, width, height)?;
+        }
+        Ok(())
+    }
+
+    /// Replaces the terrain's mesh.
+    pub fn set_terrain(&mut self, terrain: &Terrain, terrain_half_extent_m: f64) {
+        self.terrain = upload(&self.device, &mesh::terrain(terrain, terrain_half_extent_m));
+    }
+
+    /// The colour target (sRGB RGBA8) the last encoded frame is drawn into.
+    pub fn color_view(&self) -> &wgpu::TextureView {
+        &self.targets.color_view
     }
 
     /// Renders one frame and returns it as tightly packed sRGB RGBA8, row 0 at the top.
     pub fn render(&self, camera: &Camera, f: &FrameState, ground_z_m: f64) -> Result<Vec<u8>> {
-        let clip_from_world =
-            camera.clip_from_world(f64::from(self.width) / f64::from(self.height));
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        self.encode(&mut enc, camera, f, ground_z_m);
+        let t = &self.targets;
+        enc.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &t.color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &t.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(t.padded_row),
+                    rows_per_image: Some(t.height),
+                },
+            },
+            wgpu::Extent3d {
+                width: t.width,
+                height: t.height,
+                depth_or_array_layers: 1,
+            },
+        );
+        self.queue.submit([enc.finish()]);
+        let slice = t.readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
+        rx.recv()
+            .context("readback channel")?
+            .map_err(|e| anyhow!("mapping the readback buffer: {e}"))?;
+        let mut out = Vec::with_capacity((t.width * t.height * 4) as usize);
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| anyhow!("reading the readback buffer: {e}"))?;
+            for row in 0..t.height as usize {
+                let start = row * t.padded_row as usize;
+                out.extend_from_slice(&data[start..start + t.width as usize * 4]);
+            }
+        }
+        t.readback.unmap();
+        Ok(out)
+    }
+
+    /// Encodes one frame into `enc`, drawing into [`Self::color_view`] (the uniforms go
+    /// through the queue, so they land before `enc` is submitted).
+    pub fn encode(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        camera: &Camera,
+        f: &FrameState,
+        ground_z_m: f64,
+    ) {
+        let t = &self.targets;
+        let clip_from_world = camera.clip_from_world(f64::from(t.width) / f64::from(t.height));
         let light = [0.4f32, -0.3, 0.85, 0.0];
         let shell_pose = pose(f.position_m, f.world_from_shell_xyzw);
         let pend_pose = pose(f.position_m, f.world_from_pendulum_xyzw);
@@ -457,17 +588,11 @@ impl Renderer {
                     usage: wgpu::BufferUsages::VERTEX,
                 })
         });
-        let view = self
-            .color
-            .create_view(&wgpu::TextureViewDescriptor::default());
-        let mut enc = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: None,
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
+                    view: &t.color_view,
                     resolve_target: None,
                     depth_slice: None,
                     ops: wgpu::Operations {
@@ -481,7 +606,7 @@ impl Renderer {
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth,
+                    view: &t.depth,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
                         store: wgpu::StoreOp::Store,
@@ -514,52 +639,12 @@ impl Renderer {
                 draw(&mut pass, 5, &self.shell);
             }
         }
-        enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.color,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.height),
-                },
-            },
-            wgpu::Extent3d {
-                width: self.width,
-                height: self.height,
-                depth_or_array_layers: 1,
-            },
-        );
-        self.queue.submit([enc.finish()]);
-        let slice = self.readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("waiting for the GPU: {e}"))?;
-        rx.recv()
-            .context("readback channel")?
-            .map_err(|e| anyhow!("mapping the readback buffer: {e}"))?;
-        let mut out = Vec::with_capacity((self.width * self.height * 4) as usize);
-        {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| anyhow!("reading the readback buffer: {e}"))?;
-            for row in 0..self.height as usize {
-                let start = row * self.padded_row as usize;
-                out.extend_from_slice(&data[start..start + self.width as usize * 4]);
-            }
-        }
-        self.readback.unmap();
-        Ok(out)
     }
+}
+
+/// An adapter's name, backend and kind, for reports.
+pub fn adapter_summary(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
 }
 
 /// The camera for a frame: following the ball, or fixed on the whole path.

@@ -34,11 +34,14 @@ use anyhow::Context as _;
 use clap::Args;
 use ctrl::{Controller, Measurement};
 use eframe::egui;
+use scene::SceneResources;
 use std::collections::VecDeque;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
+
+mod scene;
 
 /// Arguments of `twin view`.
 #[derive(Debug, Clone, Args)]
@@ -91,8 +94,6 @@ pub struct ViewReport {
     pub forward_key_secs: Option<f64>,
     /// Whether the screenshot was saved.
     pub screenshot_saved: bool,
-    /// Mean wall time of the 3D render (offscreen, with readback) per frame, ms.
-    pub scene_render_ms: f64,
     /// Mean wall time of the app's own frame work (simulation, panels, plots, render), ms.
     pub app_frame_ms: f64,
 }
@@ -325,9 +326,12 @@ struct ViewApp {
     gains_text: String,
     terrain: TerrainChoice,
     perturb: Perturb,
-    renderer: Renderer,
+    /// The 3D view's size in physical pixels (last frame).
     scene_size: [u32; 2],
-    texture: Option<egui::TextureHandle>,
+    /// The terrain changed: the renderer's mesh is replaced before the next frame.
+    terrain_dirty: bool,
+    /// Anti-aliased shapes (egui's feathering): on with a GPU, off on a CPU adapter.
+    smooth_shapes: bool,
     orbit: Orbit,
     paused: bool,
     single_step: bool,
@@ -343,23 +347,15 @@ struct ViewApp {
     steps_window: (Instant, usize),
     report: Arc<Mutex<ViewReport>>,
     screenshot_requested: bool,
-    render_ms_sum: f64,
     app_ms_sum: f64,
 }
 
-fn renderer_for(prep: &Prepared, size: [u32; 2]) -> anyhow::Result<Renderer> {
-    let half = match &prep.terrain {
+/// How far the drawn terrain reaches from the origin, m.
+fn terrain_half_extent_m(prep: &Prepared) -> f64 {
+    match &prep.terrain {
         crate::terrain::Terrain::Heightfield(g, _) => 0.5 * g.size_x_m.max(g.size_y_m),
         crate::terrain::Terrain::Flat(_) => 10.0,
-    };
-    Renderer::new(
-        size[0],
-        size[1],
-        &prep.terrain,
-        prep.robot.shell.radius_m,
-        prep.robot.pendulum.length_m,
-        half,
-    )
+    }
 }
 
 impl ViewApp {
@@ -377,12 +373,7 @@ impl ViewApp {
                 self.trail.clear();
                 self.joystick.ramped_m_per_sec = 0.0;
                 self.joystick.last_t = 0.0;
-                if terrain_changed {
-                    match renderer_for(&self.sim.prep, self.scene_size) {
-                        Ok(r) => self.renderer = r,
-                        Err(e) => self.status = format!("renderer: {e:#}"),
-                    }
-                }
+                self.terrain_dirty |= terrain_changed;
                 self.status = format!(
                     "reset: {} on {}",
                     self.kind.name(),
@@ -549,8 +540,11 @@ fn terrain_name(t: TerrainChoice) -> String {
 }
 
 impl eframe::App for ViewApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
+        // Anti-aliased shapes (feathering) add a fringe of triangles to every line and
+        // widget; on a software rasterizer they cost about a fifth of the frame.
+        ctx.tessellation_options_mut(|t| t.feathering = self.smooth_shapes);
         let now = Instant::now();
         let frame_start = now;
         let wall = now.duration_since(self.started).as_secs_f64();
@@ -656,37 +650,34 @@ impl eframe::App for ViewApp {
                 .push([wall, state.position_m[0], state.position_m[1]]);
         }
         self.panels(ui, sim_secs);
-        // The scene: rendered offscreen by the shared renderer, shown as a texture.
-        egui::CentralPanel::default().show(ui, |ui| {
-            let avail = ui.available_size();
-            let camera = self.orbit.camera(state.position_m);
-            let ground = state.position_m[2] - self.sim.prep.robot.shell.radius_m;
-            let r0 = Instant::now();
-            let rendered = self.renderer.render(&camera, &self.frame_state(), ground);
-            self.render_ms_sum += r0.elapsed().as_secs_f64() * 1e3;
-            match rendered {
-                Ok(rgba) => {
-                    let image = egui::ColorImage::from_rgba_unmultiplied(
-                        [self.scene_size[0] as usize, self.scene_size[1] as usize],
-                        &rgba,
-                    );
-                    match &mut self.texture {
-                        Some(t) => t.set(image, egui::TextureOptions::LINEAR),
-                        None => {
-                            self.texture =
-                                Some(ctx.load_texture("scene", image, egui::TextureOptions::LINEAR))
-                        }
-                    }
-                }
-                Err(e) => self.status = format!("render: {e:#}"),
-            }
-            if let Some(t) = &self.texture {
-                let aspect = self.scene_size[0] as f32 / self.scene_size[1] as f32;
-                let w = avail.x.min(avail.y * aspect);
-                let resp = ui.add(
-                    egui::Image::new((t.id(), egui::vec2(w, w / aspect)))
-                        .sense(egui::Sense::click_and_drag()),
-                );
+        if std::mem::take(&mut self.terrain_dirty)
+            && let Some(rs) = frame.wgpu_render_state()
+            && let Some(r) = rs
+                .renderer
+                .write()
+                .callback_resources
+                .get_mut::<SceneResources>()
+        {
+            r.renderer.set_terrain(
+                &self.sim.prep.terrain,
+                terrain_half_extent_m(&self.sim.prep),
+            );
+        }
+        // The scene: the shared renderer on the window's device, through a paint callback.
+        egui::CentralPanel::default()
+            .frame(egui::Frame::NONE)
+            .show(ui, |ui| {
+                let rect = ui.max_rect();
+                let ppp = ctx.pixels_per_point();
+                let camera = self.orbit.camera(state.position_m);
+                let ground = state.position_m[2] - self.sim.prep.robot.shell.radius_m;
+                let callback = scene::paint_callback(rect, ppp, camera, self.frame_state(), ground);
+                self.scene_size = [
+                    ((rect.width() * ppp).round() as u32).max(1),
+                    ((rect.height() * ppp).round() as u32).max(1),
+                ];
+                ui.painter().add(callback);
+                let resp = ui.allocate_rect(rect, egui::Sense::click_and_drag());
                 if resp.dragged() {
                     let d = resp.drag_delta();
                     self.orbit.yaw_rad -= f64::from(d.x) * 0.01;
@@ -699,8 +690,7 @@ impl eframe::App for ViewApp {
                         * (1.0 - f64::from(scroll) * 0.002))
                         .clamp(0.3, 50.0);
                 }
-            }
-        });
+            });
         // Test hooks: a screenshot, then quit.
         if let Some(path) = self.args.screenshot.clone()
             && !self.screenshot_requested
@@ -729,9 +719,10 @@ impl eframe::App for ViewApp {
         ctx.request_repaint();
     }
 
-    fn clear_color(&self, _visuals: &egui::Visuals) -> [f32; 4] {
-        // Opaque: nothing shows through the window, and the surface needs no blending.
-        [0.05, 0.05, 0.05, 1.0]
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        // The panels' own colour, opaque: the panels are drawn without a fill (a software
+        // rasterizer pays for every pixel egui shades), so the clear is their background.
+        visuals.panel_fill.to_normalized_gamma_f32()
     }
 
     fn on_exit(&mut self) {
@@ -747,7 +738,6 @@ impl eframe::App for ViewApp {
                 0.0
             };
             r.scene = self.scene_size;
-            r.scene_render_ms = self.render_ms_sum / self.frames.max(1) as f64;
             r.app_frame_ms = self.app_ms_sum / self.frames.max(1) as f64;
         }
     }
@@ -760,7 +750,10 @@ const JOYSTICK_LEAN_RAD: f64 = 0.15;
 
 impl ViewApp {
     fn panels(&mut self, ui: &mut egui::Ui, sim_secs: f64) {
+        // No fills: the clear colour is the panels' background (see `clear_color`).
+        let frame = egui::Frame::side_top_panel(ui.style()).fill(egui::Color32::TRANSPARENT);
         egui::Panel::left("controls")
+            .frame(frame)
             .resizable(false)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
@@ -819,7 +812,14 @@ impl ViewApp {
                             ]);
                         }
                     });
-                    ui.checkbox(&mut self.orbit.follow, "follow camera");
+                    ui.horizontal(|ui| {
+                        ui.checkbox(&mut self.orbit.follow, "follow camera");
+                        ui.checkbox(&mut self.smooth_shapes, "smooth lines")
+                            .on_hover_text(
+                                "anti-aliased lines and widgets; off by default on a software \
+                                 rasterizer, where they cost about a fifth of the frame",
+                            );
+                    });
                     ui.separator();
                     ui.label("Controller");
                     let before = self.kind;
@@ -924,6 +924,7 @@ impl ViewApp {
                 });
             });
         egui::Panel::bottom("plots")
+            .frame(frame)
             .resizable(false)
             .show(ui, |ui| {
                 self.plots(ui);
@@ -935,11 +936,15 @@ impl ViewApp {
         let h = &self.sim.history;
         let r = self.sim.prep.robot.shell.radius_m;
         let series = |f: &dyn Fn(&Record) -> f64| -> Vec<[f64; 2]> {
-            h.iter().map(|x| [x.state.t_secs, f(x)]).collect()
+            min_max_decimate(
+                &h.iter().map(|x| [x.state.t_secs, f(x)]).collect::<Vec<_>>(),
+                PLOT_BUCKETS,
+            )
         };
         ui.columns(4, |cols| {
             Plot::new("speed")
                 .height(150.0)
+                .show_background(false)
                 .legend(Legend::default())
                 .show(&mut cols[0], |p| {
                     p.line(Line::new(
@@ -953,6 +958,7 @@ impl ViewApp {
                 });
             Plot::new("torques")
                 .height(150.0)
+                .show_background(false)
                 .legend(Legend::default())
                 .show(&mut cols[1], |p| {
                     p.line(Line::new(
@@ -966,6 +972,7 @@ impl ViewApp {
                 });
             Plot::new("pendulum")
                 .height(150.0)
+                .show_background(false)
                 .legend(Legend::default())
                 .show(&mut cols[2], |p| {
                     p.line(Line::new(
@@ -983,6 +990,7 @@ impl ViewApp {
                 });
             Plot::new("signals")
                 .height(150.0)
+                .show_background(false)
                 .legend(Legend::default())
                 .show(&mut cols[3], |p| {
                     for (k, name) in self.sim.signal_names.iter().enumerate().take(4) {
@@ -994,6 +1002,39 @@ impl ViewApp {
                 });
         });
     }
+}
+
+/// Buckets per plotted series: each keeps its minimum and maximum, so a plot about 240 px
+/// wide draws every peak with a few hundred segments instead of the history's thousand (a
+/// software rasterizer pays for each of egui's feathered segments).
+const PLOT_BUCKETS: usize = 120;
+
+/// `points` reduced to at most `2 * buckets`: per bucket of consecutive points, its lowest
+/// and highest, in time order. Fewer points than that are returned as they are.
+fn min_max_decimate(points: &[[f64; 2]], buckets: usize) -> Vec<[f64; 2]> {
+    if buckets == 0 || points.len() <= 2 * buckets {
+        return points.to_vec();
+    }
+    let per = points.len().div_ceil(buckets);
+    let mut out = Vec::with_capacity(2 * buckets);
+    for chunk in points.chunks(per) {
+        let lo = chunk
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1[1].total_cmp(&b.1[1]))
+            .map_or(0, |(i, _)| i);
+        let hi = chunk
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1[1].total_cmp(&b.1[1]))
+            .map_or(0, |(i, _)| i);
+        let (a, b) = (lo.min(hi), lo.max(hi));
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
+        }
+    }
+    out
 }
 
 /// The bundled tuned gains of `kind` as `key = value` lines (empty: the defaults).
@@ -1046,23 +1087,15 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         &a.scenario,
         &view_overrides(Some(kind), &gains_text, terrain, &perturb),
     )?;
-    // The 3D view: the window less the side panel and the plots.
+    // The 3D view starts at the window less the side panel and the plots; it follows the
+    // layout from the first frame.
     let scene_size = [
         window[0].saturating_sub(330).max(320),
         window[1].saturating_sub(200).max(240),
     ];
-    let renderer = renderer_for(&sim.prep, scene_size).map_err(|e| {
-        InputError::field(
-            cmd,
-            "GPU adapter",
-            format!("{e:#}"),
-            "install Mesa's software drivers: apt-get install -y mesa-vulkan-drivers libvulkan1",
-        )
-    })?;
     let report = Arc::new(Mutex::new(ViewReport {
         window,
         scene: scene_size,
-        adapter: renderer.adapter.clone(),
         ..ViewReport::default()
     }));
     let radius_m = sim.prep.robot.shell.radius_m;
@@ -1078,9 +1111,9 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         gains_text,
         terrain,
         perturb,
-        renderer,
         scene_size,
-        texture: None,
+        terrain_dirty: false,
+        smooth_shapes: true,
         orbit: Orbit {
             yaw_rad: -0.6,
             pitch_rad: 0.45,
@@ -1101,7 +1134,6 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         steps_window: (Instant::now(), 0),
         report: report.clone(),
         screenshot_requested: false,
-        render_ms_sum: 0.0,
         app_ms_sum: 0.0,
     };
     let options = eframe::NativeOptions {
@@ -1111,12 +1143,49 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         renderer: eframe::Renderer::Wgpu,
         ..Default::default()
     };
-    eframe::run_native("sphere-twin", options, Box::new(|_cc| Ok(Box::new(app)))).map_err(|e| {
+    let report_adapter = report.clone();
+    eframe::run_native(
+        "sphere-twin",
+        options,
+        Box::new(move |cc| {
+            let mut app = app;
+            // The scene renderer lives on the window's device, in egui-wgpu's callback
+            // resources, where the 3D view's paint callback finds it.
+            let rs = cc
+                .wgpu_render_state
+                .as_ref()
+                .ok_or("the window has no wgpu device")?;
+            let info = rs.adapter.get_info();
+            let adapter = crate::viz::render::adapter_summary(&info);
+            app.smooth_shapes = info.device_type != wgpu::DeviceType::Cpu;
+            let prep = &app.sim.prep;
+            let renderer = Renderer::on_device(
+                rs.device.clone(),
+                rs.queue.clone(),
+                adapter.clone(),
+                scene_size,
+                &prep.terrain,
+                prep.robot.shell.radius_m,
+                prep.robot.pendulum.length_m,
+                terrain_half_extent_m(prep),
+            )
+            .map_err(|e| format!("the scene renderer: {e:#}"))?;
+            rs.renderer
+                .write()
+                .callback_resources
+                .insert(SceneResources::new(&rs.device, rs.target_format, renderer));
+            if let Ok(mut r) = report_adapter.lock() {
+                r.adapter = adapter;
+            }
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| {
         InputError::field(
             cmd,
             "display",
-            format!("the viewer could not open a window: {e}"),
-            "check DISPLAY, or run under xvfb-run with Mesa's drivers installed",
+            format!("the viewer could not open a window with a GPU adapter: {e}"),
+            "check DISPLAY, or run under xvfb-run; without a GPU install Mesa's software drivers: apt-get install -y mesa-vulkan-drivers libvulkan1",
         )
     })?;
     let r = report.lock().map(|r| r.clone()).unwrap_or_default();
