@@ -1,6 +1,7 @@
 //! The desktop viewer (`twin view`) for real, under a virtual X server with software
 //! rendering (Debian's `xvfb`, `xdotool` and Mesa; `.ci/run` installs what a fresh machine
-//! lacks): it opens a window on a scenario, the forward arrow key drives the robot, and a
+//! lacks): it opens a window on a scenario, the forward arrow key drives the robot, the
+//! record key saves what was driven (CSV and a recording Rerun's decoder reads), and a
 //! screenshot shows the 3D scene and the panels drawn. Without a display it exits 2.
 
 use std::path::Path;
@@ -71,6 +72,7 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
     }
     let shot = dir.path().join("shot.png");
     let report = dir.path().join("report.json");
+    let records = dir.path().join("records");
     let scenario = sphere_twin_tests::repo_path("assets/scenarios/default.toml");
     let mut viewer = twin_cli()
         .arg("view")
@@ -85,6 +87,8 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         .arg(&shot)
         .arg("--report")
         .arg(&report)
+        .arg("--record-dir")
+        .arg(&records)
         .env("DISPLAY", &display)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -133,9 +137,14 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         std::thread::sleep(Duration::from_millis(200));
     }
     std::thread::sleep(Duration::from_millis(500));
+    // R starts a recording, the forward arrow is held for 3 s, R saves the recording.
+    xdotool(&display, &["key", "r"]);
+    std::thread::sleep(Duration::from_millis(300));
     xdotool(&display, &["keydown", "Up"]);
     std::thread::sleep(Duration::from_secs(3));
     xdotool(&display, &["keyup", "Up"]);
+    std::thread::sleep(Duration::from_millis(300));
+    xdotool(&display, &["key", "r"]);
     let t0 = Instant::now();
     let status = loop {
         if let Some(s) = viewer.try_wait().expect("wait") {
@@ -183,6 +192,46 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         r["wall_secs"].as_f64().expect("wall"),
     );
     assert!(sim > 0.6 * wall, "simulated {sim} s in {wall} s");
+    // The recording: what was driven, as CSV (the robot's forward run in it) and as a
+    // Rerun recording.
+    let saved = r["recordings"].as_array().expect("recordings");
+    assert_eq!(saved.len(), 1, "one recording saved: {saved:?}");
+    let rec_dir = Path::new(saved[0].as_str().expect("path"));
+    assert!(
+        rec_dir.starts_with(&records),
+        "{rec_dir:?} under --record-dir"
+    );
+    let csv = std::fs::read_to_string(rec_dir.join("timeseries.csv")).expect("timeseries.csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("column {name} in {header:?}"))
+    };
+    let (t_col, x_col) = (col("t_secs"), col("x_m"));
+    let rows: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[t_col].parse().expect("t"), f[x_col].parse().expect("x"))
+        })
+        .collect();
+    let (first, last) = (rows.first().expect("rows"), rows.last().expect("rows"));
+    assert!(last.0 - first.0 > 2.5, "recorded {} s", last.0 - first.0);
+    assert!(
+        last.1 - first.1 > 0.3,
+        "recorded {} m forward",
+        last.1 - first.1
+    );
+    // Rerun's own decoder reads the recording: one pose per CSV row.
+    let (rrd_rows, timelines, _) = crate::viz::decode(&rec_dir.join("run.rrd"));
+    assert!(timelines.contains("sim_time"), "{timelines:?}");
+    assert_eq!(
+        rrd_rows.get("/view/world/robot").copied(),
+        Some(rows.len()),
+        "poses in run.rrd: {rrd_rows:?}"
+    );
     // The screenshot: the 3D scene (sky, ground, the robot) and the panels (text) are drawn.
     assert!(r["screenshot_saved"] == true, "screenshot saved");
     let decoder = png::Decoder::new(std::io::BufReader::new(

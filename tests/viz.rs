@@ -11,7 +11,11 @@ use std::collections::{BTreeMap, BTreeSet};
 use twin::terrain::{Surface, Terrain};
 use twin::viz::render::{Camera, FrameState, Renderer};
 
-fn decode(path: &std::path::Path) -> (BTreeMap<String, usize>, BTreeSet<String>, BTreeSet<String>) {
+/// A recording decoded by Rerun's own decoder: rows per entity path (time series), the
+/// timelines, and the static entity paths.
+pub(crate) fn decode(
+    path: &std::path::Path,
+) -> (BTreeMap<String, usize>, BTreeSet<String>, BTreeSet<String>) {
     let file = std::io::BufReader::new(std::fs::File::open(path).expect("rrd file"));
     let mut rows: BTreeMap<String, usize> = BTreeMap::new();
     let mut timelines = BTreeSet::new();
@@ -265,4 +269,44 @@ fn comparison_runs_share_one_recording() {
         );
         assert!(dir.path().join(format!("out/{c}/timeseries.csv")).exists());
     }
+}
+
+#[test]
+fn terrain_drawn_by_chunks_and_levels_of_detail_has_no_holes() {
+    // From inside the bundled field, low, looking across its diagonal: the chunks behind the
+    // camera are culled, the far ones drawn through every second or fourth node (levels
+    // change about 2.5 m and 5 m away here). Every pixel of the image's middle half below the
+    // image of a ground point 8 m ahead (nearer ground, all inside the field) must show
+    // ground, not sky: a wrongly culled chunk, or a slit between levels, shows sky.
+    let terrain = Terrain::load(&repo_path("terrains/uneven.toml")).expect("terrain");
+    let (w, h) = (640u32, 360u32);
+    let r = Renderer::new(w, h, &terrain, 0.15, 0.1, 5.0).expect("adapter");
+    let cam = Camera {
+        eye: [-4.0, -4.0, 0.6],
+        target: [3.0, 3.0, 0.0],
+        fov_y_rad: 50f64.to_radians(),
+        near_m: 0.05,
+        far_m: 100.0,
+    };
+    // The robot far behind the camera: only ground and sky in view.
+    let img = r.render(&cam, &frame(-20.0, true), 0.0).expect("render");
+    let d = 8.0 / std::f64::consts::SQRT_2;
+    let (_, row) = project(&cam, [-4.0 + d, -4.0 + d, 0.0], w, h);
+    let first = row.ceil() as usize + 2;
+    assert!(first < h as usize * 2 / 3, "ground 8 m ahead at row {row}");
+    let sky_like = |p: &[u8]| i32::from(p[2]) > i32::from(p[0]) + 30 && p[2] > 200;
+    let px = |x: usize, y: usize| &img[(y * w as usize + x) * 4..];
+    let holes: Vec<(usize, usize)> = (first..h as usize)
+        .flat_map(|y| (w as usize / 4..w as usize * 3 / 4).map(move |x| (x, y)))
+        .filter(|&(x, y)| sky_like(px(x, y)))
+        .collect();
+    assert!(
+        holes.is_empty(),
+        "{} sky pixels in the ground, first {:?}",
+        holes.len(),
+        &holes[..holes.len().min(5)]
+    );
+    // And the sky is there above the horizon (the check above can see sky).
+    let sky = (0..w as usize).filter(|&x| sky_like(px(x, 2))).count();
+    assert!(sky > (w as usize) / 2, "sky pixels in the top row: {sky}");
 }

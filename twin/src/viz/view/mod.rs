@@ -67,6 +67,9 @@ pub struct ViewArgs {
     /// Write a JSON report on exit: frames, FPS, sim steps/s, the robot's positions.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Where the record toggle saves (`recording_N/timeseries.csv` and `run.rrd`).
+    #[arg(long, default_value = "out/view")]
+    pub record_dir: PathBuf,
 }
 
 /// What `--report` writes.
@@ -94,8 +97,15 @@ pub struct ViewReport {
     pub forward_key_secs: Option<f64>,
     /// Whether the screenshot was saved.
     pub screenshot_saved: bool,
-    /// Mean wall time of the app's own frame work (simulation, panels, plots, render), ms.
+    /// Mean wall time of the app's own frame work (simulation and building the panels and
+    /// plots; egui's tessellation and the GPU's work come after it), ms.
     pub app_frame_ms: f64,
+    /// Median wall time between frames after the first second, ms.
+    pub frame_ms_p50: f64,
+    /// 95th percentile of the wall time between frames after the first second, ms.
+    pub frame_ms_p95: f64,
+    /// The recordings saved (folders).
+    pub recordings: Vec<PathBuf>,
 }
 
 /// Set-points from the panel's sliders and the arrow keys: the speed asked for is reached
@@ -345,6 +355,8 @@ struct ViewApp {
     fps: f64,
     steps_per_sec: f64,
     steps_window: (Instant, usize),
+    /// Wall time between frames after the first second, ms.
+    frame_ms: Vec<f64>,
     report: Arc<Mutex<ViewReport>>,
     screenshot_requested: bool,
     app_ms_sum: f64,
@@ -444,7 +456,10 @@ impl ViewApp {
     fn toggle_recording(&mut self) {
         match self.recording.take() {
             None => {
-                let dir = PathBuf::from(format!("out/view/recording_{}", self.frames));
+                let dir = self
+                    .args
+                    .record_dir
+                    .join(format!("recording_{}", self.frames));
                 self.recording = Some(Recording {
                     csv: CsvRecorder::default(),
                     trace: Trace::default(),
@@ -457,8 +472,14 @@ impl ViewApp {
                 self.status = "recording".into();
             }
             Some(r) => {
+                let dir = r.dir.clone();
                 self.status = match save_recording(r, &self.sim.prep) {
-                    Ok(dir) => format!("saved {dir}/timeseries.csv and run.rrd"),
+                    Ok(shown) => {
+                        if let Ok(mut rep) = self.report.lock() {
+                            rep.recordings.push(dir);
+                        }
+                        format!("saved {shown}/timeseries.csv and run.rrd")
+                    }
                     Err(e) => format!("recording not saved: {e:#}"),
                 };
             }
@@ -554,18 +575,29 @@ impl eframe::App for ViewApp {
         if dt_wall > 0.0 {
             self.fps = 0.9 * self.fps + 0.1 / dt_wall;
         }
+        if wall > 1.0 {
+            self.frame_ms.push(dt_wall * 1e3);
+        }
         // Keys: the arrows as a joystick, P / O push, Space pause.
-        let (up, down, left, right, push_fwd, push_side, space) = ctx.input(|i| {
+        // Keys: none while a text field (the gains) has the keyboard.
+        let keys = !ctx.egui_wants_keyboard_input();
+        let (up, down, left, right, push_fwd, push_side, space, record) = ctx.input(|i| {
+            let down = |k| keys && i.key_down(k);
+            let pressed = |k| keys && i.key_pressed(k);
             (
-                i.key_down(egui::Key::ArrowUp),
-                i.key_down(egui::Key::ArrowDown),
-                i.key_down(egui::Key::ArrowLeft),
-                i.key_down(egui::Key::ArrowRight),
-                i.key_pressed(egui::Key::P),
-                i.key_pressed(egui::Key::O),
-                i.key_pressed(egui::Key::Space),
+                down(egui::Key::ArrowUp),
+                down(egui::Key::ArrowDown),
+                down(egui::Key::ArrowLeft),
+                down(egui::Key::ArrowRight),
+                pressed(egui::Key::P),
+                pressed(egui::Key::O),
+                pressed(egui::Key::Space),
+                pressed(egui::Key::R),
             )
         });
+        if record {
+            self.toggle_recording();
+        }
         if up
             && let Ok(mut r) = self.report.lock()
             && r.forward_key_secs.is_none()
@@ -738,6 +770,15 @@ impl eframe::App for ViewApp {
                 0.0
             };
             r.scene = self.scene_size;
+            let mut sorted = self.frame_ms.clone();
+            sorted.sort_by(f64::total_cmp);
+            let at = |q: f64| {
+                sorted
+                    .get(((sorted.len() as f64 - 1.0) * q).round() as usize)
+                    .copied()
+                    .unwrap_or(f64::NAN)
+            };
+            (r.frame_ms_p50, r.frame_ms_p95) = (at(0.5), at(0.95));
             r.app_frame_ms = self.app_ms_sum / self.frames.max(1) as f64;
         }
     }
@@ -782,7 +823,7 @@ impl ViewApp {
                     });
                     ui.add(egui::Slider::new(&mut self.time_factor, 0.1..=4.0).text("time factor"));
                     ui.separator();
-                    ui.label("Drive (arrow keys: joystick; P / O: push)");
+                    ui.label("Drive (arrow keys: joystick; P / O: push; Space: pause)");
                     ui.add(
                         egui::Slider::new(&mut self.joystick.speed_m_per_sec, -0.8..=0.8)
                             .text("speed (m/s)"),
@@ -913,9 +954,9 @@ impl ViewApp {
                     );
                     ui.separator();
                     let label = if self.recording.is_some() {
-                        "Stop and save recording"
+                        "Stop and save recording (R)"
                     } else {
-                        "Record"
+                        "Record (R)"
                     };
                     if ui.button(label).clicked() {
                         self.toggle_recording();
@@ -1132,6 +1173,7 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         fps: 0.0,
         steps_per_sec: 0.0,
         steps_window: (Instant::now(), 0),
+        frame_ms: Vec::new(),
         report: report.clone(),
         screenshot_requested: false,
         app_ms_sum: 0.0,
