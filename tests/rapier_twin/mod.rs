@@ -15,6 +15,7 @@
 mod agrees_with_planar;
 mod free_swing_energy;
 mod implicit_coriolis;
+mod live_perturbation;
 mod no_tunnelling;
 mod resting_start;
 mod rolling_resistance;

@@ -143,6 +143,31 @@ pub trait Plant {
     fn true_state(&self) -> TrueState;
     /// Applies an impulse at the shell centre, N s, world frame (a push).
     fn push(&mut self, impulse_n_s: [f64; 3]);
+    /// Changes the plant's parameters while it runs (the state stays): what a scenario's
+    /// `[disturbances]` set when the plant is built. Plants that cannot say why.
+    fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {
+        let _ = p;
+        Err(PerturbUnsupported { plant: self.kind() })
+    }
+}
+
+/// Plant parameters that can change while a plant runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LivePerturbation {
+    /// The pendulum's mass, kg (its inertia about its centre of mass stays).
+    pub pendulum_mass_kg: f64,
+    /// The ground's Coulomb friction coefficient.
+    pub friction: f64,
+    /// The rolling-resistance coefficient C_rr (dimensionless).
+    pub rolling_resistance: f64,
+}
+
+/// A plant that takes its parameters when it is built only.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("the {plant} plant takes parameter changes when it is built (reset) only")]
+pub struct PerturbUnsupported {
+    /// Which plant.
+    pub plant: PlantKind,
 }
 
 /// Unit quaternion `[x, y, z, w]` of a rotation by `angle` about world axis `axis` (0 x, 1 y,

@@ -35,7 +35,10 @@ pub mod momentum;
 pub mod terrain_contact;
 
 use super::drivetrain::Drivetrain;
-use super::{Diverged, Plant, PlantKind, ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState};
+use super::{
+    Diverged, LivePerturbation, PerturbUnsupported, Plant, PlantKind,
+    ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState,
+};
 use crate::robot::RobotParams;
 use crate::terrain::{HeightGrid, Terrain};
 use ctrl::{MotorLimits, MotorTorques};
@@ -592,6 +595,29 @@ pub fn heightfield_collider(grid: &HeightGrid) -> ColliderBuilder {
 impl Plant for RapierPlant {
     fn kind(&self) -> PlantKind {
         PlantKind::Rapier
+    }
+
+    /// Sets the pendulum body's mass (its inertia stays), the shell's and the ground's
+    /// friction (combined by the minimum, so the pair's is `friction`) and C_rr. The
+    /// momentum-form correction restarts, since its memory of the last step holds the old
+    /// mass.
+    fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {
+        let body = &mut self.world.bodies[self.pendulum];
+        body.set_additional_mass_properties(
+            MassProperties::new(
+                Vector::ZERO,
+                p.pendulum_mass_kg,
+                Vector::splat(self.params.pendulum.inertia_kg_m2),
+            ),
+            true,
+        );
+        self.params.pendulum.mass_kg = p.pendulum_mass_kg;
+        for c in [self.shell_collider, self.ground_collider] {
+            self.world.colliders[c].set_friction(p.friction);
+        }
+        self.rolling_resistance_coefficient = p.rolling_resistance;
+        self.correction.reset();
+        Ok(())
     }
 
     /// The bodies form one multibody whose state is its generalised velocity, so the push

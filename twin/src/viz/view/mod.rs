@@ -11,7 +11,8 @@
 //!   live;
 //! - terrain: flat, the bundled uneven field, or a generated Gaussian field (RMS and
 //!   correlation sliders, regenerate);
-//! - robot: pendulum mass, ground friction and C_rr perturbations (applied on reset);
+//! - robot: pendulum mass, ground friction and C_rr, changed in the running plant (the
+//!   controller keeps its nominal model, so MRAC's adaptation shows on the plots);
 //! - plots (egui_plot): speed against its set-point, torques, pendulum angles, controller
 //!   signals (MRAC's adaptation);
 //! - record: what was driven, saved as `.rrd` and CSV when the toggle is turned off.
@@ -394,6 +395,25 @@ impl ViewApp {
             }
             Err(e) => self.status = format!("not applied: {e}"),
         }
+    }
+
+    /// Applies the robot sliders to the running plant (the scenario's `[disturbances]` keys
+    /// for the next reset too).
+    fn perturb_live(&mut self) {
+        let nominal = &self.sim.prep.robot;
+        let surface = self.sim.prep.terrain.surface();
+        let p = crate::plant::LivePerturbation {
+            pendulum_mass_kg: nominal.pendulum.mass_kg * self.perturb.pendulum_mass_scale,
+            friction: surface.friction * self.perturb.friction_scale,
+            rolling_resistance: surface.rolling_resistance + self.perturb.rolling_resistance_add,
+        };
+        self.status = match self.sim.plant.as_plant().perturb(&p) {
+            Ok(()) => format!(
+                "plant: pendulum {:.3} kg, friction {:.2}, C_rr {:.3}",
+                p.pendulum_mass_kg, p.friction, p.rolling_resistance
+            ),
+            Err(e) => format!("{e}: press Reset"),
+        };
     }
 
     /// Swaps the controller without touching the plant (live gains).
@@ -939,7 +959,8 @@ impl ViewApp {
                         self.terrain = wanted;
                     }
                     ui.separator();
-                    ui.label("Robot (applied on Reset)");
+                    ui.label("Robot (the plant changes live; the controller keeps its model)");
+                    let before = self.perturb;
                     ui.add(
                         egui::Slider::new(&mut self.perturb.pendulum_mass_scale, 0.5..=1.5)
                             .text("pendulum mass x"),
@@ -952,6 +973,9 @@ impl ViewApp {
                         egui::Slider::new(&mut self.perturb.rolling_resistance_add, 0.0..=0.05)
                             .text("C_rr +"),
                     );
+                    if self.perturb != before {
+                        self.perturb_live();
+                    }
                     ui.separator();
                     let label = if self.recording.is_some() {
                         "Stop and save recording (R)"
