@@ -341,7 +341,7 @@ struct ViewApp {
     scene_size: [u32; 2],
     /// The terrain changed: the renderer's mesh is replaced before the next frame.
     terrain_dirty: bool,
-    /// Anti-aliased shapes (egui's feathering): on with a GPU, off on a CPU adapter.
+    /// Anti-aliased shapes (egui's feathering).
     smooth_shapes: bool,
     orbit: Orbit,
     paused: bool,
@@ -583,8 +583,7 @@ fn terrain_name(t: TerrainChoice) -> String {
 impl eframe::App for ViewApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let ctx = ui.ctx().clone();
-        // Anti-aliased shapes (feathering) add a fringe of triangles to every line and
-        // widget; on a software rasterizer they cost about a fifth of the frame.
+        // Anti-aliased shapes (feathering) add a fringe of triangles to every line and widget.
         ctx.tessellation_options_mut(|t| t.feathering = self.smooth_shapes);
         let now = Instant::now();
         let frame_start = now;
@@ -877,8 +876,8 @@ impl ViewApp {
                         ui.checkbox(&mut self.orbit.follow, "follow camera");
                         ui.checkbox(&mut self.smooth_shapes, "smooth lines")
                             .on_hover_text(
-                                "anti-aliased lines and widgets; off by default on a software \
-                                 rasterizer, where they cost about a fifth of the frame",
+                                "anti-aliased lines and widgets (egui's feathering); off saves \
+                                 a few triangles a shape on a software rasterizer",
                             );
                     });
                     ui.separator();
@@ -1214,7 +1213,6 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         "sphere-twin",
         options,
         Box::new(move |cc| {
-            let mut app = app;
             // The scene renderer lives on the window's device, in egui-wgpu's callback
             // resources, where the 3D view's paint callback finds it.
             let rs = cc
@@ -1223,7 +1221,6 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 .ok_or("the window has no wgpu device")?;
             let info = rs.adapter.get_info();
             let adapter = crate::viz::render::adapter_summary(&info);
-            app.smooth_shapes = info.device_type != wgpu::DeviceType::Cpu;
             let prep = &app.sim.prep;
             let renderer = Renderer::on_device(
                 rs.device.clone(),
