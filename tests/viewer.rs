@@ -294,3 +294,62 @@ fn no_display_is_a_clear_error_with_exit_2() {
     assert!(err.contains("DISPLAY") && err.contains("xvfb"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn every_terrain_the_panel_offers_is_a_valid_scenario() {
+    // Each family at its defaults and at both ends of each slider runs (the viewer applies
+    // exactly these overrides on Regenerate).
+    use twin::terrain::families::Family;
+    use twin::viz::view::terrain_choice::Generated;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scenario = sphere_twin_tests::repo_path("assets/scenarios/default.toml");
+    for family in [
+        Family::Gaussian,
+        Family::Iso8608,
+        Family::Obstacles,
+        Family::Slope,
+    ] {
+        let base = Generated::new(family);
+        let [ra, rb] = Generated::ranges(family);
+        let mut cases = vec![base];
+        for (k, r) in [ra, rb].into_iter().enumerate() {
+            if let Some((lo, hi, _)) = r {
+                assert!(lo < hi, "{family:?} slider {k}");
+                for v in [lo, hi] {
+                    let mut g = base;
+                    if k == 0 {
+                        g.a = v
+                    } else {
+                        g.b = v
+                    }
+                    cases.push(g);
+                }
+            }
+        }
+        for (i, g) in cases.iter().enumerate() {
+            let out = sphere_twin_tests::run_scenario(
+                &scenario,
+                &dir.path().join(format!("{family:?}_{i}")),
+                &[
+                    "--set",
+                    &g.override_line(),
+                    "--set",
+                    "duration_secs=0.2",
+                    "--set",
+                    "expect=[]",
+                    "--set",
+                    "loss_of_control.allowed=true",
+                ],
+            );
+            assert_eq!(
+                out.code,
+                0,
+                "{} ({}): {}{}",
+                g.describe(),
+                g.override_line(),
+                out.stdout,
+                out.stderr
+            );
+        }
+    }
+}

@@ -9,8 +9,8 @@
 //!   or back at the speed limit, lean left or right), pushes (button or `P` / `O`);
 //! - controller: pick one, edit its gains (the scenario's `[controller]` keys) and apply them
 //!   live;
-//! - terrain: flat, the bundled uneven field, or a generated Gaussian field (RMS and
-//!   correlation sliders, regenerate);
+//! - terrain: the scenario's, flat, or a generated field of any family (Gaussian, ISO 8608,
+//!   bumps, slope) with the family's parameters on sliders, regenerated with a new seed;
 //! - robot: pendulum mass, ground friction and C_rr, changed in the running plant (the
 //!   controller keeps its nominal model, so MRAC's adaptation shows on the plots);
 //! - plots (egui_plot): speed against its set-point, torques, pendulum angles, controller
@@ -43,6 +43,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 mod scene;
+pub mod terrain_choice;
+use terrain_choice::{Generated, TerrainChoice};
 
 /// Arguments of `twin view`.
 #[derive(Debug, Clone, Args)]
@@ -136,18 +138,6 @@ impl SetpointSource for Joystick {
 /// The plot history: the last `PLOT_SECS` of records.
 const PLOT_SECS: f64 = 10.0;
 
-/// Which terrain the panel asks for.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum TerrainChoice {
-    Scenario,
-    Flat,
-    Gaussian {
-        rms_m: f64,
-        correlation_m: f64,
-        seed: u64,
-    },
-}
-
 /// One simulation: plant, sensors, controller, loop state.
 struct Sim {
     prep: Prepared,
@@ -228,13 +218,7 @@ fn view_overrides(
         ));
         set.extend(crate::run::controllers::gains_line_overrides(gains));
     }
-    match terrain {
-        TerrainChoice::Scenario => {}
-        TerrainChoice::Flat => set.push("terrain={kind = \"flat\"}".into()),
-        TerrainChoice::Gaussian { rms_m, correlation_m, seed } => set.push(format!(
-            "terrain={{kind = \"generated\", family = \"gaussian\", rms_height_m = {rms_m}, correlation_m = {correlation_m}, seed = {seed}, size_m = 20.0, cells = 256}}"
-        )),
-    }
+    set.extend(terrain.override_line());
     set
 }
 
@@ -336,6 +320,8 @@ struct ViewApp {
     kind: ControllerKind,
     gains_text: String,
     terrain: TerrainChoice,
+    /// The generated terrain last set in the panel (kept while another choice is shown).
+    last_generated: Generated,
     perturb: Perturb,
     /// The 3D view's size in physical pixels (last frame).
     scene_size: [u32; 2],
@@ -387,11 +373,7 @@ impl ViewApp {
                 self.joystick.ramped_m_per_sec = 0.0;
                 self.joystick.last_t = 0.0;
                 self.terrain_dirty |= terrain_changed;
-                self.status = format!(
-                    "reset: {} on {}",
-                    self.kind.name(),
-                    terrain_name(self.terrain)
-                );
+                self.status = format!("reset: {} on {}", self.kind.name(), self.terrain.describe());
             }
             Err(e) => self.status = format!("not applied: {e}"),
         }
@@ -561,23 +543,6 @@ fn save_recording(r: Recording, prep: &Prepared) -> anyhow::Result<String> {
             .map_err(|e| anyhow::anyhow!("flushing the recording: {e}"))?;
     }
     Ok(r.dir.display().to_string())
-}
-
-fn terrain_name(t: TerrainChoice) -> String {
-    match t {
-        TerrainChoice::Scenario => "the scenario's terrain".into(),
-        TerrainChoice::Flat => "flat ground".into(),
-        TerrainChoice::Gaussian {
-            rms_m,
-            correlation_m,
-            ..
-        } => {
-            format!(
-                "Gaussian terrain, RMS {:.1} mm, correlation {correlation_m:.2} m",
-                rms_m * 1e3
-            )
-        }
-    }
 }
 
 impl eframe::App for ViewApp {
@@ -905,57 +870,8 @@ impl ViewApp {
                     }
                     ui.separator();
                     ui.label("Terrain");
-                    let mut choice = match self.terrain {
-                        TerrainChoice::Scenario => 0,
-                        TerrainChoice::Flat => 1,
-                        TerrainChoice::Gaussian { .. } => 2,
-                    };
-                    ui.horizontal(|ui| {
-                        ui.radio_value(&mut choice, 0, "scenario");
-                        ui.radio_value(&mut choice, 1, "flat");
-                        ui.radio_value(&mut choice, 2, "Gaussian");
-                    });
-                    let (mut rms, mut corr, mut seed) = match self.terrain {
-                        TerrainChoice::Gaussian {
-                            rms_m,
-                            correlation_m,
-                            seed,
-                        } => (rms_m, correlation_m, seed),
-                        _ => (0.008, 0.25, 1),
-                    };
-                    if choice == 2 {
-                        ui.add(egui::Slider::new(&mut rms, 0.0..=0.04).text("RMS (m)"));
-                        ui.add(egui::Slider::new(&mut corr, 0.05..=1.0).text("correlation (m)"));
-                    }
-                    let wanted = match choice {
-                        0 => TerrainChoice::Scenario,
-                        1 => TerrainChoice::Flat,
-                        _ => TerrainChoice::Gaussian {
-                            rms_m: rms,
-                            correlation_m: corr,
-                            seed,
-                        },
-                    };
-                    let regenerate = ui.button("Regenerate terrain").clicked();
-                    if regenerate {
-                        if let TerrainChoice::Gaussian { .. } = wanted {
-                            seed += 1;
-                        }
-                        self.terrain = match wanted {
-                            TerrainChoice::Gaussian {
-                                rms_m,
-                                correlation_m,
-                                ..
-                            } => TerrainChoice::Gaussian {
-                                rms_m,
-                                correlation_m,
-                                seed,
-                            },
-                            other => other,
-                        };
+                    if self.terrain.panel(ui, &mut self.last_generated) {
                         self.rebuild();
-                    } else {
-                        self.terrain = wanted;
                     }
                     ui.separator();
                     ui.label("Robot (the plant changes live; the controller keeps its model)");
@@ -1174,6 +1090,7 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         kind,
         gains_text,
         terrain,
+        last_generated: Generated::new(crate::terrain::families::Family::Gaussian),
         perturb,
         scene_size,
         terrain_dirty: false,
