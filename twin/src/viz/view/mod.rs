@@ -921,65 +921,56 @@ impl ViewApp {
                 PLOT_BUCKETS,
             )
         };
+        let plot = |id: &str| {
+            Plot::new(id)
+                .height(150.0)
+                .show_background(false)
+                .legend(Legend::default())
+        };
+        // Each series as its name and a function of a record and the shell radius.
+        type Series = (&'static str, fn(&Record, f64) -> f64);
+        let fixed: [(&str, Vec<Series>); 3] = [
+            (
+                "speed",
+                vec![
+                    ("set-point (m/s)", |x, r| {
+                        x.reference.shell_rate_rad_per_sec[0] * r
+                    }),
+                    ("speed (m/s)", |x, r| x.state.shell_rate_rad_per_sec[0] * r),
+                ],
+            ),
+            (
+                "torques",
+                vec![
+                    ("pitch (N m)", |x, _| x.state.applied_torque_nm[0]),
+                    ("roll (N m)", |x, _| x.state.applied_torque_nm[1]),
+                ],
+            ),
+            (
+                "pendulum",
+                vec![
+                    ("alpha (rad)", |x, _| x.state.pendulum_rad[0]),
+                    ("beta (rad)", |x, _| x.state.pendulum_rad[1]),
+                    ("lean set-point (rad)", |x, _| x.reference.lean_rad[1]),
+                ],
+            ),
+        ];
         ui.columns(4, |cols| {
-            Plot::new("speed")
-                .height(150.0)
-                .show_background(false)
-                .legend(Legend::default())
-                .show(&mut cols[0], |p| {
-                    p.line(Line::new(
-                        "set-point (m/s)",
-                        series(&|x| x.reference.shell_rate_rad_per_sec[0] * r),
-                    ));
-                    p.line(Line::new(
-                        "speed (m/s)",
-                        series(&|x| x.state.shell_rate_rad_per_sec[0] * r),
-                    ));
-                });
-            Plot::new("torques")
-                .height(150.0)
-                .show_background(false)
-                .legend(Legend::default())
-                .show(&mut cols[1], |p| {
-                    p.line(Line::new(
-                        "pitch (N m)",
-                        series(&|x| x.state.applied_torque_nm[0]),
-                    ));
-                    p.line(Line::new(
-                        "roll (N m)",
-                        series(&|x| x.state.applied_torque_nm[1]),
-                    ));
-                });
-            Plot::new("pendulum")
-                .height(150.0)
-                .show_background(false)
-                .legend(Legend::default())
-                .show(&mut cols[2], |p| {
-                    p.line(Line::new(
-                        "alpha (rad)",
-                        series(&|x| x.state.pendulum_rad[0]),
-                    ));
-                    p.line(Line::new(
-                        "beta (rad)",
-                        series(&|x| x.state.pendulum_rad[1]),
-                    ));
-                    p.line(Line::new(
-                        "lean set-point (rad)",
-                        series(&|x| x.reference.lean_rad[1]),
-                    ));
-                });
-            Plot::new("signals")
-                .height(150.0)
-                .show_background(false)
-                .legend(Legend::default())
-                .show(&mut cols[3], |p| {
-                    for (k, name) in self.sim.signal_names.iter().enumerate().take(4) {
-                        p.line(Line::new(
-                            name.clone(),
-                            series(&|x| x.signals.get(k).copied().unwrap_or(f64::NAN)),
-                        ));
+            for ((id, lines), col) in fixed.iter().zip(cols.iter_mut()) {
+                plot(id).show(col, |p| {
+                    for (name, f) in lines {
+                        p.line(Line::new(*name, series(&|x| f(x, r))));
                     }
                 });
+            }
+            plot("signals").show(&mut cols[3], |p| {
+                for (k, name) in self.sim.signal_names.iter().enumerate().take(4) {
+                    p.line(Line::new(
+                        name.clone(),
+                        series(&|x| x.signals.get(k).copied().unwrap_or(f64::NAN)),
+                    ));
+                }
+            });
         });
     }
 }
