@@ -2,7 +2,8 @@
 //! rendering (Debian's `xvfb`, `xdotool` and Mesa; `.ci/run` installs what a fresh machine
 //! lacks): it opens a window on a scenario, the forward arrow key drives the robot, the
 //! record key saves what was driven (CSV and a recording Rerun's decoder reads), and a
-//! screenshot shows the 3D scene and the panels drawn. Without a display it exits 2.
+//! screenshot shows the 3D scene and the panels drawn. Without a display, or with a display
+//! but no GPU adapter, it exits 2 with a message that names the fix.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -31,12 +32,24 @@ fn xdotool(display: &str, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
-#[test]
-fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let n = 70 + std::process::id() % 20;
+/// A virtual X server on a display of its own, killed when dropped.
+struct Xvfb {
+    child: std::process::Child,
+    display: String,
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts Xvfb on display `:base + pid % 20` and waits until a client can talk to it.
+fn xvfb(base: u32) -> Xvfb {
+    let n = base + std::process::id() % 20;
     let display = format!(":{n}");
-    let mut xvfb = Command::new("Xvfb")
+    let child = Command::new("Xvfb")
         .args([
             display.as_str(),
             "-screen",
@@ -49,27 +62,35 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         .stderr(Stdio::null())
         .spawn()
         .expect("Xvfb (apt-get install xvfb; .ci/run installs it)");
-    // Ready when a client can talk to it.
+    let server = Xvfb { child, display };
     let socket = format!("/tmp/.X11-unix/X{n}");
     let t0 = Instant::now();
     loop {
         let ok = Path::new(&socket).exists()
             && Command::new("xdotool")
                 .arg("getmouselocation")
-                .env("DISPLAY", &display)
+                .env("DISPLAY", &server.display)
                 .stdout(Stdio::null())
                 .stderr(Stdio::null())
                 .status()
                 .is_ok_and(|s| s.success());
         if ok {
-            break;
+            return server;
         }
         assert!(
             t0.elapsed() < Duration::from_secs(30),
-            "Xvfb {display} did not start"
+            "Xvfb {} did not start",
+            server.display
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+#[test]
+fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let server = xvfb(70);
+    let display = server.display.clone();
     let shot = dir.path().join("shot.png");
     let report = dir.path().join("report.json");
     let records = dir.path().join("records");
@@ -156,8 +177,7 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         );
         std::thread::sleep(Duration::from_millis(100));
     };
-    let _ = xvfb.kill();
-    let _ = xvfb.wait();
+    drop(server);
     let mut err = String::new();
     if let Some(mut e) = viewer.stderr.take() {
         let _ = std::io::Read::read_to_string(&mut e, &mut err);
@@ -352,4 +372,29 @@ fn every_terrain_the_panel_offers_is_a_valid_scenario() {
             );
         }
     }
+}
+
+#[test]
+fn no_gpu_adapter_is_a_clear_error_with_exit_2() {
+    // A display, but no adapter wgpu can use: Vulkan only, with no Vulkan driver.
+    let server = xvfb(50);
+    let out = twin_cli()
+        .args([
+            "view",
+            "assets/scenarios/default.toml",
+            "--quit-after-secs",
+            "5",
+        ])
+        .env("DISPLAY", &server.display)
+        .env("WGPU_BACKEND", "vulkan")
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .output()
+        .expect("viewer");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("GPU adapter") && err.contains("mesa-vulkan-drivers"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
 }
