@@ -100,9 +100,9 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         .arg(&scenario)
         .args([
             "--quit-after-secs",
-            "12",
+            "16",
             "--screenshot-after-secs",
-            "10",
+            "14",
             "--screenshot",
         ])
         .arg(&shot)
@@ -158,10 +158,16 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         std::thread::sleep(Duration::from_millis(200));
     }
     std::thread::sleep(Duration::from_millis(500));
-    // R starts a recording, the forward arrow is held for 3 s, R saves the recording.
+    // R starts a recording; the forward arrow is held for 6 s: after 2 s, H holds the
+    // heading and the left arrow turns its set-point for 1 s; then R saves the recording.
     xdotool(&display, &["key", "r"]);
     std::thread::sleep(Duration::from_millis(300));
     xdotool(&display, &["keydown", "Up"]);
+    std::thread::sleep(Duration::from_secs(2));
+    xdotool(&display, &["key", "h"]);
+    xdotool(&display, &["keydown", "Left"]);
+    std::thread::sleep(Duration::from_secs(1));
+    xdotool(&display, &["keyup", "Left"]);
     std::thread::sleep(Duration::from_secs(3));
     xdotool(&display, &["keyup", "Up"]);
     std::thread::sleep(Duration::from_millis(300));
@@ -204,6 +210,32 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         x_at(key_at).abs() < 0.05,
         "at rest before the key: {}",
         x_at(key_at)
+    );
+    // Heading hold: the left key turned the set-point (0.8 rad/s for about 1 s) and the robot
+    // turned to it, from straight ahead.
+    let set_point = r["heading_setpoint_rad"]
+        .as_f64()
+        .expect("heading hold on at the end");
+    assert!(
+        (0.4..1.3).contains(&set_point),
+        "heading set-point {set_point}"
+    );
+    let heading_at = |t: f64| {
+        track
+            .iter()
+            .filter_map(|p| Some((p[0].as_f64()?, p[3].as_f64()?)))
+            .find(|(w, _)| *w >= t)
+            .map_or(f64::NAN, |(_, h)| h)
+    };
+    assert!(
+        heading_at(key_at + 1.5).abs() < 0.05,
+        "straight before the turn: {}",
+        heading_at(key_at + 1.5)
+    );
+    let end_heading = track.last().and_then(|p| p[3].as_f64()).expect("heading");
+    assert!(
+        (end_heading - set_point).abs() < 0.25,
+        "heading {end_heading} rad at the end, set-point {set_point} rad"
     );
     // About real time: the simulation kept up with the wall clock (loosely: the rest of the
     // test suite runs beside it on two cores, and a frame steps at most 0.25 s).

@@ -94,8 +94,11 @@ pub struct ViewReport {
     pub scene: [u32; 2],
     /// The renderer's adapter.
     pub adapter: String,
-    /// The robot's centre `(wall s, x, y)` once per frame.
-    pub track: Vec<[f64; 3]>,
+    /// The robot's centre and its axle's heading `(wall s, x m, y m, heading rad)` once per
+    /// frame.
+    pub track: Vec<[f64; 4]>,
+    /// The heading set-point at the end, rad, if heading hold was on.
+    pub heading_setpoint_rad: Option<f64>,
     /// Wall seconds at which the forward key went down, if it did.
     pub forward_key_secs: Option<f64>,
     /// Whether the screenshot was saved.
@@ -113,24 +116,61 @@ pub struct ViewReport {
 
 /// Set-points from the panel's sliders and the arrow keys: the speed asked for is reached
 /// at `accel_m_per_sec2` (a pendulum robot leans to accelerate; a step would swing it over).
-#[derive(Debug, Clone, Copy, Default)]
+/// The steering is a lean, or, holding a heading, the lean of the steady turn (the
+/// [`TurnModel`](ctrl::steer::TurnModel)) at a curvature proportional to the heading error.
+#[derive(Debug, Clone, Copy)]
 struct Joystick {
     speed_m_per_sec: f64,
     lean_rad: f64,
+    /// Steer to `heading_rad` instead of leaning by `lean_rad`.
+    hold_heading: bool,
+    /// The heading set-point, rad (from +x, counter-clockwise).
+    heading_rad: f64,
+    turn: ctrl::steer::TurnModel,
     radius_m: f64,
     accel_m_per_sec2: f64,
     ramped_m_per_sec: f64,
     last_t: f64,
 }
 
+/// Curvature asked for per radian of heading error, 1/m (at 0.45 m/s the heading settles
+/// with a time constant of about 1 s).
+const HEADING_GAIN_PER_M_PER_RAD: f64 = 2.0;
+/// The tightest turn heading hold asks for, 1/m.
+const HEADING_MAX_CURVATURE_PER_M: f64 = 1.0;
+/// The largest lean heading hold asks for, rad.
+const HEADING_MAX_LEAN_RAD: f64 = 0.3;
+
+impl Joystick {
+    /// The steering lean: the set lean, or the lean that turns toward the heading set-point
+    /// (forward only; standing or reversing, no lean).
+    fn steering_lean_rad(&self, m: &Measurement) -> f64 {
+        if !self.hold_heading {
+            return self.lean_rad;
+        }
+        let v = m.shell_rate_rad_per_sec[0] * self.radius_m;
+        if v < 0.05 {
+            return 0.0;
+        }
+        let error = (self.heading_rad - m.heading_rad + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let kappa = (HEADING_GAIN_PER_M_PER_RAD * error)
+            .clamp(-HEADING_MAX_CURVATURE_PER_M, HEADING_MAX_CURVATURE_PER_M);
+        self.turn
+            .lean_rad(kappa, v)
+            .clamp(-HEADING_MAX_LEAN_RAD, HEADING_MAX_LEAN_RAD)
+    }
+}
+
 impl SetpointSource for Joystick {
-    fn setpoints(&mut self, t: f64, _m: &Measurement) -> Setpoints {
+    fn setpoints(&mut self, t: f64, m: &Measurement) -> Setpoints {
         let step = self.accel_m_per_sec2 * (t - self.last_t).max(0.0);
         self.last_t = t;
         self.ramped_m_per_sec += (self.speed_m_per_sec - self.ramped_m_per_sec).clamp(-step, step);
         Setpoints {
             rate_rad_per_sec: [self.ramped_m_per_sec / self.radius_m.max(1e-6), 0.0],
-            lean_rad: [0.0, self.lean_rad],
+            lean_rad: [0.0, self.steering_lean_rad(m)],
         }
     }
 }
@@ -565,7 +605,7 @@ impl eframe::App for ViewApp {
         // Keys: the arrows as a joystick, P / O push, Space pause.
         // Keys: none while a text field (the gains) has the keyboard.
         let keys = !ctx.egui_wants_keyboard_input();
-        let (up, down, left, right, push_fwd, push_side, space, record) = ctx.input(|i| {
+        let (up, down, left, right, push_fwd, push_side, space, record, hold) = ctx.input(|i| {
             let down = |k| keys && i.key_down(k);
             let pressed = |k| keys && i.key_pressed(k);
             (
@@ -577,8 +617,18 @@ impl eframe::App for ViewApp {
                 pressed(egui::Key::O),
                 pressed(egui::Key::Space),
                 pressed(egui::Key::R),
+                pressed(egui::Key::H),
             )
         });
+        let heading_now = self
+            .sim
+            .history
+            .back()
+            .map_or(0.0, |r| r.state.axle_heading_rad);
+        if hold {
+            self.joystick.hold_heading = !self.joystick.hold_heading;
+            self.joystick.heading_rad = heading_now;
+        }
         if record {
             self.toggle_recording();
         }
@@ -599,10 +649,14 @@ impl eframe::App for ViewApp {
         } else if down {
             joystick.speed_m_per_sec = -JOYSTICK_SPEED_M_PER_SEC;
         }
-        if left {
-            joystick.lean_rad = JOYSTICK_LEAN_RAD;
-        } else if right {
-            joystick.lean_rad = -JOYSTICK_LEAN_RAD;
+        // Left and right lean, or turn the held heading.
+        let turn_keys = f64::from(u8::from(left)) - f64::from(u8::from(right));
+        if self.joystick.hold_heading {
+            self.joystick.heading_rad +=
+                turn_keys * JOYSTICK_HEADING_RATE_RAD_PER_SEC * dt_wall.min(0.25);
+            joystick.heading_rad = self.joystick.heading_rad;
+        } else if turn_keys != 0.0 {
+            joystick.lean_rad = turn_keys * JOYSTICK_LEAN_RAD;
         }
         let sliders = (self.joystick.speed_m_per_sec, self.joystick.lean_rad);
         self.joystick = joystick;
@@ -662,8 +716,16 @@ impl eframe::App for ViewApp {
             r.frames = self.frames;
             r.wall_secs = wall;
             r.simulated_secs = self.sim.t_secs();
-            r.track
-                .push([wall, state.position_m[0], state.position_m[1]]);
+            r.track.push([
+                wall,
+                state.position_m[0],
+                state.position_m[1],
+                state.axle_heading_rad,
+            ]);
+            r.heading_setpoint_rad = self
+                .joystick
+                .hold_heading
+                .then_some(self.joystick.heading_rad);
         }
         self.panels(ui, sim_secs);
         if std::mem::take(&mut self.terrain_dirty)
@@ -772,6 +834,8 @@ impl eframe::App for ViewApp {
 const JOYSTICK_SPEED_M_PER_SEC: f64 = 0.45;
 /// Lean of the held left/right key, rad.
 const JOYSTICK_LEAN_RAD: f64 = 0.15;
+/// How fast the held left/right key turns the held heading, rad/s.
+const JOYSTICK_HEADING_RATE_RAD_PER_SEC: f64 = 0.8;
 
 impl ViewApp {
     fn panels(&mut self, ui: &mut egui::Ui, sim_secs: f64) {
@@ -812,10 +876,30 @@ impl ViewApp {
                         egui::Slider::new(&mut self.joystick.speed_m_per_sec, -0.8..=0.8)
                             .text("speed (m/s)"),
                     );
-                    ui.add(
-                        egui::Slider::new(&mut self.joystick.lean_rad, -0.3..=0.3)
-                            .text("lean (rad)"),
-                    );
+                    let heading_now = self
+                        .sim
+                        .history
+                        .back()
+                        .map_or(0.0, |r| r.state.axle_heading_rad);
+                    let was_holding = self.joystick.hold_heading;
+                    ui.checkbox(&mut self.joystick.hold_heading, "hold heading (H)");
+                    if self.joystick.hold_heading && !was_holding {
+                        self.joystick.heading_rad = heading_now;
+                    }
+                    if self.joystick.hold_heading {
+                        ui.add(
+                            egui::Slider::new(
+                                &mut self.joystick.heading_rad,
+                                -std::f64::consts::TAU..=std::f64::consts::TAU,
+                            )
+                            .text("heading (rad)"),
+                        );
+                    } else {
+                        ui.add(
+                            egui::Slider::new(&mut self.joystick.lean_rad, -0.3..=0.3)
+                                .text("lean (rad)"),
+                        );
+                    }
                     ui.horizontal(|ui| {
                         let heading = self
                             .sim
@@ -1070,13 +1154,20 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         ..ViewReport::default()
     }));
     let radius_m = sim.prep.robot.shell.radius_m;
+    let turn = crate::models::turning::turn_model(&sim.prep.robot);
     let app = ViewApp {
         args: a.clone(),
         sim,
         joystick: Joystick {
+            speed_m_per_sec: 0.0,
+            lean_rad: 0.0,
+            hold_heading: false,
+            heading_rad: 0.0,
+            turn,
             radius_m,
             accel_m_per_sec2: 0.75,
-            ..Joystick::default()
+            ramped_m_per_sec: 0.0,
+            last_t: 0.0,
         },
         kind,
         gains_text,
