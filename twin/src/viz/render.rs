@@ -1,5 +1,7 @@
-//! Headless rendering with wgpu, no window: PNG frames and an animated GIF of a run, on a
-//! real GPU or on the CPU (Mesa's lavapipe through Vulkan, llvmpipe through GL).
+//! The scene renderer, with wgpu: headless for `twin render` (its own device, frames read
+//! back as PNG frames and an animated GIF of a run), or on a device it is given (the
+//! viewer's window, frames encoded into its command stream); on a real GPU or on the CPU
+//! (Mesa's lavapipe through Vulkan, llvmpipe through GL).
 //!
 //! The scene: terrain shaded by height and light (a checker on flat ground), a blob shadow
 //! under the ball for depth, the path trail, the pendulum (rod and bob) and a
