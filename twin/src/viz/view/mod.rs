@@ -188,6 +188,9 @@ struct Sim {
     loop_state: LoopState,
     history: VecDeque<Record>,
     signal_names: Vec<String>,
+    /// The controller's signals when it started (reset or new gains): the plot shows their
+    /// change since, which an adaptive controller's slow adaptation needs to be seen.
+    signal_origin: Option<Vec<f64>>,
 }
 
 /// Keeps the last records for the plots, and tees to a recording when one is on.
@@ -313,6 +316,7 @@ impl Sim {
             loop_state,
             history,
             signal_names,
+            signal_origin: None,
         })
     }
 
@@ -451,6 +455,7 @@ impl ViewApp {
         {
             Ok(Some(mut c)) => {
                 self.sim.signal_names = c.signals().into_iter().map(|(n, _)| n).collect();
+                self.sim.signal_origin = None;
                 self.sim
                     .loop_state
                     .rename_signals(&Driver::Feedback(c.as_mut()));
@@ -464,6 +469,9 @@ impl ViewApp {
 
     fn step_sim(&mut self, steps: usize) {
         let sim = &mut self.sim;
+        if sim.signal_origin.is_none() {
+            sim.signal_origin = sim.history.back().map(|r| r.signals.clone());
+        }
         for _ in 0..steps {
             let mut rec = ViewRecorder {
                 history: &mut sim.history,
@@ -1048,10 +1056,12 @@ impl ViewApp {
                 });
             }
             plot("signals").show(&mut cols[3], |p| {
+                let origin = self.sim.signal_origin.as_deref().unwrap_or_default();
                 for (k, name) in self.sim.signal_names.iter().enumerate().take(4) {
+                    let o = origin.get(k).copied().unwrap_or(0.0);
                     p.line(Line::new(
-                        name.clone(),
-                        series(&|x| x.signals.get(k).copied().unwrap_or(f64::NAN)),
+                        format!("{name} - start"),
+                        series(&|x| x.signals.get(k).copied().unwrap_or(f64::NAN) - o),
                     ));
                 }
             });
