@@ -223,6 +223,7 @@ fn write_outputs(
 
 /// Events of a run for the Rerun text log, `(t_secs, text, is_warning)`: pushes, the start
 /// of each saturation episode, failed expectations at the end.
+#[cfg(feature = "viz")]
 pub fn events(prep: &Prepared, outcome: &Outcome) -> Vec<(f64, String, bool)> {
     let mut out: Vec<(f64, String, bool)> = prep
         .scenario
