@@ -70,6 +70,10 @@ pub struct ViewArgs {
     /// Write a JSON report on exit: frames, FPS, sim steps/s, the robot's positions.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// The 3D view's resolution scale, `auto` (adapted to keep frames within 1/30 s, down to
+    /// 0.5) or a fixed number in (0, 1].
+    #[arg(long, default_value = "auto", value_parser = parse_scene_scale)]
+    pub scene_scale: SceneScaleArg,
     /// Where the record toggle saves (`recording_N/timeseries.csv` and `run.rrd`).
     #[arg(long, default_value = "out/view")]
     pub record_dir: PathBuf,
@@ -112,6 +116,66 @@ pub struct ViewReport {
     pub frame_ms_p95: f64,
     /// The recordings saved (folders).
     pub recordings: Vec<PathBuf>,
+    /// Mean of the scene's resolution scale after the first second (1: the view's pixels).
+    pub scene_scale_mean: f64,
+    /// Its smallest value.
+    pub scene_scale_min: f64,
+}
+
+/// The 3D view's resolution scale: fixed, or adapted so frames keep within 1/30 s (the
+/// scene is most of what a software rasterizer draws; the panels stay at full resolution).
+#[derive(Debug, Clone, Copy)]
+struct SceneScale {
+    scale: f64,
+    adaptive: bool,
+    frame_ema_ms: f64,
+    /// The last step (or the end of the warm-up).
+    last_change: Option<Instant>,
+}
+
+/// Frame time above which the adaptive scale steps down, and below which it steps up, ms.
+const SCALE_DOWN_ABOVE_MS: f64 = 1000.0 / 30.0;
+const SCALE_UP_BELOW_MS: f64 = 1000.0 / 40.0;
+/// Smallest adaptive scale.
+const SCALE_MIN: f64 = 0.5;
+
+impl SceneScale {
+    fn new(arg: SceneScaleArg) -> Self {
+        let (scale, adaptive) = match arg {
+            SceneScaleArg::Auto => (1.0, true),
+            SceneScaleArg::Fixed(v) => (v, false),
+        };
+        Self {
+            scale,
+            adaptive,
+            frame_ema_ms: 0.0,
+            // Not in the first seconds, while the shaders compile.
+            last_change: Some(Instant::now() + std::time::Duration::from_secs(2)),
+        }
+    }
+
+    /// After a frame of `dt_wall` s: at most one step (0.1 down, 0.05 up) every 0.5 s.
+    fn update(&mut self, now: Instant, dt_wall: f64) {
+        self.frame_ema_ms = 0.9 * self.frame_ema_ms + 0.1 * dt_wall * 1e3;
+        if !self.adaptive
+            || self
+                .last_change
+                .is_some_and(|t| now.saturating_duration_since(t).as_secs_f64() < 0.5)
+        {
+            return;
+        }
+        let next = if self.frame_ema_ms > SCALE_DOWN_ABOVE_MS {
+            (self.scale - 0.1).max(SCALE_MIN)
+        } else if self.frame_ema_ms < SCALE_UP_BELOW_MS {
+            (self.scale + 0.05).min(1.0)
+        } else {
+            self.scale
+        };
+        if next != self.scale {
+            self.scale = next;
+            self.last_change = Some(now);
+        }
+    }
 }
 
 /// Set-points from the panel's sliders and the arrow keys: the speed asked for is reached
@@ -388,6 +452,9 @@ struct ViewApp {
     steps_window: (Instant, usize),
     /// Wall time between frames after the first second, ms.
     frame_ms: Vec<f64>,
+    /// The scene's resolution scale at each of those frames.
+    scale_log: Vec<f64>,
+    scene_scale: SceneScale,
     report: Arc<Mutex<ViewReport>>,
     screenshot_requested: bool,
     app_ms_sum: f64,
@@ -609,7 +676,9 @@ impl eframe::App for ViewApp {
         }
         if wall > 1.0 {
             self.frame_ms.push(dt_wall * 1e3);
+            self.scale_log.push(self.scene_scale.scale);
         }
+        self.scene_scale.update(now, dt_wall);
         // Keys: the arrows as a joystick, P / O push, Space pause.
         // Keys: none while a text field (the gains) has the keyboard.
         let keys = !ctx.egui_wants_keyboard_input();
@@ -757,11 +826,14 @@ impl eframe::App for ViewApp {
                 let ppp = ctx.pixels_per_point();
                 let camera = self.orbit.camera(state.position_m);
                 let ground = state.position_m[2] - self.sim.prep.robot.shell.radius_m;
-                let callback = scene::paint_callback(rect, ppp, camera, self.frame_state(), ground);
-                self.scene_size = [
-                    ((rect.width() * ppp).round() as u32).max(1),
-                    ((rect.height() * ppp).round() as u32).max(1),
-                ];
+                self.scene_size = scene::render_size_px(rect, ppp, self.scene_scale.scale);
+                let callback = scene::paint_callback(
+                    rect,
+                    self.scene_size,
+                    camera,
+                    self.frame_state(),
+                    ground,
+                );
                 ui.painter().add(callback);
                 let resp = ui.allocate_rect(rect, egui::Sense::click_and_drag());
                 if resp.dragged() {
@@ -833,8 +905,33 @@ impl eframe::App for ViewApp {
                     .unwrap_or(f64::NAN)
             };
             (r.frame_ms_p50, r.frame_ms_p95) = (at(0.5), at(0.95));
+            if !self.scale_log.is_empty() {
+                r.scene_scale_mean =
+                    self.scale_log.iter().sum::<f64>() / self.scale_log.len() as f64;
+                r.scene_scale_min = self.scale_log.iter().copied().fold(1.0, f64::min);
+            }
             r.app_frame_ms = self.app_ms_sum / self.frames.max(1) as f64;
         }
+    }
+}
+
+/// `--scene-scale`: adapted, or fixed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SceneScaleArg {
+    /// Adapted to keep frames within 1/30 s.
+    Auto,
+    /// Fixed, in (0, 1].
+    Fixed(f64),
+}
+
+/// Parses `--scene-scale`: `auto` or a number in (0, 1].
+fn parse_scene_scale(s: &str) -> Result<SceneScaleArg, String> {
+    if s == "auto" {
+        return Ok(SceneScaleArg::Auto);
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(SceneScaleArg::Fixed(v)),
+        _ => Err(format!("`{s}` is not `auto` or a number in (0, 1]")),
     }
 }
 
@@ -856,12 +953,21 @@ impl ViewApp {
                 egui::ScrollArea::vertical().show(ui, |ui| {
                     ui.heading("sphere-twin");
                     ui.label(format!(
-                        "t = {:.2} s | {:.0} FPS | {:.0} sim steps/s ({:.1} ms/frame)",
+                        "t = {:.2} s | {:.0} FPS | {:.0} sim steps/s ({:.1} ms/frame) | scene at {:.0} %",
                         self.sim.t_secs(),
                         self.fps,
                         self.steps_per_sec,
-                        sim_secs * 1e3
+                        sim_secs * 1e3,
+                        100.0 * self.scene_scale.scale
                     ));
+                    ui.checkbox(&mut self.scene_scale.adaptive, "adaptive scene resolution")
+                        .on_hover_text(
+                            "render the 3D view below the window's resolution (down to half) \
+                             while frames take longer than 1/30 s",
+                        );
+                    if !self.scene_scale.adaptive {
+                        self.scene_scale.scale = 1.0;
+                    }
                     ui.horizontal(|ui| {
                         if ui
                             .button(if self.paused { "Run" } else { "Pause" })
@@ -1206,6 +1312,8 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         steps_per_sec: 0.0,
         steps_window: (Instant::now(), 0),
         frame_ms: Vec::new(),
+        scale_log: Vec::new(),
+        scene_scale: SceneScale::new(a.scene_scale),
         report: report.clone(),
         screenshot_requested: false,
         app_ms_sum: 0.0,

@@ -9,11 +9,13 @@ use crate::viz::render::{Camera, FrameState, Renderer};
 use eframe::egui;
 use eframe::egui_wgpu::{self, CallbackResources, CallbackTrait, ScreenDescriptor};
 
-/// The blit: the scene's colour target (sRGB, so loads are linear) drawn texel for texel
-/// over the callback's viewport, sRGB-encoded in the shader unless the target does it.
+/// The blit: the scene's colour target (sRGB, so samples are linear) stretched over the
+/// callback's viewport (bilinear, for a scene rendered below the view's resolution),
+/// sRGB-encoded in the shader unless the target does it.
 const BLIT: &str = r#"
 override SRGB_TARGET: bool = false;
 @group(0) @binding(0) var scene: texture_2d<f32>;
+@group(0) @binding(1) var scene_sampler: sampler;
 struct VOut { @builtin(position) clip: vec4<f32>, @location(0) uv: vec2<f32> };
 @vertex fn vs_main(@builtin(vertex_index) i: u32) -> VOut {
   let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
@@ -23,8 +25,7 @@ struct VOut { @builtin(position) clip: vec4<f32>, @location(0) uv: vec2<f32> };
   return o;
 }
 @fragment fn fs_main(i: VOut) -> @location(0) vec4<f32> {
-  let size = vec2<f32>(textureDimensions(scene));
-  let c = textureLoad(scene, vec2<i32>(min(i.uv * size, size - 1.0)), 0).rgb;
+  let c = textureSample(scene, scene_sampler, i.uv).rgb;
   if (SRGB_TARGET) {
     return vec4<f32>(c, 1.0);
   }
@@ -39,6 +40,7 @@ pub struct SceneResources {
     pub renderer: Renderer,
     blit: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
     bind_group: wgpu::BindGroup,
     /// The last error (a resize out of range), shown in the panel.
     pub error: Option<String>,
@@ -53,16 +55,24 @@ impl SceneResources {
     ) -> Self {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("scene blit"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
                 },
-                count: None,
-            }],
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("scene blit"),
@@ -105,11 +115,18 @@ impl SceneResources {
             multiview_mask: None,
             cache: None,
         });
-        let bind_group = bind(device, &layout, &renderer);
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("scene blit"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let bind_group = bind(device, &layout, &sampler, &renderer);
         Self {
             renderer,
             blit,
             layout,
+            sampler,
             bind_group,
             error: None,
         }
@@ -121,7 +138,7 @@ impl SceneResources {
         }
         match self.renderer.resize(size_px[0], size_px[1]) {
             Ok(()) => {
-                self.bind_group = bind(device, &self.layout, &self.renderer);
+                self.bind_group = bind(device, &self.layout, &self.sampler, &self.renderer);
                 self.error = None;
             }
             Err(e) => self.error = Some(format!("{e:#}")),
@@ -129,14 +146,25 @@ impl SceneResources {
     }
 }
 
-fn bind(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, r: &Renderer) -> wgpu::BindGroup {
+fn bind(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    sampler: &wgpu::Sampler,
+    r: &Renderer,
+) -> wgpu::BindGroup {
     device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("scene blit"),
         layout,
-        entries: &[wgpu::BindGroupEntry {
-            binding: 0,
-            resource: wgpu::BindingResource::TextureView(r.color_view()),
-        }],
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(r.color_view()),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+        ],
     })
 }
 
@@ -183,18 +211,20 @@ impl CallbackTrait for SceneCallback {
     }
 }
 
-/// The paint callback for `rect` (points) at `pixels_per_point`.
+/// The scene's render size for `rect` (points): its physical pixels times `scale`.
+pub fn render_size_px(rect: egui::Rect, pixels_per_point: f32, scale: f64) -> [u32; 2] {
+    let px = |points: f32| ((f64::from(points * pixels_per_point) * scale).round() as u32).max(1);
+    [px(rect.width()), px(rect.height())]
+}
+
+/// The paint callback for `rect`, the scene rendered at `size_px`.
 pub fn paint_callback(
     rect: egui::Rect,
-    pixels_per_point: f32,
+    size_px: [u32; 2],
     camera: Camera,
     frame: FrameState,
     ground_z_m: f64,
 ) -> egui::PaintCallback {
-    let size_px = [
-        ((rect.width() * pixels_per_point).round() as u32).max(1),
-        ((rect.height() * pixels_per_point).round() as u32).max(1),
-    ];
     egui_wgpu::Callback::new_paint_callback(
         rect,
         SceneCallback {
