@@ -166,13 +166,8 @@ fn grid_chunks(
     cols: usize,
     per_side: usize,
 ) -> (Vec<u32>, Vec<TerrainChunk>) {
-    let (z_lo, z_hi) = m
-        .positions
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), p| {
-            (l.min(p[2]), h.max(p[2]))
-        });
-    let skirt_depth_m = (z_hi - z_lo) + 0.01;
+    let (lo, hi) = bounds(m.positions.iter().copied());
+    let skirt_depth_m = (hi[2] - lo[2]) + 0.01;
     let mut skirt_of: Vec<Option<u32>> = vec![None; rows * cols];
     let mut skirt = |m: &mut Mesh, node: u32| -> u32 {
         *skirt_of[node as usize].get_or_insert_with(|| {
@@ -192,6 +187,7 @@ fn grid_chunks(
         v
     };
     let span = |n: usize, k: usize| (k * (n - 1) / per_side, (k + 1) * (n - 1) / per_side);
+    let at = |r: usize, c: usize| (r * cols + c) as u32;
     let mut indices = Vec::new();
     let mut chunks = Vec::new();
     for kr in 0..per_side {
@@ -206,7 +202,6 @@ fn grid_chunks(
                 let (rs, cs) = (nodes(r0, r1, stride), nodes(c0, c1, stride));
                 for w in rs.windows(2) {
                     for v in cs.windows(2) {
-                        let at = |r: usize, c: usize| (r * cols + c) as u32;
                         let (a, b, c, d) = (
                             at(w[0], v[0]),
                             at(w[0], v[1]),
@@ -216,7 +211,6 @@ fn grid_chunks(
                         indices.extend_from_slice(&[a, b, c, a, c, d]);
                     }
                 }
-                let at = |r: usize, c: usize| (r * cols + c) as u32;
                 let edges: [Vec<u32>; 4] = [
                     cs.iter().map(|&c| at(r0, c)).collect(),
                     cs.iter().map(|&c| at(r1, c)).collect(),
@@ -232,16 +226,9 @@ fn grid_chunks(
                 }
                 lods[level] = start..indices.len() as u32;
             }
-            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-            for r in r0..=r1 {
-                for c in c0..=c1 {
-                    let p = m.positions[r * cols + c];
-                    for k in 0..3 {
-                        lo[k] = lo[k].min(p[k]);
-                        hi[k] = hi[k].max(p[k]);
-                    }
-                }
-            }
+            let positions = &m.positions;
+            let (lo, hi) =
+                bounds((r0..=r1).flat_map(|r| (c0..=c1).map(move |c| positions[r * cols + c])));
             chunks.push(TerrainChunk { lods, lo, hi });
         }
     }
@@ -259,13 +246,7 @@ const TERRAIN_CHUNKS_PER_SIDE: usize = 8;
 /// `m`'s triangles reordered by the chunk (of a `per_side` x `per_side` grid over the
 /// mesh's extent) their centroid falls in: the index list and each chunk's run and box.
 fn chunked(m: &Mesh, per_side: usize) -> (Vec<u32>, Vec<TerrainChunk>) {
-    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-    for p in &m.positions {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
+    let (lo, hi) = bounds(m.positions.iter().copied());
     let cell = |v: f32, k: usize| -> usize {
         let span = (hi[k] - lo[k]).max(f32::MIN_POSITIVE);
         (((v - lo[k]) / span * per_side as f32) as usize).min(per_side - 1)
@@ -279,15 +260,8 @@ fn chunked(m: &Mesh, per_side: usize) -> (Vec<u32>, Vec<TerrainChunk>) {
     let mut chunks = Vec::new();
     for tris in by_chunk.iter().filter(|t| !t.is_empty()) {
         let start = indices.len() as u32;
-        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-        for &i in tris.iter().flatten() {
-            indices.push(i);
-            let p = m.positions[i as usize];
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
+        indices.extend(tris.iter().flatten());
+        let (lo, hi) = bounds(tris.iter().flatten().map(|&i| m.positions[i as usize]));
         let run = start..indices.len() as u32;
         chunks.push(TerrainChunk {
             lods: [run.clone(), run.clone(), run],
@@ -349,6 +323,28 @@ fn upload_terrain(device: &wgpu::Device, t: &Terrain, half_extent_m: f64) -> Gpu
     }
 }
 
+/// Refuses an image size the targets cannot have.
+fn check_size(width: u32, height: u32) -> Result<()> {
+    if width == 0 || height == 0 || width > 8192 || height > 8192 {
+        bail!("image size {width}x{height} is out of range (1 to 8192)");
+    }
+    Ok(())
+}
+
+/// The smallest box around `points`, `(lo, hi)`.
+fn bounds(points: impl IntoIterator<Item = [f32; 3]>) -> ([f32; 3], [f32; 3]) {
+    points.into_iter().fold(
+        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
+        |(mut lo, mut hi), p| {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+            (lo, hi)
+        },
+    )
+}
+
 /// The render targets at one size: colour (sRGB RGBA8), depth, and the readback buffer.
 struct Targets {
     width: u32,
@@ -362,9 +358,7 @@ struct Targets {
 
 impl Targets {
     fn new(device: &wgpu::Device, width: u32, height: u32) -> Result<Self> {
-        if width == 0 || height == 0 || width > 8192 || height > 8192 {
-            bail!("image size {width}x{height} is out of range (1 to 8192)");
-        }
+        check_size(width, height)?;
         let target = |label, format, usage| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
@@ -507,9 +501,7 @@ impl Renderer {
         pendulum_length_m: f64,
         terrain_half_extent_m: f64,
     ) -> Result<Self> {
-        if width == 0 || height == 0 || width > 8192 || height > 8192 {
-            bail!("image size {width}x{height} is out of range (1 to 8192)");
-        }
+        check_size(width, height)?;
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
             backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
             ..wgpu::InstanceDescriptor::new_without_display_handle()

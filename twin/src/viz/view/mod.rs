@@ -490,6 +490,25 @@ impl ViewApp {
         }
     }
 
+    /// Pushes the robot along its axle's heading, or to its left.
+    fn push(&mut self, sideways: bool) {
+        let heading = self.sim.latest_state().axle_heading_rad;
+        let (c, s) = (heading.cos(), heading.sin());
+        let dir = if sideways { [-s, c] } else { [c, s] };
+        self.sim
+            .plant
+            .as_plant()
+            .push([PUSH_N_S * dir[0], PUSH_N_S * dir[1], 0.0]);
+    }
+
+    /// Turns heading hold on (its set-point: the heading now) or off.
+    fn hold_heading(&mut self, on: bool) {
+        self.joystick.hold_heading = on;
+        if on {
+            self.joystick.heading_rad = self.sim.latest_state().axle_heading_rad;
+        }
+    }
+
     /// Applies the robot sliders to the running plant (the scenario's `[disturbances]` keys
     /// for the next reset too).
     fn perturb_live(&mut self) {
@@ -604,12 +623,7 @@ impl ViewApp {
     }
 
     fn frame_state(&self) -> FrameState {
-        let s = self
-            .sim
-            .history
-            .back()
-            .map(|r| r.state)
-            .unwrap_or_else(|| self.sim.plant_state());
+        let s = self.sim.latest_state();
         FrameState {
             position_m: s.position_m,
             world_from_shell_xyzw: s.world_from_shell_xyzw,
@@ -621,6 +635,14 @@ impl ViewApp {
 }
 
 impl Sim {
+    /// The latest recorded state (the plant's own before the first record).
+    fn latest_state(&self) -> crate::plant::TrueState {
+        self.history
+            .back()
+            .map(|r| r.state)
+            .unwrap_or_else(|| self.plant_state())
+    }
+
     fn plant_state(&self) -> crate::plant::TrueState {
         // `true_state` needs `&self` of the plant only.
         match &self.plant {
@@ -697,14 +719,8 @@ impl eframe::App for ViewApp {
                 pressed(egui::Key::H),
             )
         });
-        let heading_now = self
-            .sim
-            .history
-            .back()
-            .map_or(0.0, |r| r.state.axle_heading_rad);
         if hold {
-            self.joystick.hold_heading = !self.joystick.hold_heading;
-            self.joystick.heading_rad = heading_now;
+            self.hold_heading(!self.joystick.hold_heading);
         }
         if record {
             self.toggle_recording();
@@ -737,22 +753,11 @@ impl eframe::App for ViewApp {
         }
         let sliders = (self.joystick.speed_m_per_sec, self.joystick.lean_rad);
         self.joystick = joystick;
-        let heading = self
-            .sim
-            .history
-            .back()
-            .map_or(0.0, |r| r.state.axle_heading_rad);
         if push_fwd {
-            self.sim
-                .plant
-                .as_plant()
-                .push([0.3 * heading.cos(), 0.3 * heading.sin(), 0.0]);
+            self.push(false);
         }
         if push_side {
-            self.sim
-                .plant
-                .as_plant()
-                .push([-0.3 * heading.sin(), 0.3 * heading.cos(), 0.0]);
+            self.push(true);
         }
         // Advance the simulation by the wall time elapsed times the factor (at most 0.25 s a
         // frame, so a stalled frame does not snowball).
@@ -773,12 +778,7 @@ impl eframe::App for ViewApp {
             self.steps_per_sec = self.steps_window.1 as f64 / now.duration_since(w0).as_secs_f64();
             self.steps_window = (now, 0);
         }
-        let state = self
-            .sim
-            .history
-            .back()
-            .map(|r| r.state)
-            .unwrap_or_else(|| self.sim.plant_state());
+        let state = self.sim.latest_state();
         if self
             .trail
             .last()
@@ -935,6 +935,9 @@ fn parse_scene_scale(s: &str) -> Result<SceneScaleArg, String> {
     }
 }
 
+/// The push of the buttons and the `P` / `O` keys, N s.
+const PUSH_N_S: f64 = 0.3;
+
 /// Speed of the held forward/back key, m/s.
 const JOYSTICK_SPEED_M_PER_SEC: f64 = 0.45;
 /// Lean of the held left/right key, rad.
@@ -990,15 +993,9 @@ impl ViewApp {
                         egui::Slider::new(&mut self.joystick.speed_m_per_sec, -0.8..=0.8)
                             .text("speed (m/s)"),
                     );
-                    let heading_now = self
-                        .sim
-                        .history
-                        .back()
-                        .map_or(0.0, |r| r.state.axle_heading_rad);
-                    let was_holding = self.joystick.hold_heading;
-                    ui.checkbox(&mut self.joystick.hold_heading, "hold heading (H)");
-                    if self.joystick.hold_heading && !was_holding {
-                        self.joystick.heading_rad = heading_now;
+                    let mut hold = self.joystick.hold_heading;
+                    if ui.checkbox(&mut hold, "hold heading (H)").changed() {
+                        self.hold_heading(hold);
                     }
                     if self.joystick.hold_heading {
                         ui.add(
@@ -1015,24 +1012,11 @@ impl ViewApp {
                         );
                     }
                     ui.horizontal(|ui| {
-                        let heading = self
-                            .sim
-                            .history
-                            .back()
-                            .map_or(0.0, |r| r.state.axle_heading_rad);
                         if ui.button("Push forward").clicked() {
-                            self.sim.plant.as_plant().push([
-                                0.3 * heading.cos(),
-                                0.3 * heading.sin(),
-                                0.0,
-                            ]);
+                            self.push(false);
                         }
                         if ui.button("Push sideways").clicked() {
-                            self.sim.plant.as_plant().push([
-                                -0.3 * heading.sin(),
-                                0.3 * heading.cos(),
-                                0.0,
-                            ]);
+                            self.push(true);
                         }
                     });
                     ui.horizontal(|ui| {
