@@ -345,14 +345,15 @@ fn bounds(points: impl IntoIterator<Item = [f32; 3]>) -> ([f32; 3], [f32; 3]) {
     )
 }
 
-/// The render targets at one size: colour (sRGB RGBA8), depth, and the readback buffer.
+/// The render targets at one size: colour (sRGB RGBA8), depth, and the readback buffer
+/// (made on the first readback: the viewer never reads back).
 struct Targets {
     width: u32,
     height: u32,
     color: wgpu::Texture,
     color_view: wgpu::TextureView,
     depth: wgpu::TextureView,
-    readback: wgpu::Buffer,
+    readback: std::sync::OnceLock<wgpu::Buffer>,
     padded_row: u32,
 }
 
@@ -390,20 +391,25 @@ impl Targets {
         )
         .create_view(&wgpu::TextureViewDescriptor::default());
         let padded_row = (width * 4).div_ceil(256) * 256;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: u64::from(padded_row) * u64::from(height),
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
         Ok(Self {
             width,
             height,
             color,
             color_view,
             depth,
-            readback,
+            readback: std::sync::OnceLock::new(),
             padded_row,
+        })
+    }
+
+    fn readback(&self, device: &wgpu::Device) -> &wgpu::Buffer {
+        self.readback.get_or_init(|| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: u64::from(self.padded_row) * u64::from(self.height),
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            })
         })
     }
 }
@@ -685,6 +691,7 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
         self.encode(&mut enc, camera, f, ground_z_m);
         let t = &self.targets;
+        let readback = t.readback(&self.device);
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
                 texture: &t.color,
@@ -693,7 +700,7 @@ impl Renderer {
                 aspect: wgpu::TextureAspect::All,
             },
             wgpu::TexelCopyBufferInfo {
-                buffer: &t.readback,
+                buffer: readback,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(t.padded_row),
@@ -707,7 +714,7 @@ impl Renderer {
             },
         );
         self.queue.submit([enc.finish()]);
-        let slice = t.readback.slice(..);
+        let slice = readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -728,7 +735,7 @@ impl Renderer {
                 out.extend_from_slice(&data[start..start + t.width as usize * 4]);
             }
         }
-        t.readback.unmap();
+        readback.unmap();
         Ok(out)
     }
 
