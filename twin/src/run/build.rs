@@ -6,13 +6,13 @@
 use super::controllers::{ControllerGains, IdleMotor, build};
 use super::loss_of_control::Limits;
 use super::scenario::{
-    Axis, ControllerSpec, IdleMode, PathKind, PathSpec, Scenario, TerrainSpec, schedule_at,
-    schedule_slewed,
+    Axis, ControllerSpec, DisturbanceSpec, IdleMode, PathKind, PathSpec, Scenario, TerrainSpec,
+    schedule_at, schedule_slewed,
 };
 use super::sim_loop::{SetpointSource, Setpoints};
 use crate::error::InputError;
 use crate::plant::rapier::{RapierInit, RapierPlant};
-use crate::plant::{AnalyticModel, OdePlant, Plant, PlantKind};
+use crate::plant::{AnalyticModel, LivePerturbation, OdePlant, Plant, PlantKind};
 use crate::robot::RobotParams;
 use crate::sensors::{SensorConfig, SensorModel};
 use crate::terrain::{Surface, Terrain};
@@ -290,8 +290,19 @@ impl BuiltPlant {
 /// (the controllers keep the nominal model).
 pub fn plant_robot(prep: &Prepared) -> RobotParams {
     let mut plant_robot = prep.robot.clone();
-    plant_robot.pendulum.mass_kg *= prep.scenario.disturbances.pendulum_mass_scale;
+    plant_robot.pendulum.mass_kg = perturbed(prep, &prep.scenario.disturbances).pendulum_mass_kg;
     plant_robot
+}
+
+/// The plant's pendulum mass, friction and C_rr under the perturbations `d` of the nominal
+/// robot and terrain (what the plant is built with, and what the viewer changes live).
+pub fn perturbed(prep: &Prepared, d: &DisturbanceSpec) -> LivePerturbation {
+    let surface = prep.terrain.surface();
+    LivePerturbation {
+        pendulum_mass_kg: prep.robot.pendulum.mass_kg * d.pendulum_mass_scale,
+        friction: surface.friction * d.friction_scale,
+        rolling_resistance: surface.rolling_resistance + d.rolling_resistance_add,
+    }
 }
 
 /// The sensors of a prepared scenario: the robot file's (or ideal ones), with the
@@ -314,9 +325,11 @@ pub fn build_sensors(prep: &Prepared) -> SensorModel {
 pub fn build_plant(prep: &Prepared) -> BuiltPlant {
     let s = &prep.scenario;
     let plant_robot = plant_robot(prep);
-    let surface = prep.terrain.surface();
-    let friction = surface.friction * s.disturbances.friction_scale;
-    let c_rr = surface.rolling_resistance + s.disturbances.rolling_resistance_add;
+    let LivePerturbation {
+        friction,
+        rolling_resistance: c_rr,
+        ..
+    } = perturbed(prep, &s.disturbances);
     if s.plant == PlantKind::Rapier {
         let terrain = match &prep.terrain {
             Terrain::Flat(_) => Terrain::Flat(Surface {

@@ -28,6 +28,7 @@ use crate::run::build::{
     BuiltPlant, build_controller, build_plant, build_sensors, loss_of_control_limits,
 };
 use crate::run::controllers::ControllerKind;
+use crate::run::scenario::DisturbanceSpec;
 use crate::run::sim_loop::{Driver, LoopSettings, LoopState, SetpointSource, Setpoints};
 use crate::run::{Prepared, prepare};
 use crate::viz::render::{Camera, FrameState, Renderer};
@@ -300,7 +301,7 @@ fn view_overrides(
     kind: Option<ControllerKind>,
     gains: &str,
     terrain: TerrainChoice,
-    perturb: &Perturb,
+    perturb: &DisturbanceSpec,
 ) -> Vec<String> {
     let mut set = vec![
         "idle_motor.mode=\"steer\"".to_string(),
@@ -327,23 +328,6 @@ fn view_overrides(
     }
     set.extend(terrain.override_line());
     set
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Perturb {
-    pendulum_mass_scale: f64,
-    friction_scale: f64,
-    rolling_resistance_add: f64,
-}
-
-impl Default for Perturb {
-    fn default() -> Self {
-        Self {
-            pendulum_mass_scale: 1.0,
-            friction_scale: 1.0,
-            rolling_resistance_add: 0.0,
-        }
-    }
 }
 
 impl Sim {
@@ -430,7 +414,9 @@ struct ViewApp {
     terrain: TerrainChoice,
     /// The generated terrain last set in the panel (kept while another choice is shown).
     last_generated: Generated,
-    perturb: Perturb,
+    /// The robot sliders (the scenario's `[disturbances]` parameters; pushes are the
+    /// buttons').
+    perturb: DisturbanceSpec,
     /// The 3D view's size in physical pixels (last frame).
     scene_size: [u32; 2],
     /// The terrain changed: the renderer's mesh is replaced before the next frame.
@@ -512,13 +498,7 @@ impl ViewApp {
     /// Applies the robot sliders to the running plant (the scenario's `[disturbances]` keys
     /// for the next reset too).
     fn perturb_live(&mut self) {
-        let nominal = &self.sim.prep.robot;
-        let surface = self.sim.prep.terrain.surface();
-        let p = crate::plant::LivePerturbation {
-            pendulum_mass_kg: nominal.pendulum.mass_kg * self.perturb.pendulum_mass_scale,
-            friction: surface.friction * self.perturb.friction_scale,
-            rolling_resistance: surface.rolling_resistance + self.perturb.rolling_resistance_add,
-        };
+        let p = crate::run::build::perturbed(&self.sim.prep, &self.perturb);
         self.status = match self.sim.plant.as_plant().perturb(&p) {
             Ok(()) => format!(
                 "plant: pendulum {:.3} kg, friction {:.2}, C_rr {:.3}",
@@ -1057,7 +1037,7 @@ impl ViewApp {
                     }
                     ui.separator();
                     ui.label("Robot (the plant changes live; the controller keeps its model)");
-                    let before = self.perturb;
+                    let before = self.perturb.clone();
                     ui.add(
                         egui::Slider::new(&mut self.perturb.pendulum_mass_scale, 0.5..=1.5)
                             .text("pendulum mass x"),
@@ -1237,7 +1217,7 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
     };
     let gains_text = tuned_gains(kind);
     let terrain = TerrainChoice::Scenario;
-    let perturb = Perturb::default();
+    let perturb = DisturbanceSpec::default();
     let sim = Sim::new(
         &a.scenario,
         &view_overrides(Some(kind), &gains_text, terrain, &perturb),
