@@ -91,6 +91,11 @@ impl Generated {
         }
     }
 
+    /// `iso8608`: the road class `a` picks.
+    fn iso_class(&self) -> &'static str {
+        ISO_CLASSES[(self.a.round() as usize).min(ISO_CLASSES.len() - 1)]
+    }
+
     /// The scenario override that builds it (a 20 m field of 256 nodes a side).
     pub fn override_line(&self) -> String {
         let params = match self.family {
@@ -100,7 +105,7 @@ impl Generated {
             ),
             Family::Iso8608 => format!(
                 "family = \"iso8608\", class = \"{}\", length_scale = {}",
-                ISO_CLASSES[(self.a.round() as usize).min(ISO_CLASSES.len() - 1)],
+                self.iso_class(),
                 self.b
             ),
             Family::Obstacles => format!(
@@ -125,7 +130,7 @@ impl Generated {
             ),
             Family::Iso8608 => format!(
                 "ISO 8608 class {} road at scale {:.2}",
-                ISO_CLASSES[(self.a.round() as usize).min(ISO_CLASSES.len() - 1)],
+                self.iso_class(),
                 self.b
             ),
             Family::Obstacles => {
