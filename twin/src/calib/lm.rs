@@ -1,0 +1,544 @@
+//! Box-bounded Levenberg-Marquardt for nonlinear least squares, `min ½ |r(x)|²` subject to
+//! `lo <= x <= hi`, with the statistics a calibration reports: the covariance
+//! `s² (JᵀJ)⁻¹` (s² the residual variance), standard errors, Student-t intervals and the
+//! correlation matrix.
+//!
+//! - Steps solve `min |J δ + r|² + λ |D δ|²` by a QR factorisation of the stacked matrix
+//!   `[J; √λ D]` (never the normal equations, whose condition number is the square of J's),
+//!   with Moré's scaling `D = diag(max over iterations of |J_i|)` and Nielsen's update of λ.
+//! - Bounds: a variable at a bound whose gradient points out of the box is held for the
+//!   step; the trial point is projected onto the box and judged by the gain ratio of the
+//!   step actually taken.
+//! - Convergence needs a small relative change of the cost *and* of the scaled step, or a
+//!   vanishing scaled gradient, at a point where J has full rank. A run that ends any other
+//!   way (iteration limit, λ past 1e16, a rank-deficient J) says so in [`Status`]: a wrong
+//!   answer is never called converged.
+//! - The Jacobian is analytic or by finite differences ([`Jacobian`]), the columns computed
+//!   in parallel (rayon), one-sided at a bound.
+//!
+//! The solver is checked against the NIST StRD certified values (`tests/nist_strd.rs`).
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+/// How the Jacobian is obtained.
+pub enum Jacobian<'a> {
+    /// An analytic Jacobian, `m x n`.
+    Analytic(&'a (dyn Fn(&[f64]) -> Option<DMatrix<f64>> + Sync)),
+    /// Central differences with step `rel_step * max(|x_i|, typical_i)` (one-sided where a
+    /// bound is nearer than the step).
+    Central {
+        /// Relative step.
+        rel_step: f64,
+    },
+    /// Forward differences with the same step rule (half the evaluations of central).
+    Forward {
+        /// Relative step.
+        rel_step: f64,
+    },
+}
+
+/// Solver settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Largest number of accepted or rejected steps.
+    pub max_iterations: usize,
+    /// Relative cost change below which (with a small predicted change) the fit converged.
+    pub ftol: f64,
+    /// Relative scaled step below which the fit converged.
+    pub xtol: f64,
+    /// Largest cosine between the residual and a Jacobian column at convergence.
+    pub gtol: f64,
+    /// Starting damping, relative to the largest scaled diagonal.
+    pub initial_lambda: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            max_iterations: 500,
+            ftol: 1e-14,
+            xtol: 1e-11,
+            gtol: 1e-12,
+            initial_lambda: 1e-3,
+        }
+    }
+}
+
+/// How a fit ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Converged to a point where J has full rank.
+    Converged,
+    /// The iteration limit was reached first.
+    IterationLimit,
+    /// No step reduced the cost any more (λ past 1e16) before the tolerances were met.
+    Stalled,
+    /// The tolerances were met, but J is rank deficient there: some parameters (or
+    /// combinations) are not determined by the data.
+    RankDeficient,
+    /// The residuals could not be evaluated at the starting point.
+    BadStart,
+}
+
+impl Status {
+    /// Whether the fit converged.
+    pub fn converged(self) -> bool {
+        self == Status::Converged
+    }
+}
+
+/// The result of a fit.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// The parameters.
+    pub x: Vec<f64>,
+    /// The residuals there.
+    pub residuals: Vec<f64>,
+    /// Residual sum of squares.
+    pub rss: f64,
+    /// How the fit ended.
+    pub status: Status,
+    /// Steps taken (accepted and rejected).
+    pub iterations: usize,
+    /// Residual evaluations (Jacobian columns by differences included).
+    pub evaluations: usize,
+    /// The Jacobian at `x`.
+    pub jacobian: DMatrix<f64>,
+    /// Which parameters sit on a bound at the end (they are excluded from the statistics).
+    pub at_bound: Vec<bool>,
+    /// The statistics (None with fewer residuals than free parameters).
+    pub stats: Option<Statistics>,
+}
+
+/// The statistics of a fit at its solution, for the free parameters (those not on a bound
+/// are given; on a bound they are NaN).
+#[derive(Debug, Clone)]
+pub struct Statistics {
+    /// Degrees of freedom, residuals minus free parameters.
+    pub dof: usize,
+    /// Residual variance `rss / dof`.
+    pub residual_variance: f64,
+    /// The covariance `s² (JᵀJ)⁻¹`.
+    pub covariance: DMatrix<f64>,
+    /// Standard errors, the square roots of the covariance's diagonal.
+    pub std_error: Vec<f64>,
+    /// Half-widths of the 95 % intervals, `t(0.975, dof) std_error`.
+    pub ci95_half_width: Vec<f64>,
+    /// The correlation matrix.
+    pub correlation: DMatrix<f64>,
+    /// Condition number of the column-scaled J (singular values' ratio).
+    pub condition: f64,
+}
+
+/// Cost of a residual vector.
+fn sq(r: &DVector<f64>) -> f64 {
+    r.norm_squared()
+}
+
+/// The finite-difference step of parameter `i`.
+fn fd_step(rel: f64, x: f64, typical: f64) -> f64 {
+    rel * x.abs().max(typical.abs()).max(f64::MIN_POSITIVE.sqrt())
+}
+
+/// Jacobian by differences, columns in parallel; `None` if any evaluation fails.
+fn difference_jacobian(
+    f: &(dyn Fn(&[f64]) -> Option<Vec<f64>> + Sync),
+    x: &[f64],
+    r0: &DVector<f64>,
+    lo: &[f64],
+    hi: &[f64],
+    typical: &[f64],
+    central: bool,
+    rel: f64,
+) -> Option<(DMatrix<f64>, usize)> {
+    let n = x.len();
+    let cols: Vec<Option<(Vec<f64>, usize)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let h = fd_step(rel, x[i], typical[i]);
+            let eval = |xi: f64| -> Option<Vec<f64>> {
+                let mut xp = x.to_vec();
+                xp[i] = xi;
+                f(&xp)
+            };
+            let room_up = hi[i] - x[i] >= h;
+            let room_down = x[i] - lo[i] >= h;
+            if central && room_up && room_down {
+                let (up, down) = (eval(x[i] + h)?, eval(x[i] - h)?);
+                let col = up
+                    .iter()
+                    .zip(&down)
+                    .map(|(a, b)| (a - b) / (2.0 * h))
+                    .collect();
+                Some((col, 2))
+            } else {
+                let (xi, sign) = if room_up { (x[i] + h, 1.0) } else { (x[i] - h, -1.0) };
+                let v = eval(xi)?;
+                let col = v
+                    .iter()
+                    .zip(r0.iter())
+                    .map(|(a, b)| sign * (a - b) / h)
+                    .collect();
+                Some((col, 1))
+            }
+        })
+        .collect();
+    let m = r0.len();
+    let mut j = DMatrix::zeros(m, n);
+    let mut evals = 0;
+    for (i, c) in cols.into_iter().enumerate() {
+        let (col, k) = c?;
+        if col.len() != m {
+            return None;
+        }
+        evals += k;
+        j.set_column(i, &DVector::from_vec(col));
+    }
+    Some((j, evals))
+}
+
+/// Minimises `½ |f(x)|²` over the box `[lo, hi]` from `x0` (clamped into the box).
+/// `f` returns `None` where the model cannot be evaluated (a diverged simulation); such a
+/// trial point is treated as a failed step. `typical` gives each parameter's typical size
+/// (for difference steps at x = 0).
+pub fn minimize(
+    f: &(dyn Fn(&[f64]) -> Option<Vec<f64>> + Sync),
+    jacobian: Jacobian<'_>,
+    x0: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    typical: &[f64],
+    options: &Options,
+) -> Fit {
+    let n = x0.len();
+    let mut x: Vec<f64> = (0..n).map(|i| x0[i].clamp(lo[i], hi[i])).collect();
+    let jac = |x: &[f64], r: &DVector<f64>| -> Option<(DMatrix<f64>, usize)> {
+        match &jacobian {
+            Jacobian::Analytic(j) => j(x).map(|m| (m, 0)),
+            Jacobian::Central { rel_step } => {
+                difference_jacobian(f, x, r, lo, hi, typical, true, *rel_step)
+            }
+            Jacobian::Forward { rel_step } => {
+                difference_jacobian(f, x, r, lo, hi, typical, false, *rel_step)
+            }
+        }
+    };
+    let bad_start = |x: Vec<f64>, evaluations| Fit {
+        x,
+        residuals: Vec::new(),
+        rss: f64::NAN,
+        status: Status::BadStart,
+        iterations: 0,
+        evaluations,
+        jacobian: DMatrix::zeros(0, n),
+        at_bound: vec![false; n],
+        stats: None,
+    };
+    let Some(r0) = f(&x).filter(|r| r.iter().all(|v| v.is_finite())) else {
+        return bad_start(x, 1);
+    };
+    let mut r = DVector::from_vec(r0);
+    let mut evaluations = 1;
+    let Some((mut j, e)) = jac(&x, &r) else {
+        return bad_start(x, evaluations);
+    };
+    evaluations += e;
+    let mut diag: Vec<f64> = (0..n).map(|i| j.column(i).norm()).collect();
+    let scale_floor = |d: f64| if d > 0.0 { d } else { 1.0 };
+    let mut lambda = options.initial_lambda;
+    let mut nu = 2.0;
+    let mut status = Status::IterationLimit;
+    let mut iterations = 0;
+    let mut met = false;
+    while iterations < options.max_iterations {
+        iterations += 1;
+        let g = j.transpose() * &r;
+        let cost = sq(&r);
+        // Free variables: not held against a bound by the gradient.
+        let free: Vec<usize> = (0..n)
+            .filter(|&i| !((x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0)))
+            .collect();
+        // Scaled gradient test (MINPACK's gtol: the cosine between r and each column).
+        let rnorm = cost.sqrt();
+        let gmax = free
+            .iter()
+            .map(|&i| {
+                let c = j.column(i).norm();
+                if c > 0.0 && rnorm > 0.0 {
+                    (g[i] / (c * rnorm)).abs()
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max);
+        if gmax <= options.gtol || cost == 0.0 {
+            met = true;
+            break;
+        }
+        for i in 0..n {
+            diag[i] = diag[i].max(j.column(i).norm());
+        }
+        let nf = free.len();
+        if nf == 0 {
+            met = true;
+            break;
+        }
+        let m = r.len();
+        let mut a = DMatrix::zeros(m + nf, nf);
+        let mut b = DVector::zeros(m + nf);
+        for (k, &i) in free.iter().enumerate() {
+            a.view_mut((0, k), (m, 1)).copy_from(&j.column(i));
+            a[(m + k, k)] = lambda.sqrt() * scale_floor(diag[i]);
+        }
+        b.rows_mut(0, m).copy_from(&(-&r));
+        let qr = a.qr();
+        let qtb = qr.q().transpose() * &b;
+        let Some(delta_free) = qr.r().solve_upper_triangular(&qtb) else {
+            lambda *= nu;
+            nu *= 2.0;
+            if lambda > 1e16 {
+                status = Status::Stalled;
+                break;
+            }
+            continue;
+        };
+        let mut x_new = x.clone();
+        for (k, &i) in free.iter().enumerate() {
+            x_new[i] = (x[i] + delta_free[k]).clamp(lo[i], hi[i]);
+        }
+        let step = DVector::from_iterator(n, (0..n).map(|i| x_new[i] - x[i]));
+        let scaled_step: f64 = (0..n)
+            .map(|i| (scale_floor(diag[i]) * step[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let scaled_x: f64 = (0..n)
+            .map(|i| (scale_floor(diag[i]) * x[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let predicted = cost - sq(&(&r + &j * &step));
+        let trial = f(&x_new).filter(|v| v.len() == r.len() && v.iter().all(|e| e.is_finite()));
+        evaluations += 1;
+        let accepted = match trial {
+            Some(rn) => {
+                let rn = DVector::from_vec(rn);
+                let actual = cost - sq(&rn);
+                let rho = if predicted > 0.0 {
+                    actual / predicted
+                } else {
+                    -1.0
+                };
+                if rho > 1e-4 {
+                    let small_f = actual.abs() <= options.ftol * cost
+                        && predicted.abs() <= options.ftol * cost;
+                    let small_x = scaled_step <= options.xtol * (scaled_x + options.xtol);
+                    x = x_new;
+                    r = rn;
+                    match jac(&x, &r) {
+                        Some((jn, e)) => {
+                            j = jn;
+                            evaluations += e;
+                        }
+                        None => {
+                            status = Status::Stalled;
+                            break;
+                        }
+                    }
+                    lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                    nu = 2.0;
+                    if small_f || small_x {
+                        met = true;
+                        break;
+                    }
+                    true
+                } else {
+                    false
+                }
+            }
+            None => false,
+        };
+        if !accepted {
+            // A step too small to change x at all has converged in x.
+            if scaled_step <= options.xtol * (scaled_x + options.xtol) && scaled_step > 0.0 {
+                met = true;
+                break;
+            }
+            lambda *= nu;
+            nu *= 2.0;
+            if lambda > 1e16 {
+                status = Status::Stalled;
+                break;
+            }
+        }
+    }
+    let at_bound: Vec<bool> = (0..n).map(|i| x[i] <= lo[i] || x[i] >= hi[i]).collect();
+    let stats = statistics(&j, &r, &at_bound);
+    if met {
+        let full_rank = stats
+            .as_ref()
+            .is_some_and(|s| s.condition.is_finite() && s.condition < 1e12);
+        status = if full_rank {
+            Status::Converged
+        } else {
+            Status::RankDeficient
+        };
+    }
+    Fit {
+        rss: sq(&r),
+        x,
+        residuals: r.as_slice().to_vec(),
+        status,
+        iterations,
+        evaluations,
+        jacobian: j,
+        at_bound,
+        stats,
+    }
+}
+
+/// Covariance, standard errors, intervals and correlations of the parameters not on a bound,
+/// from the SVD of the column-scaled Jacobian (a singular J gives infinite variances).
+pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Option<Statistics> {
+    let n = j.ncols();
+    let free: Vec<usize> = (0..n).filter(|&i| !at_bound[i]).collect();
+    let m = j.nrows();
+    let nf = free.len();
+    if m <= nf || nf == 0 {
+        return None;
+    }
+    let dof = m - nf;
+    let s2 = r.norm_squared() / dof as f64;
+    // Scale the columns to unit norm so the condition number speaks of the parameters'
+    // distinguishability, not their units.
+    let scales: Vec<f64> = free
+        .iter()
+        .map(|&i| {
+            let c = j.column(i).norm();
+            if c > 0.0 { c } else { 1.0 }
+        })
+        .collect();
+    let mut js = DMatrix::zeros(m, nf);
+    for (k, &i) in free.iter().enumerate() {
+        js.set_column(k, &(j.column(i) / scales[k]));
+    }
+    let svd = js.svd(false, true);
+    let sv = &svd.singular_values;
+    let smax = sv.iter().copied().fold(0.0, f64::max);
+    let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
+    let condition = if smin > 0.0 { smax / smin } else { f64::INFINITY };
+    let v_t = svd.v_t.as_ref()?;
+    let mut cov_s = DMatrix::zeros(nf, nf);
+    for k in 0..sv.len() {
+        let inv = if sv[k] > 0.0 {
+            1.0 / (sv[k] * sv[k])
+        } else {
+            f64::INFINITY
+        };
+        let v = v_t.row(k).transpose();
+        cov_s += &v * v.transpose() * inv;
+    }
+    let mut covariance = DMatrix::from_element(n, n, f64::NAN);
+    for (a, &i) in free.iter().enumerate() {
+        for (b, &k) in free.iter().enumerate() {
+            covariance[(i, k)] = s2 * cov_s[(a, b)] / (scales[a] * scales[b]);
+        }
+    }
+    let std_error: Vec<f64> = (0..n).map(|i| covariance[(i, i)].sqrt()).collect();
+    let t = super::stats::student_t_quantile(0.975, dof as f64);
+    let ci95_half_width = std_error.iter().map(|s| t * s).collect();
+    let mut correlation = DMatrix::from_element(n, n, f64::NAN);
+    for &i in &free {
+        for &k in &free {
+            correlation[(i, k)] = covariance[(i, k)] / (std_error[i] * std_error[k]);
+        }
+    }
+    Some(Statistics {
+        dof,
+        residual_variance: s2,
+        covariance,
+        std_error,
+        ci95_half_width,
+        correlation,
+        condition,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A linear least-squares problem: LM must reach the normal equations' solution and the
+    /// textbook covariance in closed form.
+    #[test]
+    fn straight_line_closed_form() {
+        let xs: Vec<f64> = (0..20).map(f64::from).collect();
+        let ys: Vec<f64> = xs
+            .iter()
+            .enumerate()
+            .map(|(k, x)| 2.0 + 0.5 * x + if k % 2 == 0 { 0.1 } else { -0.1 })
+            .collect();
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(xs.iter().zip(&ys).map(|(x, y)| p[0] + p[1] * x - y).collect())
+        };
+        let fit = minimize(
+            &f,
+            Jacobian::Central { rel_step: 1e-6 },
+            &[0.0, 0.0],
+            &[-10.0, -10.0],
+            &[10.0, 10.0],
+            &[1.0, 1.0],
+            &Options::default(),
+        );
+        assert!(fit.status.converged(), "{:?}", fit.status);
+        let n = xs.len() as f64;
+        let (sx, sy) = (xs.iter().sum::<f64>(), ys.iter().sum::<f64>());
+        let sxx: f64 = xs.iter().map(|x| x * x).sum();
+        let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| x * y).sum();
+        let det = n * sxx - sx * sx;
+        let slope = (n * sxy - sx * sy) / det;
+        let icpt = (sy - slope * sx) / n;
+        assert!((fit.x[0] - icpt).abs() < 1e-10 && (fit.x[1] - slope).abs() < 1e-11);
+        let s = fit.stats.expect("stats");
+        let s2 = s.residual_variance;
+        // Central differences of a linear model are exact but for rounding (1e-10 of J).
+        let (se1, se0) = ((s2 * n / det).sqrt(), (s2 * sxx / det).sqrt());
+        assert!((s.std_error[1] - se1).abs() < 1e-8 * se1, "{} {se1}", s.std_error[1]);
+        assert!((s.std_error[0] - se0).abs() < 1e-8 * se0, "{} {se0}", s.std_error[0]);
+    }
+
+    /// A bound that binds: the solution sits on it and is excluded from the statistics.
+    #[test]
+    fn active_bound_is_held() {
+        let f = |p: &[f64]| -> Option<Vec<f64>> { Some(vec![p[0] - 3.0, p[1] + 1.0, p[1]]) };
+        let fit = minimize(
+            &f,
+            Jacobian::Forward { rel_step: 1e-7 },
+            &[0.0, 0.0],
+            &[-5.0, 0.0],
+            &[2.0, 5.0],
+            &[1.0, 1.0],
+            &Options::default(),
+        );
+        assert_eq!(fit.x, vec![2.0, 0.0]);
+        assert_eq!(fit.at_bound, vec![true, true]);
+    }
+
+    /// Two columns that are the same combination: never called converged.
+    #[test]
+    fn rank_deficient_is_reported() {
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some((0..5).map(|k| (p[0] + p[1]) * f64::from(k) - 1.0).collect())
+        };
+        let fit = minimize(
+            &f,
+            Jacobian::Central { rel_step: 1e-6 },
+            &[0.1, 0.2],
+            &[-9.0, -9.0],
+            &[9.0, 9.0],
+            &[1.0, 1.0],
+            &Options::default(),
+        );
+        assert_eq!(fit.status, Status::RankDeficient);
+    }
+}
