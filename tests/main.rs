@@ -1,6 +1,7 @@
 //! The integration tests of sphere-twin, one module per invariant (one binary, one link).
 
 mod bundled;
+mod calibration;
 mod nist_strd;
 mod care_lyapunov;
 mod cli_design;

@@ -76,6 +76,10 @@ pub struct Motor {
     /// Motor speed with no load at full supply voltage, rev/s (0: no back-EMF limit).
     #[serde(default)]
     pub no_load_speed_rps: f64,
+    /// Constant delay between a command and the motor's torque (driver, bus, PWM), s; any
+    /// fraction of a step (0: none). Every plant applies it ([`crate::plant::delay`]).
+    #[serde(default)]
+    pub command_delay_secs: f64,
 }
 
 impl Motor {
@@ -187,8 +191,17 @@ impl RobotParams {
             ),
             ("motor.stall_torque_nm", m.stall_torque_nm),
             ("motor.no_load_speed_rps", m.no_load_speed_rps),
+            ("motor.command_delay_secs", m.command_delay_secs),
         ] {
             check_non_negative(file, field, v)?;
+        }
+        if m.command_delay_secs > 1.0 {
+            return Err(InputError::field(
+                file,
+                "motor.command_delay_secs",
+                format!("{} s is not a drivetrain's delay", m.command_delay_secs),
+                "give the delay in seconds (e.g. 0.005 for 5 ms)",
+            ));
         }
         if (m.stall_torque_nm > 0.0) != (m.no_load_speed_rps > 0.0) {
             return Err(InputError::field(

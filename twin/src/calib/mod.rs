@@ -5,3 +5,8 @@
 
 pub mod lm;
 pub mod stats;
+pub mod fit;
+pub mod log;
+pub mod params;
+pub mod replay;
+pub mod synth;

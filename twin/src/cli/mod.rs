@@ -2,6 +2,7 @@
 //! errors map to exit codes (2 bad input, 3 diverged, 4 failed expectation).
 
 mod bench;
+mod calib;
 mod crossing;
 mod design;
 mod model;
@@ -58,6 +59,12 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Join the outputs of a sweep's shards into one.
     Merge(sweep::MergeArgs),
+    /// Replay a measured log's commands on the twin, window by window, against its sensors.
+    Replay(calib::ReplayArgs),
+    /// Fit robot and ground fields to measured logs (bounded least squares, intervals).
+    Fit(calib::FitArgs),
+    /// Make a log in a real robot's format from an open-loop scenario on a true robot.
+    SynthLog(calib::SynthArgs),
     /// Render a scenario headless to PNG frames and a GIF (wgpu; CPU rendering works).
     #[cfg(feature = "viz")]
     Render(render::RenderArgs),
@@ -124,6 +131,9 @@ pub fn run(
         Command::Model(a) => model::run(a, out).map(|()| 0),
         Command::Sweep(a) => sweep::run_sweep(a, out).map(|()| 0),
         Command::Merge(a) => sweep::run_merge(a, out).map(|()| 0),
+        Command::Replay(a) => calib::run_replay(a, out).map(|()| 0),
+        Command::Fit(a) => calib::run_fit(a, out),
+        Command::SynthLog(a) => calib::run_synth(a, out).map(|()| 0),
         Command::Design(a) => design::run(a, out).map(|()| 0),
         Command::Study(a) => match &a.what {
             study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),

@@ -4,6 +4,7 @@
 //! business: the loop (`run::sim_loop`) passes [`TrueState`] through
 //! [`crate::sensors`] to the controller.
 
+pub mod delay;
 pub mod drivetrain;
 pub mod integrate;
 pub mod ode;
@@ -121,6 +122,45 @@ impl TrueState {
     }
 }
 
+/// The dynamic state of a plant, enough to start a run from it: what `twin replay` starts
+/// each window from, and what [`Plant::set_state`] takes. The coordinates are the analytic
+/// models' (`[θ, θ̇, α, α̇, φ, φ̇, β, β̇]`, the shell's rolling angles about +y and +x and the
+/// pendulum's absolute angles, with their rates); the analytic plants' position is `r θ`,
+/// `-r φ`, so `position_xy_m` and the yaw rate concern the Rapier twin only.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct PlantState {
+    /// Simulated time, s.
+    pub t_secs: f64,
+    /// `[θ, θ̇, α, α̇, φ, φ̇, β, β̇]`, rad and rad/s.
+    pub generalised: [f64; 8],
+    /// Shell centre in the ground plane, m (the Rapier twin; it is set down on the ground
+    /// there).
+    pub position_xy_m: [f64; 2],
+    /// The shell's rate about world z, rad/s (the Rapier twin).
+    pub yaw_rate_rad_per_sec: f64,
+}
+
+impl PlantState {
+    /// The state a plant reports in its [`TrueState`].
+    pub fn of(s: &TrueState) -> Self {
+        Self {
+            t_secs: s.t_secs,
+            generalised: [
+                s.shell_angle_rad[0],
+                s.shell_rate_rad_per_sec[0],
+                s.pendulum_rad[0],
+                s.pendulum_rate_rad_per_sec[0],
+                s.shell_angle_rad[1],
+                s.shell_rate_rad_per_sec[1],
+                s.pendulum_rad[1],
+                s.pendulum_rate_rad_per_sec[1],
+            ],
+            position_xy_m: [s.position_m[0], s.position_m[1]],
+            yaw_rate_rad_per_sec: s.shell_yaw_rate_rad_per_sec,
+        }
+    }
+}
+
 /// The simulation turned non-finite.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("the simulation diverged (state not finite or beyond 1e9) at simulated t = {t_secs:.6} s")]
@@ -143,6 +183,16 @@ pub trait Plant {
     fn true_state(&self) -> TrueState;
     /// Applies an impulse at the shell centre, N s, world frame (a push).
     fn push(&mut self, impulse_n_s: [f64; 3]);
+    /// Puts the plant in state `s` (at rest on the ground, touching it; the commands given so
+    /// far and the motor torques are forgotten). The Rapier twin starts with its shell's
+    /// axle tilted by φ and its heading along +x: on flat ground the heading does not change
+    /// the dynamics.
+    fn set_state(&mut self, s: &PlantState);
+    /// The plant's state as [`Self::set_state`] takes it (the Rapier twin gives the shell's
+    /// real axle tilt as φ, so that a plant set to it continues the run up to its heading).
+    fn state(&self) -> PlantState {
+        PlantState::of(&self.true_state())
+    }
     /// Changes the plant's parameters while it runs (the state stays): what a scenario's
     /// `[disturbances]` set when the plant is built. Plants that cannot say why.
     fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {

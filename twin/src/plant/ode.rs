@@ -1,10 +1,11 @@
 //! The ODE plants: one of the analytic models (linear, planar, coupled) integrated with a
 //! fixed-step scheme.
 
+use super::delay::DelayLine;
 use super::drivetrain::Drivetrain;
 use super::integrate::Integrator;
 use super::{
-    Diverged, Plant, PlantKind, TrueState, quat_axis_angle, quat_mul, rolling_resistance_nm,
+    Diverged, Plant, PlantKind, PlantState, TrueState, quat_axis_angle, quat_mul, rolling_resistance_nm,
 };
 use crate::models::coupled::CoupledModel;
 use crate::models::linear::LinearModel;
@@ -111,6 +112,9 @@ pub struct OdePlant {
     rolling_resistance_nm: f64,
     /// Total weight, N (the static normal force).
     weight_n: f64,
+    /// The robot's command delay (None: none).
+    delay: Option<DelayLine>,
+    delay_secs: f64,
 }
 
 impl OdePlant {
@@ -127,6 +131,8 @@ impl OdePlant {
             integrator: Integrator::Rk4,
             rolling_resistance_nm: 0.0,
             weight_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
+            delay: DelayLine::new(p.motor.command_delay_secs),
+            delay_secs: p.motor.command_delay_secs,
         }
     }
 
@@ -206,13 +212,28 @@ impl Plant for OdePlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
+        let command = match &mut self.delay {
+            Some(d) => MotorTorques::from_array(d.give(self.t_secs, torques.as_array())),
+            None => torques,
+        };
         self.torques_nm = self
             .drivetrain
-            .deliver_both(torques, self.motor_speed_rps());
+            .deliver_both(command, self.motor_speed_rps());
         self.torques_nm
     }
 
+    fn set_state(&mut self, s: &PlantState) {
+        self.x = FullState::from(s.generalised);
+        self.t_secs = s.t_secs;
+        self.torques_nm = [0.0; 2];
+        self.delay = DelayLine::new(self.delay_secs);
+    }
+
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
+        if let Some(d) = &mut self.delay {
+            let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
+            self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
+        }
         let next = self
             .integrator
             .step(|x| self.derivative(x), &self.x, dt_secs);

@@ -57,14 +57,7 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError
         Some(r) => RobotParams::load(&Scenario::resolve(path, r))?,
         None => RobotParams::xk1(),
     };
-    let terrain = match &scenario.terrain {
-        TerrainSpec::Flat(f) => Terrain::Flat(Surface {
-            friction: f.friction,
-            rolling_resistance: f.rolling_resistance,
-        }),
-        TerrainSpec::Heightfield(h) => Terrain::load(&Scenario::resolve(path, &h.file))?,
-        TerrainSpec::Generated(g) => Terrain::Heightfield(g.generate(), g.surface()),
-    };
+    let terrain = terrain_of(path, &scenario.terrain)?;
     let path_geometry = match &scenario.path {
         Some(spec) => Some(build_path(path, spec, scenario.initial.position_xy_m)?),
         None => None,
@@ -74,6 +67,19 @@ pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError
         robot,
         terrain,
         path: path_geometry,
+    })
+}
+
+/// The ground of a terrain spec that came from `file` (a heightfield's path is relative to
+/// it).
+pub fn terrain_of(file: &Path, spec: &TerrainSpec) -> Result<Terrain, InputError> {
+    Ok(match spec {
+        TerrainSpec::Flat(f) => Terrain::Flat(Surface {
+            friction: f.friction,
+            rolling_resistance: f.rolling_resistance,
+        }),
+        TerrainSpec::Heightfield(h) => Terrain::load(&Scenario::resolve(file, &h.file))?,
+        TerrainSpec::Generated(g) => Terrain::Heightfield(g.generate(), g.surface()),
     })
 }
 

@@ -34,9 +34,10 @@
 pub mod momentum;
 pub mod terrain_contact;
 
+use super::delay::DelayLine;
 use super::drivetrain::Drivetrain;
 use super::{
-    Diverged, LivePerturbation, PerturbUnsupported, Plant, PlantKind,
+    Diverged, LivePerturbation, PerturbUnsupported, Plant, PlantKind, PlantState,
     ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState,
 };
 use crate::robot::RobotParams;
@@ -77,6 +78,53 @@ pub struct RapierInit {
     pub pendulum_rad: [f64; 2],
 }
 
+/// The shell's angular velocity and the gimbal's joint angles and rates that give a
+/// [`PlantState`] exactly as [`RapierPlant`]'s `true_state` reads it back (shell rotated by
+/// `R_x(φ) R_y(θ)`, so its heading frame is the world's): the pendulum's angles in the
+/// heading frame, the shell's rates about its pitch axis, the yoke's roll axis and world z,
+/// the pendulum's rates about the horizontal axle and its swing plane.
+#[derive(Debug, Clone, Copy)]
+struct GimbalStart {
+    pitch_joint_rad: f64,
+    roll_joint_rad: f64,
+    shell_rad_per_sec: Vector,
+    pitch_joint_rate: f64,
+    roll_joint_rate: f64,
+}
+
+impl GimbalStart {
+    fn solve(s: &PlantState) -> Self {
+        let [theta, theta_dot, alpha, alpha_dot, phi, phi_dot, beta, beta_dot] = s.generalised;
+        // The pendulum's down direction in the (world-aligned) heading frame, seen from the
+        // tilted shell: `R_x(-φ) d = R_y(α') R_x(q7) (0, 0, -1)`, α' = θ + q6.
+        let d = dvec(-alpha.sin() * beta.cos(), beta.sin(), -alpha.cos() * beta.cos());
+        let e = Rotation::from_axis_angle(Vector::X, -phi) * d;
+        let roll_joint_rad = e.y.clamp(-1.0, 1.0).asin();
+        let pitch_abs = (-e.x).atan2(-e.z);
+        let tilt = Rotation::from_axis_angle(Vector::X, phi);
+        let a_p = tilt * Vector::Y;
+        let a_r = tilt * (Rotation::from_axis_angle(Vector::Y, pitch_abs) * Vector::X);
+        // The shell's rate: ω·a_p = θ̇, ω·a_r = φ̇, ω·z = ψ̇.
+        let m = nalgebra::Matrix3::new(a_p.x, a_p.y, a_p.z, a_r.x, a_r.y, a_r.z, 0.0, 0.0, 1.0);
+        let rhs = nalgebra::Vector3::new(theta_dot, phi_dot, s.yaw_rate_rad_per_sec);
+        let w = m.lu().solve(&rhs).unwrap_or(rhs);
+        let omega = dvec(w[0], w[1], w[2]);
+        // The pendulum's rate ω + q̇6 a_p + q̇7 a_r about the horizontal axle (y) and about
+        // e_r = x cos α - z sin α.
+        let e_r = dvec(alpha.cos(), 0.0, -alpha.sin());
+        let m2 = nalgebra::Matrix2::new(a_p.y, a_r.y, a_p.dot(e_r), a_r.dot(e_r));
+        let rhs2 = nalgebra::Vector2::new(alpha_dot - omega.y, beta_dot - omega.dot(e_r));
+        let q = m2.lu().solve(&rhs2).unwrap_or(rhs2);
+        Self {
+            pitch_joint_rad: pitch_abs - theta,
+            roll_joint_rad,
+            shell_rad_per_sec: omega,
+            pitch_joint_rate: q[0],
+            roll_joint_rate: q[1],
+        }
+    }
+}
+
 /// The Rapier plant.
 pub struct RapierPlant {
     world: PhysicsWorld,
@@ -103,6 +151,10 @@ pub struct RapierPlant {
     last_compensation: Generalised,
     check_implicit_term: bool,
     implicit_mismatch: f64,
+    /// The terrain (with the current friction and C_rr), for [`Plant::set_state`].
+    terrain: Terrain,
+    /// The robot's command delay (None: none).
+    delay: Option<DelayLine>,
 }
 
 fn dvec(x: f64, y: f64, z: f64) -> Vector {
@@ -112,6 +164,27 @@ fn dvec(x: f64, y: f64, z: f64) -> Vector {
 impl RapierPlant {
     /// Builds the twin on `terrain` with time step `dt_secs`.
     pub fn new(p: &RobotParams, terrain: &Terrain, init: RapierInit, dt_secs: f64) -> Self {
+        let [alpha, beta] = init.pendulum_rad;
+        let state = PlantState {
+            generalised: [0.0, 0.0, alpha, 0.0, 0.0, 0.0, beta, 0.0],
+            position_xy_m: init.position_xy_m,
+            ..PlantState::default()
+        };
+        Self::new_at(p, terrain, &state, dt_secs)
+    }
+
+    /// Builds the twin on `terrain` in state `s` (see [`Plant::set_state`]): the shell set
+    /// down at `s.position_xy_m` with its axle tilted by φ and turned by θ about it, the
+    /// gimbal's joints at `α - θ` and `β - φ`, the shell spinning at `θ̇` about the axle, `φ̇`
+    /// about x and the yaw rate about z, rolling without slip, the joints at `α̇ - θ̇` and
+    /// `β̇ - φ̇`.
+    pub fn new_at(p: &RobotParams, terrain: &Terrain, s: &PlantState, dt_secs: f64) -> Self {
+        let init = RapierInit {
+            position_xy_m: s.position_xy_m,
+            pendulum_rad: [s.generalised[2], s.generalised[6]],
+        };
+        let [theta, theta_dot, alpha, alpha_dot, phi, phi_dot, beta, beta_dot] = s.generalised;
+        let gimbal = GimbalStart::solve(s);
         let mut world = PhysicsWorld::new();
         // Exact sphere-on-heightfield contacts (one manifold per contact instead of one per
         // triangle under the ball); every other pair goes through Rapier's default.
@@ -147,9 +220,13 @@ impl RapierPlant {
         let l = p.pendulum.length_m;
         let [x0, y0] = init.position_xy_m;
         let centre = dvec(x0, y0, centre_z);
+        let shell_rotation = (Rotation::from_axis_angle(Vector::X, phi)
+            * Rotation::from_axis_angle(Vector::Y, theta))
+        .to_scaled_axis();
         let shell = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .translation(centre)
+                .rotation(shell_rotation)
                 .can_sleep(false),
         );
         let shell_collider = world.colliders.insert_with_parent(
@@ -227,10 +304,11 @@ impl RapierPlant {
             // Generalised coordinates: 6 for the free root (the shell), then pitch, roll.
             let ndofs = mb.ndofs();
             let mut disp = vec![0.0; ndofs];
-            let [alpha, beta] = init.pendulum_rad;
             if ndofs >= 8 {
-                disp[6] = alpha;
-                disp[7] = beta;
+                // The shell's rotation is its body's (set when it was built); the joints
+                // are relative to it.
+                disp[6] = gimbal.pitch_joint_rad;
+                disp[7] = gimbal.roll_joint_rad;
             }
             mb.apply_displacements(&disp);
             mb.forward_kinematics(&world.bodies, true);
@@ -263,12 +341,33 @@ impl RapierPlant {
             last_compensation: Generalised::default(),
             check_implicit_term: false,
             implicit_mismatch: 0.0,
+            terrain: terrain.clone(),
+            delay: DelayLine::new(p.motor.command_delay_secs),
         };
+        plant.shell_angle_rad = [theta, phi];
+        plant.t_secs = s.t_secs;
         // A zero-length step applies the new bodies and joints (mass properties, contacts)
         // without advancing time, so the state reads right before the first real step.
         plant.world.integration_parameters.dt = 0.0;
         plant.world.step();
         plant.world.integration_parameters.dt = dt_secs;
+        let moving = [theta_dot, alpha_dot, phi_dot, beta_dot, s.yaw_rate_rad_per_sec];
+        if moving.iter().any(|v| *v != 0.0) {
+            let w = gimbal.shell_rad_per_sec;
+            let v = w.cross(dvec(0.0, 0.0, r));
+            if let Some(mb) = plant.world.multibody_joints.get_multibody_mut(plant.robot) {
+                let mut gv = mb.generalized_velocity_mut();
+                if gv.len() >= 8 {
+                    for (k, x) in [v.x, v.y, v.z, w.x, w.y, w.z].into_iter().enumerate() {
+                        gv[k] = x;
+                    }
+                    gv[6] = gimbal.pitch_joint_rate;
+                    gv[7] = gimbal.roll_joint_rate;
+                }
+                mb.update_rigid_bodies(&mut plant.world.bodies, false);
+            }
+            plant.sync_body_velocities();
+        }
         plant
     }
 
@@ -616,6 +715,19 @@ impl Plant for RapierPlant {
             self.world.colliders[c].set_friction(p.friction);
         }
         self.rolling_resistance_coefficient = p.rolling_resistance;
+        self.terrain = match &self.terrain {
+            Terrain::Flat(_) => Terrain::Flat(crate::terrain::Surface {
+                friction: p.friction,
+                rolling_resistance: p.rolling_resistance,
+            }),
+            Terrain::Heightfield(g, _) => Terrain::Heightfield(
+                g.clone(),
+                crate::terrain::Surface {
+                    friction: p.friction,
+                    rolling_resistance: p.rolling_resistance,
+                },
+            ),
+        };
         self.correction.reset();
         Ok(())
     }
@@ -639,14 +751,41 @@ impl Plant for RapierPlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
+        let command = match &mut self.delay {
+            Some(d) => MotorTorques::from_array(d.give(self.t_secs, torques.as_array())),
+            None => torques,
+        };
         self.torques_nm = self
             .drivetrain
-            .deliver_both(torques, self.motor_speed_rps());
+            .deliver_both(command, self.motor_speed_rps());
         self.torques_nm
+    }
+
+    /// Rebuilds the world in state `s` ([`Self::new_at`]), keeping the plant's settings
+    /// (drivetrain, C_rr, momentum correction, its current parameters).
+    fn set_state(&mut self, s: &PlantState) {
+        let dt = self.world.integration_parameters.dt;
+        let mut fresh = Self::new_at(&self.params, &self.terrain, s, dt);
+        fresh.drivetrain = self.drivetrain;
+        fresh.rolling_resistance_coefficient = self.rolling_resistance_coefficient;
+        fresh.momentum_correction = self.momentum_correction;
+        fresh.check_implicit_term = self.check_implicit_term;
+        *self = fresh;
+    }
+
+    fn state(&self) -> PlantState {
+        let mut s = PlantState::of(&self.true_state());
+        let axle = *self.world.bodies[self.shell].rotation() * Vector::Y;
+        s.generalised[4] = axle.z.clamp(-1.0, 1.0).asin();
+        s
     }
 
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
+        if let Some(d) = &mut self.delay {
+            let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
+            self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
+        }
         let (pose, u) = self.gimbal_state();
         // The motor torques, each on the shell with its reaction on the child (the gearbox's
         // friction is Rapier's: joint damping and the joints' capped velocity motors).

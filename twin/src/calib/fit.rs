@@ -1,0 +1,353 @@
+//! Fitting robot and ground fields to one or more logs: bounded least squares
+//! ([`super::lm`]) on the replay residuals of every window of every log, each residual
+//! weighted by its channel's measurement noise, with each window's start state as extra
+//! unknowns ([`super::replay`]). The parameters' covariance is the block of the full one
+//! (window states included), so their intervals account for the unknown starts.
+
+use super::lm::{self, Fit, Jacobian, Options, Status};
+use super::log::{Log, Prior};
+use super::params::{ParamSet, with_surface};
+use super::replay::{self, Prepared, STATE_TYPICAL, Setup};
+use crate::plant::{PlantKind, PlantState};
+use crate::robot::RobotParams;
+use crate::terrain::Terrain;
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+/// One log of a fit, with its ground.
+#[derive(Debug, Clone)]
+pub struct FitLog {
+    /// The log and its windows.
+    pub prep: Prepared,
+    /// The ground it was taken on (before the fitted fields are set).
+    pub terrain: Terrain,
+}
+
+/// A fitting problem: the logs, the parameters, how to simulate.
+pub struct Problem {
+    /// The logs.
+    pub logs: Vec<FitLog>,
+    /// The parameters.
+    pub params: ParamSet,
+    /// Box of each parameter.
+    pub bounds: Vec<(f64, f64)>,
+    /// Priors by parameter index.
+    pub priors: Vec<(usize, Prior)>,
+    /// Which plant.
+    pub plant: PlantKind,
+    /// The step, s.
+    pub dt_secs: f64,
+}
+
+/// Where each window's unknowns sit in the parameter vector.
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    log: usize,
+    window: usize,
+    offset: usize,
+    len: usize,
+    rows: usize,
+    row_offset: usize,
+}
+
+impl Problem {
+    fn blocks(&self) -> Vec<Block> {
+        let mut out = Vec::new();
+        let mut offset = self.params.names.len();
+        let mut row = 0;
+        for (l, fl) in self.logs.iter().enumerate() {
+            for w in 0..fl.prep.windows.len() {
+                let len = fl.prep.unknowns.len();
+                let rows = replay::window_len(&fl.prep, w);
+                out.push(Block {
+                    log: l,
+                    window: w,
+                    offset,
+                    len,
+                    rows,
+                    row_offset: row,
+                });
+                offset += len;
+                row += rows;
+            }
+        }
+        out
+    }
+
+    /// The number of unknowns (parameters and window states).
+    pub fn len(&self) -> usize {
+        self.params.names.len() + self.blocks().iter().map(|b| b.len).sum::<usize>()
+    }
+
+    /// Whether there is nothing to fit.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The replay setup of log `l` with parameter values `p`.
+    pub fn setup(&self, l: usize, p: &[f64]) -> Option<Setup> {
+        let (robot, surface) = self.params.apply(p)?;
+        Some(Setup {
+            robot,
+            terrain: with_surface(&self.logs[l].terrain, surface),
+            plant: self.plant,
+            dt_secs: self.dt_secs,
+        })
+    }
+
+    fn block_residuals(&self, setups: &[Setup], b: &Block, u: &[f64]) -> Option<Vec<f64>> {
+        replay::window_residuals(&setups[b.log], &self.logs[b.log].prep, b.window, u)
+    }
+
+    fn setups(&self, p: &[f64]) -> Option<Vec<Setup>> {
+        (0..self.logs.len()).map(|l| self.setup(l, p)).collect()
+    }
+
+    /// All weighted residuals at `x` (windows in order, then the priors).
+    pub fn residuals(&self, x: &[f64]) -> Option<Vec<f64>> {
+        let np = self.params.names.len();
+        let setups = self.setups(&x[..np])?;
+        let blocks = self.blocks();
+        let parts: Vec<Option<Vec<f64>>> = blocks
+            .par_iter()
+            .map(|b| self.block_residuals(&setups, b, &x[b.offset..b.offset + b.len]))
+            .collect();
+        let mut r = Vec::new();
+        for p in parts {
+            r.extend(p?);
+        }
+        for (i, prior) in &self.priors {
+            r.push((x[*i] - prior.mean) / prior.sd);
+        }
+        Some(r)
+    }
+
+    /// The Jacobian by finite differences, using its block structure: a parameter's column
+    /// by central differences over every window, a window state's by forward differences
+    /// over its own window only (all in parallel).
+    pub fn jacobian(&self, x: &[f64], typical: &[f64]) -> Option<DMatrix<f64>> {
+        let np = self.params.names.len();
+        let blocks = self.blocks();
+        let rows: usize = blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len();
+        let n = x.len();
+        let setups = self.setups(&x[..np])?;
+        let base: Vec<Option<Vec<f64>>> = blocks
+            .par_iter()
+            .map(|b| self.block_residuals(&setups, b, &x[b.offset..b.offset + b.len]))
+            .collect();
+        let base: Vec<Vec<f64>> = base.into_iter().collect::<Option<_>>()?;
+        let rel = 1e-4;
+        // Parameter columns: each ± step rebuilds the setups.
+        let param_cols: Vec<Option<Vec<f64>>> = (0..np)
+            .into_par_iter()
+            .map(|i| {
+                let h = rel * typical[i];
+                let (lo, hi) = self.bounds[i];
+                let (up, down) = ((x[i] + h).min(hi), (x[i] - h).max(lo));
+                let eval = |v: f64| -> Option<Vec<f64>> {
+                    let mut p = x[..np].to_vec();
+                    p[i] = v;
+                    let s = self.setups(&p)?;
+                    let parts: Vec<Option<Vec<f64>>> = blocks
+                        .par_iter()
+                        .map(|b| self.block_residuals(&s, b, &x[b.offset..b.offset + b.len]))
+                        .collect();
+                    let mut r = Vec::new();
+                    for part in parts {
+                        r.extend(part?);
+                    }
+                    Some(r)
+                };
+                let (ru, rd) = (eval(up)?, eval(down)?);
+                let span = up - down;
+                Some(ru.iter().zip(&rd).map(|(a, b)| (a - b) / span).collect())
+            })
+            .collect();
+        let mut j = DMatrix::zeros(rows, n);
+        for (i, col) in param_cols.into_iter().enumerate() {
+            let col = col?;
+            for (k, v) in col.into_iter().enumerate() {
+                j[(k, i)] = v;
+            }
+        }
+        // Window-state columns.
+        let tasks: Vec<(usize, usize)> = blocks
+            .iter()
+            .enumerate()
+            .flat_map(|(bi, b)| (0..b.len).map(move |k| (bi, k)))
+            .collect();
+        let cols: Vec<Option<Vec<f64>>> = tasks
+            .par_iter()
+            .map(|&(bi, k)| {
+                let b = &blocks[bi];
+                let mut u = x[b.offset..b.offset + b.len].to_vec();
+                let which = self.logs[b.log].prep.unknowns[k];
+                let h = 1e-6 * STATE_TYPICAL[which].max(u[k].abs());
+                u[k] += h;
+                let r = self.block_residuals(&setups, b, &u)?;
+                Some(r.iter().zip(&base[bi]).map(|(a, c)| (a - c) / h).collect())
+            })
+            .collect();
+        for ((bi, k), col) in tasks.into_iter().zip(cols) {
+            let b = &blocks[bi];
+            for (row, v) in col?.into_iter().enumerate() {
+                j[(b.row_offset + row, b.offset + k)] = v;
+            }
+        }
+        let prior_row = rows - self.priors.len();
+        for (k, (i, prior)) in self.priors.iter().enumerate() {
+            j[(prior_row + k, *i)] = 1.0 / prior.sd;
+        }
+        Some(j)
+    }
+
+    /// Every window's start state fitted with the parameters `p` held: each log's windows
+    /// in order, each first guessed from the previous window's fitted end corrected by the
+    /// measurements at its start (the first from rest), then fitted alone. What
+    /// `twin replay` does, and the first stage of a fit. The logs run in parallel, the
+    /// windows of one log in order (each needs the last one's end).
+    pub fn fit_states(&self, p: &[f64]) -> Option<Vec<f64>> {
+        let per_log: Vec<Option<Vec<f64>>> = (0..self.logs.len())
+            .into_par_iter()
+            .map(|l| {
+                let fl = &self.logs[l];
+                let setup = self.setup(l, p)?;
+                let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
+                let typical: Vec<f64> = fl.prep.unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
+                let inf = vec![f64::INFINITY; typical.len()];
+                let neg: Vec<f64> = inf.iter().map(|v| -v).collect();
+                let mut end = PlantState::default();
+                let mut out = Vec::new();
+                for w in 0..fl.prep.windows.len() {
+                    let guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
+                    let f = |u: &[f64]| replay::window_residuals(&setup, &fl.prep, w, u);
+                    let fit = lm::minimize(
+                        &f,
+                        Jacobian::Forward { rel_step: 1e-6 },
+                        &guess,
+                        &neg,
+                        &inf,
+                        &typical,
+                        &Options {
+                            max_iterations: 100,
+                            ftol: 1e-10,
+                            xtol: 1e-10,
+                            ..Options::default()
+                        },
+                    );
+                    let u = if fit.residuals.is_empty() { guess } else { fit.x };
+                    end = replay::run_window(&setup, &fl.prep, w, &fl.prep.state_of(w, &u))
+                        .map_or(fl.prep.state_of(w, &u), |r| r.end);
+                    out.extend(u);
+                }
+                Some(out)
+            })
+            .collect();
+        per_log.into_iter().collect::<Option<Vec<_>>>().map(|v| v.concat())
+    }
+
+    /// The joint fit from parameter values `p0` (window states first fitted alone by
+    /// [`Self::fit_states`]).
+    pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
+        let np = p0.len();
+        let states = self.fit_states(p0)?;
+        let x0: Vec<f64> = p0.iter().copied().chain(states).collect();
+        let typical_p = self.params.typical(p0);
+        let mut typical = typical_p.clone();
+        let mut lo: Vec<f64> = self.bounds.iter().map(|b| b.0).collect();
+        let mut hi: Vec<f64> = self.bounds.iter().map(|b| b.1).collect();
+        for b in self.blocks() {
+            for &i in &self.logs[b.log].prep.unknowns {
+                typical.push(STATE_TYPICAL[i]);
+                lo.push(f64::NEG_INFINITY);
+                hi.push(f64::INFINITY);
+            }
+        }
+        let f = |x: &[f64]| self.residuals(x);
+        let jac = |x: &[f64]| self.jacobian(x, &typical);
+        let start_residuals = self.residuals(&x0)?;
+        let fit = lm::minimize(&f, Jacobian::Analytic(&jac), &x0, &lo, &hi, &typical, options);
+        Some(Solution {
+            np,
+            start_residuals,
+            fit,
+        })
+    }
+}
+
+/// A fit's answer.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The number of named parameters (the first entries of the fit's vector).
+    pub np: usize,
+    /// The residuals at the start (window states fitted for the starting parameters).
+    pub start_residuals: Vec<f64>,
+    /// The solver's result over parameters and window states.
+    pub fit: Fit,
+}
+
+impl Solution {
+    /// The fitted parameter values.
+    pub fn params(&self) -> &[f64] {
+        &self.fit.x[..self.np]
+    }
+
+    /// Whether the solver converged.
+    pub fn converged(&self) -> bool {
+        self.fit.status == Status::Converged
+    }
+
+    /// Standard errors of the parameters (NaN without statistics).
+    pub fn std_errors(&self) -> Vec<f64> {
+        match &self.fit.stats {
+            Some(s) => s.std_error[..self.np].to_vec(),
+            None => vec![f64::NAN; self.np],
+        }
+    }
+
+    /// 95 % half-widths of the parameters.
+    pub fn ci95(&self) -> Vec<f64> {
+        match &self.fit.stats {
+            Some(s) => s.ci95_half_width[..self.np].to_vec(),
+            None => vec![f64::NAN; self.np],
+        }
+    }
+
+    /// The parameters' correlation matrix.
+    pub fn correlation(&self) -> DMatrix<f64> {
+        match &self.fit.stats {
+            Some(s) => s.correlation.view((0, 0), (self.np, self.np)).into_owned(),
+            None => DMatrix::from_element(self.np, self.np, f64::NAN),
+        }
+    }
+}
+
+/// Pairs of parameters the data cannot tell apart: `|correlation| > threshold` or an
+/// undefined correlation (a singular J).
+pub fn confounded_pairs(names: &[String], corr: &DMatrix<f64>, threshold: f64) -> Vec<(String, String, f64)> {
+    let mut out = Vec::new();
+    for i in 0..names.len() {
+        for k in i + 1..names.len() {
+            let c = corr[(i, k)];
+            if !c.is_finite() || c.abs() > threshold {
+                out.push((names[i].clone(), names[k].clone(), c));
+            }
+        }
+    }
+    out
+}
+
+/// Loads a log for a fit: the log, its windows, its ground.
+pub fn load_log(
+    sidecar: &std::path::Path,
+    robot: &RobotParams,
+    window_secs: f64,
+    plant: PlantKind,
+) -> Result<FitLog, crate::error::InputError> {
+    let log = Log::load(sidecar, robot)?;
+    let terrain = crate::run::build::terrain_of(sidecar, &log.terrain)?;
+    Ok(FitLog {
+        prep: Prepared::new(log, window_secs, plant)?,
+        terrain,
+    })
+}

@@ -1,0 +1,319 @@
+//! Replaying a log's commands on the twin, window by window (multiple shooting).
+//!
+//! The log is cut into windows of a chosen length that never span a gap. Each window is
+//! simulated from its own start state: the logged commands drive the plant as a zero-order
+//! hold at the log's own times, shifted by the robot's `motor.command_delay_secs` and
+//! averaged over each step (so the fractional delay acts continuously), and the simulated
+//! channels are read at every sample's own time (linear interpolation between steps).
+//!
+//! A window's start state is **fitted as extra unknowns** (true multiple shooting), not
+//! estimated from the log: the log has no absolute pendulum angle (the encoder reads the
+//! shell relative to the pendulum, and an integrated gyro drifts with its bias), so an
+//! estimated start would carry that drift into every window and bias the fit. The unknowns
+//! are `[θ, θ̇, α, α̇, φ, φ̇, β, β̇]` (and the yaw rate on the Rapier twin; the roll half is
+//! left out when the log measures no roll channel). Their first guesses come from the
+//! measurements at the window's start and the end of the previous window's simulation.
+
+use super::log::{ChannelKind, Log};
+use crate::error::InputError;
+use crate::plant::delay::CommandHistory;
+use crate::plant::rapier::RapierPlant;
+use crate::plant::{AnalyticModel, OdePlant, Plant, PlantKind, PlantState};
+use crate::robot::RobotParams;
+use crate::terrain::Terrain;
+use ctrl::MotorTorques;
+use std::ops::Range;
+
+/// What a replay simulates with.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The robot (with the parameters under test).
+    pub robot: RobotParams,
+    /// The ground.
+    pub terrain: Terrain,
+    /// Which plant.
+    pub plant: PlantKind,
+    /// The simulation step, s.
+    pub dt_secs: f64,
+}
+
+/// A log ready to replay: the log, its windows and its commands as a hold.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The log.
+    pub log: Log,
+    /// Sample index ranges of the windows.
+    pub windows: Vec<Range<usize>>,
+    /// The commands as a zero-order hold on the log's clock.
+    pub commands: CommandHistory,
+    /// Which of the state unknowns a window has (indices into [`STATE_NAMES`]).
+    pub unknowns: Vec<usize>,
+}
+
+/// The names of a window's start-state unknowns.
+pub const STATE_NAMES: [&str; 9] = [
+    "theta_rad",
+    "theta_rate_rad_per_sec",
+    "alpha_rad",
+    "alpha_rate_rad_per_sec",
+    "phi_rad",
+    "phi_rate_rad_per_sec",
+    "beta_rad",
+    "beta_rate_rad_per_sec",
+    "yaw_rate_rad_per_sec",
+];
+
+/// Typical sizes of the state unknowns (finite-difference steps).
+pub const STATE_TYPICAL: [f64; 9] = [0.1, 1.0, 0.1, 1.0, 0.1, 1.0, 0.1, 1.0, 1.0];
+
+impl Prepared {
+    /// Cuts `log` into windows of about `window_secs` (none spanning a gap; a stretch
+    /// shorter than half a window is left out), for `plant`.
+    pub fn new(log: Log, window_secs: f64, plant: PlantKind) -> Result<Self, InputError> {
+        if !(window_secs.is_finite() && window_secs > 0.0) {
+            return Err(InputError::field(
+                "<command line>",
+                "--window-secs",
+                format!("is {window_secs}"),
+                "give a window length in seconds, e.g. 2",
+            ));
+        }
+        let mut windows = Vec::new();
+        for seg in &log.segments {
+            let (t0, t1) = (log.t_secs[seg.start], log.t_secs[seg.end - 1]);
+            let span = t1 - t0;
+            if span < 0.5 * window_secs {
+                continue;
+            }
+            let count = (span / window_secs).round().max(1.0) as usize;
+            let len = span / count as f64;
+            let mut start = seg.start;
+            for k in 1..=count {
+                let end_t = t0 + len * k as f64;
+                let end = if k == count {
+                    seg.end
+                } else {
+                    seg.start + log.t_secs[seg.clone()].partition_point(|t| *t < end_t)
+                };
+                if end > start + 1 {
+                    windows.push(start..end);
+                }
+                start = end;
+            }
+        }
+        if windows.is_empty() {
+            return Err(InputError::field(
+                &log.sidecar,
+                "time",
+                format!(
+                    "the log's longest stretch without a gap ({:.3} s) is shorter than half a \
+                     window ({window_secs} s)",
+                    log.segments
+                        .iter()
+                        .map(|s| log.t_secs[s.end - 1] - log.t_secs[s.start])
+                        .fold(0.0, f64::max)
+                ),
+                "give a shorter --window-secs or a longer log",
+            ));
+        }
+        let mut commands = CommandHistory::new();
+        for (t, c) in log.t_secs.iter().zip(&log.command_nm) {
+            commands.push(*t, *c);
+        }
+        let has_roll = log.channels.iter().any(|c| c.axis == 1);
+        let mut unknowns: Vec<usize> = vec![0, 1, 2, 3];
+        if has_roll {
+            unknowns.extend([4, 5, 6, 7]);
+        }
+        if plant == PlantKind::Rapier && has_roll {
+            unknowns.push(8);
+        }
+        Ok(Self {
+            log,
+            windows,
+            commands,
+            unknowns,
+        })
+    }
+
+    /// The start state of window `w` from its unknowns `u`.
+    pub fn state_of(&self, w: usize, u: &[f64]) -> PlantState {
+        let mut full = [0.0; 9];
+        for (k, &i) in self.unknowns.iter().enumerate() {
+            full[i] = u[k];
+        }
+        let mut g = [0.0; 8];
+        g.copy_from_slice(&full[..8]);
+        PlantState {
+            t_secs: self.log.t_secs[self.windows[w].start],
+            generalised: g,
+            position_xy_m: [0.0; 2],
+            yaw_rate_rad_per_sec: full[8],
+        }
+    }
+
+    /// The unknowns of a state.
+    pub fn unknowns_of(&self, s: &PlantState) -> Vec<f64> {
+        let mut full = [0.0; 9];
+        full[..8].copy_from_slice(&s.generalised);
+        full[8] = s.yaw_rate_rad_per_sec;
+        self.unknowns.iter().map(|&i| full[i]).collect()
+    }
+
+    /// The measured value of channel `c` at sample `k`.
+    fn measured(&self, c: usize, k: usize) -> f64 {
+        self.log.channels[c].values[k]
+    }
+
+    /// A first guess of window `w`'s start: `previous_end` (the last window's simulated end,
+    /// or rest) corrected by the measurements at the start (gyro rates, the encoder angle and
+    /// its rate over the first samples).
+    pub fn guess(&self, w: usize, previous_end: &PlantState, gyro_bias: f64) -> PlantState {
+        let range = &self.windows[w];
+        let k0 = range.start;
+        let mut s = *previous_end;
+        s.t_secs = self.log.t_secs[k0];
+        let span = (k0 + 5).min(range.end - 1);
+        for (c, ch) in self.log.channels.iter().enumerate() {
+            let (angle, rate, pend, pend_rate) = match ch.axis {
+                0 => (0, 1, 2, 3),
+                _ => (4, 5, 6, 7),
+            };
+            match ch.kind {
+                ChannelKind::Gyro => {
+                    let n = (span - k0 + 1) as f64;
+                    let mean = (k0..=span).map(|k| self.measured(c, k)).sum::<f64>() / n;
+                    s.generalised[rate] = mean - gyro_bias;
+                }
+                ChannelKind::Encoder => {
+                    let enc = self.measured(c, k0);
+                    // Keep the pendulum's absolute angle; the shell's follows the encoder.
+                    s.generalised[angle] = s.generalised[pend] + enc;
+                    let dt = self.log.t_secs[span] - self.log.t_secs[k0];
+                    if dt > 0.0 {
+                        let joint_rate = (self.measured(c, span) - enc) / dt;
+                        s.generalised[pend_rate] = s.generalised[rate] - joint_rate;
+                    }
+                }
+                ChannelKind::MotorSpeed => {}
+            }
+        }
+        s
+    }
+}
+
+/// Builds the plant of a replay in state `s` (the delay is the replay's, so the plant's own
+/// is zero; logged delivered torques bypass the drivetrain's limits).
+fn build(setup: &Setup, through_drivetrain: bool, s: &PlantState) -> Box<dyn Plant> {
+    let mut robot = setup.robot.clone();
+    robot.motor.command_delay_secs = 0.0;
+    if !through_drivetrain {
+        robot.motor.torque_limit_nm = 1e9;
+        robot.motor.speed_limit_rps = 1e12;
+        robot.motor.stall_torque_nm = 0.0;
+        robot.motor.no_load_speed_rps = 0.0;
+    }
+    if setup.plant == PlantKind::Rapier {
+        let c_rr = setup.terrain.surface().rolling_resistance;
+        Box::new(
+            RapierPlant::new_at(&robot, &setup.terrain, s, setup.dt_secs)
+                .with_rolling_resistance(c_rr),
+        )
+    } else {
+        let model = AnalyticModel::of_kind(setup.plant, &robot)
+            .unwrap_or_else(|| unreachable!("every plant kind but rapier is analytic"));
+        let weight = (robot.shell.mass_kg + robot.pendulum.mass_kg) * robot.environment.gravity_m_s2;
+        let mut p = OdePlant::new(model, &robot)
+            .with_rolling_resistance(setup.terrain.surface().rolling_resistance, weight);
+        p.set_state(s);
+        Box::new(p)
+    }
+}
+
+/// The simulated channels of one window.
+#[derive(Debug, Clone)]
+pub struct WindowRun {
+    /// Per channel of the log, the simulated value at each sample of the window.
+    pub channels: Vec<Vec<f64>>,
+    /// The state at the window's last sample.
+    pub end: PlantState,
+}
+
+/// The channel values a plant's true state gives (before noise): encoder, gyro (with the
+/// robot's bias), motor speed.
+fn channel_value(kind: ChannelKind, axis: usize, s: &crate::plant::TrueState, bias: f64) -> f64 {
+    match (kind, axis) {
+        (ChannelKind::Encoder, 0) => s.shell_angle_rad[0] - s.pendulum_rad[0],
+        (ChannelKind::Encoder, _) => s.steering_joint_rad,
+        (ChannelKind::Gyro, a) => s.shell_rate_rad_per_sec[a] + bias,
+        (ChannelKind::MotorSpeed, a) => s.motor_speed_rps[a],
+    }
+}
+
+/// Simulates window `w` of `prep` from `start`; `None` if the plant diverged.
+pub fn run_window(setup: &Setup, prep: &Prepared, w: usize, start: &PlantState) -> Option<WindowRun> {
+    let log = &prep.log;
+    let range = prep.windows[w].clone();
+    let mut plant = build(setup, log.through_drivetrain, start);
+    let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
+    let delay = setup.robot.motor.command_delay_secs;
+    let dt = setup.dt_secs;
+    let n_ch = log.channels.len();
+    let mut out = vec![Vec::with_capacity(range.len()); n_ch];
+    let values = |s: &crate::plant::TrueState| -> Vec<f64> {
+        log.channels
+            .iter()
+            .map(|c| channel_value(c.kind, c.axis, s, bias))
+            .collect()
+    };
+    let t_start = log.t_secs[range.start];
+    // The two simulated instants that bracket the sample being read.
+    let (mut ta, mut tb) = (t_start, t_start);
+    let mut va = values(&plant.true_state());
+    let mut vb = va.clone();
+    let mut steps = 0u64;
+    for k in range.clone() {
+        let tk = log.t_secs[k];
+        while tb < tk - 1e-12 {
+            ta = tb;
+            std::mem::swap(&mut va, &mut vb);
+            let c = prep.commands.average(tb - delay, tb + dt - delay);
+            plant.apply(MotorTorques::from_array(c));
+            plant.step(dt).ok()?;
+            steps += 1;
+            tb = t_start + steps as f64 * dt;
+            vb = values(&plant.true_state());
+        }
+        let w = if tb > ta {
+            ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        for c in 0..n_ch {
+            out[c].push(va[c] * (1.0 - w) + vb[c] * w);
+        }
+    }
+    Some(WindowRun {
+        channels: out,
+        end: plant.state(),
+    })
+}
+
+/// The weighted residuals `(simulated - measured) / noise` of window `w`, channel by
+/// channel.
+pub fn window_residuals(setup: &Setup, prep: &Prepared, w: usize, u: &[f64]) -> Option<Vec<f64>> {
+    let run = run_window(setup, prep, w, &prep.state_of(w, u))?;
+    let range = prep.windows[w].clone();
+    let mut r = Vec::with_capacity(run.channels.len() * range.len());
+    for (c, ch) in prep.log.channels.iter().enumerate() {
+        for (j, k) in range.clone().enumerate() {
+            r.push((run.channels[c][j] - ch.values[k]) / ch.noise_sd);
+        }
+    }
+    r.iter().all(|v| v.is_finite()).then_some(r)
+}
+
+/// Number of residuals of window `w`.
+pub fn window_len(prep: &Prepared, w: usize) -> usize {
+    prep.log.channels.len() * prep.windows[w].len()
+}
