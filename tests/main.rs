@@ -2,7 +2,6 @@
 
 mod bundled;
 mod calibration;
-mod nist_strd;
 mod care_lyapunov;
 mod cli_design;
 mod cli_model;
@@ -17,6 +16,7 @@ mod loss_of_control;
 mod mass_matrix;
 mod momentum_step;
 mod mrac_lyapunov;
+mod nist_strd;
 mod pso_fuzzy;
 mod rapier_twin;
 mod reduction;

@@ -213,14 +213,22 @@ impl Problem {
                 let fl = &self.logs[l];
                 let setup = self.setup(l, p)?;
                 let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
-                let typical: Vec<f64> = fl.prep.unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
+                let typical: Vec<f64> =
+                    fl.prep.unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
                 let inf = vec![f64::INFINITY; typical.len()];
                 let neg: Vec<f64> = inf.iter().map(|v| -v).collect();
                 let mut end = PlantState::default();
                 let mut out = Vec::new();
                 for w in 0..fl.prep.windows.len() {
-                    let guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
                     let f = |u: &[f64]| replay::window_residuals(&setup, &fl.prep, w, u);
+                    // The chained guess, or (if the twin cannot run from it) the
+                    // measurements alone from a hanging pendulum.
+                    let mut guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
+                    if f(&guess).is_none() {
+                        guess =
+                            fl.prep
+                                .unknowns_of(&fl.prep.guess(w, &PlantState::default(), bias));
+                    }
                     let fit = lm::minimize(
                         &f,
                         Jacobian::Forward { rel_step: 1e-6 },
@@ -235,7 +243,11 @@ impl Problem {
                             ..Options::default()
                         },
                     );
-                    let u = if fit.residuals.is_empty() { guess } else { fit.x };
+                    let u = if fit.residuals.is_empty() {
+                        guess
+                    } else {
+                        fit.x
+                    };
                     end = replay::run_window(&setup, &fl.prep, w, &fl.prep.state_of(w, &u))
                         .map_or(fl.prep.state_of(w, &u), |r| r.end);
                     out.extend(u);
@@ -243,7 +255,10 @@ impl Problem {
                 Some(out)
             })
             .collect();
-        per_log.into_iter().collect::<Option<Vec<_>>>().map(|v| v.concat())
+        per_log
+            .into_iter()
+            .collect::<Option<Vec<_>>>()
+            .map(|v| v.concat())
     }
 
     /// The joint fit from parameter values `p0` (window states first fitted alone by
@@ -266,7 +281,15 @@ impl Problem {
         let f = |x: &[f64]| self.residuals(x);
         let jac = |x: &[f64]| self.jacobian(x, &typical);
         let start_residuals = self.residuals(&x0)?;
-        let fit = lm::minimize(&f, Jacobian::Analytic(&jac), &x0, &lo, &hi, &typical, options);
+        let fit = lm::minimize(
+            &f,
+            Jacobian::Analytic(&jac),
+            &x0,
+            &lo,
+            &hi,
+            &typical,
+            options,
+        );
         Some(Solution {
             np,
             start_residuals,
@@ -324,7 +347,11 @@ impl Solution {
 
 /// Pairs of parameters the data cannot tell apart: `|correlation| > threshold` or an
 /// undefined correlation (a singular J).
-pub fn confounded_pairs(names: &[String], corr: &DMatrix<f64>, threshold: f64) -> Vec<(String, String, f64)> {
+pub fn confounded_pairs(
+    names: &[String],
+    corr: &DMatrix<f64>,
+    threshold: f64,
+) -> Vec<(String, String, f64)> {
     let mut out = Vec::new();
     for i in 0..names.len() {
         for k in i + 1..names.len() {

@@ -174,7 +174,11 @@ fn difference_jacobian(
                     .collect();
                 Some((col, 2))
             } else {
-                let (xi, sign) = if room_up { (x[i] + h, 1.0) } else { (x[i] - h, -1.0) };
+                let (xi, sign) = if room_up {
+                    (x[i] + h, 1.0)
+                } else {
+                    (x[i] - h, -1.0)
+                };
                 let v = eval(xi)?;
                 let col = v
                     .iter()
@@ -359,8 +363,8 @@ pub fn minimize(
             None => false,
         };
         if !accepted {
-            // A step too small to change x at all has converged in x.
-            if scaled_step <= options.xtol * (scaled_x + options.xtol) && scaled_step > 0.0 {
+            // A step that no longer changes x in floating point: nothing left to gain.
+            if step.iter().all(|v| *v == 0.0) {
                 met = true;
                 break;
             }
@@ -426,7 +430,11 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
     let sv = &svd.singular_values;
     let smax = sv.iter().copied().fold(0.0, f64::max);
     let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
-    let condition = if smin > 0.0 { smax / smin } else { f64::INFINITY };
+    let condition = if smin > 0.0 {
+        smax / smin
+    } else {
+        f64::INFINITY
+    };
     let v_t = svd.v_t.as_ref()?;
     let mut cov_s = DMatrix::zeros(nf, nf);
     for k in 0..sv.len() {
@@ -479,7 +487,12 @@ mod tests {
             .map(|(k, x)| 2.0 + 0.5 * x + if k % 2 == 0 { 0.1 } else { -0.1 })
             .collect();
         let f = |p: &[f64]| -> Option<Vec<f64>> {
-            Some(xs.iter().zip(&ys).map(|(x, y)| p[0] + p[1] * x - y).collect())
+            Some(
+                xs.iter()
+                    .zip(&ys)
+                    .map(|(x, y)| p[0] + p[1] * x - y)
+                    .collect(),
+            )
         };
         let fit = minimize(
             &f,
@@ -503,8 +516,16 @@ mod tests {
         let s2 = s.residual_variance;
         // Central differences of a linear model are exact but for rounding (1e-10 of J).
         let (se1, se0) = ((s2 * n / det).sqrt(), (s2 * sxx / det).sqrt());
-        assert!((s.std_error[1] - se1).abs() < 1e-8 * se1, "{} {se1}", s.std_error[1]);
-        assert!((s.std_error[0] - se0).abs() < 1e-8 * se0, "{} {se0}", s.std_error[0]);
+        assert!(
+            (s.std_error[1] - se1).abs() < 1e-8 * se1,
+            "{} {se1}",
+            s.std_error[1]
+        );
+        assert!(
+            (s.std_error[0] - se0).abs() < 1e-8 * se0,
+            "{} {se0}",
+            s.std_error[0]
+        );
     }
 
     /// A bound that binds: the solution sits on it and is excluded from the statistics.

@@ -358,7 +358,13 @@ fn read_table(path: &Path) -> Result<Table, InputError> {
 }
 
 impl Table {
-    fn column(&self, csv: &Path, sidecar: &Path, field: &str, name: &str) -> Result<&[f64], InputError> {
+    fn column(
+        &self,
+        csv: &Path,
+        sidecar: &Path,
+        field: &str,
+        name: &str,
+    ) -> Result<&[f64], InputError> {
         self.headers
             .iter()
             .position(|h| h == name)
@@ -530,7 +536,11 @@ impl Log {
             };
             let robot_quantum =
                 tau / (f64::from(robot.sensors.encoder_counts_per_motor_rev) * gear);
-            let q = if quantum > 0.0 { quantum } else { robot_quantum };
+            let q = if quantum > 0.0 {
+                quantum
+            } else {
+                robot_quantum
+            };
             channels.push(Channel {
                 kind: ChannelKind::Encoder,
                 axis,

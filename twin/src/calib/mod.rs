@@ -3,10 +3,10 @@
 //! the replay residuals ([`fit`]) with a box-bounded Levenberg-Marquardt ([`lm`]) and the
 //! statistics of its answer ([`stats`]).
 
-pub mod lm;
-pub mod stats;
 pub mod fit;
+pub mod lm;
 pub mod log;
 pub mod params;
 pub mod replay;
+pub mod stats;
 pub mod synth;

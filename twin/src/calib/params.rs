@@ -53,11 +53,14 @@ fn slot(name: &str) -> Option<Slot<'_>> {
 impl ParamSet {
     /// Checks every name against `robot`'s numeric fields and the ground's; an unknown or
     /// non-numeric name is an error that lists the ones there are.
-    pub fn new(names: &[String], robot: &RobotParams, surface: Surface) -> Result<Self, InputError> {
+    pub fn new(
+        names: &[String],
+        robot: &RobotParams,
+        surface: Surface,
+    ) -> Result<Self, InputError> {
         let fields = robot_fields(robot);
-        let base = toml::Value::try_from(robot).map_err(|e| {
-            InputError::file("<robot>", format!("cannot represent the robot: {e}"))
-        })?;
+        let base = toml::Value::try_from(robot)
+            .map_err(|e| InputError::file("<robot>", format!("cannot represent the robot: {e}")))?;
         for (k, n) in names.iter().enumerate() {
             if names[..k].contains(n) {
                 return Err(InputError::field(

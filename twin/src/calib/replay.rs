@@ -222,7 +222,8 @@ fn build(setup: &Setup, through_drivetrain: bool, s: &PlantState) -> Box<dyn Pla
     } else {
         let model = AnalyticModel::of_kind(setup.plant, &robot)
             .unwrap_or_else(|| unreachable!("every plant kind but rapier is analytic"));
-        let weight = (robot.shell.mass_kg + robot.pendulum.mass_kg) * robot.environment.gravity_m_s2;
+        let weight =
+            (robot.shell.mass_kg + robot.pendulum.mass_kg) * robot.environment.gravity_m_s2;
         let mut p = OdePlant::new(model, &robot)
             .with_rolling_resistance(setup.terrain.surface().rolling_resistance, weight);
         p.set_state(s);
@@ -251,7 +252,12 @@ fn channel_value(kind: ChannelKind, axis: usize, s: &crate::plant::TrueState, bi
 }
 
 /// Simulates window `w` of `prep` from `start`; `None` if the plant diverged.
-pub fn run_window(setup: &Setup, prep: &Prepared, w: usize, start: &PlantState) -> Option<WindowRun> {
+pub fn run_window(
+    setup: &Setup,
+    prep: &Prepared,
+    w: usize,
+    start: &PlantState,
+) -> Option<WindowRun> {
     let log = &prep.log;
     let range = prep.windows[w].clone();
     let mut plant = build(setup, log.through_drivetrain, start);

@@ -171,7 +171,9 @@ pub fn synthesize(
             // The mocap sample stamped now was taken `offset` earlier on the robot's clock.
             let taken = (step - offset_steps).max(0) as usize;
             if logged {
-                let counts = m.encoder_rad.map(|e| ((e / q).round() as i64).rem_euclid(range));
+                let counts = m
+                    .encoder_rad
+                    .map(|e| ((e / q).round() as i64).rem_euclid(range));
                 let deg = m.shell_rate_rad_per_sec.map(f64::to_degrees);
                 let [mx, my] = positions[taken];
                 let _ = writeln!(
@@ -193,15 +195,18 @@ pub fn synthesize(
             break;
         }
         plant.apply(MotorTorques::from_array(command));
-        plant.step(opts.dt_secs).map_err(|e| {
-            InputError::file(scenario_file, format!("the true run diverged: {e}"))
-        })?;
+        plant
+            .step(opts.dt_secs)
+            .map_err(|e| InputError::file(scenario_file, format!("the true run diverged: {e}")))?;
     }
     let terrain = match &prep.scenario.terrain {
         TerrainSpec::Heightfield(h) => {
             let file = crate::run::scenario::Scenario::resolve(scenario_file, &h.file);
             let rel = relative_to(&file, out_dir);
-            format!("kind = \"heightfield\"\nfile = {:?}\n", rel.display().to_string())
+            format!(
+                "kind = \"heightfield\"\nfile = {:?}\n",
+                rel.display().to_string()
+            )
         }
         TerrainSpec::Flat(f) => format!(
             "kind = \"flat\"\nfriction = {}\nrolling_resistance = {}\n",

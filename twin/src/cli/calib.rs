@@ -127,7 +127,13 @@ fn parse_assignments(field: &str, items: &[String]) -> Result<Vec<(String, Strin
         .map(|s| {
             s.split_once('=')
                 .map(|(a, b)| (a.trim().to_string(), b.trim().to_string()))
-                .ok_or_else(|| cli_error(field, format!("`{s}` is not NAME=VALUE"), "write NAME=VALUE"))
+                .ok_or_else(|| {
+                    cli_error(
+                        field,
+                        format!("`{s}` is not NAME=VALUE"),
+                        "write NAME=VALUE",
+                    )
+                })
         })
         .collect()
 }
@@ -136,7 +142,13 @@ fn parse_number(field: &str, name: &str, v: &str) -> Result<f64, CliError> {
     v.parse::<f64>()
         .ok()
         .filter(|x| x.is_finite())
-        .ok_or_else(|| cli_error(field, format!("{name}: `{v}` is not a finite number"), "give a number"))
+        .ok_or_else(|| {
+            cli_error(
+                field,
+                format!("{name}: `{v}` is not a finite number"),
+                "give a number",
+            )
+        })
 }
 
 fn load_robot(path: Option<&PathBuf>) -> Result<RobotParams, InputError> {
@@ -177,7 +189,12 @@ fn simulate_log(
     let nu = fl.prep.unknowns.len();
     let mut out = Vec::new();
     for w in 0..fl.prep.windows.len() {
-        let run = replay::run_window(setup, &fl.prep, w, &fl.prep.state_of(w, &states[w * nu..(w + 1) * nu]))?;
+        let run = replay::run_window(
+            setup,
+            &fl.prep,
+            w,
+            &fl.prep.state_of(w, &states[w * nu..(w + 1) * nu]),
+        )?;
         for (j, k) in fl.prep.windows[w].clone().enumerate() {
             out.push((k, run.channels.iter().map(|c| c[j]).collect()));
         }
@@ -194,9 +211,19 @@ fn log_fit(fl: &FitLog, sim: &[(usize, Vec<f64>)]) -> LogFit {
         .enumerate()
         .map(|(c, ch)| {
             let n = sim.len().max(1) as f64;
-            let rms = (sim.iter().map(|(k, v)| (v[c] - ch.values[*k]).powi(2)).sum::<f64>() / n).sqrt();
+            let rms = (sim
+                .iter()
+                .map(|(k, v)| (v[c] - ch.values[*k]).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
             let mean = sim.iter().map(|(k, _)| ch.values[*k]).sum::<f64>() / n;
-            let sd = (sim.iter().map(|(k, _)| (ch.values[*k] - mean).powi(2)).sum::<f64>() / n).sqrt();
+            let sd = (sim
+                .iter()
+                .map(|(k, _)| (ch.values[*k] - mean).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
             ChannelFit {
                 channel: ch.label(),
                 rms,
@@ -212,7 +239,12 @@ fn log_fit(fl: &FitLog, sim: &[(usize, Vec<f64>)]) -> LogFit {
     }
 }
 
-fn overlay_png(path: &Path, title: &str, fl: &FitLog, sims: &[(&str, &[(usize, Vec<f64>)])]) -> anyhow::Result<()> {
+fn overlay_png(
+    path: &Path,
+    title: &str,
+    fl: &FitLog,
+    sims: &[(&str, &[(usize, Vec<f64>)])],
+) -> anyhow::Result<()> {
     let log = &fl.prep.log;
     let panels: Vec<Panel> = log
         .channels
@@ -223,7 +255,11 @@ fn overlay_png(path: &Path, title: &str, fl: &FitLog, sims: &[(&str, &[(usize, V
                 label: "measured".into(),
                 points: sims
                     .first()
-                    .map(|(_, s)| s.iter().map(|(k, _)| (log.t_secs[*k], ch.values[*k])).collect())
+                    .map(|(_, s)| {
+                        s.iter()
+                            .map(|(k, _)| (log.t_secs[*k], ch.values[*k]))
+                            .collect()
+                    })
                     .unwrap_or_default(),
                 dashed: false,
             }];
@@ -263,10 +299,14 @@ pub fn run_replay(a: &ReplayArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let states = problem
         .fit_states(&[])
         .ok_or_else(|| CliError::Diverged(crate::plant::Diverged { t_secs: f64::NAN }))?;
-    let setup = problem.setup(0, &[]).ok_or_else(|| cli_error("--robot", "the robot is invalid", "check the robot file"))?;
+    let setup = problem
+        .setup(0, &[])
+        .ok_or_else(|| cli_error("--robot", "the robot is invalid", "check the robot file"))?;
     let fl = &problem.logs[0];
-    let sim = simulate_log(&setup, fl, &states)
-        .ok_or(CliError::Diverged(crate::plant::Diverged { t_secs: f64::NAN }))?;
+    let sim =
+        simulate_log(&setup, fl, &states).ok_or(CliError::Diverged(crate::plant::Diverged {
+            t_secs: f64::NAN,
+        }))?;
     let fit = log_fit(fl, &sim);
     let log = &fl.prep.log;
     let mut csv = String::from("t_secs");
@@ -283,14 +323,33 @@ pub fn run_replay(a: &ReplayArgs, out: &mut dyn Write) -> Result<(), CliError> {
     }
     write_atomic(&a.out.join("replay.csv"), csv.as_bytes())?;
     write_json_atomic(&a.out.join("replay.json"), &fit)?;
-    overlay_png(&a.out.join("overlay.png"), "replay: measured and simulated", fl, &[("twin", &sim)])?;
+    overlay_png(
+        &a.out.join("overlay.png"),
+        "replay: measured and simulated",
+        fl,
+        &[("twin", &sim)],
+    )?;
     #[cfg(feature = "viz")]
     if let Some(rrd) = &a.rrd {
         write_rrd(rrd, fl, &sim)?;
     }
-    writeln!(out, "replayed {} in {} windows of {} s ({} plant, dt {} s):", a.log.display(), fit.windows, a.sim.window_secs, a.sim.plant, a.sim.dt_secs).context("writing")?;
+    writeln!(
+        out,
+        "replayed {} in {} windows of {} s ({} plant, dt {} s):",
+        a.log.display(),
+        fit.windows,
+        a.sim.window_secs,
+        a.sim.plant,
+        a.sim.dt_secs
+    )
+    .context("writing")?;
     for c in &fit.channels {
-        writeln!(out, "  {:<30} RMS {:.4e}  normalised {:.4}", c.channel, c.rms, c.normalised_rms).context("writing")?;
+        writeln!(
+            out,
+            "  {:<30} RMS {:.4e}  normalised {:.4}",
+            c.channel, c.rms, c.normalised_rms
+        )
+        .context("writing")?;
     }
     writeln!(out, "wrote {}", a.out.display()).context("writing")?;
     Ok(())
@@ -308,8 +367,14 @@ fn write_rrd(path: &Path, fl: &FitLog, sim: &[(usize, Vec<f64>)]) -> anyhow::Res
             rec.set_duration_secs("sim_time", log.t_secs[*k]);
             rec.set_time_sequence("step", i as i64);
             for (c, ch) in log.channels.iter().enumerate() {
-                rec.log(format!("measured/{}", ch.label()), &rerun::Scalars::new([ch.values[*k]]))?;
-                rec.log(format!("simulated/{}", ch.label()), &rerun::Scalars::new([v[c]]))?;
+                rec.log(
+                    format!("measured/{}", ch.label()),
+                    &rerun::Scalars::new([ch.values[*k]]),
+                )?;
+                rec.log(
+                    format!("simulated/{}", ch.label()),
+                    &rerun::Scalars::new([v[c]]),
+                )?;
             }
         }
         rec.flush_blocking().context("flushing the recording")?;
@@ -374,7 +439,11 @@ pub struct FitReport {
 
 fn param_index(ps: &ParamSet, name: &str, field: &str) -> Result<usize, CliError> {
     ps.names.iter().position(|n| n == name).ok_or_else(|| {
-        cli_error(field, format!("`{name}` is not one of --params"), "name a parameter listed in --params")
+        cli_error(
+            field,
+            format!("`{name}` is not one of --params"),
+            "name a parameter listed in --params",
+        )
     })
 }
 
@@ -393,13 +462,26 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     if !fixes.is_empty() {
         let names: Vec<String> = fixes.iter().map(|f| f.0.clone()).collect();
         let fixed = ParamSet::new(&names, &robot, surface)?;
-        let values: Vec<f64> = fixes.iter().map(|(n, v)| parse_number("--fix", n, v)).collect::<Result<_, _>>()?;
-        let (r, s) = fixed.apply(&values).ok_or_else(|| cli_error("--fix", "the fixed values make the robot invalid", "give physical values"))?;
+        let values: Vec<f64> = fixes
+            .iter()
+            .map(|(n, v)| parse_number("--fix", n, v))
+            .collect::<Result<_, _>>()?;
+        let (r, s) = fixed.apply(&values).ok_or_else(|| {
+            cli_error(
+                "--fix",
+                "the fixed values make the robot invalid",
+                "give physical values",
+            )
+        })?;
         robot = r;
         surface = s;
         for (n, _) in &fixes {
             if a.params.contains(n) {
-                return Err(cli_error("--fix", format!("`{n}` is both fixed and fitted"), "name it in --params or --fix, not both"));
+                return Err(cli_error(
+                    "--fix",
+                    format!("`{n}` is both fixed and fitted"),
+                    "name it in --params or --fix, not both",
+                ));
             }
         }
     }
@@ -416,29 +498,53 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     let mut bounds = params.default_bounds(&p0);
     for (n, v) in parse_assignments("--bounds", &a.bounds)? {
         let i = param_index(&params, &n, "--bounds")?;
-        let (lo, hi) = v
-            .split_once(':')
-            .ok_or_else(|| cli_error("--bounds", format!("`{n}={v}` is not NAME=LO:HI"), "write NAME=LO:HI"))?;
-        let (lo, hi) = (parse_number("--bounds", &n, lo)?, parse_number("--bounds", &n, hi)?);
+        let (lo, hi) = v.split_once(':').ok_or_else(|| {
+            cli_error(
+                "--bounds",
+                format!("`{n}={v}` is not NAME=LO:HI"),
+                "write NAME=LO:HI",
+            )
+        })?;
+        let (lo, hi) = (
+            parse_number("--bounds", &n, lo)?,
+            parse_number("--bounds", &n, hi)?,
+        );
         if lo >= hi {
-            return Err(cli_error("--bounds", format!("`{n}`: the lower bound {lo} is not below the upper {hi}"), "give LO < HI"));
+            return Err(cli_error(
+                "--bounds",
+                format!("`{n}`: the lower bound {lo} is not below the upper {hi}"),
+                "give LO < HI",
+            ));
         }
         bounds[i] = (lo, hi);
     }
     for (i, n) in params.names.iter().enumerate() {
         let (lo, hi) = bounds[i];
         if !(lo..=hi).contains(&p0[i]) {
-            return Err(cli_error("--start", format!("`{n}` starts at {} outside its box [{lo}, {hi}]", p0[i]), "give a start inside the box (--start) or widen it (--bounds)"));
+            return Err(cli_error(
+                "--start",
+                format!("`{n}` starts at {} outside its box [{lo}, {hi}]", p0[i]),
+                "give a start inside the box (--start) or widen it (--bounds)",
+            ));
         }
     }
     if params.apply(&p0).is_none() {
-        return Err(cli_error("--start", "the starting values make the robot invalid", "give physical starting values"));
+        return Err(cli_error(
+            "--start",
+            "the starting values make the robot invalid",
+            "give physical starting values",
+        ));
     }
     let mut priors = Vec::new();
     for fl in &logs {
         for (name, prior) in &fl.prep.log.priors {
             let i = params.names.iter().position(|n| n == name).ok_or_else(|| {
-                CliError::Input(InputError::field(&fl.prep.log.sidecar, format!("priors.{name}"), "is not one of --params", "fit the parameter or drop its prior"))
+                CliError::Input(InputError::field(
+                    &fl.prep.log.sidecar,
+                    format!("priors.{name}"),
+                    "is not one of --params",
+                    "fit the parameter or drop its prior",
+                ))
             })?;
             priors.push((i, *prior));
         }
@@ -475,19 +581,44 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             simulate_log(&setup, fl, &solution.fit.x[np + offset_of(&problem, l)..])
         });
         if let (Some(b), Some(f)) = (before, after) {
-            overlay_png(&a.out.join(format!("residuals_{l}.png")), &format!("{}: before and after the fit", fl.prep.log.sidecar.display()), fl, &[("before", &b), ("after", &f)])?;
+            overlay_png(
+                &a.out.join(format!("residuals_{l}.png")),
+                &format!(
+                    "{}: before and after the fit",
+                    fl.prep.log.sidecar.display()
+                ),
+                fl,
+                &[("before", &b), ("after", &f)],
+            )?;
         }
     }
     let converged = solution.converged();
     if converged {
-        let (fitted_robot, fitted_surface) = problem
-            .params
-            .apply(solution.params())
-            .ok_or_else(|| cli_error("--params", "the fitted values make the robot invalid", "narrow the boxes (--bounds)"))?;
+        let (fitted_robot, fitted_surface) =
+            problem.params.apply(solution.params()).ok_or_else(|| {
+                cli_error(
+                    "--params",
+                    "the fitted values make the robot invalid",
+                    "narrow the boxes (--bounds)",
+                )
+            })?;
         let text = toml::to_string(&fitted_robot).context("writing the robot as TOML")?;
-        let header = format!("# Fitted by `twin fit` to {}; report.md beside this file gives each value's interval.\n", a.logs.iter().map(|l| l.display().to_string()).collect::<Vec<_>>().join(", "));
-        write_atomic(&a.out.join("robot_fit.toml"), format!("{header}{text}").as_bytes())?;
-        let terrain = format!("# The ground's fields fitted by `twin fit` (scenario and log sidecar syntax).\n[terrain]\nkind = \"flat\"\nfriction = {}\nrolling_resistance = {}\n", fitted_surface.friction, fitted_surface.rolling_resistance);
+        let header = format!(
+            "# Fitted by `twin fit` to {}; report.md beside this file gives each value's interval.\n",
+            a.logs
+                .iter()
+                .map(|l| l.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        write_atomic(
+            &a.out.join("robot_fit.toml"),
+            format!("{header}{text}").as_bytes(),
+        )?;
+        let terrain = format!(
+            "# The ground's fields fitted by `twin fit` (scenario and log sidecar syntax).\n[terrain]\nkind = \"flat\"\nfriction = {}\nrolling_resistance = {}\n",
+            fitted_surface.friction, fitted_surface.rolling_resistance
+        );
         write_atomic(&a.out.join("terrain_fit.toml"), terrain.as_bytes())?;
     } else {
         // A fit that failed leaves no robot file (an older one would be mistaken for it).
@@ -538,10 +669,16 @@ fn build_report(
     let mut after = Vec::new();
     for (l, fl) in problem.logs.iter().enumerate() {
         let off = offset_of(problem, l);
-        if let Some(sim) = states0.as_ref().and_then(|s| simulate_log(&problem.setup(l, p0)?, fl, &s[off..])) {
+        if let Some(sim) = states0
+            .as_ref()
+            .and_then(|s| simulate_log(&problem.setup(l, p0)?, fl, &s[off..]))
+        {
             before.push(log_fit(fl, &sim));
         }
-        if let Some(sim) = problem.setup(l, fitted).and_then(|s| simulate_log(&s, fl, &solution.fit.x[np + off..])) {
+        if let Some(sim) = problem
+            .setup(l, fitted)
+            .and_then(|s| simulate_log(&s, fl, &solution.fit.x[np + off..]))
+        {
             after.push(log_fit(fl, &sim));
         }
     }
@@ -587,7 +724,9 @@ fn build_report(
         residual_variance: stats.map_or(f64::NAN, |s| s.residual_variance),
         dof: stats.map_or(0, |s| s.dof),
         params,
-        correlation: (0..np).map(|i| (0..np).map(|k| corr[(i, k)]).collect()).collect(),
+        correlation: (0..np)
+            .map(|i| (0..np).map(|k| corr[(i, k)]).collect())
+            .collect(),
         confounded: confounded_pairs(names, &corr, 0.95),
         before,
         after,
@@ -598,13 +737,28 @@ fn build_report(
 fn markdown(r: &FitReport) -> String {
     let mut s = format!(
         "# twin fit\n\nstatus: **{:?}** after {} steps ({} evaluations, {:.1} s); {} plant, dt {} s, windows of {} s; residual variance {:.4} on {} degrees of freedom\n\n",
-        r.status, r.iterations, r.evaluations, r.wall_secs, r.plant, r.dt_secs, r.window_secs, r.residual_variance, r.dof
+        r.status,
+        r.iterations,
+        r.evaluations,
+        r.wall_secs,
+        r.plant,
+        r.dt_secs,
+        r.window_secs,
+        r.residual_variance,
+        r.dof
     );
     s += "| parameter | start | fitted | std error | 95 % interval | box |\n|---|---|---|---|---|---|\n";
     for p in &r.params {
         s += &format!(
             "| `{}` | {:.6e} | {:.6e} | {:.3e} | [{:.6e}, {:.6e}] | [{:.3e}, {:.3e}]{} |\n",
-            p.name, p.start, p.value, p.std_error, p.ci95[0], p.ci95[1], p.bounds[0], p.bounds[1],
+            p.name,
+            p.start,
+            p.value,
+            p.std_error,
+            p.ci95[0],
+            p.ci95[1],
+            p.bounds[0],
+            p.bounds[1],
             if p.at_bound { " **on its edge**" } else { "" }
         );
     }
@@ -629,10 +783,15 @@ fn markdown(r: &FitReport) -> String {
         s.push('\n');
     }
     let table = |title: &str, logs: &[LogFit]| -> String {
-        let mut t = format!("\n## {title}\n\n| log | channel | RMS | normalised RMS |\n|---|---|---|---|\n");
+        let mut t = format!(
+            "\n## {title}\n\n| log | channel | RMS | normalised RMS |\n|---|---|---|---|\n"
+        );
         for l in logs {
             for c in &l.channels {
-                t += &format!("| {} | {} | {:.4e} | {:.4} |\n", l.log, c.channel, c.rms, c.normalised_rms);
+                t += &format!(
+                    "| {} | {} | {:.4e} | {:.4} |\n",
+                    l.log, c.channel, c.rms, c.normalised_rms
+                );
             }
         }
         t
@@ -657,7 +816,16 @@ pub fn run_synth(a: &SynthArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let csv_name = format!("{}.csv", a.name);
     let log = synthesize(&prep, &a.scenario, &truth, &opts, &a.out, &csv_name)?;
     write_atomic(&a.out.join(&csv_name), log.csv.as_bytes())?;
-    write_atomic(&a.out.join(format!("{}.toml", a.name)), log.sidecar.as_bytes())?;
-    writeln!(out, "wrote {}/{}.toml and {csv_name}", a.out.display(), a.name).context("writing")?;
+    write_atomic(
+        &a.out.join(format!("{}.toml", a.name)),
+        log.sidecar.as_bytes(),
+    )?;
+    writeln!(
+        out,
+        "wrote {}/{}.toml and {csv_name}",
+        a.out.display(),
+        a.name
+    )
+    .context("writing")?;
     Ok(())
 }

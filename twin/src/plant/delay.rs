@@ -42,7 +42,11 @@ impl CommandHistory {
     /// The command holding at `t_secs`.
     pub fn at(&self, t_secs: f64) -> [f64; 2] {
         let k = self.entries.partition_point(|e| e.0 <= t_secs);
-        if k == 0 { [0.0; 2] } else { self.entries[k - 1].1 }
+        if k == 0 {
+            [0.0; 2]
+        } else {
+            self.entries[k - 1].1
+        }
     }
 
     /// The mean of the signal over `[a, b]` (its value at `a` when `b <= a`).
@@ -53,7 +57,11 @@ impl CommandHistory {
         let mut sum = [0.0; 2];
         let mut k = self.entries.partition_point(|e| e.0 <= a);
         let mut t = a;
-        let mut value = if k == 0 { [0.0; 2] } else { self.entries[k - 1].1 };
+        let mut value = if k == 0 {
+            [0.0; 2]
+        } else {
+            self.entries[k - 1].1
+        };
         while t < b {
             let next = self.entries.get(k).map_or(b, |e| e.0.min(b));
             for i in 0..2 {
@@ -128,7 +136,14 @@ mod tests {
         let mut seen = Vec::new();
         for k in 0..20 {
             let t = f64::from(k) * 1e-3;
-            d.give(t, if t >= 0.010 - 1e-12 { [1.0; 2] } else { [0.0; 2] });
+            d.give(
+                t,
+                if t >= 0.010 - 1e-12 {
+                    [1.0; 2]
+                } else {
+                    [0.0; 2]
+                },
+            );
             seen.push(d.over_step(t, 1e-3)[0]);
         }
         assert_eq!(seen[11], 0.0);

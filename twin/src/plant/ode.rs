@@ -5,7 +5,8 @@ use super::delay::DelayLine;
 use super::drivetrain::Drivetrain;
 use super::integrate::Integrator;
 use super::{
-    Diverged, Plant, PlantKind, PlantState, TrueState, quat_axis_angle, quat_mul, rolling_resistance_nm,
+    Diverged, Plant, PlantKind, PlantState, TrueState, quat_axis_angle, quat_mul,
+    rolling_resistance_nm,
 };
 use crate::models::coupled::CoupledModel;
 use crate::models::linear::LinearModel;

@@ -94,10 +94,23 @@ struct GimbalStart {
 
 impl GimbalStart {
     fn solve(s: &PlantState) -> Self {
-        let [theta, theta_dot, alpha, alpha_dot, phi, phi_dot, beta, beta_dot] = s.generalised;
+        let [
+            theta,
+            theta_dot,
+            alpha,
+            alpha_dot,
+            phi,
+            phi_dot,
+            beta,
+            beta_dot,
+        ] = s.generalised;
         // The pendulum's down direction in the (world-aligned) heading frame, seen from the
         // tilted shell: `R_x(-φ) d = R_y(α') R_x(q7) (0, 0, -1)`, α' = θ + q6.
-        let d = dvec(-alpha.sin() * beta.cos(), beta.sin(), -alpha.cos() * beta.cos());
+        let d = dvec(
+            -alpha.sin() * beta.cos(),
+            beta.sin(),
+            -alpha.cos() * beta.cos(),
+        );
         let e = Rotation::from_axis_angle(Vector::X, -phi) * d;
         let roll_joint_rad = e.y.clamp(-1.0, 1.0).asin();
         let pitch_abs = (-e.x).atan2(-e.z);
@@ -183,7 +196,7 @@ impl RapierPlant {
             position_xy_m: s.position_xy_m,
             pendulum_rad: [s.generalised[2], s.generalised[6]],
         };
-        let [theta, theta_dot, alpha, alpha_dot, phi, phi_dot, beta, beta_dot] = s.generalised;
+        let [theta, theta_dot, _, alpha_dot, phi, phi_dot, _, beta_dot] = s.generalised;
         let gimbal = GimbalStart::solve(s);
         let mut world = PhysicsWorld::new();
         // Exact sphere-on-heightfield contacts (one manifold per contact instead of one per
@@ -351,7 +364,13 @@ impl RapierPlant {
         plant.world.integration_parameters.dt = 0.0;
         plant.world.step();
         plant.world.integration_parameters.dt = dt_secs;
-        let moving = [theta_dot, alpha_dot, phi_dot, beta_dot, s.yaw_rate_rad_per_sec];
+        let moving = [
+            theta_dot,
+            alpha_dot,
+            phi_dot,
+            beta_dot,
+            s.yaw_rate_rad_per_sec,
+        ];
         if moving.iter().any(|v| *v != 0.0) {
             let w = gimbal.shell_rad_per_sec;
             let v = w.cross(dvec(0.0, 0.0, r));
