@@ -94,7 +94,8 @@ fn truth_robot() -> twin::RobotParams {
 /// 16-bit encoder counters, degrees per second, jittered sample times, the fractional
 /// command delay of the plant against the replay's own, the windows' fitted start states)
 /// must give back the log to its noise: the gyro's RMS residual within 10 % of its
-/// 0.002 rad/s noise, the encoder's within a quantum (1.5e-5 rad). The planar plant keeps it
+/// 0.002 rad/s noise (measured: 0.99-1.02 of it), the encoder's within 20 % of its
+/// quantisation noise q/√12 = 4.4e-6 rad (measured: 4.39e-6, 4.43e-6). The planar plant keeps it
 /// quick; the Rapier twin's state setting has its own test above.
 #[test]
 fn replay_of_the_twins_own_log_is_at_noise_level() {

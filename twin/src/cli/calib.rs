@@ -33,8 +33,9 @@ pub struct SimArgs {
     /// Simulation step, s.
     #[arg(long, default_value_t = 0.001)]
     pub dt_secs: f64,
-    /// Window length, s: each window starts from its own (fitted) state.
-    #[arg(long, default_value_t = 2.0)]
+    /// Window length, s: each window starts from its own (fitted) state. Short windows
+    /// (0.25 s) let a fit start far from the truth; long ones drift (README).
+    #[arg(long, default_value_t = 0.25)]
     pub window_secs: f64,
 }
 
@@ -88,7 +89,7 @@ pub struct FitArgs {
     #[command(flatten)]
     pub sim: SimArgs,
     /// Largest number of solver steps.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 100)]
     pub max_iterations: usize,
     /// Output folder.
     #[arg(long, default_value = "out/fit")]
