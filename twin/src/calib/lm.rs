@@ -132,6 +132,11 @@ pub struct Statistics {
     pub condition: f64,
 }
 
+/// Above this many Jacobian entries (residuals times free parameters) a step solves the
+/// normal equations instead of a QR of the stacked matrix, and the statistics come from the
+/// eigenvalues of the scaled JᵀJ instead of an SVD of J (the NIST problems stay below it).
+pub const NORMAL_EQUATIONS_ABOVE: usize = 1_000_000;
+
 /// Cost of a residual vector.
 fn sq(r: &DVector<f64>) -> f64 {
     r.norm_squared()
@@ -253,6 +258,7 @@ pub fn minimize(
     let scale_floor = |d: f64| if d > 0.0 { d } else { 1.0 };
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
+    let mut jtj_cache: Option<DMatrix<f64>> = None;
     let mut status = Status::IterationLimit;
     let mut iterations = 0;
     let mut met = false;
@@ -290,16 +296,33 @@ pub fn minimize(
             break;
         }
         let m = r.len();
-        let mut a = DMatrix::zeros(m + nf, nf);
-        let mut b = DVector::zeros(m + nf);
-        for (k, &i) in free.iter().enumerate() {
-            a.view_mut((0, k), (m, 1)).copy_from(&j.column(i));
-            a[(m + k, k)] = lambda.sqrt() * scale_floor(diag[i]);
-        }
-        b.rows_mut(0, m).copy_from(&(-&r));
-        let qr = a.qr();
-        let qtb = qr.q().transpose() * &b;
-        let Some(delta_free) = qr.r().solve_upper_triangular(&qtb) else {
+        let solved = if m * nf > NORMAL_EQUATIONS_ABOVE {
+            // Large problems: the normal equations by Cholesky (JᵀJ formed once per
+            // Jacobian); the QR of a tall J costs 2 m n² per trial and dominates a fit.
+            let jtj = jtj_cache.get_or_insert_with(|| j.tr_mul(&j));
+            let mut a = DMatrix::zeros(nf, nf);
+            let mut b = DVector::zeros(nf);
+            for (p, &i) in free.iter().enumerate() {
+                for (q, &k) in free.iter().enumerate() {
+                    a[(p, q)] = jtj[(i, k)];
+                }
+                a[(p, p)] += lambda * scale_floor(diag[i]).powi(2);
+                b[p] = -g[i];
+            }
+            a.cholesky().map(|c| c.solve(&b))
+        } else {
+            let mut a = DMatrix::zeros(m + nf, nf);
+            let mut b = DVector::zeros(m + nf);
+            for (k, &i) in free.iter().enumerate() {
+                a.view_mut((0, k), (m, 1)).copy_from(&j.column(i));
+                a[(m + k, k)] = lambda.sqrt() * scale_floor(diag[i]);
+            }
+            b.rows_mut(0, m).copy_from(&(-&r));
+            let qr = a.qr();
+            let qtb = qr.q().transpose() * &b;
+            qr.r().solve_upper_triangular(&qtb)
+        };
+        let Some(delta_free) = solved else {
             lambda *= nu;
             nu *= 2.0;
             if lambda > 1e16 {
@@ -342,6 +365,7 @@ pub fn minimize(
                     match jac(&x, &r) {
                         Some((jn, e)) => {
                             j = jn;
+                            jtj_cache = None;
                             evaluations += e;
                         }
                         None => {
@@ -426,8 +450,18 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
     for (k, &i) in free.iter().enumerate() {
         js.set_column(k, &(j.column(i) / scales[k]));
     }
-    let svd = js.svd(false, true);
-    let sv = &svd.singular_values;
+    // The scaled J's singular values and right singular vectors: by its SVD, or for large
+    // problems by the eigen-decomposition of jsᵀ js.
+    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if m * nf > NORMAL_EQUATIONS_ABOVE {
+        let eig = js.tr_mul(&js).symmetric_eigen();
+        (
+            eig.eigenvalues.iter().map(|e| e.max(0.0).sqrt()).collect(),
+            eig.eigenvectors.transpose(),
+        )
+    } else {
+        let svd = js.svd(false, true);
+        (svd.singular_values.iter().copied().collect(), svd.v_t?)
+    };
     let smax = sv.iter().copied().fold(0.0, f64::max);
     let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
     let condition = if smin > 0.0 {
@@ -435,7 +469,6 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
     } else {
         f64::INFINITY
     };
-    let v_t = svd.v_t.as_ref()?;
     let mut cov_s = DMatrix::zeros(nf, nf);
     for k in 0..sv.len() {
         let inv = if sv[k] > 0.0 {
