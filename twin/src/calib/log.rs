@@ -444,7 +444,7 @@ impl Log {
         let mut periods: Vec<f64> = t_secs.windows(2).map(|w| w[1] - w[0]).collect();
         periods.sort_by(f64::total_cmp);
         let median = periods[periods.len() / 2];
-        if !(spec.time.gap_factor > 1.0) {
+        if spec.time.gap_factor.is_nan() || spec.time.gap_factor <= 1.0 {
             return Err(InputError::field(
                 sidecar,
                 "time.gap_factor",

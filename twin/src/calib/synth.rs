@@ -103,7 +103,7 @@ pub fn synthesize(
         ));
     };
     let k = (opts.sample_period_secs / opts.dt_secs).round() as i64;
-    if k < 1 || !(opts.dt_secs > 0.0) {
+    if k < 1 || opts.dt_secs.is_nan() || opts.dt_secs <= 0.0 {
         return Err(InputError::field(
             "<command line>",
             "--dt-secs",
@@ -127,7 +127,7 @@ pub fn synthesize(
     let mut config = SensorConfig::from_robot(truth, opts.seed);
     config.sample_period_secs = 0.0;
     let mut sensors = SensorModel::new(config);
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5eed_0f_1a77e5);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5eed_0f1a_77e5);
     let steps = (prep.scenario.duration_secs / opts.dt_secs).round() as i64;
     // Sample instants on the step grid: k steps apart, jittered.
     let jitter_steps = (opts.jitter_secs / opts.dt_secs).round() as i64;

@@ -240,11 +240,14 @@ fn log_fit(fl: &FitLog, sim: &[(usize, Vec<f64>)]) -> LogFit {
     }
 }
 
+/// Simulated channels at sample indices: `(sample, values per channel)`.
+type Simulated = [(usize, Vec<f64>)];
+
 fn overlay_png(
     path: &Path,
     title: &str,
     fl: &FitLog,
-    sims: &[(&str, &[(usize, Vec<f64>)])],
+    sims: &[(&str, &Simulated)],
 ) -> anyhow::Result<()> {
     let log = &fl.prep.log;
     let panels: Vec<Panel> = log
