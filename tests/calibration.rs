@@ -123,25 +123,21 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
         "log",
     ]);
     assert_eq!(made.code, 0, "{}", made.stderr);
-    let out = d.join("replay");
-    let r = twin(&[
-        "replay",
-        &s(&d.join("log.toml")),
-        "--robot",
-        &s(&truth),
-        "--plant",
-        "planar",
-        "--dt-secs",
-        "0.00025",
-        "--window-secs",
-        "1",
-        "--out",
-        &s(&out),
-    ]);
-    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    let fit: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("replay.json")).expect("json"))
-            .expect("json");
+    // `twin replay` of the log at the true step, with `robot` (None: the nominal one).
+    let replay = |robot: Option<&Path>, out: &Path| -> serde_json::Value {
+        let (log, out_s) = (s(&d.join("log.toml")), s(out));
+        let mut args = vec!["replay", &log, "--plant", "planar", "--dt-secs", "0.00025"];
+        args.extend(["--window-secs", "1", "--out", &out_s]);
+        let robot_s = robot.map(s);
+        if let Some(r) = &robot_s {
+            args.extend(["--robot", r.as_str()]);
+        }
+        let r = twin(&args);
+        assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+        let text = std::fs::read_to_string(out.join("replay.json")).expect("json");
+        serde_json::from_str(&text).expect("json")
+    };
+    let fit = replay(Some(&truth), &d.join("replay"));
     let q = std::f64::consts::TAU / (4096.0 * 100.0);
     for c in fit["channels"].as_array().expect("channels") {
         let name = c["channel"].as_str().unwrap_or("?");
@@ -149,28 +145,12 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
         let limit = if name.contains("gyro") {
             1.1 * 0.002
         } else {
-            q
+            1.2 * q / 12f64.sqrt()
         };
-        assert!(rms < limit, "{name}: RMS {rms} above {limit}\n{}", r.stdout);
+        assert!(rms < limit, "{name}: RMS {rms} above {limit}: {fit}");
     }
     // The same log replayed with the nominal robot is far from its noise: the check can fail.
-    let nominal = twin(&[
-        "replay",
-        &s(&d.join("log.toml")),
-        "--plant",
-        "planar",
-        "--dt-secs",
-        "0.00025",
-        "--window-secs",
-        "1",
-        "--out",
-        &s(&d.join("nominal")),
-    ]);
-    assert_eq!(nominal.code, 0, "{}", nominal.stderr);
-    let fit: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(d.join("nominal").join("replay.json")).expect("json"),
-    )
-    .expect("json");
+    let fit = replay(None, &d.join("nominal"));
     let gyro = fit["channels"]
         .as_array()
         .expect("channels")

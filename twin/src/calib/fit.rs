@@ -103,19 +103,25 @@ impl Problem {
         (0..self.logs.len()).map(|l| self.setup(l, p)).collect()
     }
 
-    /// All weighted residuals at `x` (windows in order, then the priors).
-    pub fn residuals(&self, x: &[f64]) -> Option<Vec<f64>> {
-        let np = self.params.names.len();
-        let setups = self.setups(&x[..np])?;
-        let blocks = self.blocks();
+    /// Every window's residuals in order, the windows in parallel, with the setups of the
+    /// parameters and the window states of `x`.
+    fn window_residuals(&self, setups: &[Setup], blocks: &[Block], x: &[f64]) -> Option<Vec<f64>> {
         let parts: Vec<Option<Vec<f64>>> = blocks
             .par_iter()
-            .map(|b| self.block_residuals(&setups, b, &x[b.offset..b.offset + b.len]))
+            .map(|b| self.block_residuals(setups, b, &x[b.offset..b.offset + b.len]))
             .collect();
         let mut r = Vec::new();
         for p in parts {
             r.extend(p?);
         }
+        Some(r)
+    }
+
+    /// All weighted residuals at `x` (windows in order, then the priors).
+    pub fn residuals(&self, x: &[f64]) -> Option<Vec<f64>> {
+        let np = self.params.names.len();
+        let setups = self.setups(&x[..np])?;
+        let mut r = self.window_residuals(&setups, &self.blocks(), x)?;
         for (i, prior) in &self.priors {
             r.push((x[*i] - prior.mean) / prior.sd);
         }
@@ -147,16 +153,7 @@ impl Problem {
                 let eval = |v: f64| -> Option<Vec<f64>> {
                     let mut p = x[..np].to_vec();
                     p[i] = v;
-                    let s = self.setups(&p)?;
-                    let parts: Vec<Option<Vec<f64>>> = blocks
-                        .par_iter()
-                        .map(|b| self.block_residuals(&s, b, &x[b.offset..b.offset + b.len]))
-                        .collect();
-                    let mut r = Vec::new();
-                    for part in parts {
-                        r.extend(part?);
-                    }
-                    Some(r)
+                    self.window_residuals(&self.setups(&p)?, &blocks, x)
                 };
                 let (ru, rd) = (eval(up)?, eval(down)?);
                 let span = up - down;

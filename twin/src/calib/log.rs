@@ -57,10 +57,10 @@ pub struct Sidecar {
     pub encoder: BTreeMap<String, EncoderSpec>,
     /// Gyro columns per axis.
     #[serde(default)]
-    pub gyro: BTreeMap<String, GyroSpec>,
+    pub gyro: BTreeMap<String, ColumnSpec>,
     /// Motor-speed columns per axis.
     #[serde(default)]
-    pub motor_speed: BTreeMap<String, SpeedSpec>,
+    pub motor_speed: BTreeMap<String, ColumnSpec>,
     /// Motion capture, optional.
     pub mocap: Option<MocapSpec>,
     /// The ground the log was taken on (default: flat, friction 1, no rolling resistance).
@@ -135,26 +135,14 @@ pub struct EncoderSpec {
     pub sign: f64,
 }
 
-/// One gyro column.
+/// One gyro or motor-speed column.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct GyroSpec {
+pub struct ColumnSpec {
     /// Column name.
     pub column: String,
-    /// `rad_per_sec` or `deg_per_sec`.
-    pub unit: String,
-    /// +1 or -1 to the twin's convention.
-    #[serde(default = "plus_one")]
-    pub sign: f64,
-}
-
-/// One motor-speed column.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SpeedSpec {
-    /// Column name.
-    pub column: String,
-    /// `rps`, `rpm` or `rad_per_sec` (all motor side).
+    /// Gyro: `rad_per_sec` or `deg_per_sec`; motor speed: `rps`, `rpm` or `rad_per_sec`
+    /// (motor side).
     pub unit: String,
     /// +1 or -1 to the twin's convention.
     #[serde(default = "plus_one")]
