@@ -97,10 +97,10 @@ fn truth_robot() -> twin::RobotParams {
 /// 0.002 rad/s noise (measured: 0.99-1.02 of it), the encoder's within 20 % of its
 /// quantisation noise q/√12 = 4.4e-6 rad (measured: 4.39e-6, 4.43e-6). The planar plant keeps it
 /// quick; the Rapier twin's state setting has its own test above.
-#[test]
-fn replay_of_the_twins_own_log_is_at_noise_level() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let d = dir.path();
+/// The PRBS of the bundled identification scenario on the planar plant for 3 s, C_rr 0.03,
+/// run on the true robot at dt = 0.25 ms and written by `twin synth-log` into `d` as
+/// `log.toml` + `log.csv`; returns the true robot's file.
+fn planar_log(d: &Path) -> std::path::PathBuf {
     let text =
         std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
     let text = text
@@ -123,6 +123,15 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
         "log",
     ]);
     assert_eq!(made.code, 0, "{}", made.stderr);
+    truth
+}
+
+#[test]
+fn replay_of_the_twins_own_log_is_at_noise_level() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let truth = planar_log(d);
+    let s = |p: &Path| p.to_str().expect("utf8").to_string();
     // `twin replay` of the log at the true step, with `robot` (None: the nominal one).
     let replay = |robot: Option<&Path>, out: &Path| -> serde_json::Value {
         let (log, out_s) = (s(&d.join("log.toml")), s(out));
@@ -158,6 +167,82 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
         .find(|c| c["channel"] == "pitch_gyro_rad_per_sec")
         .expect("gyro");
     assert!(gyro["rms"].as_f64().unwrap_or(0.0) > 5.0 * 0.002, "{gyro}");
+}
+
+/// The recovery of issue 20 where the model is exact (the planar plant, fitted at the log's
+/// own step): six fields fitted from the nominal robot to the 3 s log of
+/// [`planar_log`]. Measured: converged in 44 steps, residual variance 0.999 (the noise
+/// weights are right), every value within 0.25 % of the truth (the gyro bias; the others
+/// within 0.002 %), every truth within 2.6 standard errors. Asserted: within 1 %, each 95 %
+/// interval narrower than 2 % of its value, each error under 4 standard errors. (On the
+/// contact twin at dt = 1 ms the fit is not there yet: README.)
+#[test]
+fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    planar_log(d);
+    let log = d.join("log.toml");
+    let out = d.join("fit");
+    let r = twin(&[
+        "fit",
+        log.to_str().expect("utf8"),
+        "--plant",
+        "planar",
+        "--dt-secs",
+        "0.00025",
+        "--window-secs",
+        "0.5",
+        "--params",
+        "pendulum.mass_kg,motor.coulomb_friction_nm,motor.viscous_friction_nm_per_rad_per_sec,\
+         terrain.rolling_resistance,sensors.gyro_bias_rad_per_sec,motor.command_delay_secs",
+        "--start",
+        "terrain.rolling_resistance=0",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let variance = report["residual_variance"].as_f64().expect("variance");
+    assert!(
+        (variance - 1.0).abs() < 0.05,
+        "residual variance {variance}"
+    );
+    let t = truth_robot();
+    let truth = [
+        t.pendulum.mass_kg,
+        t.motor.coulomb_friction_nm,
+        t.motor.viscous_friction_nm_per_rad_per_sec,
+        0.03,
+        t.sensors.gyro_bias_rad_per_sec,
+        t.motor.command_delay_secs,
+    ];
+    let params = report["params"].as_array().expect("params");
+    assert_eq!(params.len(), truth.len());
+    for (p, want) in params.iter().zip(truth) {
+        let name = p["name"].as_str().unwrap_or("?");
+        let value = p["value"].as_f64().expect("value");
+        let se = p["std_error"].as_f64().expect("std error");
+        let ci = p["ci95"].as_array().expect("ci");
+        let width = ci[1].as_f64().unwrap_or(f64::NAN) - ci[0].as_f64().unwrap_or(f64::NAN);
+        let err = (value - want).abs();
+        assert!(
+            err <= 0.01 * want,
+            "{name}: {value} against {want}\n{}",
+            r.stdout
+        );
+        assert!(
+            width <= 0.02 * want,
+            "{name}: interval {width} wide\n{}",
+            r.stdout
+        );
+        assert!(
+            err < 4.0 * se,
+            "{name}: {err} off, std error {se}\n{}",
+            r.stdout
+        );
+    }
+    twin::RobotParams::load(&out.join("robot_fit.toml")).expect("the fitted robot file loads");
 }
 
 /// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no
