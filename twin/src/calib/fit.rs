@@ -262,8 +262,12 @@ impl Problem {
     /// [`Self::fit_states`]).
     pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
         let np = p0.len();
-        let states = self.fit_states(p0)?;
-        let x0: Vec<f64> = p0.iter().copied().chain(states).collect();
+        let start_states = self.fit_states(p0)?;
+        let x0: Vec<f64> = p0
+            .iter()
+            .copied()
+            .chain(start_states.iter().copied())
+            .collect();
         let typical_p = self.params.typical(p0);
         let mut typical = typical_p.clone();
         let mut lo: Vec<f64> = self.bounds.iter().map(|b| b.0).collect();
@@ -290,6 +294,7 @@ impl Problem {
         Some(Solution {
             np,
             start_residuals,
+            start_states,
             fit,
         })
     }
@@ -302,6 +307,8 @@ pub struct Solution {
     pub np: usize,
     /// The residuals at the start (window states fitted for the starting parameters).
     pub start_residuals: Vec<f64>,
+    /// The window states fitted alone for the starting parameters (the "before" replay).
+    pub start_states: Vec<f64>,
     /// The solver's result over parameters and window states.
     pub fit: Fit,
 }

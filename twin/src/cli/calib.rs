@@ -575,7 +575,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     write_json_atomic(&a.out.join("report.json"), &report)?;
     write_atomic(&a.out.join("report.md"), markdown(&report).as_bytes())?;
     let np = p0.len();
-    let states_start = problem.fit_states(&p0);
+    let states_start = Some(&solution.start_states);
     for (l, fl) in problem.logs.iter().enumerate() {
         let before = states_start.as_ref().and_then(|s| {
             let off = offset_of(&problem, l);
@@ -668,7 +668,7 @@ fn build_report(
             bounds: [bounds[i].0, bounds[i].1],
         })
         .collect();
-    let states0 = problem.fit_states(p0);
+    let states0 = Some(&solution.start_states);
     let mut before = Vec::new();
     let mut after = Vec::new();
     for (l, fl) in problem.logs.iter().enumerate() {
