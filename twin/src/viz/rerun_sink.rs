@@ -38,6 +38,20 @@ pub const APP_ID: &str = "sphere-twin";
 /// The default viewer address.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:9876";
 
+/// How a recording saved to a file is cut into chunks: by row count only, so that the same
+/// run gives the same chunks on a busy machine and on an idle one (`rerun rrd compare`
+/// accepts the two files). Neither the batcher's wall-clock tick nor its byte threshold is
+/// used: the byte count of a pending row is taken on the batcher's thread while the logging
+/// thread may still share its buffers, so it varies from run to run. Live streams keep
+/// Rerun's defaults, for latency. Rerun's `RERUN_FLUSH_*` environment variables still
+/// override this.
+pub const FILE_BATCHING: rerun::log::ChunkBatcherConfig = rerun::log::ChunkBatcherConfig {
+    flush_tick: std::time::Duration::MAX,
+    flush_num_bytes: u64::MAX,
+    flush_num_rows: 1024,
+    ..rerun::log::ChunkBatcherConfig::DEFAULT
+};
+
 /// The layout: the 3D view on the left, the time series stacked on the right.
 pub fn blueprint(prefixes: &[String]) -> rerun::blueprint::Blueprint {
     use rerun::blueprint::{
@@ -104,6 +118,7 @@ pub fn open(
         }
         out.push(
             builder()
+                .batcher_config(FILE_BATCHING)
                 .save(path)
                 .with_context(|| format!("opening {} for the recording", path.display()))?,
         );
