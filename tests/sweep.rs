@@ -345,15 +345,16 @@ fn terrain_families_match_their_closed_forms() {
 #[test]
 fn the_slurm_array_example_runs_shards_that_merge_to_the_whole() {
     // The bundled job script, run as Slurm would run two array tasks (its environment), on
-    // the smoke study; then merged and compared with the unsharded sweep.
+    // the smoke study; then merged and compared with the unsharded sweep. (`.ci/slurm.sh`
+    // runs it on a real Slurm.)
     let dir = tempfile::tempdir().expect("tempdir");
     let spec = repo_path("assets/studies/smoke.toml");
     for i in 0..2 {
         let status = std::process::Command::new("bash")
             .arg(repo_path("assets/cluster/slurm-array.sbatch"))
             .arg(&spec)
+            .arg("2")
             .current_dir(dir.path())
-            .env("SLURM_ARRAY_TASK_COUNT", "2")
             .env("SLURM_ARRAY_TASK_ID", i.to_string())
             .env("SLURM_CPUS_PER_TASK", "1")
             .env("TWIN", env!("CARGO_BIN_EXE_twin-cli"))

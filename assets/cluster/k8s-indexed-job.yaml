@@ -1,16 +1,20 @@
 # A sphere-twin sweep as a Kubernetes Indexed Job: one pod per shard, the shard index from
-# JOB_COMPLETION_INDEX, the shard count from the job's completions. Outputs go to a shared
-# volume (a ReadWriteMany PersistentVolumeClaim named sphere-twin-out); merge them when the
-# job has completed:
+# JOB_COMPLETION_INDEX, the shard count given explicitly (SHARDS, equal to completions).
+# Outputs go to a shared volume: the ReadWriteMany PersistentVolumeClaim sphere-twin-out of
+# k8s-pvc.yaml. Meant for Kubernetes 1.29 or newer (backoffLimitPerIndex is beta, on by
+# default, from 1.29; GA from 1.33); `.ci/k8s.sh` validates it against the API schemas of
+# 1.29-1.37 with `kubernetes-validate --strict`.
 #
+#   kubectl apply -f assets/cluster/k8s-pvc.yaml
 #   kubectl apply -f assets/cluster/k8s-indexed-job.yaml
 #   kubectl wait --for=condition=complete job/sphere-twin-sweep --timeout=2h
-#   # then, in any pod with the volume mounted (or on a machine that sees it):
-#   twin merge /out/gaussian_roughness/shard_* --out /out/gaussian_roughness/merged
+#   kubectl apply -f assets/cluster/k8s-merge-job.yaml
+#   kubectl wait --for=condition=complete job/sphere-twin-merge --timeout=10m
 #
-# The image holds the repository with a release build of `twin` at /app/target/release/twin
-# (e.g. FROM rust:1.95, COPY . /app, RUN cargo build --release -p twin). A pod that fails is
-# retried and skips the runs already in its shard's folder.
+# The image (assets/cluster/Containerfile; build and push it by hand, see its header) holds
+# the bundled assets with a release build of `twin` at /app/target/release/twin. A pod that
+# fails is retried (up to backoffLimitPerIndex times per index) and skips the runs already
+# in its shard's folder.
 apiVersion: batch/v1
 kind: Job
 metadata:
