@@ -1,6 +1,8 @@
 //! The desktop viewer (`twin view`) for real, under a virtual X server with software
 //! rendering (Debian's `xvfb`, `xdotool` and Mesa; `.ci/run` installs what a fresh machine
-//! lacks): it opens a window on a scenario, the forward arrow key drives the robot, the
+//! lacks): with no input it plays a scenario as written (its recording equals `twin run`'s
+//! CSV, and a path scenario's path is drawn); it opens a window on a scenario, with the
+//! joystick driving the forward arrow key drives the robot, the
 //! record key saves what was driven (CSV and a recording Rerun's decoder reads), and a
 //! screenshot shows the 3D scene and the panels drawn. Without a display, or with a display
 //! but no GPU adapter, it exits 2 with a message that names the fix.
@@ -99,6 +101,7 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         .arg("view")
         .arg(&scenario)
         .args([
+            "--joystick",
             "--quit-after-secs",
             "16",
             "--screenshot-after-secs",
@@ -326,6 +329,121 @@ fn viewer_draws_the_scene_and_panels_and_the_forward_key_drives_the_robot() {
         sky > 10_000 && ground > 10_000 && red > 50,
         "sky {sky}, ground {ground}, red {red}"
     );
+}
+
+/// Waits for `child` at most `secs`, then its exit status and stderr.
+fn wait_for(mut child: std::process::Child, secs: u64) -> (std::process::ExitStatus, String) {
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait") {
+            break s;
+        }
+        if t0.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            panic!("the viewer did not close within {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = std::io::Read::read_to_string(&mut e, &mut err);
+    }
+    (status, err)
+}
+
+#[test]
+fn with_no_input_the_viewer_plays_the_scenario_as_twin_run_does() {
+    // The default scenario (MRAC at 3 rad/s, 5 s) and the figure-eight path (32 s), each
+    // played in the viewer with nothing pressed, recorded from the first step, faster than
+    // real time: the recording's CSV is `twin run`'s, byte for byte. The figure-eight's
+    // path is drawn (orange pixels in a screenshot).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let server = xvfb(90);
+    for (name, time_factor) in [("default", "2"), ("path_figure_eight", "12")] {
+        let scenario = sphere_twin_tests::repo_path(&format!("assets/scenarios/{name}.toml"));
+        let out = dir.path().join(name);
+        let report = out.join("report.json");
+        let shot = out.join("shot.png");
+        let viewer = twin_cli()
+            .arg("view")
+            .arg(&scenario)
+            .args(["--record", "--quit-when-done", "--time-factor", time_factor])
+            .args(["--screenshot-after-secs", "1.0", "--screenshot"])
+            .arg(&shot)
+            .arg("--record-dir")
+            .arg(out.join("view"))
+            .arg("--report")
+            .arg(&report)
+            .env("DISPLAY", &server.display)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("viewer");
+        let (status, err) = wait_for(viewer, 300);
+        assert!(status.success(), "{name}: viewer exit {status}: {err}");
+        let r: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("json");
+        assert_eq!(r["drive"], "scenario", "{name}");
+        let run = twin_cli()
+            .arg("run")
+            .arg(&scenario)
+            .args(["--quiet", "--out"])
+            .arg(out.join("run"))
+            .output()
+            .expect("twin run");
+        assert!(run.status.success(), "{name}: twin run failed");
+        let toml: toml::Table = toml::from_str(&std::fs::read_to_string(&scenario).expect("read"))
+            .expect("scenario toml");
+        let duration = toml["duration_secs"].as_float().expect("duration_secs");
+        assert_eq!(
+            r["scenario_done_secs"].as_f64(),
+            Some(duration),
+            "{name}: played to its end"
+        );
+        let saved = r["recordings"].as_array().expect("recordings");
+        assert_eq!(saved.len(), 1, "{name}: one recording: {saved:?}");
+        let viewed =
+            std::fs::read(Path::new(saved[0].as_str().expect("path")).join("timeseries.csv"))
+                .expect("the viewer's timeseries.csv");
+        let ran = std::fs::read(out.join("run/timeseries.csv")).expect("twin run's timeseries.csv");
+        assert!(
+            viewed == ran,
+            "{name}: the viewer's CSV ({} bytes) differs from twin run's ({} bytes)",
+            viewed.len(),
+            ran.len()
+        );
+        // The intended path in orange in the 3D view (x 300-1250, y 10-500 of the window:
+        // the panels' plot lines stay out), away from the robot (the follow camera keeps it
+        // at the view's centre, about (777, 282); its pendulum's bob is orange too): the
+        // figure-eight's; none without a [path].
+        assert!(r["screenshot_saved"] == true, "{name}: screenshot saved");
+        let decoder = png::Decoder::new(std::io::BufReader::new(
+            std::fs::File::open(&shot).expect("png"),
+        ));
+        let mut reader = decoder.read_info().expect("png info");
+        let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+        let info = reader.next_frame(&mut buf).expect("png frame");
+        let ch = info.line_size / info.width as usize;
+        let mut orange = 0;
+        for y in 10..500 {
+            for x in 300..1250 {
+                let i = y * info.line_size + x * ch;
+                let p = &buf[i..i + 3];
+                let near_robot = x.abs_diff(777) < 130 && y.abs_diff(282) < 130;
+                orange += usize::from(
+                    !near_robot && p[0] > 190 && (100..190).contains(&p[1]) && p[2] < 90,
+                );
+            }
+        }
+        if name == "path_figure_eight" {
+            assert!(orange > 200, "the intended path's orange pixels: {orange}");
+        } else {
+            assert!(
+                orange < 50,
+                "{name}: orange pixels without a path: {orange}"
+            );
+        }
+    }
 }
 
 #[test]

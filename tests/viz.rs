@@ -162,6 +162,7 @@ fn frame(x: f64, show_shell: bool) -> FrameState {
         world_from_shell_xyzw: [0.0, 0.0, 0.0, 1.0],
         world_from_pendulum_xyzw: [0.0, 0.0, 0.0, 1.0],
         trail: Vec::new(),
+        intended: Vec::new(),
         show_shell,
     }
 }

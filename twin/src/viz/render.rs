@@ -67,8 +67,10 @@ pub struct FrameState {
     pub world_from_shell_xyzw: [f64; 4],
     /// `world_from_pendulum` quaternion `[x, y, z, w]`.
     pub world_from_pendulum_xyzw: [f64; 4],
-    /// Path so far, m.
+    /// Path so far (the shell's centre), m.
     pub trail: Vec<[f64; 3]>,
+    /// The path the run means to follow, on the ground, m (empty: none drawn).
+    pub intended: Vec<[f64; 3]>,
     /// Draw the shell (tests hide it to find its pixels).
     pub show_shell: bool,
 }
@@ -812,6 +814,24 @@ impl Renderer {
                     usage: wgpu::BufferUsages::VERTEX,
                 })
         });
+        // The intended path in orange, at the ground.
+        let intended: Vec<Vertex> = f
+            .intended
+            .iter()
+            .map(|p| Vertex {
+                pos: [p[0] as f32, p[1] as f32, p[2] as f32],
+                normal: [0.0, 0.0, 1.0],
+                color: [235, 140, 20, 255],
+            })
+            .collect();
+        let intended_buf = (intended.len() >= 2).then(|| {
+            self.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: None,
+                    contents: bytemuck::cast_slice(&intended),
+                    usage: wgpu::BufferUsages::VERTEX,
+                })
+        });
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: None,
@@ -890,6 +910,12 @@ impl Renderer {
                 pass.set_vertex_buffer(0, buf.slice(..));
                 pass.draw(0..trail.len() as u32, 0..1);
             }
+            if let Some(buf) = &intended_buf {
+                pass.set_pipeline(&self.lines);
+                pass.set_bind_group(0, &self.bind_group, &[(4 * UNIFORM_STRIDE) as u32]);
+                pass.set_vertex_buffer(0, buf.slice(..));
+                pass.draw(0..intended.len() as u32, 0..1);
+            }
             pass.set_pipeline(&self.translucent);
             draw(&mut pass, 1, &self.shadow);
             if f.show_shell {
@@ -966,6 +992,7 @@ pub fn frames(trace: &Trace, fps: f64) -> Vec<FrameState> {
                 .step_by(5)
                 .map(|r| r.state.position_m)
                 .collect(),
+            intended: Vec::new(),
             show_shell: true,
         });
     }

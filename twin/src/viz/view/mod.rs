@@ -5,10 +5,14 @@
 //! faster or slower), and the panels drive it:
 //!
 //! - run: pause, single step, reset, time factor; sim steps/s and FPS on screen;
-//! - drive: speed and lean set-points (sliders), the arrow keys as a joystick (held: forward
-//!   or back at the speed limit, lean left or right), pushes (button or `P` / `O`);
-//! - controller: pick one, edit its gains (the scenario's `[controller]` keys) and apply them
-//!   live;
+//! - drive: the scenario as written (its set-point schedules or path, its pushes, its
+//!   controller and gains, its duration: with no input the viewer's recording equals
+//!   `twin run`'s CSV), until the user takes over with `J` (or the panel's toggle): then
+//!   speed and lean set-points (sliders), the arrow keys as a joystick (held: forward or
+//!   back at the speed limit, lean left or right), heading hold (`H`); pushes (button or
+//!   `P` / `O`) in either;
+//! - controller: the scenario's, or pick one (its tuned gains from `assets/gains`, only
+//!   when asked), edit its gains (the scenario's `[controller]` keys) and apply them live;
 //! - terrain: the scenario's, flat, or a generated field of any family (Gaussian, ISO 8608,
 //!   bumps, slope) with the family's parameters on sliders, regenerated with a new seed;
 //! - robot: pendulum mass, ground friction and C_rr, changed in the running plant (the
@@ -24,12 +28,12 @@ use crate::cli::CliError;
 use crate::error::InputError;
 use crate::record::csv::CsvRecorder;
 use crate::record::{Record, Recorder, Tee, Trace};
-use crate::run::build::{
-    BuiltPlant, build_controller, build_plant, build_sensors, loss_of_control_limits,
-};
+use crate::run::build::ScheduleReference;
+use crate::run::build::{BuiltPlant, build_controller, build_plant, build_sensors};
 use crate::run::controllers::ControllerKind;
-use crate::run::scenario::DisturbanceSpec;
+use crate::run::scenario::{ControllerSpec, DisturbanceSpec, schedule_at};
 use crate::run::sim_loop::{Driver, LoopSettings, LoopState, SetpointSource, Setpoints};
+use crate::run::summary::{loop_settings, reference};
 use crate::run::{Prepared, prepare};
 use crate::viz::render::{Camera, FrameState, Renderer};
 use anyhow::Context as _;
@@ -78,6 +82,17 @@ pub struct ViewArgs {
     /// Where the record toggle saves (`recording_N/timeseries.csv` and `run.rrd`).
     #[arg(long, default_value = "out/view")]
     pub record_dir: PathBuf,
+    /// Record from the first step (as the record toggle does); the recording is saved when
+    /// the scenario has played to its end, or when the viewer closes.
+    #[arg(long)]
+    pub record: bool,
+    /// Close the viewer when the scenario has played to its end (its `duration_secs`, a loss
+    /// of control or a divergence), for scripts and tests.
+    #[arg(long)]
+    pub quit_when_done: bool,
+    /// Start with the joystick driving (as `J` does) instead of the scenario.
+    #[arg(long)]
+    pub joystick: bool,
 }
 
 /// What `--report` writes.
@@ -121,6 +136,10 @@ pub struct ViewReport {
     pub scene_scale_mean: f64,
     /// Its smallest value.
     pub scene_scale_min: f64,
+    /// Who drove at the end: `scenario` or `joystick`.
+    pub drive: String,
+    /// The scenario played to its end (`scenario` drive only): the simulated time then, s.
+    pub scenario_done_secs: Option<f64>,
 }
 
 /// The 3D view's resolution scale: fixed, or adapted so frames keep within 1/30 s (the
@@ -243,12 +262,15 @@ impl SetpointSource for Joystick {
 /// The plot history: the last `PLOT_SECS` of records.
 const PLOT_SECS: f64 = 10.0;
 
-/// One simulation: plant, sensors, controller, loop state.
+/// One simulation: plant, sensors, controller, set-points, loop state.
 struct Sim {
     prep: Prepared,
     plant: BuiltPlant,
     sensors: crate::sensors::SensorModel,
-    controller: Box<dyn Controller>,
+    /// The feedback controller; `None`: the scenario's open-loop torque schedules.
+    controller: Option<Box<dyn Controller>>,
+    /// The scenario's own set-points (its schedules, or its path's guidance).
+    reference: ScheduleReference,
     settings: LoopSettings,
     loop_state: LoopState,
     history: VecDeque<Record>,
@@ -256,6 +278,10 @@ struct Sim {
     /// The controller's signals when it started (reset or new gains): the plot shows their
     /// change since, which an adaptive controller's slow adaptation needs to be seen.
     signal_origin: Option<Vec<f64>>,
+    /// The run has ended (the scenario's duration, a loss of control, a divergence): why.
+    done: Option<String>,
+    /// The scenario's path, drawn in the 3D view (empty without a `[path]`).
+    intended: Vec<[f64; 3]>,
 }
 
 /// Keeps the last records for the plots, and tees to a recording when one is on.
@@ -295,67 +321,128 @@ struct Recording {
     dir: PathBuf,
 }
 
-/// Scenario overrides the viewer applies: the roll motor steers (lean set-points), the run
-/// never ends by itself, no expectations.
-fn view_overrides(
-    kind: Option<ControllerKind>,
-    gains: &str,
-    terrain: TerrainChoice,
-    perturb: &DisturbanceSpec,
-) -> Vec<String> {
-    let mut set = vec![
-        "idle_motor.mode=\"steer\"".to_string(),
-        "expect=[]".to_string(),
-        "loss_of_control.allowed=true".to_string(),
-        "duration_secs=40000".to_string(),
-        "outputs.record_every=10".to_string(),
-        format!(
-            "disturbances.pendulum_mass_scale={}",
-            perturb.pendulum_mass_scale
-        ),
-        format!("disturbances.friction_scale={}", perturb.friction_scale),
-        format!(
-            "disturbances.rolling_resistance_add={}",
-            perturb.rolling_resistance_add
-        ),
-    ];
-    if let Some(k) = kind {
-        set.push(format!(
-            "controller={{kind = \"{}\", axes = [\"pitch\"]}}",
-            k.name()
-        ));
-        set.extend(crate::run::controllers::gains_line_overrides(gains));
+/// Who gives the set-points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Drive {
+    /// The scenario as written: its schedules or path, pushes, controller and duration.
+    Scenario,
+    /// The joystick (keys and sliders), the roll motor steering; the run never ends.
+    Joystick,
+}
+
+impl Drive {
+    fn name(self) -> &'static str {
+        match self {
+            Drive::Scenario => "scenario",
+            Drive::Joystick => "joystick",
+        }
     }
-    set.extend(terrain.override_line());
-    set
+}
+
+/// The scenario's own `[controller]` keys as `key = value` lines (without `kind` and
+/// `axes`), the text the gains panel starts from. Empty for open-loop schedules.
+fn scenario_gains(spec: &ControllerSpec) -> String {
+    if spec.kind().is_none() {
+        return String::new();
+    }
+    match toml::Value::try_from(spec) {
+        Ok(toml::Value::Table(t)) => t
+            .iter()
+            .filter(|(k, _)| *k != "kind" && *k != "axes")
+            .map(|(k, v)| format!("{k} = {v}\n"))
+            .collect(),
+        _ => String::new(),
+    }
+}
+
+/// The `--set` overrides of what the user changed in the panel. With nothing changed and
+/// the scenario driving: none, so the run is the scenario's, as `twin run` runs it.
+struct ViewChanges<'a> {
+    drive: Drive,
+    /// The controller was picked or its gains applied in the panel.
+    controller_changed: bool,
+    kind: ControllerKind,
+    gains: &'a str,
+    terrain: TerrainChoice,
+    perturb: &'a DisturbanceSpec,
+    scenario_perturb: &'a DisturbanceSpec,
+}
+
+impl ViewChanges<'_> {
+    fn overrides(&self) -> Vec<String> {
+        let mut set = Vec::new();
+        if self.drive == Drive::Joystick {
+            // The roll motor steers (lean set-points).
+            set.push("idle_motor.mode=\"steer\"".to_string());
+        }
+        if self.drive == Drive::Joystick || self.controller_changed {
+            set.push(format!(
+                "controller={{kind = \"{}\", axes = [\"pitch\"]}}",
+                self.kind.name()
+            ));
+            set.extend(crate::run::controllers::gains_line_overrides(self.gains));
+        }
+        let (p, q) = (self.perturb, self.scenario_perturb);
+        if p.pendulum_mass_scale != q.pendulum_mass_scale {
+            set.push(format!(
+                "disturbances.pendulum_mass_scale={}",
+                p.pendulum_mass_scale
+            ));
+        }
+        if p.friction_scale != q.friction_scale {
+            set.push(format!("disturbances.friction_scale={}", p.friction_scale));
+        }
+        if p.rolling_resistance_add != q.rolling_resistance_add {
+            set.push(format!(
+                "disturbances.rolling_resistance_add={}",
+                p.rolling_resistance_add
+            ));
+        }
+        set.extend(self.terrain.override_line());
+        set
+    }
+}
+
+/// The loop settings of `drive`: the scenario's (duration, pushes, records, loss of
+/// control), or the same without an end.
+fn drive_settings(prep: &Prepared, drive: Drive) -> LoopSettings {
+    let s = loop_settings(prep);
+    match drive {
+        Drive::Scenario => s,
+        Drive::Joystick => LoopSettings {
+            duration_secs: f64::INFINITY,
+            ..s
+        },
+    }
 }
 
 impl Sim {
-    fn new(scenario: &Path, set: &[String]) -> Result<Self, InputError> {
+    fn new(scenario: &Path, set: &[String], drive: Drive) -> Result<Self, InputError> {
         let prep = prepare(scenario, set)?;
-        let mut controller = build_controller(scenario, &prep)?.ok_or_else(|| {
-            InputError::field(
-                scenario,
-                "controller",
-                "is an open-loop schedule; the viewer drives a feedback controller",
-                "pick a controller in the panel, or start from a closed-loop scenario",
-            )
-        })?;
+        let mut controller = build_controller(scenario, &prep)?;
         let plant = build_plant(&prep);
         let sensors = build_sensors(&prep);
-        let settings = LoopSettings::new(1e9, prep.scenario.dt_secs)
-            .record_every(prep.scenario.outputs.record_every)
-            .watch(loss_of_control_limits(&prep));
-        let signal_names = controller.signals().into_iter().map(|(n, _)| n).collect();
+        let settings = drive_settings(&prep, drive);
+        let signal_names = controller
+            .as_ref()
+            .map(|c| c.signals().into_iter().map(|(n, _)| n).collect())
+            .unwrap_or_default();
         let mut history = VecDeque::new();
+        let schedule = |_t: f64| ctrl::MotorTorques::default();
         let loop_state = {
             let mut rec = ViewRecorder {
                 history: &mut history,
                 recording: None,
             };
-            LoopState::begin(&Driver::Feedback(controller.as_mut()), &settings, &mut rec)
+            let driver = match controller.as_deref_mut() {
+                Some(c) => Driver::Feedback(c),
+                None => Driver::OpenLoop(&schedule),
+            };
+            LoopState::begin(&driver, &settings, &mut rec)
         };
+        let intended = intended_path_3d(&prep);
         Ok(Self {
+            reference: reference(&prep),
             prep,
             plant,
             sensors,
@@ -365,12 +452,46 @@ impl Sim {
             history,
             signal_names,
             signal_origin: None,
+            done: None,
+            intended,
         })
     }
 
     fn t_secs(&self) -> f64 {
         self.loop_state.step as f64 * self.settings.dt_secs
     }
+}
+
+/// The scenario's `[path]` (the path it means to follow), at the ground, for the 3D view.
+fn intended_path_3d(prep: &Prepared) -> Vec<[f64; 3]> {
+    let Some(path) = &prep.path else {
+        return Vec::new();
+    };
+    // Densify, so that the line follows the ground between the path's vertices.
+    let pts = path.points();
+    let mut out = Vec::new();
+    for w in pts.windows(2) {
+        let n = ((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) / 0.05)
+            .ceil()
+            .max(1.0) as usize;
+        for k in 0..n {
+            let f = k as f64 / n as f64;
+            out.push([
+                w[0][0] + f * (w[1][0] - w[0][0]),
+                w[0][1] + f * (w[1][1] - w[0][1]),
+            ]);
+        }
+    }
+    out.extend(pts.last().copied());
+    out.into_iter()
+        .map(|[x, y]| {
+            let z = match &prep.terrain {
+                crate::terrain::Terrain::Heightfield(g, _) => g.max_height_near(x, y, 0.0),
+                crate::terrain::Terrain::Flat(_) => 0.0,
+            };
+            [x, y, z + 0.01]
+        })
+        .collect()
 }
 
 /// The camera: orbit about the robot (follow) or about the start (fixed).
@@ -408,9 +529,15 @@ impl Orbit {
 struct ViewApp {
     args: ViewArgs,
     sim: Sim,
+    /// Who gives the set-points now.
+    drive: Drive,
     joystick: Joystick,
     kind: ControllerKind,
     gains_text: String,
+    /// The controller was picked or its gains applied in the panel (else: the scenario's).
+    controller_changed: bool,
+    /// The scenario's own `[disturbances]` (the robot sliders start there).
+    scenario_perturb: DisturbanceSpec,
     terrain: TerrainChoice,
     /// The generated terrain last set in the panel (kept while another choice is shown).
     last_generated: Generated,
@@ -444,6 +571,8 @@ struct ViewApp {
     report: Arc<Mutex<ViewReport>>,
     screenshot_requested: bool,
     app_ms_sum: f64,
+    /// Close at the next frame (`--quit-when-done`).
+    quit: bool,
 }
 
 /// How far the drawn terrain reaches from the origin, m.
@@ -455,14 +584,23 @@ fn terrain_half_extent_m(prep: &Prepared) -> f64 {
 }
 
 impl ViewApp {
+    fn changes(&self) -> ViewChanges<'_> {
+        ViewChanges {
+            drive: self.drive,
+            controller_changed: self.controller_changed,
+            kind: self.kind,
+            gains: &self.gains_text,
+            terrain: self.terrain,
+            perturb: &self.perturb,
+            scenario_perturb: &self.scenario_perturb,
+        }
+    }
+
+    /// Starts over: the scenario from its start (with the panel's changes), or the joystick
+    /// from standstill.
     fn rebuild(&mut self) {
-        let set = view_overrides(
-            Some(self.kind),
-            &self.gains_text,
-            self.terrain,
-            &self.perturb,
-        );
-        match Sim::new(&self.args.scenario, &set) {
+        let set = self.changes().overrides();
+        match Sim::new(&self.args.scenario, &set, self.drive) {
             Ok(sim) => {
                 let terrain_changed = sim.prep.terrain != self.sim.prep.terrain;
                 self.sim = sim;
@@ -470,7 +608,13 @@ impl ViewApp {
                 self.joystick.ramped_m_per_sec = 0.0;
                 self.joystick.last_t = 0.0;
                 self.terrain_dirty |= terrain_changed;
-                self.status = format!("reset: {} on {}", self.kind.name(), self.terrain.describe());
+                self.paused = false;
+                self.status = format!(
+                    "reset: {} driving, {} on {}",
+                    self.drive.name(),
+                    self.controller_name(),
+                    self.terrain.describe()
+                );
             }
             Err(e) => self.status = format!("not applied: {e}"),
         }
@@ -510,12 +654,17 @@ impl ViewApp {
 
     /// Swaps the controller without touching the plant (live gains).
     fn apply_gains(&mut self) {
-        let set = view_overrides(
-            Some(self.kind),
-            &self.gains_text,
-            self.terrain,
-            &self.perturb,
-        );
+        self.controller_changed = true;
+        match self.swap_controller() {
+            Ok(()) => self.status = format!("gains applied to {}", self.kind.name()),
+            Err(e) => self.status = format!("gains not applied: {e}"),
+        }
+    }
+
+    /// Builds the controller of the panel's changes and swaps it in without touching the
+    /// plant.
+    fn swap_controller(&mut self) -> Result<(), String> {
+        let set = self.changes().overrides();
         match prepare(&self.args.scenario, &set)
             .and_then(|p| build_controller(&self.args.scenario, &p))
         {
@@ -525,46 +674,136 @@ impl ViewApp {
                 self.sim
                     .loop_state
                     .rename_signals(&Driver::Feedback(c.as_mut()));
-                self.sim.controller = c;
-                self.status = format!("gains applied to {}", self.kind.name());
+                self.sim.controller = Some(c);
+                Ok(())
             }
-            Ok(None) => self.status = "open loop: nothing to apply".into(),
-            Err(e) => self.status = format!("gains not applied: {e}"),
+            Ok(None) => Err("open loop: no controller to build".into()),
+            Err(e) => Err(e.to_string()),
         }
     }
 
+    /// What runs the robot, for the status line.
+    fn controller_name(&self) -> String {
+        match (&self.sim.controller, self.controller_changed) {
+            (None, _) => "the scenario's open-loop schedules".into(),
+            (Some(_), false) => format!("the scenario's {}", self.kind.name()),
+            (Some(_), true) => self.kind.name().to_string(),
+        }
+    }
+
+    /// The joystick takes over (the plant goes on where it is, at the speed it has; the
+    /// controller is rebuilt with the roll motor steering), or gives back to the scenario
+    /// (which starts over: a scenario is a run from its start).
+    fn set_drive(&mut self, drive: Drive) {
+        if drive == self.drive {
+            return;
+        }
+        self.drive = drive;
+        match drive {
+            Drive::Joystick => {
+                let speed = self.sim.latest_state().shell_rate_rad_per_sec[0]
+                    * self.sim.prep.robot.shell.radius_m;
+                self.joystick.speed_m_per_sec = speed.clamp(-0.8, 0.8);
+                self.joystick.ramped_m_per_sec = speed;
+                self.joystick.last_t = self.sim.t_secs();
+                self.joystick.lean_rad = 0.0;
+                self.sim.settings = drive_settings(&self.sim.prep, Drive::Joystick);
+                self.sim.done = None;
+                self.paused = false;
+                self.status = match self.swap_controller() {
+                    Ok(()) => format!(
+                        "joystick driving ({}); J gives back to the scenario",
+                        self.kind.name()
+                    ),
+                    Err(e) => format!("joystick: {e}"),
+                };
+            }
+            Drive::Scenario => self.rebuild(),
+        }
+    }
+
+    /// Steps the loop as `twin run` does: the scenario's set-points (or the joystick's),
+    /// its controller (or its open-loop schedules); with the scenario driving, the last step
+    /// at its duration is recorded and the run ends there.
     fn step_sim(&mut self, steps: usize) {
         let sim = &mut self.sim;
+        if sim.done.is_some() {
+            return;
+        }
         if sim.signal_origin.is_none() {
             sim.signal_origin = sim.history.back().map(|r| r.signals.clone());
         }
+        let open_loop = match &sim.prep.scenario.controller {
+            ControllerSpec::OpenLoop(o) => Some(o.clone()),
+            _ => None,
+        };
+        let schedule = move |t: f64| match &open_loop {
+            Some(o) => ctrl::MotorTorques {
+                pitch_nm: schedule_at(&o.pitch_torque_nm, t),
+                roll_nm: schedule_at(&o.roll_torque_nm, t),
+            },
+            None => ctrl::MotorTorques::default(),
+        };
+        let last_step = match self.drive {
+            Drive::Scenario => sim.settings.steps(),
+            Drive::Joystick => usize::MAX,
+        };
         for _ in 0..steps {
             let mut rec = ViewRecorder {
                 history: &mut sim.history,
                 recording: self.recording.as_mut(),
             };
-            let mut driver = Driver::Feedback(sim.controller.as_mut());
+            let mut driver = match sim.controller.as_deref_mut() {
+                Some(c) => Driver::Feedback(c),
+                None => Driver::OpenLoop(&schedule),
+            };
+            let source: &mut dyn SetpointSource = match self.drive {
+                Drive::Scenario => &mut sim.reference,
+                Drive::Joystick => &mut self.joystick,
+            };
+            let last = sim.loop_state.step >= last_step;
             match sim.loop_state.step(
                 sim.plant.as_plant(),
                 &mut sim.sensors,
                 &mut driver,
-                &mut self.joystick,
+                source,
                 &sim.settings,
                 &mut rec,
-                false,
+                last,
             ) {
                 Ok(o) => {
                     if let Some(l) = o.lost {
-                        self.status = format!("LOST CONTROL: {l}; reset to go on");
-                        self.paused = true;
-                        return;
+                        sim.done = Some(format!("LOST CONTROL: {l}"));
+                        break;
+                    }
+                    if last {
+                        sim.done = Some(format!(
+                            "the scenario has played to its end ({:.2} s)",
+                            sim.settings.duration_secs
+                        ));
+                        break;
                     }
                 }
                 Err(e) => {
-                    self.status = format!("{e}; reset to go on");
-                    self.paused = true;
-                    return;
+                    sim.done = Some(e.to_string());
+                    break;
                 }
+            }
+        }
+        if let Some(why) = self.sim.done.clone() {
+            self.paused = true;
+            self.status = format!("{why}; J drives on with the joystick, Reset plays it again");
+            if let Ok(mut r) = self.report.lock()
+                && r.scenario_done_secs.is_none()
+                && self.drive == Drive::Scenario
+            {
+                r.scenario_done_secs = Some(self.sim.t_secs());
+            }
+            if self.args.record && self.recording.is_some() {
+                self.toggle_recording();
+            }
+            if self.args.quit_when_done {
+                self.quit = true;
             }
         }
     }
@@ -609,6 +848,7 @@ impl ViewApp {
             world_from_shell_xyzw: s.world_from_shell_xyzw,
             world_from_pendulum_xyzw: s.world_from_pendulum_xyzw,
             trail: self.trail.clone(),
+            intended: self.sim.intended.clone(),
             show_shell: true,
         }
     }
@@ -684,21 +924,38 @@ impl eframe::App for ViewApp {
         // Keys: the arrows as a joystick, P / O push, Space pause.
         // Keys: none while a text field (the gains) has the keyboard.
         let keys = !ctx.egui_wants_keyboard_input();
-        let (up, down, left, right, push_fwd, push_side, space, record, hold) = ctx.input(|i| {
-            let down = |k| keys && i.key_down(k);
-            let pressed = |k| keys && i.key_pressed(k);
-            (
-                down(egui::Key::ArrowUp),
-                down(egui::Key::ArrowDown),
-                down(egui::Key::ArrowLeft),
-                down(egui::Key::ArrowRight),
-                pressed(egui::Key::P),
-                pressed(egui::Key::O),
-                pressed(egui::Key::Space),
-                pressed(egui::Key::R),
-                pressed(egui::Key::H),
-            )
-        });
+        let (up, down, left, right, push_fwd, push_side, space, record, hold, take) =
+            ctx.input(|i| {
+                let down = |k| keys && i.key_down(k);
+                let pressed = |k| keys && i.key_pressed(k);
+                (
+                    down(egui::Key::ArrowUp),
+                    down(egui::Key::ArrowDown),
+                    down(egui::Key::ArrowLeft),
+                    down(egui::Key::ArrowRight),
+                    pressed(egui::Key::P),
+                    pressed(egui::Key::O),
+                    pressed(egui::Key::Space),
+                    pressed(egui::Key::R),
+                    pressed(egui::Key::H),
+                    pressed(egui::Key::J),
+                )
+            });
+        if take {
+            self.set_drive(match self.drive {
+                Drive::Scenario => Drive::Joystick,
+                Drive::Joystick => Drive::Scenario,
+            });
+        }
+        // The joystick's keys act only while it drives.
+        let joy = self.drive == Drive::Joystick;
+        let (up, down, left, right, hold) = (
+            up && joy,
+            down && joy,
+            left && joy,
+            right && joy,
+            hold && joy,
+        );
         if hold {
             self.hold_heading(!self.joystick.hold_heading);
         }
@@ -848,9 +1105,7 @@ impl eframe::App for ViewApp {
                 }),
             ));
         }
-        if let Some(q) = self.args.quit_after_secs
-            && wall >= q
-        {
+        if self.args.quit_after_secs.is_some_and(|q| wall >= q) || self.quit {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
         self.app_ms_sum += frame_start.elapsed().as_secs_f64() * 1e3;
@@ -864,7 +1119,11 @@ impl eframe::App for ViewApp {
     }
 
     fn on_exit(&mut self) {
+        if self.recording.is_some() {
+            self.toggle_recording();
+        }
         if let Ok(mut r) = self.report.lock() {
+            r.drive = self.drive.name().to_string();
             r.fps = if r.wall_secs > 0.0 {
                 r.frames as f64 / r.wall_secs
             } else {
@@ -966,9 +1225,32 @@ impl ViewApp {
                             self.rebuild();
                         }
                     });
-                    ui.add(egui::Slider::new(&mut self.time_factor, 0.1..=4.0).text("time factor"));
+                    ui.add(egui::Slider::new(&mut self.time_factor, 0.1..=16.0).logarithmic(true).text("time factor"));
                     ui.separator();
-                    ui.label("Drive (arrow keys: joystick; P / O: push; Space: pause)");
+                    let mut joy = self.drive == Drive::Joystick;
+                    if ui
+                        .checkbox(&mut joy, "joystick drives (J)")
+                        .on_hover_text(
+                            "off: the scenario as written (its set-points, path, pushes, \
+                             controller and duration); on: the arrow keys and sliders, the \
+                             roll motor steering. Off again starts the scenario over.",
+                        )
+                        .changed()
+                    {
+                        self.set_drive(if joy { Drive::Joystick } else { Drive::Scenario });
+                    }
+                    ui.label(match self.drive {
+                        Drive::Scenario => format!(
+                            "playing {} to {:.1} s (P / O: push; Space: pause)",
+                            self.args.scenario.display(),
+                            self.sim.settings.duration_secs
+                        ),
+                        Drive::Joystick => {
+                            "arrow keys: joystick; H: hold heading; P / O: push; Space: pause"
+                                .to_string()
+                        }
+                    });
+                    ui.add_enabled_ui(self.drive == Drive::Joystick, |ui| {
                     ui.add(
                         egui::Slider::new(&mut self.joystick.speed_m_per_sec, -0.8..=0.8)
                             .text("speed (m/s)"),
@@ -991,6 +1273,7 @@ impl ViewApp {
                                 .text("lean (rad)"),
                         );
                     }
+                    });
                     ui.horizontal(|ui| {
                         if ui.button("Push forward").clicked() {
                             self.push(false);
@@ -1018,18 +1301,26 @@ impl ViewApp {
                             }
                         });
                     if self.kind != before {
+                        // A controller picked in the panel runs its tuned gains.
                         self.gains_text = tuned_gains(self.kind);
                         self.apply_gains();
                     }
+                    ui.label(format!("running {}", self.controller_name()));
                     ui.label("gains (`key = value` lines of [controller])");
                     ui.add(
                         egui::TextEdit::multiline(&mut self.gains_text)
                             .desired_rows(4)
                             .code_editor(),
                     );
-                    if ui.button("Apply gains").clicked() {
-                        self.apply_gains();
-                    }
+                    ui.horizontal(|ui| {
+                        if ui.button("Apply gains").clicked() {
+                            self.apply_gains();
+                        }
+                        if ui.button("Tuned gains").on_hover_text("the bundled tuned gains of this controller (assets/gains)").clicked() {
+                            self.gains_text = tuned_gains(self.kind);
+                            self.apply_gains();
+                        }
+                    });
                     ui.separator();
                     ui.label("Terrain");
                     if self.terrain.panel(ui, &mut self.last_generated) {
@@ -1211,17 +1502,30 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         )
         .into());
     }
-    let kind = {
+    let (kind, gains_text, perturb) = {
         let p = prepare(&a.scenario, &[])?;
-        p.scenario.controller.kind().unwrap_or(ControllerKind::Mrac)
+        (
+            p.scenario.controller.kind().unwrap_or(ControllerKind::Mrac),
+            scenario_gains(&p.scenario.controller),
+            p.scenario.disturbances.clone(),
+        )
     };
-    let gains_text = tuned_gains(kind);
     let terrain = TerrainChoice::Scenario;
-    let perturb = DisturbanceSpec::default();
-    let sim = Sim::new(
-        &a.scenario,
-        &view_overrides(Some(kind), &gains_text, terrain, &perturb),
-    )?;
+    let drive = if a.joystick {
+        Drive::Joystick
+    } else {
+        Drive::Scenario
+    };
+    let changes = ViewChanges {
+        drive,
+        controller_changed: false,
+        kind,
+        gains: &gains_text,
+        terrain,
+        perturb: &perturb,
+        scenario_perturb: &perturb,
+    };
+    let sim = Sim::new(&a.scenario, &changes.overrides(), drive)?;
     // The 3D view starts at the window less the side panel and the plots; it follows the
     // layout from the first frame.
     let scene_size = [
@@ -1235,9 +1539,12 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
     }));
     let radius_m = sim.prep.robot.shell.radius_m;
     let turn = crate::models::turning::turn_model(&sim.prep.robot);
-    let app = ViewApp {
+    let mut app = ViewApp {
         args: a.clone(),
         sim,
+        drive,
+        controller_changed: false,
+        scenario_perturb: perturb.clone(),
         joystick: Joystick {
             speed_m_per_sec: 0.0,
             lean_rad: 0.0,
@@ -1281,7 +1588,11 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         report: report.clone(),
         screenshot_requested: false,
         app_ms_sum: 0.0,
+        quit: false,
     };
+    if a.record {
+        app.toggle_recording();
+    }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("sphere-twin")
