@@ -64,6 +64,18 @@ for s in "${scenarios[@]}"; do
     bad=1
   fi
 done
+# Distinct recording ids per run, so that a viewer shows two runs as two recordings.
+recording_id() {
+  "$RERUN" rrd print "$1" 2>/dev/null | grep -A 2 "^ *Recording,$" | grep -o -m 1 'rec_[0-9a-f]*'
+}
+id_a="$(recording_id "$work/default/a.rrd")"
+id_b="$(recording_id "$work/default/b.rrd")"
+if [ -z "$id_a" ] || [ "$id_a" = "$id_b" ]; then
+  echo "recordings: the two runs of default have recording ids '$id_a' and '$id_b': not distinct" >&2
+  bad=1
+else
+  echo "recordings: the two runs keep distinct recording ids ($id_a, $id_b)"
+fi
 if "$RERUN" rrd compare --unordered "$work/default/a.rrd" "$work/seed2.rrd" >"$work/seed2.compare" 2>&1; then
   echo "recordings: default with seed 1 and seed 2 compare equal: the check compares nothing" >&2
   bad=1
