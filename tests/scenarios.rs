@@ -116,11 +116,15 @@ fn expect_bad(text: &str, field: &str) {
     let out = dir.path().join("out");
     let res = run_scenario(&scenario, &out, &[]);
     assert_eq!(res.code, 2, "exit code for {field}: {}", res.stderr);
+    // The file at fault: the scenario, or the file it names that is missing.
+    let file = if field.ends_with(".toml") {
+        field
+    } else {
+        "bad_scenario.toml"
+    };
     assert!(
-        res.stderr.contains("bad_scenario.toml")
-            || res.stderr.contains(".toml")
-            || res.stderr.contains(".csv"),
-        "names the file: {}",
+        res.stderr.contains(file),
+        "names the file {file}: {}",
         res.stderr
     );
     assert!(
@@ -203,6 +207,36 @@ fn heightfield_size_mismatch_and_missing_file() {
     let res = run_scenario(&missing, &dir.path().join("out2"), &[]);
     assert_eq!(res.code, 2);
     assert!(res.stderr.contains("nope.toml"), "{}", res.stderr);
+}
+
+#[test]
+fn a_non_physical_heightfield_is_refused_with_its_cell_named() {
+    // A 1e9 m spike in one cell (line 2, column 3 of the CSV): exit 2, the cell and the
+    // bound named, no output. The same field without the spike runs.
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(
+        dir.path().join("hf.toml"),
+        "heights_file = \"hf.csv\"\nrows = 3\ncols = 3\nsize_x_m = 4.0\nsize_y_m = 4.0\nheight_scale_m = 1.0\nfriction = 1.0\nrolling_resistance = 0.0\n",
+    )
+    .expect("toml");
+    let text = SMALL.replace("plant = \"planar\"", "plant = \"rapier\"")
+        + "\n[terrain]\nkind = \"heightfield\"\nfile = \"hf.toml\"\n";
+    let scenario = write(dir.path(), "hf_scenario.toml", &text);
+    std::fs::write(dir.path().join("hf.csv"), "0,0,0\n0,0,1e9\n0,0,0\n").expect("csv");
+    let out = dir.path().join("out");
+    let res = run_scenario(&scenario, &out, &[]);
+    assert_eq!(res.code, 2, "{}", res.stderr);
+    assert!(
+        res.stderr.contains("hf.csv")
+            && res.stderr.contains("line 2, column 3")
+            && res.stderr.contains("10000"),
+        "{}",
+        res.stderr
+    );
+    assert!(!out.exists(), "no output");
+    std::fs::write(dir.path().join("hf.csv"), "0,0,0\n0,0,0.01\n0,0,0\n").expect("csv");
+    let res = run_scenario(&scenario, &out, &[]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
 }
 
 #[test]

@@ -133,8 +133,26 @@ fn an_interrupted_sweep_completes_to_the_same_csv() {
     }
     let _ = child.kill();
     let _ = child.wait();
+    // The kill interrupted the sweep: some runs done, not all.
+    let done = std::fs::read_dir(killed.join("runs"))
+        .map(|d| {
+            d.flatten()
+                .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
+                .count()
+        })
+        .unwrap_or(0);
+    assert!(
+        (1..8).contains(&done),
+        "the kill came after {done} of 8 runs: it interrupted nothing"
+    );
     let res = sweep(&spec, &killed, &[]);
     assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(
+        res.stdout.contains(&format!("{done} already in"))
+            && res.stdout.contains(&format!("ran {}", 8 - done)),
+        "the resume ran only what the kill left: {}",
+        res.stdout
+    );
     assert_eq!(
         read(&killed.join("runs.csv")),
         read(&whole.join("runs.csv"))
@@ -439,4 +457,243 @@ fn any_row_is_reproduced_alone_by_its_twin_run_arguments() {
         let in_sweep: f64 = row[col(m)].parse().expect(m);
         assert_eq!(alone, in_sweep, "{m}: the row's run, rerun alone");
     }
+}
+
+/// Copies `terrains/NAME.{toml,csv}` into `dir`; returns the sidecar's path.
+fn copy_terrain(dir: &Path, name: &str, as_name: &str) -> std::path::PathBuf {
+    let text =
+        std::fs::read_to_string(repo_path(&format!("terrains/{name}.toml"))).expect("sidecar");
+    let sidecar = dir.join(format!("{as_name}.toml"));
+    std::fs::write(
+        &sidecar,
+        text.replace(&format!("\"{name}.csv\""), &format!("\"{as_name}.csv\"")),
+    )
+    .expect("write sidecar");
+    std::fs::copy(
+        repo_path(&format!("terrains/{name}.csv")),
+        dir.join(format!("{as_name}.csv")),
+    )
+    .expect("copy csv");
+    sidecar
+}
+
+#[test]
+fn an_edited_heightfield_reruns_exactly_its_runs() {
+    // A spec over two heightfield files and two robot files (4 runs). Between two sweeps
+    // into the same folder, one heightfield's heights are edited: exactly the 2 runs on it
+    // run again, and only their rows change.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let a = copy_terrain(dir.path(), "uneven", "field_a");
+    let b = copy_terrain(dir.path(), "bumpy", "field_b");
+    let robot = std::fs::read_to_string(repo_path("assets/robots/xk1.toml")).expect("robot");
+    let (r1, r2) = (dir.path().join("r1.toml"), dir.path().join("r2.toml"));
+    std::fs::write(&r1, &robot).expect("r1");
+    std::fs::write(&r2, &robot).expect("r2");
+    let q = |p: &Path| format!("\"{}\"", p.display());
+    let spec = dir.path().join("stale.toml");
+    std::fs::write(
+        &spec,
+        format!(
+            "name = \"stale\"\nscenario = {}\nduration_secs = 0.3\n\n[grid]\n\"terrain.file\" = [{}, {}]\nrobot = [{}, {}]\n",
+            q(&repo_path("assets/scenarios/uneven_mrac.toml")),
+            q(&a),
+            q(&b),
+            q(&r1),
+            q(&r2)
+        ),
+    )
+    .expect("spec");
+    let out = dir.path().join("out");
+    let res = sweep(&spec, &out, &[]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(res.stdout.contains("ran 4"), "{}", res.stdout);
+    let before = String::from_utf8(read(&out.join("runs.csv"))).expect("utf8");
+    // Same files again: nothing runs.
+    let res = sweep(&spec, &out, &[]);
+    assert!(
+        res.stdout.contains("4 already in") && res.stdout.contains("ran 0"),
+        "{}",
+        res.stdout
+    );
+    // Field a's heights tripled (its CSV only; the sidecar is unchanged).
+    let csv = dir.path().join("field_a.csv");
+    let tripled: String = std::fs::read_to_string(&csv)
+        .expect("csv")
+        .lines()
+        .map(|l| {
+            l.split(',')
+                .map(|v| format!("{}", 3.0 * v.trim().parse::<f64>().expect("height")))
+                .collect::<Vec<_>>()
+                .join(",")
+                + "\n"
+        })
+        .collect();
+    std::fs::write(&csv, tripled).expect("edit");
+    let res = sweep(&spec, &out, &[]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(
+        res.stdout.contains("2 already in") && res.stdout.contains("ran 2"),
+        "{}",
+        res.stdout
+    );
+    let after = String::from_utf8(read(&out.join("runs.csv"))).expect("utf8");
+    let (bl, al): (Vec<&str>, Vec<&str>) = (before.lines().collect(), after.lines().collect());
+    assert_eq!(bl.len(), 5);
+    assert_eq!(al.len(), 5);
+    for (row, (x, y)) in bl.iter().zip(&al).enumerate().skip(1) {
+        let on_a = x.contains("field_a");
+        assert_eq!(
+            x != y,
+            on_a,
+            "row {row}: changed {} but on field a {on_a}",
+            x != y
+        );
+    }
+}
+
+#[test]
+fn a_damaged_or_incomplete_merge_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = repo_path("assets/studies/smoke.toml");
+    let whole = dir.path().join("whole");
+    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
+    let (s0, s1) = (dir.path().join("s0"), dir.path().join("s1"));
+    assert_eq!(sweep(&spec, &s0, &["--shard", "0/2"]).code, 0);
+    assert_eq!(sweep(&spec, &s1, &["--shard", "1/2"]).code, 0);
+    let run_files = |d: &Path| {
+        let mut v: Vec<std::path::PathBuf> = std::fs::read_dir(d.join("runs"))
+            .expect("runs")
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        v.sort();
+        v
+    };
+    let merge = |extra: &[&str], to: &Path| {
+        let mut args = vec![
+            "merge",
+            s0.to_str().expect("utf8"),
+            s1.to_str().expect("utf8"),
+            "--out",
+            to.to_str().expect("utf8"),
+        ];
+        args.extend_from_slice(extra);
+        twin(&args)
+    };
+    // One run file truncated in shard 0, one deleted in shard 1.
+    let truncated = run_files(&s0)[0].clone();
+    let text = std::fs::read_to_string(&truncated).expect("run");
+    std::fs::write(&truncated, &text[..text.len() / 2]).expect("truncate");
+    let deleted = run_files(&s1)[0].clone();
+    std::fs::remove_file(&deleted).expect("delete");
+    let refused = dir.path().join("refused");
+    let res = merge(&[], &refused);
+    assert_eq!(res.code, 2, "{}{}", res.stdout, res.stderr);
+    assert!(
+        res.stderr.contains(&truncated.display().to_string()) && res.stderr.contains("truncated"),
+        "names the damaged file: {}",
+        res.stderr
+    );
+    assert!(!refused.exists(), "nothing written");
+    // The damaged file removed: the two missing runs are named, by index and id.
+    std::fs::remove_file(&truncated).expect("remove");
+    let res = merge(&[], &refused);
+    assert_eq!(res.code, 2, "{}{}", res.stdout, res.stderr);
+    for f in [&truncated, &deleted] {
+        let id = f.file_stem().and_then(|s| s.to_str()).expect("id");
+        assert!(
+            res.stderr.contains(id),
+            "missing {id} named: {}",
+            res.stderr
+        );
+    }
+    assert!(res.stderr.contains("missing"), "{}", res.stderr);
+    assert!(!refused.exists(), "nothing written");
+    // --allow-partial merges the 6 there and lists the 2 missing.
+    let partial = dir.path().join("partial");
+    let res = merge(&["--allow-partial"], &partial);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(res.stdout.contains("6 of 8 runs"), "{}", res.stdout);
+    assert_eq!(
+        res.stdout.matches("missing: run").count(),
+        2,
+        "{}",
+        res.stdout
+    );
+    // Each shard rerun runs only its missing run; then the merge equals the whole.
+    for (s, shard) in [(&s0, "0/2"), (&s1, "1/2")] {
+        let res = sweep(&spec, s, &["--shard", shard]);
+        assert!(res.stdout.contains("ran 1"), "{}", res.stdout);
+    }
+    let merged = dir.path().join("merged");
+    let res = merge(&[], &merged);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert_eq!(
+        read(&merged.join("runs.csv")),
+        read(&whole.join("runs.csv"))
+    );
+    // A shard of other code (its model version edited) is refused.
+    let manifest = s1.join("sweep.json");
+    let m = std::fs::read_to_string(&manifest).expect("manifest");
+    let edited = m.replacen("\"model_version\": ", "\"model_version\": 1000", 1);
+    assert_ne!(m, edited);
+    std::fs::write(&manifest, edited).expect("edit");
+    let other = dir.path().join("other");
+    let res = merge(&[], &other);
+    assert_eq!(res.code, 2, "{}", res.stderr);
+    assert!(res.stderr.contains("model_version"), "{}", res.stderr);
+    assert!(!other.exists());
+}
+
+/// The digest of the results of a few short fixed runs, and the `MODEL_VERSION` it belongs
+/// to. A change detector for run ids: when a change to the code changes these results on
+/// purpose, bump `twin::run::build::MODEL_VERSION` and put the new pair here.
+const RESULTS_DIGEST: (u32, &str) = (
+    1,
+    "33a73e1580d321fe7a8845a60b33557b4636b933fdd14d3738ffaedba94a0034",
+);
+
+#[test]
+fn model_version_is_bumped_when_results_change() {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    let runs: [(&str, &[&str]); 5] = [
+        ("assets/scenarios/default.toml", &["plant=\"rapier\""]),
+        ("assets/scenarios/default.toml", &["plant=\"coupled\""]),
+        ("assets/scenarios/default.toml", &["plant=\"planar\""]),
+        ("assets/scenarios/default.toml", &["plant=\"linear\""]),
+        ("assets/scenarios/uneven_mrac.toml", &[]),
+    ];
+    for (scenario, set) in runs {
+        let path = repo_path(scenario);
+        let mut overrides: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        overrides.push("duration_secs=0.2".into());
+        let prep = twin::run::prepare(&path, &overrides).expect("prepare");
+        let mut csv = twin::record::csv::CsvRecorder::default();
+        twin::run::execute(&path, &prep, false, &mut csv).expect("run");
+        // Each number to 8 significant digits: the results, not the last bits a platform's
+        // libm (sin, exp) may round differently.
+        let text = String::from_utf8(csv.into_bytes().expect("csv")).expect("utf8");
+        for line in text.lines() {
+            for v in line.split(',') {
+                match v.parse::<f64>() {
+                    Ok(x) => h.update(format!("{x:.7e},").as_bytes()),
+                    Err(_) => h.update(format!("{v},").as_bytes()),
+                }
+            }
+            h.update(b"\n");
+        }
+    }
+    let digest: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let (version, expected) = RESULTS_DIGEST;
+    assert_eq!(
+        version,
+        twin::run::build::MODEL_VERSION,
+        "MODEL_VERSION was bumped: put ({}, \"{digest}\") in RESULTS_DIGEST",
+        twin::run::build::MODEL_VERSION
+    );
+    assert_eq!(
+        digest, expected,
+        "the results of these runs changed: bump MODEL_VERSION in twin/src/run/build.rs (so that no sweep reuses results of the old code), then put the new pair in RESULTS_DIGEST"
+    );
 }

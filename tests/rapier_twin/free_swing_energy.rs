@@ -1,18 +1,19 @@
-//! Free swing (in the plane and with roll), dt = 1 ms: the energy stays within 0.1 % of its
-//! start for 5 s. Uncorrected, Rapier's step loses energy exactly as velocity-form
-//! semi-implicit Euler does on the planar model (first order in dt); the momentum-form
-//! correction removes that.
+//! Free swing (in the plane and with roll), dt = 1 ms: the energy stays within 0.03 % of its
+//! start for 5 s in the plane and 0.06 % with roll (measured 0.026 % and 0.048 %).
+//! Uncorrected, Rapier's step loses energy exactly as velocity-form semi-implicit Euler does
+//! on the planar model (first order in dt); the momentum-form correction removes that.
 
 use super::{largest_change, swing_energies, window_means};
 
 #[test]
 fn free_swing_conserves_energy() {
     // In the plane and out of it (the roll swing turns the shell about z and tilts the axle).
-    for pendulum_rad in [[0.3, 0.0], [0.3, 0.3]] {
+    // Measured: 0.026 % in the plane, 0.048 % with roll.
+    for (pendulum_rad, tolerance) in [([0.3, 0.0], 3e-4), ([0.3, 0.3], 6e-4)] {
         let e = swing_energies(pendulum_rad, 1e-3, 0.0, 5.0, true);
         let change = largest_change(&e);
         assert!(
-            change < 1e-3,
+            change < tolerance,
             "free swing from {pendulum_rad:?}: energy changed by up to {:.4} % in 5 s",
             change * 100.0
         );

@@ -7,7 +7,7 @@
 //!   its start for 5 s. Uncorrected, Rapier's step loses energy exactly as velocity-form
 //!   semi-implicit Euler does on the planar model (first order in dt); the momentum-form
 //!   correction removes that. With C_rr > 0 the energy decreases at every step;
-//! - an all-zero heightfield gives the flat-ground trajectory to 1e-6 m over 3 s;
+//! - an all-zero heightfield gives the flat-ground trajectory to 1e-14 m over 3 s;
 //! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it, and rolling
 //!   freely across it never gains energy;
 //! - the compensation of Rapier's implicit Coriolis term equals the term Rapier applied.

@@ -42,6 +42,10 @@ pub struct MergeArgs {
     /// The merged output folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// Merge what is there when runs are missing (they are listed); without it a missing
+    /// run is an error (exit 2) and nothing is written.
+    #[arg(long)]
+    pub allow_partial: bool,
 }
 
 /// Runs `twin sweep`.
@@ -111,7 +115,7 @@ pub fn run_sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<(), CliError> {
 
 /// Runs `twin merge`.
 pub fn run_merge(a: &MergeArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    let m = merge(&a.dirs, &a.out)?;
+    let (m, missing) = merge(&a.dirs, &a.out, a.allow_partial)?;
     writeln!(
         out,
         "merged {} folders of sweep {}: {} of {} runs in {}",
@@ -122,5 +126,8 @@ pub fn run_merge(a: &MergeArgs, out: &mut dyn Write) -> Result<(), CliError> {
         a.out.display()
     )
     .context("writing output")?;
+    for (i, id) in &missing {
+        writeln!(out, "missing: run {i} ({id})").context("writing output")?;
+    }
     Ok(())
 }

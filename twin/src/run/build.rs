@@ -34,6 +34,57 @@ pub struct Prepared {
     pub path: Option<ctrl::path::Path>,
 }
 
+/// The version of the twin's physics, controllers and loop. Bump it with any change to the
+/// code that changes a run's results: run ids include it, so that a resumed sweep never
+/// reuses results of other code (`tests/sweep.rs` hashes a few short runs' results and says
+/// "bump MODEL_VERSION" when they change).
+pub const MODEL_VERSION: u32 = 1;
+
+/// A digest of everything a run reads: [`MODEL_VERSION`], the resolved scenario (after
+/// `overrides`, as TOML), and the contents of every file it loads (the robot file, a
+/// heightfield's sidecar and CSV, a waypoint file), each under its role and never under its
+/// path, so that the same inputs in another folder or on another machine give the same
+/// digest.
+pub fn input_digest(path: &Path, overrides: &[String]) -> Result<[u8; 32], InputError> {
+    use sha2::{Digest, Sha256};
+    let scenario = Scenario::load(path, overrides)?;
+    let mut h = Sha256::new();
+    h.update(MODEL_VERSION.to_le_bytes());
+    let text = toml::to_string(&scenario).map_err(|e| {
+        InputError::file(
+            path,
+            format!("the resolved scenario cannot be written as TOML: {e}"),
+        )
+    })?;
+    h.update(text.as_bytes());
+    let mut add = |role: &str, file: &Path| -> Result<(), InputError> {
+        let bytes = std::fs::read(file)
+            .map_err(|e| InputError::file(file, format!("cannot read the file: {e}")))?;
+        h.update([0u8]);
+        h.update(role.as_bytes());
+        h.update((bytes.len() as u64).to_le_bytes());
+        h.update(&bytes);
+        Ok(())
+    };
+    if let Some(r) = &scenario.robot {
+        add("robot", &Scenario::resolve(path, r))?;
+    }
+    if let TerrainSpec::Heightfield(hf) = &scenario.terrain {
+        let sidecar = Scenario::resolve(path, &hf.file);
+        add("terrain.file", &sidecar)?;
+        let meta: crate::terrain::Sidecar = crate::error::load_toml(&sidecar)?;
+        let csv = sidecar
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(&meta.heights_file);
+        add("terrain.heights_file", &csv)?;
+    }
+    if let Some(PathSpec { file: Some(f), .. }) = &scenario.path {
+        add("path.file", &Scenario::resolve(path, f))?;
+    }
+    Ok(h.finalize().into())
+}
+
 /// Checks the scenario at `path` with overrides, and everything it names, as [`prepare`]
 /// does, without generating a generated terrain (its parameters are checked).
 pub fn check(path: &Path, overrides: &[String]) -> Result<(), InputError> {

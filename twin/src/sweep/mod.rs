@@ -57,8 +57,13 @@ pub struct Manifest {
     pub spec_sha256: String,
     /// The twin's version.
     pub twin_version: String,
+    /// The twin's [`MODEL_VERSION`](crate::run::build::MODEL_VERSION): shards of other code
+    /// are not merged.
+    pub model_version: u32,
     /// Runs in the whole sweep.
     pub runs_total: usize,
+    /// Every run's id, in the sweep's order (a merge checks that each is there).
+    pub run_ids: Vec<String>,
     /// Runs in this output.
     pub runs_here: usize,
     /// The shard this output holds (`None`: all of it).
@@ -224,7 +229,9 @@ pub fn execute(sweep: &Sweep, opts: &Options) -> anyhow::Result<Progressed> {
         scenario_file: sweep.scenario_file.display().to_string(),
         spec_sha256: sweep.spec_sha256.clone(),
         twin_version: env!("CARGO_PKG_VERSION").to_string(),
+        model_version: crate::run::build::MODEL_VERSION,
         runs_total: sweep.runs.len(),
+        run_ids: sweep.runs.iter().map(|r| r.id.clone()).collect(),
         runs_here: here.len(),
         shard: opts.shard.map(|(i, n)| format!("{i}/{n}")),
         axes: sweep.axes.clone(),
@@ -238,9 +245,15 @@ pub fn execute(sweep: &Sweep, opts: &Options) -> anyhow::Result<Progressed> {
     })
 }
 
-/// Joins shard outputs `dirs` into `out`: the runs of all, one manifest. Shards of
-/// different specs are refused (exit 2) before anything is written.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, crate::cli::CliError> {
+/// Joins shard outputs `dirs` into `out`: the runs of all, one manifest. Refused (exit 2)
+/// before anything is written: shards of different specs or code versions, a run file that
+/// cannot be read or parsed (named), and, unless `allow_partial`, a sweep with runs missing
+/// (listed). With `allow_partial` the missing runs are returned and left out.
+pub fn merge(
+    dirs: &[PathBuf],
+    out: &Path,
+    allow_partial: bool,
+) -> Result<(Manifest, Vec<(usize, String)>), crate::cli::CliError> {
     let mut manifests = Vec::new();
     for d in dirs {
         let f = d.join("sweep.json");
@@ -256,8 +269,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, crate::cli::CliEr
             InputError::field(
                 &f,
                 "sweep.json",
-                format!("is not a sweep manifest: {e}"),
-                "merge the output folders of `twin sweep`",
+                format!("is not a sweep manifest of this twin: {e}"),
+                "merge the output folders of `twin sweep` (a shard of another twin version: run it again)",
             )
         })?;
         manifests.push((f, m));
@@ -272,6 +285,20 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, crate::cli::CliEr
         .into());
     };
     for (f, m) in &manifests[1..] {
+        if m.model_version != first.model_version {
+            return Err(InputError::field(
+                f,
+                "model_version",
+                format!(
+                    "is {}, but {} has {}: shards of different code versions",
+                    m.model_version,
+                    first_file.display(),
+                    first.model_version
+                ),
+                "run every shard with the same twin (rerun the older shards)",
+            )
+            .into());
+        }
         if m.spec_sha256 != first.spec_sha256 {
             return Err(InputError::field(
                 f,
@@ -287,21 +314,75 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, crate::cli::CliEr
             .into());
         }
     }
+    let wanted: std::collections::BTreeSet<&str> =
+        first.run_ids.iter().map(String::as_str).collect();
     let mut by_id: BTreeMap<String, RunResult> = BTreeMap::new();
     for d in dirs {
         let runs = d.join("runs");
         let Ok(entries) = std::fs::read_dir(&runs) else {
             continue;
         };
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.extension().is_some_and(|x| x == "json")
-                && let Ok(text) = std::fs::read_to_string(&p)
-                && let Ok(r) = serde_json::from_str::<RunResult>(&text)
-            {
-                by_id.insert(r.id.clone(), r);
+        let mut files: Vec<PathBuf> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect();
+        files.sort();
+        for p in files {
+            // A run file of another spec or code (a stale id) is not this sweep's: skipped.
+            let id = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+            if !wanted.contains(id) {
+                continue;
             }
+            let r = std::fs::read_to_string(&p)
+                .map_err(|e| e.to_string())
+                .and_then(|text| {
+                    serde_json::from_str::<RunResult>(&text).map_err(|e| e.to_string())
+                })
+                .map_err(|e| {
+                    InputError::field(
+                        &p,
+                        "run",
+                        format!("is damaged or truncated: {e}"),
+                        format!(
+                            "delete it and run its shard again (`twin sweep ... --out {}`), which reruns only the missing runs",
+                            d.display()
+                        ),
+                    )
+                })?;
+            by_id.insert(r.id.clone(), r);
         }
+    }
+    let missing: Vec<(usize, String)> = first
+        .run_ids
+        .iter()
+        .enumerate()
+        .filter(|(_, id)| !by_id.contains_key(*id))
+        .map(|(i, id)| (i, id.clone()))
+        .collect();
+    if !missing.is_empty() && !allow_partial {
+        let list: Vec<String> = missing
+            .iter()
+            .take(10)
+            .map(|(i, id)| format!("run {i} ({id})"))
+            .collect();
+        return Err(InputError::field(
+            &first_file,
+            "runs_total",
+            format!(
+                "is {}, but the shards hold {}: missing {}{}",
+                first.runs_total,
+                by_id.len(),
+                list.join(", "),
+                if missing.len() > 10 {
+                    format!(" and {} more", missing.len() - 10)
+                } else {
+                    String::new()
+                }
+            ),
+            "run the shards that hold them again (a shard's `twin sweep` reruns only its missing runs), or merge what is there with --allow-partial",
+        )
+        .into());
     }
     std::fs::create_dir_all(out.join("runs")).map_err(anyhow::Error::from)?;
     for r in by_id.values() {
@@ -315,5 +396,5 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, crate::cli::CliEr
         ..first
     };
     report::write_outputs(out, &manifest, &here)?;
-    Ok(manifest)
+    Ok((manifest, missing))
 }

@@ -99,7 +99,8 @@ pub struct RunSpec {
     pub inputs: BTreeMap<String, toml::Value>,
     /// The `--set` overrides of the template that make this run.
     pub overrides: Vec<String>,
-    /// Hash of everything the run depends on (template text, gains, overrides), hex.
+    /// Hash of everything the run reads ([`crate::run::build::input_digest`]: the code's
+    /// model version, the resolved scenario, the files it loads), hex.
     pub id: String,
 }
 
@@ -295,46 +296,51 @@ impl Sweep {
                     overrides.extend(axis_overrides(file, name, v, &spec.set, &gains_text)?);
                 }
                 let index = runs.len();
-                let id = run_id(&template_text, &overrides);
                 runs.push(RunSpec {
                     index,
                     inputs,
                     overrides,
-                    id,
+                    // Set below, once the run's scenario is checked.
+                    id: String::new(),
                 });
             }
         }
-        // Check every run before any runs: the scenario each makes must prepare.
-        for r in &runs {
-            crate::run::build::check(&scenario_file, &r.overrides).map_err(|e| {
-                let axis = r
-                    .inputs
-                    .keys()
-                    .find(|k| {
-                        e.to_string()
-                            .contains(k.split('.').next_back().unwrap_or(k))
-                    })
-                    .cloned()
-                    .unwrap_or_else(|| "set".into());
-                InputError::field(
-                    file,
-                    if axis == "set" {
-                        axis
-                    } else {
-                        format!("grid.{axis}")
-                    },
-                    format!(
-                        "run {} ({}) makes a bad scenario: {e}",
-                        r.index,
-                        r.inputs
-                            .iter()
-                            .map(|(k, v)| format!("{k} = {v}"))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                    "fix the axis values or the template",
-                )
-            })?;
+        // Check every run before any runs: the scenario each makes must prepare. Then its
+        // id: the digest of everything it reads (so an edited heightfield, robot or
+        // waypoint file, or other code, makes new runs; never a stale result).
+        for r in &mut runs {
+            crate::run::build::check(&scenario_file, &r.overrides)
+                .and_then(|()| crate::run::build::input_digest(&scenario_file, &r.overrides))
+                .map(|d| r.id = hex(&d)[..16].to_string())
+                .map_err(|e| {
+                    let axis = r
+                        .inputs
+                        .keys()
+                        .find(|k| {
+                            e.to_string()
+                                .contains(k.split('.').next_back().unwrap_or(k))
+                        })
+                        .cloned()
+                        .unwrap_or_else(|| "set".into());
+                    InputError::field(
+                        file,
+                        if axis == "set" {
+                            axis
+                        } else {
+                            format!("grid.{axis}")
+                        },
+                        format!(
+                            "run {} ({}) makes a bad scenario: {e}",
+                            r.index,
+                            r.inputs
+                                .iter()
+                                .map(|(k, v)| format!("{k} = {v}"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                        "fix the axis values or the template",
+                    )
+                })?;
         }
         if let Some(f) = &spec.figures {
             for (field, axis) in [("figures.x", Some(&f.x)), ("figures.y", f.y.as_ref())] {
@@ -429,28 +435,28 @@ fn axis_overrides(
             }
             o
         }
+        // A robot file per run (relative to the template scenario, or absolute).
+        "robot" => {
+            if !v.is_str() {
+                return Err(axis_error(
+                    file,
+                    name,
+                    format!("{v} is not a file name"),
+                    "give robot files, e.g. [\"../robots/xk1.toml\", \"../robots/mine.toml\"]",
+                ));
+            }
+            vec![format!("robot={}", value_text(v))]
+        }
         key if key.contains('.') => vec![format!("{key}={}", value_text(v))],
         other => {
             return Err(axis_error(
                 file,
                 other,
                 "is not an axis",
-                "use controller, target_rps, seed or a dotted scenario key (e.g. \"terrain.rms_height_m\")",
+                "use controller, target_rps, seed, robot or a dotted scenario key (e.g. \"terrain.rms_height_m\")",
             ));
         }
     })
-}
-
-/// The hash of a run's inputs: its template text and overrides.
-fn run_id(template: &str, overrides: &[String]) -> String {
-    let mut h = Sha256::new();
-    h.update(env!("CARGO_PKG_VERSION").as_bytes());
-    h.update(template.as_bytes());
-    for o in overrides {
-        h.update([0u8]);
-        h.update(o.as_bytes());
-    }
-    hex(&h.finalize())[..16].to_string()
 }
 
 fn hex(bytes: &[u8]) -> String {

@@ -126,7 +126,13 @@ impl Terrain {
             .parent()
             .unwrap_or(Path::new("."))
             .join(&meta.heights_file);
-        let heights = read_grid(&csv_path, sidecar, meta.rows, meta.cols)?;
+        let heights = read_grid(
+            &csv_path,
+            sidecar,
+            meta.rows,
+            meta.cols,
+            meta.height_scale_m,
+        )?;
         let grid = HeightGrid {
             rows: meta.rows,
             cols: meta.cols,
@@ -143,6 +149,14 @@ impl Terrain {
         ))
     }
 }
+
+/// The largest height a heightfield may have, m (either sign, after `height_scale_m`):
+/// surveyed ground in absolute elevation fits (Mount Everest is 8849 m, the lowest land
+/// -430 m), every generated family fits by far; a spike beyond it is a unit or file error.
+pub const MAX_ABS_HEIGHT_M: f64 = 1.0e4;
+
+/// The largest extent of a heightfield along x or y, m.
+pub const MAX_SIZE_M: f64 = 1.0e5;
 
 /// The TOML sidecar of a heightfield.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -180,6 +194,16 @@ impl Sidecar {
         }
         check_positive(file, "size_x_m", self.size_x_m)?;
         check_positive(file, "size_y_m", self.size_y_m)?;
+        for (field, v) in [("size_x_m", self.size_x_m), ("size_y_m", self.size_y_m)] {
+            if v > MAX_SIZE_M {
+                return Err(InputError::field(
+                    file,
+                    field,
+                    format!("is {v} m, beyond the largest field the twin takes ({MAX_SIZE_M} m)"),
+                    "give the field's extent in metres",
+                ));
+            }
+        }
         check_positive(file, "height_scale_m", self.height_scale_m)?;
         check_non_negative(file, "friction", self.friction)?;
         check_non_negative(file, "rolling_resistance", self.rolling_resistance)?;
@@ -192,6 +216,7 @@ fn read_grid(
     sidecar: &Path,
     rows: usize,
     cols: usize,
+    height_scale_m: f64,
 ) -> Result<Vec<f64>, InputError> {
     let text = std::fs::read_to_string(csv_path).map_err(|e| {
         InputError::field(
@@ -237,6 +262,23 @@ fn read_grid(
                     format!("line {}, column {}", i + 1, j + 1),
                     format!("height {h} is not finite"),
                     "use finite heights",
+                ));
+            }
+            if (h * height_scale_m).abs() > MAX_ABS_HEIGHT_M {
+                return Err(InputError::field(
+                    csv_path,
+                    format!(
+                        "line {}, column {} (grid row {}, col {j})",
+                        i + 1,
+                        j + 1,
+                        n_rows - 1
+                    ),
+                    format!(
+                        "height {} m (x height_scale_m {height_scale_m} of {}) is beyond ±{MAX_ABS_HEIGHT_M} m, the highest ground the twin takes",
+                        h * height_scale_m,
+                        sidecar.display()
+                    ),
+                    "check the cell's value and the sidecar's height_scale_m (heights are in metres)",
                 ));
             }
             out.push(h);

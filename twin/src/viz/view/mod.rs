@@ -1225,7 +1225,7 @@ impl ViewApp {
                             self.rebuild();
                         }
                     });
-                    ui.add(egui::Slider::new(&mut self.time_factor, 0.1..=16.0).logarithmic(true).text("time factor"));
+                    ui.add(egui::Slider::new(&mut self.time_factor, 0.1..=16.0).logarithmic(true).clamping(egui::SliderClamping::Edits).text("time factor"));
                     ui.separator();
                     let mut joy = self.drive == Drive::Joystick;
                     if ui
@@ -1331,14 +1331,20 @@ impl ViewApp {
                     let before = self.perturb.clone();
                     ui.add(
                         egui::Slider::new(&mut self.perturb.pendulum_mass_scale, 0.5..=1.5)
+                            // A scenario's own value outside the range is kept, not clamped.
+                            .clamping(egui::SliderClamping::Edits)
                             .text("pendulum mass x"),
                     );
                     ui.add(
                         egui::Slider::new(&mut self.perturb.friction_scale, 0.2..=1.0)
+                            // A scenario's own value outside the range is kept, not clamped.
+                            .clamping(egui::SliderClamping::Edits)
                             .text("friction x"),
                     );
                     ui.add(
                         egui::Slider::new(&mut self.perturb.rolling_resistance_add, 0.0..=0.05)
+                            // A scenario's own value outside the range is kept, not clamped.
+                            .clamping(egui::SliderClamping::Edits)
                             .text("C_rr +"),
                     );
                     if self.perturb != before {
