@@ -11,6 +11,32 @@ pub const EXIT_EXPECTATION_FAILED: u8 = 4;
 /// Exit code of a run that lost control (and does not allow it).
 pub const EXIT_LOST_CONTROL: u8 = 5;
 
+/// A failure of a command or of a library call that a command reports, carrying its exit
+/// code: the one error type that maps to exit codes (the CLI calls it `CliError`).
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Bad input: exit code 2.
+    #[error("{0}")]
+    Input(#[from] InputError),
+    /// The simulation diverged: exit code 3.
+    #[error("{0}")]
+    Diverged(crate::plant::Diverged),
+    /// Anything else (I/O on output files, ...): exit code 1.
+    #[error("{0:#}")]
+    Other(#[from] anyhow::Error),
+}
+
+impl Error {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::Input(_) => EXIT_BAD_INPUT,
+            Error::Diverged(_) => EXIT_DIVERGED,
+            Error::Other(_) => 1,
+        }
+    }
+}
+
 /// Something in a user-supplied file or flag is wrong. The message names the file, the
 /// field and, where one is known, the fix.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

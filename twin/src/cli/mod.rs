@@ -9,7 +9,7 @@ mod model;
 #[cfg(feature = "viz")]
 mod render;
 #[cfg(feature = "viz")]
-pub use render::parse_size;
+pub use crate::viz::render::parse_size;
 mod robustness;
 mod run;
 mod study;
@@ -73,30 +73,9 @@ pub enum Command {
     View(crate::viz::view::ViewArgs),
 }
 
-/// A failure of a subcommand, carrying its exit code.
-#[derive(Debug, thiserror::Error)]
-pub enum CliError {
-    /// Bad input: exit code 2.
-    #[error("{0}")]
-    Input(#[from] InputError),
-    /// The simulation diverged: exit code 3.
-    #[error("{0}")]
-    Diverged(crate::plant::Diverged),
-    /// Anything else (I/O on output files, ...): exit code 1.
-    #[error("{0:#}")]
-    Other(#[from] anyhow::Error),
-}
-
-impl CliError {
-    /// The process exit code for this error.
-    pub fn exit_code(&self) -> u8 {
-        match self {
-            CliError::Input(_) => EXIT_BAD_INPUT,
-            CliError::Diverged(_) => crate::error::EXIT_DIVERGED,
-            CliError::Other(_) => 1,
-        }
-    }
-}
+/// A failure of a subcommand, carrying its exit code: the library's one error type
+/// ([`crate::error::Error`]), under the name the subcommands use.
+pub use crate::error::Error as CliError;
 
 /// Runs the CLI on `args` (the first is the program name), writing to `out` and `err`;
 /// returns the exit code. Never panics on bad input.

@@ -5,7 +5,9 @@ use super::CliError;
 use crate::error::InputError;
 use crate::record::Discard;
 use crate::run::{execute, prepare};
-use crate::viz::render::{CameraMode, Renderer, camera_for, frames, write_gif, write_png};
+use crate::viz::render::{
+    CameraMode, Renderer, camera_for, frames, parse_size, write_gif, write_png,
+};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use std::io::Write;
@@ -44,24 +46,6 @@ pub struct RenderArgs {
     /// Skip the GIF (frames only; for benchmarks).
     #[arg(long)]
     pub no_gif: bool,
-}
-
-/// Parses `WIDTHxHEIGHT`.
-pub fn parse_size(s: &str) -> Result<(u32, u32), InputError> {
-    let bad = || {
-        InputError::field(
-            Path::new("<command line>"),
-            "--size",
-            format!("`{s}` is not WIDTHxHEIGHT"),
-            "write e.g. --size 1280x720",
-        )
-    };
-    let (w, h) = s.split_once('x').ok_or_else(bad)?;
-    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-    if w == 0 || h == 0 || w > 8192 || h > 8192 {
-        return Err(bad());
-    }
-    Ok((w, h))
 }
 
 /// Runs `twin render`.

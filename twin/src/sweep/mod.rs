@@ -253,7 +253,7 @@ pub fn merge(
     dirs: &[PathBuf],
     out: &Path,
     allow_partial: bool,
-) -> Result<(Manifest, Vec<(usize, String)>), crate::cli::CliError> {
+) -> Result<(Manifest, Vec<(usize, String)>), crate::error::Error> {
     let mut manifests = Vec::new();
     for d in dirs {
         let f = d.join("sweep.json");

@@ -1050,3 +1050,21 @@ pub fn write_gif(
     }
     crate::record::output::write_atomic(path, &bytes)
 }
+
+/// Parses `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> std::result::Result<(u32, u32), crate::error::InputError> {
+    let bad = || {
+        crate::error::InputError::field(
+            std::path::Path::new("<command line>"),
+            "--size",
+            format!("`{s}` is not WIDTHxHEIGHT"),
+            "write e.g. --size 1280x720",
+        )
+    };
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if w == 0 || h == 0 || w > 8192 || h > 8192 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}

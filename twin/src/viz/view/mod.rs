@@ -24,7 +24,7 @@
 //! Camera: drag to orbit, scroll to zoom, follow or fixed. For tests and measurements,
 //! `--screenshot`, `--quit-after-secs` and `--report` (frames, FPS, the robot's track).
 
-use crate::cli::CliError;
+use crate::error::Error as CliError;
 use crate::error::InputError;
 use crate::record::csv::CsvRecorder;
 use crate::record::{Record, Recorder, Tee, Trace};
@@ -1479,7 +1479,7 @@ fn tuned_gains(kind: ControllerKind) -> String {
 
 /// `--size`, at least 320x240 (the panels need room).
 fn parse_size(s: &str) -> Result<[u32; 2], InputError> {
-    let (w, h) = crate::cli::parse_size(s)?;
+    let (w, h) = crate::viz::render::parse_size(s)?;
     if w < 320 || h < 240 {
         return Err(InputError::field(
             Path::new("<command line>"),
