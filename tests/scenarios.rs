@@ -419,3 +419,103 @@ fn csv_numbers_are_shortest_round_trip() {
         assert!(text.len() <= 24, "short: {text}");
     }
 }
+
+/// `twin` (the built CLI) in `dir`, with `args`: exit code and stderr.
+fn twin_in(dir: &Path, args: &[&str]) -> (i32, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_twin-cli"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("twin-cli");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn twin_works_from_an_empty_folder_with_the_bundled_files() {
+    // The bundled robot, scenarios, gains and terrains are in the binary: from an empty
+    // folder the default scenario runs, and Table V with the tuned gains gives what it gives
+    // in the repository (so the bundled gains and terrain are the files on disk).
+    let empty = tempfile::tempdir().expect("tempdir");
+    let (code, err) = twin_in(
+        empty.path(),
+        &[
+            "run",
+            "assets/scenarios/default.toml",
+            "--quiet",
+            "--out",
+            "run",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(empty.path().join("run/timeseries.csv").exists());
+    let table5 = |dir: &Path, out: &Path| {
+        let (code, err) = twin_in(
+            dir,
+            &[
+                "study",
+                "table5",
+                "--gains",
+                "assets/gains",
+                "--controllers",
+                "lqr,mrac",
+                "--seeds",
+                "1",
+                "--duration-secs",
+                "1.0",
+                "--out",
+                out.to_str().expect("utf8"),
+            ],
+        );
+        assert_eq!(code, 0, "{err}");
+        std::fs::read(out.join("table5.json")).expect("table5.json")
+    };
+    let here = table5(empty.path(), &empty.path().join("t5"));
+    let there = table5(
+        &sphere_twin_tests::repo_root(),
+        &empty.path().join("t5_repo"),
+    );
+    assert!(
+        here == there,
+        "Table V from an empty folder differs from the repository's"
+    );
+    // A file that is neither on disk nor bundled is still an error naming it.
+    let (code, err) = twin_in(empty.path(), &["run", "assets/scenarios/nope.toml"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("assets/scenarios/nope.toml"), "{err}");
+}
+
+#[test]
+fn every_file_of_the_bundled_folders_is_bundled_as_it_is_on_disk() {
+    let root = sphere_twin_tests::repo_root();
+    let mut on_disk = Vec::new();
+    for d in [
+        "assets/robots",
+        "assets/scenarios",
+        "assets/gains",
+        "assets/paper",
+        "assets/paths",
+        "assets/studies",
+        "terrains",
+    ] {
+        for e in std::fs::read_dir(root.join(d)).expect("folder").flatten() {
+            on_disk.push(format!("{d}/{}", e.file_name().to_string_lossy()));
+        }
+    }
+    on_disk.sort();
+    let mut bundled: Vec<String> = twin::bundled::FILES
+        .iter()
+        .map(|(k, _)| k.to_string())
+        .collect();
+    bundled.sort();
+    assert_eq!(bundled, on_disk, "add new files to twin/src/bundled.rs");
+    for (k, text) in twin::bundled::FILES {
+        assert_eq!(
+            std::fs::read_to_string(root.join(k)).expect("read"),
+            *text,
+            "{k} as bundled"
+        );
+    }
+}

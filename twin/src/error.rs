@@ -95,7 +95,7 @@ impl InputError {
 /// unknown key, wrong type, missing field) to an [`InputError`] that names the file and,
 /// through TOML's own message, the line and key.
 pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::bundled::read_to_string(path)
         .map_err(|e| InputError::file(path, format!("cannot read the file: {e}")))?;
     parse_toml(path, &text)
 }

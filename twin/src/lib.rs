@@ -13,6 +13,7 @@
 //! - `viz` (feature): Rerun recordings, headless wgpu rendering.
 //! - [`cli`]: the `twin` command line.
 
+pub mod bundled;
 pub mod calib;
 pub mod cli;
 pub mod error;

@@ -58,7 +58,7 @@ pub fn input_digest(path: &Path, overrides: &[String]) -> Result<[u8; 32], Input
     })?;
     h.update(text.as_bytes());
     let mut add = |role: &str, file: &Path| -> Result<(), InputError> {
-        let bytes = std::fs::read(file)
+        let bytes = crate::bundled::read(file)
             .map_err(|e| InputError::file(file, format!("cannot read the file: {e}")))?;
         h.update([0u8]);
         h.update(role.as_bytes());
@@ -184,8 +184,8 @@ fn read_waypoints(file: &Path) -> Result<Vec<[f64; 2]>, InputError> {
             "write a CSV with the header x_m,y_m and one waypoint per line, in metres",
         )
     };
-    let mut reader =
-        csv::Reader::from_path(file).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    let text = crate::bundled::read(file).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    let mut reader = csv::Reader::from_reader(text.as_slice());
     let headers = reader
         .headers()
         .map_err(|e| bad(format!("has no header: {e}")))?

@@ -250,7 +250,7 @@ pub fn gains_line_overrides(lines: &str) -> Vec<String> {
 /// The `[controller]` lines (without `kind`) of `DIR/NAME.toml`, if that gains file exists.
 pub fn gains_lines(dir: &Path, kind: ControllerKind) -> Result<Option<String>, InputError> {
     let file = dir.join(format!("{}.toml", kind.name()));
-    if !file.exists() {
+    if !crate::bundled::exists(&file) {
         return Ok(None);
     }
     let table: toml::Table = crate::error::load_toml(&file)?;

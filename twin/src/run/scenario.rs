@@ -602,7 +602,7 @@ impl Scenario {
     /// Loads a scenario file, applies `--set key=value` overrides (dotted keys, TOML values),
     /// then validates.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, InputError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::bundled::read_to_string(path)
             .map_err(|e| InputError::file(path, format!("cannot read the file: {e}")))?;
         let mut value: toml::Table = crate::error::parse_toml(path, &text)?;
         for o in overrides {

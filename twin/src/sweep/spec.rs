@@ -146,7 +146,7 @@ impl Sweep {
         }
         let dir = file.parent().unwrap_or(Path::new("."));
         let scenario_file = dir.join(&spec.scenario);
-        let template_text = std::fs::read_to_string(&scenario_file).map_err(|e| {
+        let template_text = crate::bundled::read_to_string(&scenario_file).map_err(|e| {
             InputError::field(
                 file,
                 "scenario",
@@ -357,7 +357,7 @@ impl Sweep {
                 }
             }
         }
-        let spec_text = std::fs::read_to_string(file).unwrap_or_default();
+        let spec_text = crate::bundled::read_to_string(file).unwrap_or_default();
         let mut h = Sha256::new();
         h.update(spec_text.as_bytes());
         h.update(template_text.as_bytes());

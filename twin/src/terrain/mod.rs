@@ -218,7 +218,7 @@ fn read_grid(
     cols: usize,
     height_scale_m: f64,
 ) -> Result<Vec<f64>, InputError> {
-    let text = std::fs::read_to_string(csv_path).map_err(|e| {
+    let text = crate::bundled::read_to_string(csv_path).map_err(|e| {
         InputError::field(
             sidecar,
             "heights_file",
