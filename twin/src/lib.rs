@@ -23,11 +23,13 @@ pub mod record;
 pub mod robot;
 pub mod run;
 pub mod sensors;
+pub mod state;
 pub mod sweep;
 pub mod terrain;
 #[cfg(feature = "viz")]
 pub mod viz;
 
 pub use error::InputError;
-pub use plant::{Plant, PlantKind, TrueState};
+pub use plant::{Plant, PlantKind};
+pub use state::TrueState;
 pub use robot::RobotParams;

@@ -2,7 +2,7 @@
 //! shell, all sampled at one rate with configurable noise, bias and quantisation, seeded.
 //! The true state stays apart, for evaluation.
 
-use crate::plant::TrueState;
+use crate::state::TrueState;
 use crate::robot::RobotParams;
 use ctrl::Measurement;
 use rand::{Rng, SeedableRng};

@@ -242,7 +242,7 @@ pub struct WindowRun {
 
 /// The channel values a plant's true state gives (before noise): encoder, gyro (with the
 /// robot's bias), motor speed.
-fn channel_value(kind: ChannelKind, axis: usize, s: &crate::plant::TrueState, bias: f64) -> f64 {
+fn channel_value(kind: ChannelKind, axis: usize, s: &crate::state::TrueState, bias: f64) -> f64 {
     match (kind, axis) {
         (ChannelKind::Encoder, 0) => s.shell_angle_rad[0] - s.pendulum_rad[0],
         (ChannelKind::Encoder, _) => s.steering_joint_rad,
@@ -266,7 +266,7 @@ pub fn run_window(
     let dt = setup.dt_secs;
     let n_ch = log.channels.len();
     let mut out = vec![Vec::with_capacity(range.len()); n_ch];
-    let values = |s: &crate::plant::TrueState| -> Vec<f64> {
+    let values = |s: &crate::state::TrueState| -> Vec<f64> {
         log.channels
             .iter()
             .map(|c| channel_value(c.kind, c.axis, s, bias))

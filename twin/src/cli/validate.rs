@@ -223,7 +223,7 @@ pub fn run_validate(a: &ValidateArgs, out: &mut dyn Write) -> Result<(), CliErro
             lp.position_m[0],
             lp.shell_rate_rad_per_sec[0]
         );
-        let series = |f: fn(&crate::plant::TrueState) -> f64| -> Vec<Series> {
+        let series = |f: fn(&crate::state::TrueState) -> f64| -> Vec<Series> {
             PLANTS
                 .iter()
                 .zip(&traces)

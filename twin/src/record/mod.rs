@@ -7,7 +7,7 @@ pub mod csv;
 pub mod output;
 pub mod plot;
 
-use crate::plant::TrueState;
+use crate::state::TrueState;
 use ctrl::{MotorTorques, Reference};
 
 /// One recorded step.

@@ -8,7 +8,7 @@
 //! `[loss_of_control]` table ([`LossOfControlSpec`]).
 
 use crate::error::{InputError, check_positive};
-use crate::plant::TrueState;
+use crate::state::TrueState;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

@@ -114,7 +114,7 @@ pub struct LoopState {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StepOutcome {
     /// The true state at the start of the step, with the torques then delivered.
-    pub state: crate::plant::TrueState,
+    pub state: crate::state::TrueState,
     /// The loss of control detected at this step, if any (the plant was not stepped).
     pub lost: Option<LossOfControl>,
 }

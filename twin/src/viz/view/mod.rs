@@ -856,14 +856,14 @@ impl ViewApp {
 
 impl Sim {
     /// The latest recorded state (the plant's own before the first record).
-    fn latest_state(&self) -> crate::plant::TrueState {
+    fn latest_state(&self) -> crate::state::TrueState {
         self.history
             .back()
             .map(|r| r.state)
             .unwrap_or_else(|| self.plant_state())
     }
 
-    fn plant_state(&self) -> crate::plant::TrueState {
+    fn plant_state(&self) -> crate::state::TrueState {
         // `true_state` needs `&self` of the plant only.
         match &self.plant {
             BuiltPlant::Ode(p) => crate::plant::Plant::true_state(p),
