@@ -275,3 +275,107 @@ impl PurePursuit {
         self.last
     }
 }
+
+/// Heading hold: steer toward a heading set-point with the lean of the steady turn (the
+/// [`TurnModel`]) at a curvature proportional to the heading error, limited in curvature and
+/// in lean. Forward only: below `MIN_SPEED_M_PER_SEC` (standing, reversing) it asks for no
+/// lean. What `twin view`'s heading hold (`H`) steers by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingHold {
+    /// Curvature asked for per radian of heading error, 1/m per rad.
+    pub gain_per_m_per_rad: f64,
+    /// The tightest turn asked for, 1/m.
+    pub max_curvature_per_m: f64,
+    /// The largest lean asked for, rad.
+    pub max_lean_rad: f64,
+}
+
+impl Default for HeadingHold {
+    /// 2/m per radian (at 0.45 m/s the heading settles with a time constant of about 1 s),
+    /// at most 1/m and 0.3 rad.
+    fn default() -> Self {
+        Self {
+            gain_per_m_per_rad: 2.0,
+            max_curvature_per_m: 1.0,
+            max_lean_rad: 0.3,
+        }
+    }
+}
+
+impl HeadingHold {
+    /// The slowest forward speed at which it steers, m/s.
+    pub const MIN_SPEED_M_PER_SEC: f64 = 0.05;
+
+    /// The heading error `set-point - heading`, wrapped to `[-π, π)`, rad.
+    pub fn error_rad(setpoint_rad: f64, heading_rad: f64) -> f64 {
+        use std::f64::consts::{PI, TAU};
+        (setpoint_rad - heading_rad + PI).rem_euclid(TAU) - PI
+    }
+
+    /// The curvature it asks for at a heading error, 1/m.
+    pub fn curvature_per_m(&self, error_rad: f64) -> f64 {
+        (self.gain_per_m_per_rad * error_rad)
+            .clamp(-self.max_curvature_per_m, self.max_curvature_per_m)
+    }
+
+    /// The lean to hold `setpoint_rad` from `heading_rad` at `speed_m_per_sec`, rad.
+    pub fn lean_rad(
+        &self,
+        turn: &TurnModel,
+        setpoint_rad: f64,
+        heading_rad: f64,
+        speed_m_per_sec: f64,
+    ) -> f64 {
+        if speed_m_per_sec < Self::MIN_SPEED_M_PER_SEC {
+            return 0.0;
+        }
+        let kappa = self.curvature_per_m(Self::error_rad(setpoint_rad, heading_rad));
+        turn.lean_rad(kappa, speed_m_per_sec)
+            .clamp(-self.max_lean_rad, self.max_lean_rad)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::HeadingHold;
+    use crate::steer::TurnModel;
+
+    fn xk1_turn() -> TurnModel {
+        // Physical coefficients of the steady-turn model (the law is checked through the
+        // model's own inverse, so their exact values do not matter).
+        TurnModel {
+            rolling_kg_m: 0.9,
+            pendulum_kg_m: 0.6,
+            gravity_m_s2: 9.81,
+        }
+    }
+
+    #[test]
+    fn the_error_wraps_to_the_short_way_round() {
+        let pi = std::f64::consts::PI;
+        assert!((HeadingHold::error_rad(0.1, -0.1) - 0.2).abs() < 1e-15);
+        // From 3 rad to -3 rad is 0.28 rad to the left, not 6 to the right.
+        let e = HeadingHold::error_rad(-3.0, 3.0);
+        assert!((e - (2.0 * pi - 6.0)).abs() < 1e-12, "{e}");
+        assert!((-pi..pi).contains(&HeadingHold::error_rad(pi, 0.0)));
+    }
+
+    #[test]
+    fn the_lean_turns_toward_the_set_point_within_its_limits() {
+        let h = HeadingHold::default();
+        let turn = xk1_turn();
+        // Left of the heading: a curvature of 2/m per radian, so 0.2 rad asks for 0.4/m,
+        // and the lean is the steady turn's for it (its inverse gives the curvature back).
+        let lean = h.lean_rad(&turn, 0.2, 0.0, 0.45);
+        let kappa = turn.curvature_per_m(lean, 0.45);
+        assert!((kappa - 0.4).abs() < 1e-9, "curvature {kappa}");
+        // Symmetric to the right.
+        assert!((h.lean_rad(&turn, -0.2, 0.0, 0.45) + lean).abs() < 1e-15);
+        // A large error asks for the tightest turn only, and the lean stays within its limit.
+        assert!((h.curvature_per_m(2.0) - 1.0).abs() < 1e-15);
+        assert!(h.lean_rad(&turn, 2.0, 0.0, 3.0).abs() <= h.max_lean_rad);
+        // Standing or reversing: no lean.
+        assert_eq!(h.lean_rad(&turn, 1.0, 0.0, 0.0), 0.0);
+        assert_eq!(h.lean_rad(&turn, 1.0, 0.0, -0.3), 0.0);
+    }
+}

@@ -31,5 +31,5 @@ pub mod viz;
 
 pub use error::InputError;
 pub use plant::{Plant, PlantKind};
-pub use state::TrueState;
 pub use robot::RobotParams;
+pub use state::TrueState;

@@ -2,8 +2,8 @@
 //! shell, all sampled at one rate with configurable noise, bias and quantisation, seeded.
 //! The true state stays apart, for evaluation.
 
-use crate::state::TrueState;
 use crate::robot::RobotParams;
+use crate::state::TrueState;
 use ctrl::Measurement;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
