@@ -6,6 +6,9 @@
 //! The scene: terrain shaded by height and light (a checker on flat ground), a blob shadow
 //! under the ball for depth, the path trail, the pendulum (rod and bob) and a
 //! semi-transparent patterned shell over it. The camera follows the ball or stays fixed.
+//!
+//! The parts: `camera` (modes and placement), `terrain` (the heightfield's mesh in chunks
+//! with levels of detail, culled to the view), `output` (PNG, GIF, sizes), `shader.wgsl`.
 
 use crate::record::Trace;
 use crate::terrain::Terrain;
@@ -14,49 +17,17 @@ use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Matrix4, Point3, UnitQuaternion, Vector3};
 use wgpu::util::DeviceExt;
 
-/// Camera mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CameraMode {
-    /// Behind and beside the ball, looking at it.
-    Follow,
-    /// One view of the whole path.
-    Fixed,
-}
+mod camera;
+mod output;
+mod terrain;
 
-/// A pinhole camera: eye, target, vertical field of view; z up.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Camera {
-    /// Eye position, m.
-    pub eye: [f64; 3],
-    /// Point looked at, m.
-    pub target: [f64; 3],
-    /// Vertical field of view, rad.
-    pub fov_y_rad: f64,
-    /// Near plane, m.
-    pub near_m: f64,
-    /// Far plane, m.
-    pub far_m: f64,
-}
+pub use camera::{Camera, CameraMode, camera_for};
+use output::check_size;
+pub use output::{parse_size, write_gif, write_png};
+use terrain::*;
 
-impl Camera {
-    /// `clip_from_world` for an image of aspect `width / height`, with wgpu's depth range
-    /// [0, 1] (right-handed view, camera looking down its -z).
-    pub fn clip_from_world(&self, aspect: f64) -> Matrix4<f64> {
-        let eye = Point3::from(self.eye);
-        let target = Point3::from(self.target);
-        let view = Matrix4::look_at_rh(&eye, &target, &Vector3::z());
-        let f = 1.0 / (0.5 * self.fov_y_rad).tan();
-        let (n, fa) = (self.near_m, self.far_m);
-        #[rustfmt::skip]
-        let proj = Matrix4::new(
-            f / aspect, 0.0, 0.0, 0.0,
-            0.0, f, 0.0, 0.0,
-            0.0, 0.0, fa / (n - fa), n * fa / (n - fa),
-            0.0, 0.0, -1.0, 0.0,
-        );
-        proj * view
-    }
-}
+/// The one shader of every mesh (WGSL).
+const SHADER: &str = include_str!("shader.wgsl");
 
 /// What one frame shows.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,31 +64,6 @@ struct Uniforms {
     tint: [f32; 4],
 }
 
-const SHADER: &str = r#"
-struct U { clip_from_local: mat4x4<f32>, world_from_local: mat4x4<f32>, light: vec4<f32>, tint: vec4<f32> };
-@group(0) @binding(0) var<uniform> u: U;
-struct VIn { @location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) color: vec4<f32> };
-struct VOut { @builtin(position) clip: vec4<f32>, @location(0) n: vec3<f32>, @location(1) color: vec4<f32> };
-@vertex fn vs_main(v: VIn) -> VOut {
-  var o: VOut;
-  o.clip = u.clip_from_local * vec4<f32>(v.pos, 1.0);
-  o.n = (u.world_from_local * vec4<f32>(v.normal, 0.0)).xyz;
-  // Linear colour per vertex, not per fragment: the meshes' colours are flat per face
-  // or smooth across it, and a software rasterizer pays for every per-fragment pow.
-  o.color = vec4<f32>(pow(v.color.rgb, vec3<f32>(2.2)), v.color.a);
-  return o;
-}
-@fragment fn fs_main(i: VOut) -> @location(0) vec4<f32> {
-  let base = i.color.rgb;
-  var shade = 1.0;
-  if (u.tint.x < 0.5) {
-    let d = max(dot(normalize(i.n), normalize(u.light.xyz)), 0.0);
-    shade = 0.3 + 0.7 * d;
-  }
-  return vec4<f32>(base * shade, i.color.a * u.tint.w);
-}
-"#;
-
 /// Uniform slots per frame (terrain, shadow, rod, bob, trail, shell).
 const SLOTS: u64 = 6;
 const UNIFORM_STRIDE: u64 = 256;
@@ -126,225 +72,6 @@ struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     count: u32,
-}
-
-/// The terrain, its triangles grouped by square chunks of the ground, so that the chunks
-/// outside the view are not drawn (a software rasterizer pays for every triangle it is
-/// given, seen or not: the 128x128 bundled field is 32 000 of them).
-struct GpuTerrain {
-    mesh: GpuMesh,
-    chunks: Vec<TerrainChunk>,
-    /// The grid spacing, m, where the chunks have coarser levels.
-    cell_m: Option<f64>,
-}
-
-/// Runs of the terrain's index buffer, one per level of detail (every grid node, every
-/// second, every fourth; the same run three times where the mesh is no grid), and the box
-/// around their triangles, m.
-#[derive(Debug, Clone, PartialEq)]
-struct TerrainChunk {
-    lods: [std::ops::Range<u32>; 3],
-    lo: [f32; 3],
-    hi: [f32; 3],
-}
-
-/// A heightfield's grid spacing, m, when its mesh is the row-major grid of its nodes.
-fn grid_cell_m(t: &Terrain) -> Option<f64> {
-    match t {
-        Terrain::Heightfield(g, _) => {
-            Some((g.size_x_m / (g.cols - 1) as f64).max(g.size_y_m / (g.rows - 1) as f64))
-        }
-        Terrain::Flat(_) => None,
-    }
-}
-
-/// The chunks of a `rows` x `cols` row-major grid mesh, with coarser levels drawn through
-/// every second and every fourth node. Where neighbours differ in level, the finer one's
-/// extra edge nodes leave slits; every level hangs a skirt (a vertical strip down to below
-/// the lowest ground, from copies of its edge nodes appended to `m`) that fills them.
-fn grid_chunks(
-    m: &mut Mesh,
-    rows: usize,
-    cols: usize,
-    per_side: usize,
-) -> (Vec<u32>, Vec<TerrainChunk>) {
-    let (lo, hi) = bounds(m.positions.iter().copied());
-    let skirt_depth_m = (hi[2] - lo[2]) + 0.01;
-    let mut skirt_of: Vec<Option<u32>> = vec![None; rows * cols];
-    let mut skirt = |m: &mut Mesh, node: u32| -> u32 {
-        *skirt_of[node as usize].get_or_insert_with(|| {
-            let i = node as usize;
-            let mut p = m.positions[i];
-            p[2] -= skirt_depth_m;
-            let (n, c) = (m.normals[i], m.colors[i]);
-            m.positions.push(p);
-            m.normals.push(n);
-            m.colors.push(c);
-            (m.positions.len() - 1) as u32
-        })
-    };
-    let nodes = |from: usize, to: usize, stride: usize| -> Vec<usize> {
-        let mut v: Vec<usize> = (from..to).step_by(stride).collect();
-        v.push(to);
-        v
-    };
-    let span = |n: usize, k: usize| (k * (n - 1) / per_side, (k + 1) * (n - 1) / per_side);
-    let at = |r: usize, c: usize| (r * cols + c) as u32;
-    let mut indices = Vec::new();
-    let mut chunks = Vec::new();
-    for kr in 0..per_side {
-        for kc in 0..per_side {
-            let ((r0, r1), (c0, c1)) = (span(rows, kr), span(cols, kc));
-            if r1 <= r0 || c1 <= c0 {
-                continue;
-            }
-            let mut lods: [std::ops::Range<u32>; 3] = [0..0, 0..0, 0..0];
-            for (level, stride) in [1usize, 2, 4].into_iter().enumerate() {
-                let start = indices.len() as u32;
-                let (rs, cs) = (nodes(r0, r1, stride), nodes(c0, c1, stride));
-                for w in rs.windows(2) {
-                    for v in cs.windows(2) {
-                        let (a, b, c, d) = (
-                            at(w[0], v[0]),
-                            at(w[0], v[1]),
-                            at(w[1], v[1]),
-                            at(w[1], v[0]),
-                        );
-                        indices.extend_from_slice(&[a, b, c, a, c, d]);
-                    }
-                }
-                let edges: [Vec<u32>; 4] = [
-                    cs.iter().map(|&c| at(r0, c)).collect(),
-                    cs.iter().map(|&c| at(r1, c)).collect(),
-                    rs.iter().map(|&r| at(r, c0)).collect(),
-                    rs.iter().map(|&r| at(r, c1)).collect(),
-                ];
-                for edge in &edges {
-                    for w in edge.windows(2) {
-                        let (a, b) = (w[0], w[1]);
-                        let (a_low, b_low) = (skirt(m, a), skirt(m, b));
-                        indices.extend_from_slice(&[a, b, b_low, a, b_low, a_low]);
-                    }
-                }
-                lods[level] = start..indices.len() as u32;
-            }
-            let positions = &m.positions;
-            let (lo, hi) =
-                bounds((r0..=r1).flat_map(|r| (c0..=c1).map(move |c| positions[r * cols + c])));
-            chunks.push(TerrainChunk { lods, lo, hi });
-        }
-    }
-    (indices, chunks)
-}
-
-/// On-screen size of the terrain's cells below which a chunk is drawn through every second
-/// (then every fourth) node, px. Where the grid's cells are that small, the bumps the
-/// coarser level smooths over are about a pixel high or less.
-const TERRAIN_LOD_MIN_CELL_PX: f64 = 12.0;
-
-/// Chunks per side of the terrain's grid of chunks.
-const TERRAIN_CHUNKS_PER_SIDE: usize = 8;
-
-/// `m`'s triangles reordered by the chunk (of a `per_side` x `per_side` grid over the
-/// mesh's extent) their centroid falls in: the index list and each chunk's run and box.
-fn chunked(m: &Mesh, per_side: usize) -> (Vec<u32>, Vec<TerrainChunk>) {
-    let (lo, hi) = bounds(m.positions.iter().copied());
-    let cell = |v: f32, k: usize| -> usize {
-        let span = (hi[k] - lo[k]).max(f32::MIN_POSITIVE);
-        (((v - lo[k]) / span * per_side as f32) as usize).min(per_side - 1)
-    };
-    let mut by_chunk: Vec<Vec<[u32; 3]>> = vec![Vec::new(); per_side * per_side];
-    for t in &m.triangles {
-        let c = |k: usize| t.iter().map(|&i| m.positions[i as usize][k]).sum::<f32>() / 3.0;
-        by_chunk[cell(c(1), 1) * per_side + cell(c(0), 0)].push(*t);
-    }
-    let mut indices = Vec::with_capacity(3 * m.triangles.len());
-    let mut chunks = Vec::new();
-    for tris in by_chunk.iter().filter(|t| !t.is_empty()) {
-        let start = indices.len() as u32;
-        indices.extend(tris.iter().flatten());
-        let (lo, hi) = bounds(tris.iter().flatten().map(|&i| m.positions[i as usize]));
-        let run = start..indices.len() as u32;
-        chunks.push(TerrainChunk {
-            lods: [run.clone(), run.clone(), run],
-            lo,
-            hi,
-        });
-    }
-    (indices, chunks)
-}
-
-/// Whether the box `lo..hi` lies wholly outside one plane of the view volume of
-/// `clip_from_world` (wgpu's clip space: `-w <= x, y <= w`, `0 <= z <= w`).
-fn outside_view(clip_from_world: &Matrix4<f64>, lo: [f32; 3], hi: [f32; 3]) -> bool {
-    let corners: Vec<nalgebra::Vector4<f64>> = (0..8)
-        .map(|k| {
-            let pick =
-                |bit: usize, axis: usize| f64::from(if k & bit == 0 { lo[axis] } else { hi[axis] });
-            clip_from_world * nalgebra::Vector4::new(pick(1, 0), pick(2, 1), pick(4, 2), 1.0)
-        })
-        .collect();
-    let all = |f: &dyn Fn(&nalgebra::Vector4<f64>) -> bool| corners.iter().all(f);
-    all(&|c| c.x > c.w)
-        || all(&|c| c.x < -c.w)
-        || all(&|c| c.y > c.w)
-        || all(&|c| c.y < -c.w)
-        || all(&|c| c.z < 0.0)
-        || all(&|c| c.z > c.w)
-}
-
-/// Distance from `p` to the box `lo..hi`, m (0 inside).
-fn box_distance_m(p: [f64; 3], lo: [f32; 3], hi: [f32; 3]) -> f64 {
-    (0..3)
-        .map(|k| {
-            let d = (f64::from(lo[k]) - p[k])
-                .max(p[k] - f64::from(hi[k]))
-                .max(0.0);
-            d * d
-        })
-        .sum::<f64>()
-        .sqrt()
-}
-
-fn upload_terrain(device: &wgpu::Device, t: &Terrain, half_extent_m: f64) -> GpuTerrain {
-    let mut m = mesh::terrain(t, half_extent_m);
-    let (indices, chunks) = match t {
-        Terrain::Heightfield(g, _) => grid_chunks(&mut m, g.rows, g.cols, TERRAIN_CHUNKS_PER_SIDE),
-        Terrain::Flat(_) => chunked(&m, TERRAIN_CHUNKS_PER_SIDE),
-    };
-    let mut mesh = upload(device, &m);
-    mesh.indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("terrain indices"),
-        contents: bytemuck::cast_slice(&indices),
-        usage: wgpu::BufferUsages::INDEX,
-    });
-    GpuTerrain {
-        mesh,
-        chunks,
-        cell_m: grid_cell_m(t),
-    }
-}
-
-/// Refuses an image size the targets cannot have.
-fn check_size(width: u32, height: u32) -> Result<()> {
-    if width == 0 || height == 0 || width > 8192 || height > 8192 {
-        bail!("image size {width}x{height} is out of range (1 to 8192)");
-    }
-    Ok(())
-}
-
-/// The smallest box around `points`, `(lo, hi)`.
-fn bounds(points: impl IntoIterator<Item = [f32; 3]>) -> ([f32; 3], [f32; 3]) {
-    points.into_iter().fold(
-        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
-        |(mut lo, mut hi), p| {
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-            (lo, hi)
-        },
-    )
 }
 
 /// The render targets at one size: colour (sRGB RGBA8), depth, and the readback buffer
@@ -930,45 +657,6 @@ pub fn adapter_summary(info: &wgpu::AdapterInfo) -> String {
     format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
 }
 
-/// The camera for a frame: following the ball, or fixed on the whole path.
-pub fn camera_for(mode: CameraMode, position_m: [f64; 3], path: &[[f64; 3]]) -> Camera {
-    match mode {
-        CameraMode::Follow => Camera {
-            eye: [
-                position_m[0] - 1.1,
-                position_m[1] - 0.9,
-                position_m[2] + 0.55,
-            ],
-            target: position_m,
-            fov_y_rad: 50f64.to_radians(),
-            near_m: 0.05,
-            far_m: 200.0,
-        },
-        CameraMode::Fixed => {
-            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-            for p in path {
-                for k in 0..3 {
-                    lo[k] = lo[k].min(p[k]);
-                    hi[k] = hi[k].max(p[k]);
-                }
-            }
-            let c = [
-                (lo[0] + hi[0]) / 2.0,
-                (lo[1] + hi[1]) / 2.0,
-                (lo[2] + hi[2]) / 2.0,
-            ];
-            let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
-            Camera {
-                eye: [c[0] - 0.6 * span, c[1] - 1.1 * span, c[2] + 0.7 * span],
-                target: c,
-                fov_y_rad: 45f64.to_radians(),
-                near_m: 0.05,
-                far_m: 500.0,
-            }
-        }
-    }
-}
-
 /// The frames of a trace at `fps`: the record nearest each frame time.
 pub fn frames(trace: &Trace, fps: f64) -> Vec<FrameState> {
     let Some(last) = trace.records.last() else {
@@ -997,74 +685,4 @@ pub fn frames(trace: &Trace, fps: f64) -> Vec<FrameState> {
         });
     }
     out
-}
-
-/// Encodes RGBA8 as a PNG file (atomically).
-pub fn write_png(path: &std::path::Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
-    let mut bytes = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut bytes, width, height);
-        enc.set_color(png::ColorType::Rgba);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header().context("PNG header")?;
-        w.write_image_data(rgba).context("PNG data")?;
-    }
-    crate::record::output::write_atomic(path, &bytes)
-}
-
-/// Encodes frames as an animated GIF at half resolution (atomically).
-pub fn write_gif(
-    path: &std::path::Path,
-    width: u32,
-    height: u32,
-    frames: &[Vec<u8>],
-    fps: f64,
-) -> Result<()> {
-    let (w2, h2) = ((width / 2).max(1), (height / 2).max(1));
-    let mut bytes = Vec::new();
-    {
-        let mut enc =
-            gif::Encoder::new(&mut bytes, w2 as u16, h2 as u16, &[]).context("GIF header")?;
-        enc.set_repeat(gif::Repeat::Infinite)
-            .context("GIF repeat")?;
-        for rgba in frames {
-            let mut half = vec![0u8; (w2 * h2 * 4) as usize];
-            for y in 0..h2 as usize {
-                for x in 0..w2 as usize {
-                    for c in 0..4 {
-                        let at = |yy: usize, xx: usize| {
-                            u32::from(rgba[((yy * width as usize) + xx) * 4 + c])
-                        };
-                        let s = at(2 * y, 2 * x)
-                            + at(2 * y, 2 * x + 1)
-                            + at(2 * y + 1, 2 * x)
-                            + at(2 * y + 1, 2 * x + 1);
-                        half[(y * w2 as usize + x) * 4 + c] = (s / 4) as u8;
-                    }
-                }
-            }
-            let mut frame = gif::Frame::from_rgba_speed(w2 as u16, h2 as u16, &mut half, 20);
-            frame.delay = (100.0 / fps).round() as u16;
-            enc.write_frame(&frame).context("GIF frame")?;
-        }
-    }
-    crate::record::output::write_atomic(path, &bytes)
-}
-
-/// Parses `WIDTHxHEIGHT`.
-pub fn parse_size(s: &str) -> std::result::Result<(u32, u32), crate::error::InputError> {
-    let bad = || {
-        crate::error::InputError::field(
-            std::path::Path::new("<command line>"),
-            "--size",
-            format!("`{s}` is not WIDTHxHEIGHT"),
-            "write e.g. --size 1280x720",
-        )
-    };
-    let (w, h) = s.split_once('x').ok_or_else(bad)?;
-    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
-    if w == 0 || h == 0 || w > 8192 || h > 8192 {
-        return Err(bad());
-    }
-    Ok((w, h))
 }
