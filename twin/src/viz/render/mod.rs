@@ -8,7 +8,8 @@
 //! semi-transparent patterned shell over it. The camera follows the ball or stays fixed.
 //!
 //! The parts: `camera` (modes and placement), `terrain` (the heightfield's mesh in chunks
-//! with levels of detail, culled to the view), `output` (PNG, GIF, sizes), `shader.wgsl`.
+//! with levels of detail, culled to the view), `gpu` (meshes on the device, the offscreen targets and their readback), `output` (PNG,
+//! GIF, sizes), `shader.wgsl`.
 
 use crate::record::Trace;
 use crate::terrain::Terrain;
@@ -18,10 +19,12 @@ use nalgebra::{Matrix4, Point3, UnitQuaternion, Vector3};
 use wgpu::util::DeviceExt;
 
 mod camera;
+mod gpu;
 mod output;
 mod terrain;
 
 pub use camera::{Camera, CameraMode, camera_for};
+use gpu::*;
 use output::check_size;
 pub use output::{parse_size, write_gif, write_png};
 use terrain::*;
@@ -68,81 +71,6 @@ struct Uniforms {
 const SLOTS: u64 = 6;
 const UNIFORM_STRIDE: u64 = 256;
 
-struct GpuMesh {
-    vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    count: u32,
-}
-
-/// The render targets at one size: colour (sRGB RGBA8), depth, and the readback buffer
-/// (made on the first readback: the viewer never reads back).
-struct Targets {
-    width: u32,
-    height: u32,
-    color: wgpu::Texture,
-    color_view: wgpu::TextureView,
-    depth: wgpu::TextureView,
-    readback: std::sync::OnceLock<wgpu::Buffer>,
-    padded_row: u32,
-}
-
-impl Targets {
-    fn new(device: &wgpu::Device, width: u32, height: u32) -> Result<Self> {
-        check_size(width, height)?;
-        let target = |label, format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let color = target(
-            "color",
-            FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::COPY_SRC
-                | wgpu::TextureUsages::TEXTURE_BINDING,
-        );
-        let color_view = color.create_view(&wgpu::TextureViewDescriptor::default());
-        let depth = target(
-            "depth",
-            wgpu::TextureFormat::Depth32Float,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        )
-        .create_view(&wgpu::TextureViewDescriptor::default());
-        let padded_row = (width * 4).div_ceil(256) * 256;
-        Ok(Self {
-            width,
-            height,
-            color,
-            color_view,
-            depth,
-            readback: std::sync::OnceLock::new(),
-            padded_row,
-        })
-    }
-
-    fn readback(&self, device: &wgpu::Device) -> &wgpu::Buffer {
-        self.readback.get_or_init(|| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback"),
-                size: u64::from(self.padded_row) * u64::from(self.height),
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            })
-        })
-    }
-}
-
 /// The scene renderer, shared by `twin render` (headless, its own device, frames read back)
 /// and `twin view` (the window's device, frames encoded into the window's command stream).
 pub struct Renderer {
@@ -165,64 +93,6 @@ pub struct Renderer {
 }
 
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
-
-fn upload(device: &wgpu::Device, m: &Mesh) -> GpuMesh {
-    let verts: Vec<Vertex> = (0..m.positions.len())
-        .map(|i| Vertex {
-            pos: m.positions[i],
-            normal: m.normals[i],
-            color: m.colors[i],
-        })
-        .collect();
-    let idx: Vec<u32> = m.triangles.iter().flatten().copied().collect();
-    GpuMesh {
-        vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents: bytemuck::cast_slice(&verts),
-            usage: wgpu::BufferUsages::VERTEX,
-        }),
-        indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents: bytemuck::cast_slice(&idx),
-            usage: wgpu::BufferUsages::INDEX,
-        }),
-        count: idx.len() as u32,
-    }
-}
-
-fn disc(radius: f64, color: [u8; 4]) -> Mesh {
-    let mut m = Mesh::default();
-    m.positions.push([0.0, 0.0, 0.0]);
-    m.normals.push([0.0, 0.0, 1.0]);
-    m.colors.push(color);
-    let n = 40;
-    for k in 0..=n {
-        let a = std::f64::consts::TAU * k as f64 / n as f64;
-        m.positions
-            .push([(radius * a.cos()) as f32, (radius * a.sin()) as f32, 0.0]);
-        m.normals.push([0.0, 0.0, 1.0]);
-        m.colors.push([color[0], color[1], color[2], 0]);
-    }
-    for k in 1..=n as u32 {
-        m.triangles.push([0, k, k + 1]);
-    }
-    m
-}
-
-fn mat(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
-    let mut out = [[0.0f32; 4]; 4];
-    for c in 0..4 {
-        for r in 0..4 {
-            out[c][r] = m[(r, c)] as f32;
-        }
-    }
-    out
-}
-
-fn pose(t: [f64; 3], q: [f64; 4]) -> Matrix4<f64> {
-    let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
-    Matrix4::new_translation(&Vector3::from(t)) * rot.to_homogeneous()
-}
 
 impl Renderer {
     /// Creates a renderer of `width` x `height` for a robot of shell radius `radius_m` on
