@@ -1,0 +1,240 @@
+//! The contact twin as a [`Plant`]: apply torques through the drivetrain, step Rapier with
+//! the momentum correction, read the true state, take pushes and live perturbations.
+
+use super::*;
+
+impl Plant for RapierPlant {
+    fn kind(&self) -> PlantKind {
+        PlantKind::Rapier
+    }
+
+    /// Sets the pendulum body's mass (its inertia stays), the shell's and the ground's
+    /// friction (combined by the minimum, so the pair's is `friction`) and C_rr. The
+    /// momentum-form correction restarts, since its memory of the last step holds the old
+    /// mass.
+    fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {
+        let body = &mut self.world.bodies[self.pendulum];
+        body.set_additional_mass_properties(
+            MassProperties::new(
+                Vector::ZERO,
+                p.pendulum_mass_kg,
+                Vector::splat(self.params.pendulum.inertia_kg_m2),
+            ),
+            true,
+        );
+        self.params.pendulum.mass_kg = p.pendulum_mass_kg;
+        for c in [self.shell_collider, self.ground_collider] {
+            self.world.colliders[c].set_friction(p.friction);
+        }
+        self.rolling_resistance_coefficient = p.rolling_resistance;
+        self.terrain = match &self.terrain {
+            Terrain::Flat(_) => Terrain::Flat(crate::terrain::Surface {
+                friction: p.friction,
+                rolling_resistance: p.rolling_resistance,
+            }),
+            Terrain::Heightfield(g, _) => Terrain::Heightfield(
+                g.clone(),
+                crate::terrain::Surface {
+                    friction: p.friction,
+                    rolling_resistance: p.rolling_resistance,
+                },
+            ),
+        };
+        self.correction.reset();
+        Ok(())
+    }
+
+    /// The bodies form one multibody whose state is its generalised velocity, so the push
+    /// changes the free root's linear velocity: every link gains `J / m_total` (an impulse on
+    /// the whole robot through its centre; the ground's friction then converts part of it
+    /// into rolling).
+    fn push(&mut self, impulse_n_s: [f64; 3]) {
+        let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg;
+        if let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.robot) {
+            let mut gv = mb.generalized_velocity_mut();
+            for k in 0..3 {
+                gv[k] += impulse_n_s[k] / total;
+            }
+            mb.update_rigid_bodies(&mut self.world.bodies, false);
+        }
+        self.sync_body_velocities();
+        // The push is an impulse at this configuration: restart the momentum bookkeeping.
+        self.correction.reset();
+    }
+
+    fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
+        let command = match &mut self.delay {
+            Some(d) => MotorTorques::from_array(d.give(self.t_secs, torques.as_array())),
+            None => torques,
+        };
+        self.torques_nm = self
+            .drivetrain
+            .deliver_both(command, self.motor_speed_rps());
+        self.torques_nm
+    }
+
+    /// Rebuilds the world in state `s` ([`Self::new_at`]), keeping the plant's settings
+    /// (drivetrain, C_rr, momentum correction, its current parameters).
+    fn set_state(&mut self, s: &PlantState) {
+        let dt = self.world.integration_parameters.dt;
+        let mut fresh = Self::new_at(&self.params, &self.terrain, s, dt);
+        fresh.drivetrain = self.drivetrain;
+        fresh.rolling_resistance_coefficient = self.rolling_resistance_coefficient;
+        fresh.momentum_correction = self.momentum_correction;
+        fresh.check_implicit_term = self.check_implicit_term;
+        *self = fresh;
+    }
+
+    fn state(&self) -> PlantState {
+        let mut s = PlantState::of(&self.true_state());
+        let axle = *self.world.bodies[self.shell].rotation() * Vector::Y;
+        s.generalised[4] = axle.z.clamp(-1.0, 1.0).asin();
+        s
+    }
+
+    fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
+        self.world.integration_parameters.dt = dt_secs;
+        if let Some(d) = &mut self.delay {
+            let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
+            self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
+        }
+        let (pose, u) = self.gimbal_state();
+        // The motor torques, each on the shell with its reaction on the child (the gearbox's
+        // friction is Rapier's: joint damping and the joints' capped velocity motors).
+        let [pitch, roll] = self.torques_nm;
+        let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
+        let mut resistance = Vector::ZERO;
+        if self.rolling_resistance_coefficient > 0.0 {
+            let w = dvec(u.angular_rad_per_sec.x, u.angular_rad_per_sec.y, 0.0);
+            let mag = self.rolling_resistance_coefficient
+                * self.normal_force_n
+                * self.params.shell.radius_m;
+            resistance = -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
+        }
+        // The momentum-form correction as a generalised force over this step.
+        let mut g = Generalised::default();
+        let mut applied = Generalised::default();
+        if self.momentum_correction {
+            let mi = self.gimbal_inertia();
+            g = self.correction.force(&mi, &pose, &u, dt_secs);
+            // Everything but the contacts, as generalised forces: weights, the motors (each
+            // pair acts on its joint alone), rolling resistance and the correction.
+            let gravity = dvec(0.0, 0.0, -self.params.environment.gravity_m_s2);
+            let pendulum_weight = gravity * mi.pendulum_kg;
+            let weight_moment = pose.arm_m.cross(pendulum_weight);
+            let base = Generalised {
+                linear: gravity * (mi.shell_kg + mi.yoke_kg) + pendulum_weight,
+                angular: weight_moment + resistance,
+                pitch: a_p.dot(weight_moment) - pitch,
+                roll: a_r.dot(weight_moment) - roll,
+            };
+            let compensation = implicit_coriolis_compensation(
+                &mi,
+                &pose,
+                &u,
+                &(base + g),
+                self.params.motor.viscous_friction_nm_per_rad_per_sec,
+                dt_secs,
+            );
+            g = g + compensation;
+            applied = base + g;
+            self.last_compensation = compensation;
+        }
+        // Each joint's effort (the correction's minus the motor's torque on the child) as an
+        // equal and opposite pair across that joint: shell/yoke about the axle, yoke/pendulum
+        // about the roll axis.
+        let pitch_effort = g.pitch - pitch;
+        let roll_effort = g.roll - roll;
+        {
+            let b = &mut self.world.bodies[self.shell];
+            b.reset_torques(false);
+            b.reset_forces(false);
+            b.add_torque(resistance + g.angular - a_p * pitch_effort, false);
+            b.add_force(g.linear, false);
+        }
+        {
+            let b = &mut self.world.bodies[self.yoke];
+            b.reset_torques(false);
+            b.add_torque(a_p * pitch_effort - a_r * roll_effort, false);
+        }
+        {
+            let b = &mut self.world.bodies[self.pendulum];
+            b.reset_torques(false);
+            b.add_torque(a_r * roll_effort, false);
+        }
+        self.world.step();
+        if self.momentum_correction && self.check_implicit_term {
+            self.check_implicit_coriolis(&pose, &u, &applied);
+        }
+        self.sync_body_velocities();
+        self.t_secs += dt_secs;
+        let (pose_after, u_after) = self.gimbal_state();
+        let rates = Self::shell_axis_rates(&pose_after, &u_after);
+        self.shell_angle_rad[0] += rates[0] * dt_secs;
+        self.shell_angle_rad[1] += rates[1] * dt_secs;
+        let pair = self
+            .world
+            .narrow_phase
+            .contact_pair(self.ground_collider, self.shell_collider);
+        self.normal_force_n = pair.map_or(0.0, |pair| pair.total_impulse_magnitude() / dt_secs);
+        if let Some(m) = pair.and_then(|p| p.manifolds().iter().find(|m| !m.points.is_empty())) {
+            // The normal points from the first collider (the ground) to the second (the shell).
+            let n = m.data.normal;
+            if n.is_finite() && n.length() > 0.5 {
+                self.contact_normal = n.normalize();
+            }
+        }
+        let finite = [self.shell, self.yoke, self.pendulum].iter().all(|h| {
+            let b = &self.world.bodies[*h];
+            b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite()
+        });
+        if finite {
+            Ok(())
+        } else {
+            Err(Diverged {
+                t_secs: self.t_secs,
+            })
+        }
+    }
+
+    fn true_state(&self) -> TrueState {
+        let b = &self.world.bodies[self.shell];
+        let c = b.translation();
+        let v = b.linvel();
+        let w = b.angvel();
+        let (pend, pend_rate) = self.pendulum_angles();
+        // The gimbal's pose and velocity once, for the rates, motor speeds and energy.
+        let (pose, u) = self.gimbal_state();
+        let shell_rate = Self::shell_axis_rates(&pose, &u);
+        TrueState {
+            t_secs: self.t_secs,
+            position_m: [c.x, c.y, c.z],
+            velocity_m_per_sec: [v.x, v.y, v.z],
+            shell_angle_rad: self.shell_angle_rad,
+            shell_rate_rad_per_sec: shell_rate,
+            shell_yaw_rate_rad_per_sec: w.z,
+            pendulum_rad: pend,
+            steering_joint_rad: self.steering_joint_angle(),
+            axle_heading_rad: {
+                let (f, _) = self.heading_frame();
+                f.y.atan2(f.x)
+            },
+            pendulum_rate_rad_per_sec: pend_rate,
+            applied_torque_nm: self.torques_nm,
+            motor_speed_rps: self.motor_speed_of(&u),
+            world_from_shell_xyzw: quat_of(self.world.bodies[self.shell].rotation()),
+            world_from_pendulum_xyzw: quat_of(self.world.bodies[self.pendulum].rotation()),
+            contact_normal: [
+                self.contact_normal.x,
+                self.contact_normal.y,
+                self.contact_normal.z,
+            ],
+            contact_normal_force_n: self.normal_force_n,
+            slip_m_per_sec: {
+                let [vx, vy, vz] = self.contact_point_velocity();
+                (vx * vx + vy * vy + vz * vz).sqrt()
+            },
+            energy_j: self.kinetic_potential_energy(&pose, &u),
+        }
+    }
+}
