@@ -18,6 +18,7 @@ pub mod calib;
 pub mod cli;
 pub mod error;
 pub mod models;
+pub mod output;
 pub mod plant;
 pub mod record;
 pub mod robot;

@@ -6,8 +6,8 @@
 //! `assets/scenarios/uneven_mrac.toml` with the controller, set-point and start overridden.
 
 use super::CliError;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::record::Discard;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::run::controllers::ControllerKind;
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::{execute, prepare};

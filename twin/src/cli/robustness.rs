@@ -8,8 +8,8 @@
 
 use super::CliError;
 use crate::models::Subsystem;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::record::Discard;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::{ControllerKind, design_plant};
 use crate::run::expect::Metric;

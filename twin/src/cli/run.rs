@@ -4,8 +4,8 @@
 
 use super::CliError;
 use crate::error::{EXIT_EXPECTATION_FAILED, EXIT_LOST_CONTROL};
+use crate::output::write_atomic;
 use crate::record::csv::CsvRecorder;
-use crate::record::output::write_atomic;
 use crate::run::controllers::ControllerKind;
 use crate::run::{Outcome, Prepared, prepare};
 use anyhow::Context;

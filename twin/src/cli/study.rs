@@ -4,9 +4,9 @@
 
 use super::CliError;
 use crate::models::Subsystem;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::plant::{AnalyticModel, OdePlant, PlantKind};
 use crate::record::csv::to_bytes as csv_bytes;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::robot::RobotParams;
 use crate::run::controllers::{ControllerGains, ControllerKind, build};

@@ -7,8 +7,8 @@
 use super::CliError;
 use crate::error::InputError;
 use crate::models::Subsystem;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::record::Discard;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::ControllerKind;
 use crate::run::controllers::design_plant;

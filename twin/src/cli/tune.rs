@@ -16,8 +16,8 @@
 
 use super::CliError;
 use crate::error::InputError;
+use crate::output::write_atomic;
 use crate::record::Discard;
-use crate::record::output::write_atomic;
 use crate::run::controllers::ControllerKind;
 use crate::run::{execute, prepare};
 use anyhow::Context;

@@ -8,8 +8,8 @@
 
 use super::CliError;
 use crate::models::turning::turn_radius_m;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::record::Discard;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::{execute, prepare};
 use anyhow::Context;

@@ -5,9 +5,9 @@
 //! decoupled model against full contact dynamics".
 
 use super::CliError;
+use crate::output::{write_atomic, write_json_atomic};
 use crate::plant::PlantKind;
 use crate::record::Trace;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::robot::RobotParams;
 use crate::run::build::{ideal_sensors, nominal_plant};

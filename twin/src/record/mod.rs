@@ -1,10 +1,10 @@
 //! Recording a run: one [`Record`] per recorded step goes to a [`Recorder`] (in memory as a
 //! [`Trace`], CSV, Rerun, a progress bar, several at once with [`Tee`]); the CSV layout
-//! ([`csv`]), PNG plots ([`plot`]) and atomic output files ([`output`]) live here too.
+//! ([`csv`]) and PNG plots ([`plot`]) live here too; files are written atomically by
+//! [`crate::output`].
 //! Nothing here knows how a run is set up or driven.
 
 pub mod csv;
-pub mod output;
 pub mod plot;
 
 use crate::state::TrueState;

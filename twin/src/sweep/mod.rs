@@ -15,8 +15,8 @@ pub mod report;
 pub mod spec;
 
 use crate::error::InputError;
+use crate::output::write_json_atomic;
 use crate::record::Discard;
-use crate::record::output::write_json_atomic;
 use crate::run::expect::Metric;
 use serde::{Deserialize, Serialize};
 use spec::{RunSpec, Sweep, in_shard};

@@ -6,8 +6,8 @@
 //! at which its Table V error passes 5 % and at which it first loses control.
 
 use super::{METRICS, Manifest, RunResult};
+use crate::output::{write_atomic, write_json_atomic};
 use crate::record::csv::format_number;
-use crate::record::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{
     HeatPanel, SpreadLine, SpreadPanel, write_heatmaps, write_spread_curves,
 };

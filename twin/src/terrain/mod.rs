@@ -404,8 +404,8 @@ pub fn write_heightfield(
         "# Heightfield sidecar (format: twin/src/terrain.rs). RMS height {:.4} m.\n",
         grid.rms_m()
     );
-    crate::record::output::write_atomic(&dir.join(format!("{name}.csv")), csv.as_bytes())?;
-    crate::record::output::write_atomic(
+    crate::output::write_atomic(&dir.join(format!("{name}.csv")), csv.as_bytes())?;
+    crate::output::write_atomic(
         &dir.join(format!("{name}.toml")),
         (header + &toml::to_string(&sidecar)?).as_bytes(),
     )?;

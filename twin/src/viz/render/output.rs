@@ -20,7 +20,7 @@ pub fn write_png(path: &std::path::Path, width: u32, height: u32, rgba: &[u8]) -
         let mut w = enc.write_header().context("PNG header")?;
         w.write_image_data(rgba).context("PNG data")?;
     }
-    crate::record::output::write_atomic(path, &bytes)
+    crate::output::write_atomic(path, &bytes)
 }
 
 /// Encodes frames as an animated GIF at half resolution (atomically).
@@ -59,7 +59,7 @@ pub fn write_gif(
             enc.write_frame(&frame).context("GIF frame")?;
         }
     }
-    crate::record::output::write_atomic(path, &bytes)
+    crate::output::write_atomic(path, &bytes)
 }
 
 /// Parses `WIDTHxHEIGHT`.

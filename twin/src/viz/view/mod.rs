@@ -528,7 +528,7 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
     })?;
     let r = report.lock().map(|r| r.clone()).unwrap_or_default();
     if let Some(p) = &a.report {
-        crate::record::output::write_json_atomic(p, &r)?;
+        crate::output::write_json_atomic(p, &r)?;
     }
     writeln!(
         out,

@@ -171,7 +171,7 @@ impl Sim {
 
 pub(super) fn save_recording(r: Recording, prep: &Prepared) -> anyhow::Result<String> {
     std::fs::create_dir_all(&r.dir)?;
-    crate::record::output::write_atomic(&r.dir.join("timeseries.csv"), &r.csv.into_bytes()?)?;
+    crate::output::write_atomic(&r.dir.join("timeseries.csv"), &r.csv.into_bytes()?)?;
     let targets = crate::viz::rerun_sink::RerunTargets {
         rrd: Some(r.dir.join("run.rrd")),
         ..Default::default()

@@ -1,5 +1,6 @@
-//! Atomic output files: write to a temporary file in the target's directory, then rename,
-//! so a failed or interrupted run never leaves a half-written file.
+//! Atomic output files, the one low module that writes files (terrain, records, plots,
+//! sweeps and the CLI all write through it): write to a temporary file in the target's
+//! directory, then rename, so a failed or interrupted run never leaves a half-written file.
 
 use anyhow::{Context, Result};
 use std::io::Write;
