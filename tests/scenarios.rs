@@ -519,3 +519,32 @@ fn every_file_of_the_bundled_folders_is_bundled_as_it_is_on_disk() {
         );
     }
 }
+
+#[test]
+fn table5_takes_a_terrain_path_with_quotes_and_backslashes() {
+    // The study sets each cell's terrain as a typed path, not by splicing text into TOML:
+    // a folder named with a quote, a double quote and a backslash is just a folder.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let odd = dir.path().join("it's \"odd\" \\ field");
+    std::fs::create_dir_all(&odd).expect("odd folder");
+    for f in ["uneven.toml", "uneven.csv"] {
+        std::fs::copy(repo_path(&format!("terrains/{f}")), odd.join(f)).expect("copy");
+    }
+    let out = dir.path().join("out");
+    let res = twin(&[
+        "study",
+        "table5",
+        "--controllers",
+        "lqr",
+        "--seeds",
+        "1",
+        "--duration-secs",
+        "1.0",
+        "--terrain",
+        odd.join("uneven.toml").to_str().expect("utf8"),
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    assert!(out.join("table5.json").exists());
+}

@@ -12,7 +12,7 @@ use crate::record::Discard;
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::ControllerKind;
 use crate::run::controllers::design_plant;
-use crate::run::scenario::Scenario;
+use crate::run::scenario::{FlatSpec, HeightfieldSpec, Scenario, TerrainSpec};
 use crate::run::{Prepared, execute};
 use crate::terrain::{Surface, Terrain};
 use anyhow::Context;
@@ -127,31 +127,53 @@ pub fn paper_table() -> Result<PaperTable, InputError> {
     crate::error::parse_toml(Path::new("assets/paper/table5.toml"), PAPER_TABLE5_TOML)
 }
 
-fn scenario_text(
-    controller: &str,
+/// The run template of every Table V cell (the parts every cell shares).
+const TEMPLATE: &str = "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 5.0\n[controller]\nkind = \"lqr\"\n[reference]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n";
+
+/// One cell's scenario: the template with the cell's values set as typed fields (no text is
+/// built or spliced: a terrain path with quotes or backslashes is just a path).
+fn cell_scenario(
+    controller: ControllerKind,
     gains: Option<&str>,
     adrc_params: Option<[f64; 5]>,
     target_rps: f64,
-    uneven: bool,
-    duration: f64,
+    uneven_file: Option<&Path>,
+    duration_secs: f64,
     seed: u64,
-) -> String {
-    let terrain = if uneven {
-        "[terrain]\nkind = \"heightfield\"\nfile = \"TERRAIN\"\n".to_string()
-    } else {
-        "[terrain]\nkind = \"flat\"\nfriction = 1.0\nrolling_resistance = 0.005\n".to_string()
+) -> Result<Scenario, InputError> {
+    let cmd = Path::new("<table5>");
+    let mut s: Scenario = crate::error::parse_toml(cmd, TEMPLATE)?;
+    s.duration_secs = duration_secs;
+    s.seed = seed;
+    s.terrain = match uneven_file {
+        Some(f) => TerrainSpec::Heightfield(HeightfieldSpec {
+            file: f.to_path_buf(),
+        }),
+        None => TerrainSpec::Flat(FlatSpec {
+            friction: 1.0,
+            rolling_resistance: 0.005,
+        }),
     };
-    let adrc = match (gains, adrc_params) {
-        (Some(g), _) => g.to_string(),
-        (None, Some(p)) => format!(
-            "params = [{}, {}, {}, {}, {}]\n",
-            p[0], p[1], p[2], p[3], p[4]
-        ),
-        (None, None) => String::new(),
+    // The controller: its kind and the gains file's `[controller]` keys (parsed, as the
+    // file was), or PSO-ADRC's tuned parameters.
+    let mut table: toml::Table = match gains {
+        Some(g) => crate::error::parse_toml(Path::new("<gains>"), g)?,
+        None => toml::Table::new(),
     };
-    format!(
-        "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = {seed}\n{terrain}[controller]\nkind = \"{controller}\"\n{adrc}[reference]\npitch_motor_rps = [[0.0, {target_rps}]]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n"
-    )
+    if gains.is_none()
+        && let Some(p) = adrc_params
+    {
+        table.insert(
+            "params".into(),
+            toml::Value::Array(p.iter().map(|v| toml::Value::Float(*v)).collect()),
+        );
+    }
+    table.insert("kind".into(), toml::Value::String(controller.name().into()));
+    s.controller = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e| InputError::field(cmd, "controller", e.to_string(), "check the gains file"))?;
+    s.reference.pitch_motor_rps = vec![[0.0, target_rps]];
+    Ok(s)
 }
 
 /// Runs the study.
@@ -216,18 +238,14 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         let (ground, terrain) = &grounds[gi];
         let kind = kinds[ki];
         let params = (kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
-        let text = scenario_text(
-            kind.name(),
+        let scenario = cell_scenario(
+            kind,
             gains[ki].as_deref(),
             params,
             target,
-            *ground == Ground::Uneven,
+            (*ground == Ground::Uneven).then_some(a.terrain.as_path()),
             a.duration_secs,
             seed,
-        );
-        let scenario: Scenario = crate::error::parse_toml(
-            cmd,
-            &text.replace("TERRAIN", &a.terrain.display().to_string()),
         )?;
         scenario.validate(cmd)?;
         let prep = Prepared {
