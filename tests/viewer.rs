@@ -467,8 +467,9 @@ fn no_display_is_a_clear_error_with_exit_2() {
 
 #[test]
 fn every_terrain_the_panel_offers_is_a_valid_scenario() {
-    // Each family at its defaults and at both ends of each slider runs (the viewer applies
-    // exactly these overrides on Regenerate).
+    // Each family at its defaults and at both ends of each slider runs (the viewer sets
+    // exactly these terrains on Regenerate, as typed values; their `--set` text, which
+    // reproduces a viewer run on the command line, parses to the same value).
     use twin::terrain::families::Family;
     use twin::viz::view::terrain_choice::Generated;
     let dir = tempfile::tempdir().expect("tempdir");
@@ -497,6 +498,15 @@ fn every_terrain_the_panel_offers_is_a_valid_scenario() {
             }
         }
         for (i, g) in cases.iter().enumerate() {
+            // The viewer sets the typed terrain; its command-line text parses to the same.
+            let from_text = twin::run::scenario::Scenario::load(&scenario, &[g.override_line()])
+                .expect("the override parses");
+            assert_eq!(
+                from_text.terrain,
+                twin::run::scenario::TerrainSpec::Generated(g.spec()),
+                "{}: text and typed terrain differ",
+                g.override_line()
+            );
             let out = sphere_twin_tests::run_scenario(
                 &scenario,
                 &dir.path().join(format!("{family:?}_{i}")),

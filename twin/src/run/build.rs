@@ -103,7 +103,13 @@ pub fn check(path: &Path, overrides: &[String]) -> Result<(), InputError> {
 
 /// Loads the scenario at `path` with overrides, and everything it names.
 pub fn prepare(path: &Path, overrides: &[String]) -> Result<Prepared, InputError> {
-    let scenario = Scenario::load(path, overrides)?;
+    prepare_scenario(path, Scenario::load(path, overrides)?)
+}
+
+/// [`prepare`] for a scenario value (a study's or the viewer's, changed as a typed value):
+/// validated, and its files resolved relative to `path`, the file it came from.
+pub fn prepare_scenario(path: &Path, scenario: Scenario) -> Result<Prepared, InputError> {
+    scenario.validate(path)?;
     let robot = match &scenario.robot {
         Some(r) => RobotParams::load(&Scenario::resolve(path, r))?,
         None => RobotParams::xk1(),

@@ -97,6 +97,32 @@ pub struct GeneratedTerrain {
     pub slope_rad: Option<f64>,
 }
 
+impl GeneratedTerrain {
+    /// A terrain of `family` with every optional field at its file default (the family's
+    /// own parameters unset: give them before use).
+    pub fn new(family: Family) -> Self {
+        Self {
+            family,
+            seed: 0,
+            size_m: default_size(),
+            cells: default_cells(),
+            friction: default_friction(),
+            rolling_resistance: 0.0,
+            rms_height_m: None,
+            correlation_m: None,
+            class: None,
+            gd_n0_m3: None,
+            waviness: default_waviness(),
+            length_scale: one(),
+            obstacle: Obstacle::default(),
+            height_m: None,
+            spacing_m: None,
+            width_m: default_width(),
+            slope_rad: None,
+        }
+    }
+}
+
 fn default_size() -> f64 {
     10.0
 }

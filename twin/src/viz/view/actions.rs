@@ -19,8 +19,12 @@ impl ViewApp {
     /// Starts over: the scenario from its start (with the panel's changes), or the joystick
     /// from standstill.
     pub(super) fn rebuild(&mut self) {
-        let set = self.changes().overrides();
-        match Sim::new(&self.args.scenario, &set, self.drive) {
+        let file = self.args.scenario.clone();
+        // The file is read again: an edited scenario takes effect on Reset.
+        match Scenario::load(&file, &[])
+            .and_then(|base| self.changes().prepare(&file, &base))
+            .and_then(|prep| Sim::new(&file, prep, self.drive))
+        {
             Ok(sim) => {
                 let terrain_changed = sim.prep.terrain != self.sim.prep.terrain;
                 self.sim = sim;
@@ -84,9 +88,10 @@ impl ViewApp {
     /// Builds the controller of the panel's changes and swaps it in without touching the
     /// plant.
     pub(super) fn swap_controller(&mut self) -> Result<(), String> {
-        let set = self.changes().overrides();
-        match prepare(&self.args.scenario, &set)
-            .and_then(|p| build_controller(&self.args.scenario, &p))
+        let file = self.args.scenario.clone();
+        match Scenario::load(&file, &[])
+            .and_then(|base| self.changes().prepare(&file, &base))
+            .and_then(|p| build_controller(&file, &p))
         {
             Ok(Some(mut c)) => {
                 self.sim.signal_names = c.signals().into_iter().map(|(n, _)| n).collect();

@@ -83,8 +83,9 @@ pub(super) fn scenario_gains(spec: &ControllerSpec) -> String {
     }
 }
 
-/// The `--set` overrides of what the user changed in the panel. With nothing changed and
-/// the scenario driving: none, so the run is the scenario's, as `twin run` runs it.
+/// What the user changed in the panel, applied to the scenario as a typed value. With
+/// nothing changed and the scenario driving: nothing, so the run is the scenario's, as
+/// `twin run` runs it.
 pub(super) struct ViewChanges<'a> {
     pub(super) drive: Drive,
     /// The controller was picked or its gains applied in the panel.
@@ -97,37 +98,49 @@ pub(super) struct ViewChanges<'a> {
 }
 
 impl ViewChanges<'_> {
-    pub(super) fn overrides(&self) -> Vec<String> {
-        let mut set = Vec::new();
+    /// Applies the changes to the scenario as typed values (no TOML or `--set` text is
+    /// built; the gains panel's `key = value` lines are parsed as the gains file would be).
+    pub(super) fn apply(&self, s: &mut Scenario) -> Result<(), InputError> {
         if self.drive == Drive::Joystick {
             // The roll motor steers (lean set-points).
-            set.push("idle_motor.mode=\"steer\"".to_string());
+            s.idle_motor.mode = IdleMode::Steer;
         }
         if self.drive == Drive::Joystick || self.controller_changed {
-            set.push(format!(
-                "controller={{kind = \"{}\", axes = [\"pitch\"]}}",
-                self.kind.name()
-            ));
-            set.extend(crate::run::controllers::gains_line_overrides(self.gains));
+            let panel = Path::new("<gains panel>");
+            let mut table: toml::Table = crate::error::parse_toml(panel, self.gains)?;
+            table.insert("kind".into(), self.kind.name().into());
+            table.insert("axes".into(), toml::Value::Array(vec!["pitch".into()]));
+            s.controller = toml::Value::Table(table).try_into().map_err(|e| {
+                InputError::field(
+                    panel,
+                    "controller",
+                    format!("{e}"),
+                    "give the controller's `[controller]` keys as `key = value` lines",
+                )
+            })?;
         }
+        let d = &mut s.disturbances;
         let (p, q) = (self.perturb, self.scenario_perturb);
         if p.pendulum_mass_scale != q.pendulum_mass_scale {
-            set.push(format!(
-                "disturbances.pendulum_mass_scale={}",
-                p.pendulum_mass_scale
-            ));
+            d.pendulum_mass_scale = p.pendulum_mass_scale;
         }
         if p.friction_scale != q.friction_scale {
-            set.push(format!("disturbances.friction_scale={}", p.friction_scale));
+            d.friction_scale = p.friction_scale;
         }
         if p.rolling_resistance_add != q.rolling_resistance_add {
-            set.push(format!(
-                "disturbances.rolling_resistance_add={}",
-                p.rolling_resistance_add
-            ));
+            d.rolling_resistance_add = p.rolling_resistance_add;
         }
-        set.extend(self.terrain.override_line());
-        set
+        if let Some(t) = self.terrain.spec() {
+            s.terrain = t;
+        }
+        Ok(())
+    }
+
+    /// The scenario of `base` with the changes, prepared (its files relative to `file`).
+    pub(super) fn prepare(&self, file: &Path, base: &Scenario) -> Result<Prepared, InputError> {
+        let mut s = base.clone();
+        self.apply(&mut s)?;
+        crate::run::build::prepare_scenario(file, s)
     }
 }
 

@@ -33,13 +33,13 @@ use crate::error::Error as CliError;
 use crate::error::InputError;
 use crate::record::csv::CsvRecorder;
 use crate::record::{Record, Recorder, Tee, Trace};
+use crate::run::Prepared;
 use crate::run::build::ScheduleReference;
 use crate::run::build::{BuiltPlant, build_controller, build_plant, build_sensors};
 use crate::run::controllers::ControllerKind;
-use crate::run::scenario::{ControllerSpec, DisturbanceSpec, schedule_at};
+use crate::run::scenario::{ControllerSpec, DisturbanceSpec, IdleMode, Scenario, schedule_at};
 use crate::run::sim_loop::{Driver, LoopSettings, LoopState, SetpointSource, Setpoints};
 use crate::run::summary::{loop_settings, reference};
-use crate::run::{Prepared, prepare};
 use crate::viz::render::{Camera, FrameState, Renderer};
 use anyhow::Context as _;
 use clap::Args;
@@ -385,14 +385,12 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         )
         .into());
     }
-    let (kind, gains_text, perturb) = {
-        let p = prepare(&a.scenario, &[])?;
-        (
-            p.scenario.controller.kind().unwrap_or(ControllerKind::Mrac),
-            scenario_gains(&p.scenario.controller),
-            p.scenario.disturbances.clone(),
-        )
-    };
+    let base = Scenario::load(&a.scenario, &[])?;
+    let (kind, gains_text, perturb) = (
+        base.controller.kind().unwrap_or(ControllerKind::Mrac),
+        scenario_gains(&base.controller),
+        base.disturbances.clone(),
+    );
     let terrain = TerrainChoice::Scenario;
     let drive = if a.joystick {
         Drive::Joystick
@@ -408,7 +406,7 @@ pub fn run_view(a: &ViewArgs, out: &mut dyn Write) -> Result<(), CliError> {
         perturb: &perturb,
         scenario_perturb: &perturb,
     };
-    let sim = Sim::new(&a.scenario, &changes.overrides(), drive)?;
+    let sim = Sim::new(&a.scenario, changes.prepare(&a.scenario, &base)?, drive)?;
     // The 3D view starts at the window less the side panel and the plots; it follows the
     // layout from the first frame.
     let scene_size = [

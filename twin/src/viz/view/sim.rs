@@ -66,8 +66,8 @@ pub(super) struct Recording {
 }
 
 impl Sim {
-    pub(super) fn new(scenario: &Path, set: &[String], drive: Drive) -> Result<Self, InputError> {
-        let prep = prepare(scenario, set)?;
+    /// The simulation of a prepared scenario (`scenario`: the file it came from).
+    pub(super) fn new(scenario: &Path, prep: Prepared, drive: Drive) -> Result<Self, InputError> {
         let mut controller = build_controller(scenario, &prep)?;
         let plant = build_plant(&prep);
         let sensors = build_sensors(&prep);

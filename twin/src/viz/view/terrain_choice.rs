@@ -96,7 +96,32 @@ impl Generated {
         ISO_CLASSES[(self.a.round() as usize).min(ISO_CLASSES.len() - 1)]
     }
 
-    /// The scenario override that builds it (a 20 m field of 256 nodes a side).
+    /// The terrain it makes, typed (a 20 m field of 256 nodes a side).
+    pub fn spec(&self) -> crate::terrain::GeneratedTerrain {
+        let mut t = crate::terrain::GeneratedTerrain::new(self.family);
+        t.seed = self.seed;
+        t.size_m = 20.0;
+        t.cells = 256;
+        match self.family {
+            Family::Gaussian => {
+                t.rms_height_m = Some(self.a);
+                t.correlation_m = Some(self.b);
+            }
+            Family::Iso8608 => {
+                t.class = Some(self.iso_class().to_string());
+                t.length_scale = self.b;
+            }
+            Family::Obstacles => {
+                t.height_m = Some(self.a);
+                t.spacing_m = Some(self.b);
+            }
+            Family::Slope => t.slope_rad = Some(self.a),
+        }
+        t
+    }
+
+    /// The same terrain as a `twin run --set` override, for a command line that reproduces
+    /// a viewer run (a test checks that it parses to [`Self::spec`]).
     pub fn override_line(&self) -> String {
         let params = match self.family {
             Family::Gaussian => format!(
@@ -148,6 +173,16 @@ impl TerrainChoice {
             Self::Scenario => None,
             Self::Flat => Some("terrain={kind = \"flat\"}".into()),
             Self::Generated(g) => Some(g.override_line()),
+        }
+    }
+
+    /// The terrain it puts in the scenario, typed (`None`: the scenario's own).
+    pub fn spec(&self) -> Option<crate::run::scenario::TerrainSpec> {
+        use crate::run::scenario::{FlatSpec, TerrainSpec};
+        match self {
+            Self::Scenario => None,
+            Self::Flat => Some(TerrainSpec::Flat(FlatSpec::default())),
+            Self::Generated(g) => Some(TerrainSpec::Generated(g.spec())),
         }
     }
 
