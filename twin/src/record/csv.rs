@@ -148,7 +148,7 @@ pub fn row(r: &Record) -> Vec<f64> {
         .collect()
 }
 
-/// Serialises rows to CSV in memory (header first), for [`super::output::write_atomic`].
+/// Serialises rows to CSV in memory (header first), for [`crate::output::write_atomic`].
 pub fn to_bytes(header: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>> {
     let mut w = ::csv::Writer::from_writer(Vec::new());
     w.write_record(header).context("CSV header")?;
@@ -173,7 +173,7 @@ pub fn format_number(v: f64) -> String {
 }
 
 /// Streams records into CSV text in memory; the caller writes [`CsvRecorder::into_bytes`]
-/// atomically ([`super::output::write_atomic`]), so an interrupted run leaves no
+/// atomically ([`crate::output::write_atomic`]), so an interrupted run leaves no
 /// half-written file.
 pub struct CsvRecorder {
     writer: ::csv::Writer<Vec<u8>>,
