@@ -74,6 +74,7 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
     } else {
         a.controllers.clone()
     };
+    let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     let robot = prepare(&a.scenario, &[])?.robot;
     let mut runs = Vec::new();
     for kind in &kinds {
@@ -86,15 +87,18 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
                 rps * std::f64::consts::TAU / robot.motor.gear_ratio * robot.shell.radius_m;
             let duration = (a.distance_m / speed_m_per_sec + 1.0).min(60.0);
             for y in &a.start_y_m {
-                let mut set = vec![
-                    format!("controller.kind=\"{}\"", kind.name()),
-                    format!("reference.pitch_motor_rps=[[0.0, {rps}]]"),
-                    format!("initial.position_xy_m=[-4.5, {y}]"),
-                    format!("duration_secs={duration}"),
-                    "expect=[]".to_string(),
-                ];
-                set.extend(super::tune::gains_overrides(gains.as_deref()));
-                let prep = prepare(&a.scenario, &set)?;
+                // The run: the template changed as a typed value.
+                let mut s = base.clone();
+                s.controller = crate::run::controllers::controller_with(
+                    &base.controller,
+                    *kind,
+                    gains.as_deref(),
+                )?;
+                s.reference.pitch_motor_rps = vec![[0.0, rps]];
+                s.initial.position_xy_m = [-4.5, *y];
+                s.duration_secs = duration;
+                s.expect.clear();
+                let prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
                 let o = execute(&a.scenario, &prep, false, &mut Discard)?;
                 if let Some(d) = o.diverged {
                     return Err(CliError::Diverged(d));

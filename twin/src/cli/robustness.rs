@@ -56,13 +56,15 @@ pub struct Case {
 }
 
 impl Case {
-    fn set(&self) -> Option<String> {
+    /// Sets the case's parameter on the scenario (typed).
+    fn apply(&self, s: &mut crate::run::scenario::Scenario) {
+        let d = &mut s.disturbances;
         match self.parameter {
-            "nominal" => None,
-            "interference_rad_per_sec" => {
-                Some(format!("sensors.interference_rad_per_sec={}", self.value))
-            }
-            p => Some(format!("disturbances.{p}={}", self.value)),
+            "interference_rad_per_sec" => s.sensors.interference_rad_per_sec = self.value,
+            "pendulum_mass_scale" => d.pendulum_mass_scale = self.value,
+            "rolling_resistance_add" => d.rolling_resistance_add = self.value,
+            "friction_scale" => d.friction_scale = self.value,
+            _ => {}
         }
     }
 }
@@ -159,6 +161,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     .params
     .tuned();
     let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
+    let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     let mut jobs = Vec::new();
     for case in CASES {
         for ki in 0..kinds.len() {
@@ -168,22 +171,20 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     // Each run is deterministic; rayon spreads them over the cores, in the table's order.
     let run_one = |&(case, ki): &(Case, usize)| {
         let kind = kinds[ki];
-        let mut set = vec![
-            format!("controller.kind=\"{}\"", kind.name()),
-            format!("duration_secs={}", a.duration_secs),
-            "expect=[]".to_string(),
-            "loss_of_control.allowed=true".to_string(),
-        ];
-        match &gains[ki] {
-            Some(lines) => set.extend(super::tune::gains_overrides(Some(lines))),
-            None if kind == ControllerKind::PsoAdrc => set.push(format!(
-                "controller.params=[{}, {}, {}, {}, {}]",
-                adrc[0], adrc[1], adrc[2], adrc[3], adrc[4]
-            )),
-            None => {}
+        // The run: the template changed as a typed value.
+        let mut s = base.clone();
+        s.controller =
+            crate::run::controllers::controller_with(&base.controller, kind, gains[ki].as_deref())?;
+        if gains[ki].is_none()
+            && let crate::run::scenario::ControllerSpec::PsoAdrc(p) = &mut s.controller
+        {
+            p.params = Some(adrc);
         }
-        set.extend(case.set());
-        let prep = prepare(&a.scenario, &set)?;
+        s.duration_secs = a.duration_secs;
+        s.expect.clear();
+        s.loss_of_control.allowed = true;
+        case.apply(&mut s);
+        let prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
         let o = execute(&a.scenario, &prep, false, &mut Discard)?;
         if let Some(d) = o.diverged {
             return Err(CliError::Diverged(d));

@@ -199,7 +199,7 @@ pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
     out
 }
 
-pub use crate::run::controllers::{gains_lines, gains_overrides};
+pub use crate::run::controllers::gains_lines;
 
 use crate::run::controllers::gains_line_overrides as overrides;
 

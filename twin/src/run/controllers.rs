@@ -238,6 +238,35 @@ pub fn gains_overrides(lines: Option<&str>) -> Vec<String> {
     lines.map_or_else(Vec::new, gains_line_overrides)
 }
 
+/// The scenario controller `template` with its kind set to `kind` and the `key = value`
+/// lines of a gains file (parsed, as the file was) set on it, as a typed value: what
+/// `--set controller.kind=... --set controller.KEY=...` gives, without building that text.
+/// The template's other keys are kept, as those overrides keep them.
+pub fn controller_with(
+    template: &crate::run::scenario::ControllerSpec,
+    kind: ControllerKind,
+    gains: Option<&str>,
+) -> Result<crate::run::scenario::ControllerSpec, InputError> {
+    let here = Path::new("<controller>");
+    let mut table = match toml::Value::try_from(template) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => toml::Table::new(),
+    };
+    table.insert("kind".into(), kind.name().into());
+    if let Some(lines) = gains {
+        let g: toml::Table = crate::error::parse_toml(Path::new("<gains>"), lines)?;
+        table.extend(g);
+    }
+    toml::Value::Table(table).try_into().map_err(|e| {
+        InputError::field(
+            here,
+            "controller",
+            format!("{e}"),
+            "give the controller's own `[controller]` keys",
+        )
+    })
+}
+
 /// `--set` overrides of the `[controller]` lines.
 pub fn gains_line_overrides(lines: &str) -> Vec<String> {
     lines
