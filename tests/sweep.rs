@@ -159,15 +159,24 @@ fn an_interrupted_sweep_completes_to_the_same_csv() {
     );
 }
 
+/// The smoke study unsharded and in two shards, under `dir`: `(whole, shard 0, shard 1)`.
+fn smoke_whole_and_shards(
+    dir: &Path,
+) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let spec = repo_path("assets/studies/smoke.toml");
+    let whole = dir.join("whole");
+    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
+    let (s0, s1) = (dir.join("s0"), dir.join("s1"));
+    assert_eq!(sweep(&spec, &s0, &["--shard", "0/2"]).code, 0);
+    assert_eq!(sweep(&spec, &s1, &["--shard", "1/2"]).code, 0);
+    (whole, s0, s1)
+}
+
 #[test]
 fn two_shards_merged_equal_the_whole_and_other_specs_are_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spec = repo_path("assets/studies/smoke.toml");
-    let whole = dir.path().join("whole");
-    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
-    let (s0, s1) = (dir.path().join("s0"), dir.path().join("s1"));
-    assert_eq!(sweep(&spec, &s0, &["--shard", "0/2"]).code, 0);
-    assert_eq!(sweep(&spec, &s1, &["--shard", "1/2"]).code, 0);
+    let (whole, s0, s1) = smoke_whole_and_shards(dir.path());
     let shard_rows = |d: &Path| {
         String::from_utf8(read(&d.join("runs.csv")))
             .expect("utf8")
@@ -555,11 +564,7 @@ fn an_edited_heightfield_reruns_exactly_its_runs() {
 fn a_damaged_or_incomplete_merge_is_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spec = repo_path("assets/studies/smoke.toml");
-    let whole = dir.path().join("whole");
-    assert_eq!(sweep(&spec, &whole, &[]).code, 0);
-    let (s0, s1) = (dir.path().join("s0"), dir.path().join("s1"));
-    assert_eq!(sweep(&spec, &s0, &["--shard", "0/2"]).code, 0);
-    assert_eq!(sweep(&spec, &s1, &["--shard", "1/2"]).code, 0);
+    let (whole, s0, s1) = smoke_whole_and_shards(dir.path());
     let run_files = |d: &Path| {
         let mut v: Vec<std::path::PathBuf> = std::fs::read_dir(d.join("runs"))
             .expect("runs")
