@@ -7,7 +7,7 @@ use crate::error::{EXIT_EXPECTATION_FAILED, EXIT_LOST_CONTROL};
 use crate::output::write_atomic;
 use crate::record::csv::CsvRecorder;
 use crate::run::controllers::ControllerKind;
-use crate::run::{Outcome, Prepared, prepare};
+use crate::run::{Outcome, Prepared};
 use anyhow::Context;
 use clap::Args;
 use std::io::Write;
@@ -55,16 +55,14 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         )
         .into());
     }
-    let runs: Vec<(String, Vec<String>, PathBuf)> = if a.compare.is_empty() {
-        vec![(String::new(), a.set.clone(), a.out.clone())]
+    // One run, or one per `--compare` controller: the scenario with the user's `--set`
+    // overrides, its controller's kind then changed as a typed value.
+    let runs: Vec<(String, Option<ControllerKind>, PathBuf)> = if a.compare.is_empty() {
+        vec![(String::new(), None, a.out.clone())]
     } else {
         a.compare
             .iter()
-            .map(|c| {
-                let mut set = a.set.clone();
-                set.push(format!("controller.kind=\"{c}\""));
-                (c.name().to_string(), set, a.out.join(c.name()))
-            })
+            .map(|c| (c.name().to_string(), Some(*c), a.out.join(c.name())))
             .collect()
     };
     #[cfg(feature = "viz")]
@@ -88,8 +86,13 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     }
     let mut code = 0;
     #[cfg_attr(not(feature = "viz"), allow(unused_variables))]
-    for (i, (_name, set, dir)) in runs.iter().enumerate() {
-        let prep = prepare(&a.scenario, set)?;
+    for (i, (_name, kind, dir)) in runs.iter().enumerate() {
+        let mut scenario = crate::run::scenario::Scenario::load(&a.scenario, &a.set)?;
+        if let Some(k) = kind {
+            scenario.controller =
+                crate::run::controllers::controller_with(&scenario.controller, *k, None)?;
+        }
+        let prep = crate::run::build::prepare_scenario(&a.scenario, scenario)?;
         let mut csv = CsvRecorder::default();
         #[cfg(feature = "viz")]
         let outcome = {
