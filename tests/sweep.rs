@@ -702,3 +702,48 @@ fn model_version_is_bumped_when_results_change() {
         "the results of these runs changed: bump MODEL_VERSION in twin/src/run/build.rs (so that no sweep reuses results of the old code), then put the new pair in RESULTS_DIGEST"
     );
 }
+
+#[test]
+fn sweep_status_lists_done_missing_damaged_and_stale_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = repo_path("assets/studies/smoke.toml");
+    let out = dir.path().join("part");
+    assert_eq!(sweep(&spec, &out, &["--max-runs", "3"]).code, 0);
+    let res = sweep(&spec, &out, &["--status"]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(
+        res.stdout
+            .contains("8 runs; 3 done, 5 missing, 0 damaged, 0 stale"),
+        "{}",
+        res.stdout
+    );
+    // A run file of another sweep, and one of this sweep's files truncated.
+    std::fs::write(out.join("runs/0123456789abcdef.json"), "{}").expect("stale");
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(out.join("runs"))
+        .expect("runs")
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| !p.ends_with("0123456789abcdef.json"))
+        .collect();
+    files.sort();
+    std::fs::write(&files[0], "{\"id\":").expect("truncate");
+    let res = sweep(&spec, &out, &["--status"]);
+    assert!(
+        res.stdout.contains("2 done, 6 missing, 1 damaged, 1 stale")
+            && res.stdout.contains("0123456789abcdef.json")
+            && res.stdout.contains(&files[0].display().to_string()),
+        "{}",
+        res.stdout
+    );
+    // The sweep completes; the stale file is not mixed into its outputs.
+    let res = sweep(&spec, &out, &[]);
+    assert_eq!(res.code, 0, "{}", res.stderr);
+    assert!(
+        res.stdout.contains("2 already in") && res.stdout.contains("ran 6"),
+        "{}",
+        res.stdout
+    );
+    let csv = String::from_utf8(read(&out.join("runs.csv"))).expect("utf8");
+    assert_eq!(csv.lines().count(), 9, "8 rows and the header");
+    assert!(!csv.contains("0123456789abcdef"));
+}

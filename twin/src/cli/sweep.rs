@@ -31,6 +31,10 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run nothing: list what the output folder holds of the sweep (runs done, missing,
+    /// damaged, and stale run files of other specs, inputs or code).
+    #[arg(long)]
+    pub status: bool,
 }
 
 /// Arguments of `twin merge`.
@@ -77,6 +81,44 @@ pub fn run_sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("out/sweep_{}", sweep.spec.name)));
+    if a.status {
+        let st = crate::sweep::status(&sweep, &dir, shard);
+        let list = |v: &[usize]| {
+            v.iter()
+                .map(|i| format!("{i} ({})", sweep.runs[*i].id))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        writeln!(
+            out,
+            "sweep {} in {}: {} runs{}; {} done, {} missing, {} damaged, {} stale",
+            sweep.spec.name,
+            dir.display(),
+            st.done.len() + st.missing.len(),
+            a.shard
+                .as_ref()
+                .map_or_else(String::new, |s| format!(" of shard {s}")),
+            st.done.len(),
+            st.missing.len(),
+            st.damaged.len(),
+            st.stale.len()
+        )
+        .context("writing output")?;
+        writeln!(out, "done: {}", list(&st.done)).context("writing output")?;
+        writeln!(out, "missing: {}", list(&st.missing)).context("writing output")?;
+        for f in &st.damaged {
+            writeln!(out, "damaged (runs again): {}", f.display()).context("writing output")?;
+        }
+        for f in &st.stale {
+            writeln!(
+                out,
+                "stale (not this sweep's; left out of its outputs): {}",
+                f.display()
+            )
+            .context("writing output")?;
+        }
+        return Ok(());
+    }
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

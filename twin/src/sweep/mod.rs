@@ -164,6 +164,54 @@ fn run_one(sweep: &Sweep, run: &RunSpec) -> Result<RunResult, InputError> {
     })
 }
 
+/// What an output folder holds of a sweep (of its shard): the runs done, the runs missing,
+/// the run files that cannot be read (damaged or truncated: a rerun runs them again), and
+/// the stale run files (ids of no run of this sweep: another spec, other input files or
+/// other code; never mixed into the outputs).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Status {
+    /// Indices of the runs done.
+    pub done: Vec<usize>,
+    /// Indices of the runs not there.
+    pub missing: Vec<usize>,
+    /// Run files of this sweep that cannot be read.
+    pub damaged: Vec<PathBuf>,
+    /// Run files of no run of this sweep.
+    pub stale: Vec<PathBuf>,
+}
+
+/// The [`Status`] of `out` for `sweep` (of shard `shard`).
+pub fn status(sweep: &Sweep, out: &Path, shard: Option<(usize, usize)>) -> Status {
+    let mut st = Status::default();
+    let ids: std::collections::BTreeSet<&str> = sweep.runs.iter().map(|r| r.id.as_str()).collect();
+    for r in sweep.runs.iter().filter(|r| in_shard(r.index, shard)) {
+        let file = out.join("runs").join(format!("{}.json", r.id));
+        if stored(out, &r.id).is_some() {
+            st.done.push(r.index);
+        } else {
+            st.missing.push(r.index);
+            if file.exists() {
+                st.damaged.push(file);
+            }
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir(out.join("runs")) {
+        let mut files: Vec<PathBuf> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .filter(|p| {
+                !p.file_stem()
+                    .and_then(|s| s.to_str())
+                    .is_some_and(|id| ids.contains(id))
+            })
+            .collect();
+        files.sort();
+        st.stale = files;
+    }
+    st
+}
+
 /// The stored result of run `id` in `out`, if there.
 pub fn stored(out: &Path, id: &str) -> Option<RunResult> {
     let text = std::fs::read_to_string(out.join("runs").join(format!("{id}.json"))).ok()?;
