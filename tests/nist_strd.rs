@@ -102,9 +102,10 @@ fn nist_strd_from_start_2_meets_the_certified_values() {
             o.status,
             o.detail
         );
+        // Measured 7.6-9.7; asserted within a factor 4 of the worst (LRE 7).
         assert!(
-            o.min_lre >= 6.0,
-            "{}: LRE {:.2} < 6; {}",
+            o.min_lre >= 7.0,
+            "{}: LRE {:.2} < 7; {}",
             p.name,
             o.min_lre,
             o.detail
