@@ -111,6 +111,20 @@ impl DelayLine {
     }
 }
 
+/// The command the motors receive when `torques` is given at `t_secs` through a plant's
+/// delay line (at once when the plant has none): what every plant's `apply` hands its
+/// drivetrain.
+pub fn received(
+    line: &mut Option<DelayLine>,
+    t_secs: f64,
+    torques: ctrl::MotorTorques,
+) -> ctrl::MotorTorques {
+    match line {
+        Some(d) => ctrl::MotorTorques::from_array(d.give(t_secs, torques.as_array())),
+        None => torques,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

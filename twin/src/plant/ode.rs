@@ -213,10 +213,7 @@ impl Plant for OdePlant {
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
-        let command = match &mut self.delay {
-            Some(d) => MotorTorques::from_array(d.give(self.t_secs, torques.as_array())),
-            None => torques,
-        };
+        let command = super::delay::received(&mut self.delay, self.t_secs, torques);
         self.torques_nm = self
             .drivetrain
             .deliver_both(command, self.motor_speed_rps());
