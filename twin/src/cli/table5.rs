@@ -156,22 +156,13 @@ fn cell_scenario(
     };
     // The controller: its kind and the gains file's `[controller]` keys (parsed, as the
     // file was), or PSO-ADRC's tuned parameters.
-    let mut table: toml::Table = match gains {
-        Some(g) => crate::error::parse_toml(Path::new("<gains>"), g)?,
-        None => toml::Table::new(),
-    };
+    s.controller = crate::run::controllers::controller_with(&s.controller, controller, gains)?;
     if gains.is_none()
         && let Some(p) = adrc_params
+        && let crate::run::scenario::ControllerSpec::PsoAdrc(spec) = &mut s.controller
     {
-        table.insert(
-            "params".into(),
-            toml::Value::Array(p.iter().map(|v| toml::Value::Float(*v)).collect()),
-        );
+        spec.params = Some(p);
     }
-    table.insert("kind".into(), toml::Value::String(controller.name().into()));
-    s.controller = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e| InputError::field(cmd, "controller", e.to_string(), "check the gains file"))?;
     s.reference.pitch_motor_rps = vec![[0.0, target_rps]];
     Ok(s)
 }

@@ -247,14 +247,26 @@ pub fn controller_with(
     kind: ControllerKind,
     gains: Option<&str>,
 ) -> Result<crate::run::scenario::ControllerSpec, InputError> {
-    let here = Path::new("<controller>");
-    let mut table = match toml::Value::try_from(template) {
+    let table = match toml::Value::try_from(template) {
         Ok(toml::Value::Table(t)) => t,
         _ => toml::Table::new(),
     };
+    controller_from(table, kind, gains, Path::new("<gains>"))
+}
+
+/// A typed controller from the `[controller]` keys in `table`, its kind set to `kind`, and
+/// the `key = value` lines of `gains` (parsed; `gains_source` names them in errors) set on
+/// it: the one place a controller's keys become a `ControllerSpec`.
+pub fn controller_from(
+    mut table: toml::Table,
+    kind: ControllerKind,
+    gains: Option<&str>,
+    gains_source: &Path,
+) -> Result<crate::run::scenario::ControllerSpec, InputError> {
+    let here = Path::new("<controller>");
     table.insert("kind".into(), kind.name().into());
     if let Some(lines) = gains {
-        let g: toml::Table = crate::error::parse_toml(Path::new("<gains>"), lines)?;
+        let g: toml::Table = crate::error::parse_toml(gains_source, lines)?;
         table.extend(g);
     }
     toml::Value::Table(table).try_into().map_err(|e| {

@@ -106,18 +106,12 @@ impl ViewChanges<'_> {
             s.idle_motor.mode = IdleMode::Steer;
         }
         if self.drive == Drive::Joystick || self.controller_changed {
+            // The panel's gains, on the pitch axis only (the roll motor steers or idles as
+            // the scenario says: the panel cannot change that).
             let panel = Path::new("<gains panel>");
             let mut table: toml::Table = crate::error::parse_toml(panel, self.gains)?;
-            table.insert("kind".into(), self.kind.name().into());
             table.insert("axes".into(), toml::Value::Array(vec!["pitch".into()]));
-            s.controller = toml::Value::Table(table).try_into().map_err(|e| {
-                InputError::field(
-                    panel,
-                    "controller",
-                    format!("{e}"),
-                    "give the controller's `[controller]` keys as `key = value` lines",
-                )
-            })?;
+            s.controller = crate::run::controllers::controller_from(table, self.kind, None, panel)?;
         }
         let d = &mut s.disturbances;
         let (p, q) = (self.perturb, self.scenario_perturb);
