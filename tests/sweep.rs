@@ -18,6 +18,20 @@ fn sweep(spec: &Path, out: &Path, extra: &[&str]) -> sphere_twin_tests::CliOutpu
     twin(&args)
 }
 
+/// The run files (`runs/*.json`) of a sweep's output folder, sorted; none before it exists.
+fn run_files(out: &Path) -> Vec<std::path::PathBuf> {
+    let mut v: Vec<std::path::PathBuf> = std::fs::read_dir(out.join("runs"))
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "json"))
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -119,13 +133,7 @@ fn an_interrupted_sweep_completes_to_the_same_csv() {
         .expect("spawn");
     let t0 = std::time::Instant::now();
     while t0.elapsed().as_secs() < 120 {
-        let done = std::fs::read_dir(killed.join("runs"))
-            .map(|d| {
-                d.flatten()
-                    .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
-                    .count()
-            })
-            .unwrap_or(0);
+        let done = run_files(&killed).len();
         if done >= 1 {
             break;
         }
@@ -134,13 +142,7 @@ fn an_interrupted_sweep_completes_to_the_same_csv() {
     let _ = child.kill();
     let _ = child.wait();
     // The kill interrupted the sweep: some runs done, not all.
-    let done = std::fs::read_dir(killed.join("runs"))
-        .map(|d| {
-            d.flatten()
-                .filter(|e| e.path().extension().is_some_and(|x| x == "json"))
-                .count()
-        })
-        .unwrap_or(0);
+    let done = run_files(&killed).len();
     assert!(
         (1..8).contains(&done),
         "the kill came after {done} of 8 runs: it interrupted nothing"
@@ -565,15 +567,6 @@ fn a_damaged_or_incomplete_merge_is_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spec = repo_path("assets/studies/smoke.toml");
     let (whole, s0, s1) = smoke_whole_and_shards(dir.path());
-    let run_files = |d: &Path| {
-        let mut v: Vec<std::path::PathBuf> = std::fs::read_dir(d.join("runs"))
-            .expect("runs")
-            .flatten()
-            .map(|e| e.path())
-            .collect();
-        v.sort();
-        v
-    };
     let merge = |extra: &[&str], to: &Path| {
         let mut args = vec![
             "merge",
@@ -719,13 +712,10 @@ fn sweep_status_lists_done_missing_damaged_and_stale_runs() {
     );
     // A run file of another sweep, and one of this sweep's files truncated.
     std::fs::write(out.join("runs/0123456789abcdef.json"), "{}").expect("stale");
-    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(out.join("runs"))
-        .expect("runs")
-        .flatten()
-        .map(|e| e.path())
+    let files: Vec<std::path::PathBuf> = run_files(&out)
+        .into_iter()
         .filter(|p| !p.ends_with("0123456789abcdef.json"))
         .collect();
-    files.sort();
     std::fs::write(&files[0], "{\"id\":").expect("truncate");
     let res = sweep(&spec, &out, &["--status"]);
     assert!(

@@ -40,14 +40,13 @@ pub struct Prepared {
 /// "bump MODEL_VERSION" when they change).
 pub const MODEL_VERSION: u32 = 1;
 
-/// A digest of everything a run reads: [`MODEL_VERSION`], the resolved scenario (after
-/// `overrides`, as TOML), and the contents of every file it loads (the robot file, a
+/// A digest of everything a run reads: [`MODEL_VERSION`], the resolved `scenario` (the one
+/// at `path` after its overrides, as TOML), and the contents of every file it loads (the robot file, a
 /// heightfield's sidecar and CSV, a waypoint file), each under its role and never under its
 /// path, so that the same inputs in another folder or on another machine give the same
 /// digest.
-pub fn input_digest(path: &Path, overrides: &[String]) -> Result<[u8; 32], InputError> {
+pub fn input_digest(path: &Path, scenario: &Scenario) -> Result<[u8; 32], InputError> {
     use sha2::{Digest, Sha256};
-    let scenario = Scenario::load(path, overrides)?;
     let mut h = Sha256::new();
     h.update(MODEL_VERSION.to_le_bytes());
     let text = toml::to_string(&scenario).map_err(|e| {
@@ -86,8 +85,9 @@ pub fn input_digest(path: &Path, overrides: &[String]) -> Result<[u8; 32], Input
 }
 
 /// Checks the scenario at `path` with overrides, and everything it names, as [`prepare`]
-/// does, without generating a generated terrain (its parameters are checked).
-pub fn check(path: &Path, overrides: &[String]) -> Result<(), InputError> {
+/// does, without generating a generated terrain (its parameters are checked); returns the
+/// resolved scenario.
+pub fn check(path: &Path, overrides: &[String]) -> Result<Scenario, InputError> {
     let scenario = Scenario::load(path, overrides)?;
     if let Some(r) = &scenario.robot {
         RobotParams::load(&Scenario::resolve(path, r))?;
@@ -98,7 +98,7 @@ pub fn check(path: &Path, overrides: &[String]) -> Result<(), InputError> {
     if let Some(spec) = &scenario.path {
         build_path(path, spec, scenario.initial.position_xy_m)?;
     }
-    Ok(())
+    Ok(scenario)
 }
 
 /// Loads the scenario at `path` with overrides, and everything it names.

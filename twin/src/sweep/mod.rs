@@ -195,21 +195,28 @@ pub fn status(sweep: &Sweep, out: &Path, shard: Option<(usize, usize)>) -> Statu
             }
         }
     }
-    if let Ok(entries) = std::fs::read_dir(out.join("runs")) {
-        let mut files: Vec<PathBuf> = entries
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "json"))
-            .filter(|p| {
-                !p.file_stem()
-                    .and_then(|s| s.to_str())
-                    .is_some_and(|id| ids.contains(id))
-            })
-            .collect();
-        files.sort();
-        st.stale = files;
-    }
+    st.stale = run_files(out)
+        .into_iter()
+        .filter(|(id, _)| !ids.contains(id.as_str()))
+        .map(|(_, p)| p)
+        .collect();
     st
+}
+
+/// The run files in `out/runs` (`<id>.json`), by path: `(id, path)`; none when the folder
+/// is not there.
+fn run_files(out: &Path) -> Vec<(String, PathBuf)> {
+    let Ok(entries) = std::fs::read_dir(out.join("runs")) else {
+        return Vec::new();
+    };
+    let mut files: Vec<(String, PathBuf)> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .filter_map(|p| Some((p.file_stem()?.to_str()?.to_string(), p.clone())))
+        .collect();
+    files.sort_by(|a, b| a.1.cmp(&b.1));
+    files
 }
 
 /// The stored result of run `id` in `out`, if there.
@@ -366,20 +373,9 @@ pub fn merge(
         first.run_ids.iter().map(String::as_str).collect();
     let mut by_id: BTreeMap<String, RunResult> = BTreeMap::new();
     for d in dirs {
-        let runs = d.join("runs");
-        let Ok(entries) = std::fs::read_dir(&runs) else {
-            continue;
-        };
-        let mut files: Vec<PathBuf> = entries
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "json"))
-            .collect();
-        files.sort();
-        for p in files {
+        for (id, p) in run_files(d) {
             // A run file of another spec or code (a stale id) is not this sweep's: skipped.
-            let id = p.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
-            if !wanted.contains(id) {
+            if !wanted.contains(id.as_str()) {
                 continue;
             }
             let r = std::fs::read_to_string(&p)

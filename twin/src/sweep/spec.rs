@@ -310,7 +310,7 @@ impl Sweep {
         // waypoint file, or other code, makes new runs; never a stale result).
         for r in &mut runs {
             crate::run::build::check(&scenario_file, &r.overrides)
-                .and_then(|()| crate::run::build::input_digest(&scenario_file, &r.overrides))
+                .and_then(|s| crate::run::build::input_digest(&scenario_file, &s))
                 .map(|d| r.id = hex(&d)[..16].to_string())
                 .map_err(|e| {
                     let axis = r

@@ -16,13 +16,19 @@ impl ViewApp {
         }
     }
 
+    /// The scenario with the panel's changes, prepared. The file is read again each time:
+    /// an edited scenario takes effect on Reset or on new gains.
+    pub(super) fn prepared(&self) -> Result<Prepared, InputError> {
+        let file = &self.args.scenario;
+        Scenario::load(file, &[]).and_then(|base| self.changes().prepare(file, &base))
+    }
+
     /// Starts over: the scenario from its start (with the panel's changes), or the joystick
     /// from standstill.
     pub(super) fn rebuild(&mut self) {
         let file = self.args.scenario.clone();
-        // The file is read again: an edited scenario takes effect on Reset.
-        match Scenario::load(&file, &[])
-            .and_then(|base| self.changes().prepare(&file, &base))
+        match self
+            .prepared()
             .and_then(|prep| Sim::new(&file, prep, self.drive))
         {
             Ok(sim) => {
@@ -89,10 +95,7 @@ impl ViewApp {
     /// plant.
     pub(super) fn swap_controller(&mut self) -> Result<(), String> {
         let file = self.args.scenario.clone();
-        match Scenario::load(&file, &[])
-            .and_then(|base| self.changes().prepare(&file, &base))
-            .and_then(|p| build_controller(&file, &p))
-        {
+        match self.prepared().and_then(|p| build_controller(&file, &p)) {
             Ok(Some(mut c)) => {
                 self.sim.signal_names = c.signals().into_iter().map(|(n, _)| n).collect();
                 self.sim.signal_origin = None;
