@@ -22,6 +22,7 @@ mod rapier_twin;
 mod reduction;
 mod robot_file;
 mod scenarios;
+mod session;
 mod sweep;
 mod terrain_contact;
 mod turning;

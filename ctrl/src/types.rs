@@ -136,8 +136,10 @@ pub struct LinearPlant {
 }
 
 /// A controller for one 4-state subsystem. `x` and `x_ref` are
-/// `[shell angle, shell rate, pendulum angle, pendulum rate]`.
-pub trait SubsystemController: Send {
+/// `[shell angle, shell rate, pendulum angle, pendulum rate]`. Controllers are `Clone`
+/// through [`dyn_clone`], so a whole run (plant, sensors, controller) can be copied and
+/// continued: rollouts and MPC from the Python API's `Sim.get_state`.
+pub trait SubsystemController: dyn_clone::DynClone + Send {
     /// The unsaturated torque for this subsystem's motor, N m.
     fn update(&mut self, t_secs: f64, dt_secs: f64, x: &Vector4<f64>, x_ref: &Vector4<f64>) -> f64;
     /// The same from the whole measurement of `axis` (default: [`Self::update`] on the
@@ -164,8 +166,11 @@ pub trait SubsystemController: Send {
     }
 }
 
-/// The controller interface every plant is driven through.
-pub trait Controller: Send {
+dyn_clone::clone_trait_object!(SubsystemController);
+
+/// The controller interface every plant is driven through (`Clone` through [`dyn_clone`],
+/// as [`SubsystemController`] is).
+pub trait Controller: dyn_clone::DynClone + Send {
     /// Short name, e.g. `mrac`.
     fn name(&self) -> &str;
     /// Torques for the motors from the latest measurement and the reference.
@@ -183,8 +188,11 @@ pub trait Controller: Send {
     }
 }
 
+dyn_clone::clone_trait_object!(Controller);
+
 /// Runs one [`SubsystemController`] per axis (either may be absent: zero torque) and
 /// saturates their outputs at the motor limits.
+#[derive(Clone)]
 pub struct DualController {
     name: String,
     axes: [Option<Box<dyn SubsystemController>>; 2],

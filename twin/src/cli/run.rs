@@ -4,7 +4,6 @@
 
 use super::CliError;
 use crate::error::{EXIT_EXPECTATION_FAILED, EXIT_LOST_CONTROL};
-use crate::output::write_atomic;
 use crate::record::csv::CsvRecorder;
 use crate::run::controllers::ControllerKind;
 use crate::run::{Outcome, Prepared};
@@ -110,10 +109,10 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         };
         #[cfg(not(feature = "viz"))]
         let outcome = crate::run::execute(&a.scenario, &prep, !a.quiet, &mut csv)?;
-        code = code.max(write_outputs(&outcome, csv, dir, out)?);
-        if steers(&prep) {
-            write_path_figure(&prep, &outcome, &dir.join("path.png"))?;
-            writeln!(out, "wrote {}", dir.join("path.png").display()).context("writing output")?;
+        let figure = crate::run::files::save_run(&prep, &outcome, &csv.into_bytes()?, dir)?;
+        code = code.max(write_outputs(&outcome, dir, out)?);
+        if let Some(png) = figure {
+            writeln!(out, "wrote {}", png.display()).context("writing output")?;
         }
     }
     #[cfg(feature = "viz")]
@@ -162,21 +161,15 @@ fn rerun_targets(
     Ok(t)
 }
 
-/// Writes `timeseries.csv` and `summary.json` of one run to `dir` and prints its summary;
-/// returns the exit code (3 diverged is an error, 4 a failed expectation).
+/// Prints the summary of one run written to `dir`; returns the exit code (3 diverged is an
+/// error, 4 a failed expectation, 5 a loss of control that is not allowed).
 fn write_outputs(
     outcome: &Outcome,
-    csv: CsvRecorder,
     dir: &std::path::Path,
     out: &mut dyn Write,
 ) -> Result<u8, CliError> {
     let a_out = dir;
-    // Both files are built in memory first; only then written (each atomically).
-    let csv = csv.into_bytes()?;
     let samples = outcome.trace.records.len();
-    let summary = serde_json::to_string_pretty(&outcome.summary).context("encoding summary")?;
-    write_atomic(&a_out.join("timeseries.csv"), &csv)?;
-    write_atomic(&a_out.join("summary.json"), summary.as_bytes())?;
     let s = &outcome.summary;
     let w = |out: &mut dyn Write| -> std::io::Result<()> {
         writeln!(
@@ -261,77 +254,4 @@ pub fn events(prep: &Prepared, outcome: &Outcome) -> Vec<(f64, String, bool)> {
         ));
     }
     out
-}
-
-/// Whether a run steers (a path, a lean or a curvature schedule): then it gets `path.png`.
-fn steers(prep: &Prepared) -> bool {
-    let r = &prep.scenario.reference;
-    prep.path.is_some() || !r.lean_rad.is_empty() || !r.curvature_per_m.is_empty()
-}
-
-/// `path.png`: the centre's track against the intended path, and the deviation over time.
-fn write_path_figure(
-    prep: &Prepared,
-    outcome: &Outcome,
-    file: &std::path::Path,
-) -> Result<(), CliError> {
-    use crate::record::plot::{Panel, Series, write_figure};
-    let intended = crate::run::paths::intended_path(prep, &outcome.trace);
-    let track: Vec<(f64, f64)> = outcome
-        .trace
-        .records
-        .iter()
-        .map(|r| (r.state.position_m[0], r.state.position_m[1]))
-        .collect();
-    let what = if prep.path.is_some() {
-        "path"
-    } else {
-        "intended curve (set-points, open loop on position)"
-    };
-    let panels = [
-        Panel {
-            title: "centre in the ground plane".into(),
-            x_label: "x (m)".into(),
-            y_label: "y (m)".into(),
-            series: vec![
-                Series {
-                    label: "twin".into(),
-                    points: track,
-                    dashed: false,
-                },
-                Series {
-                    label: what.into(),
-                    points: intended.iter().map(|p| (p[0], p[1])).collect(),
-                    dashed: true,
-                },
-            ],
-            equal_axes: true,
-        },
-        Panel {
-            title: format!(
-                "distance to the {}",
-                if prep.path.is_some() {
-                    "path"
-                } else {
-                    "intended curve"
-                }
-            ),
-            x_label: "t (s)".into(),
-            y_label: "m".into(),
-            series: vec![Series {
-                label: "deviation".into(),
-                points: crate::run::paths::deviation(&intended, &outcome.trace),
-                dashed: false,
-            }],
-            equal_axes: false,
-        },
-    ];
-    write_figure(
-        file,
-        &format!("{}: {}", prep.scenario.name, outcome.summary.controller),
-        &panels,
-        2,
-        (1200, 560),
-    )?;
-    Ok(())
 }

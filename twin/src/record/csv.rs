@@ -205,6 +205,17 @@ impl CsvRecorder {
     }
 }
 
+/// The CSV text of a recorded run, as a [`CsvRecorder`] given its records one by one writes
+/// it.
+pub fn trace_bytes(trace: &super::Trace) -> Result<Vec<u8>> {
+    let mut c = CsvRecorder::default();
+    c.begin(&trace.signal_names);
+    for (i, r) in trace.records.iter().enumerate() {
+        c.record(i, r);
+    }
+    c.into_bytes()
+}
+
 impl Recorder for CsvRecorder {
     fn begin(&mut self, signal_names: &[String]) {
         let r = self.writer.write_record(header(signal_names));

@@ -219,6 +219,7 @@ fn read_waypoints(file: &Path) -> Result<Vec<[f64; 2]>, InputError> {
 }
 
 /// Set-points from a scenario's schedules, or from its path's guidance.
+#[derive(Debug, Clone)]
 pub enum ScheduleReference {
     /// Per-axis shell-rate schedules (with a slew limit), and the steering: a lean
     /// schedule, or a curvature schedule turned into a lean at the measured speed.
@@ -332,6 +333,7 @@ impl SetpointSource for ScheduleReference {
 }
 
 /// A built plant.
+#[derive(Clone)]
 pub enum BuiltPlant {
     /// An analytic plant.
     Ode(OdePlant),
@@ -345,6 +347,14 @@ impl BuiltPlant {
         match self {
             BuiltPlant::Ode(p) => p,
             BuiltPlant::Rapier(p) => p.as_mut(),
+        }
+    }
+
+    /// As a shared trait object.
+    pub fn as_plant_ref(&self) -> &dyn Plant {
+        match self {
+            BuiltPlant::Ode(p) => p,
+            BuiltPlant::Rapier(p) => p.as_ref(),
         }
     }
 }

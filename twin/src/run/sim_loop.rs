@@ -99,6 +99,7 @@ impl LoopSettings {
 
 /// The loop's own state between steps: the step count, the set-points so far (their
 /// integrated angles), the next push, the loss-of-control watch and the record count.
+#[derive(Debug, Clone)]
 pub struct LoopState {
     /// Steps taken.
     pub step: usize,
@@ -149,10 +150,34 @@ impl LoopState {
         };
     }
 
+    /// The state before the first step of a driver that is not a Rust [`Driver`] (a
+    /// controller in Python): its signal names are given.
+    pub fn begin_named(
+        signal_names: Vec<String>,
+        settings: &LoopSettings,
+        recorder: &mut dyn Recorder,
+    ) -> Self {
+        recorder.begin(&signal_names);
+        Self {
+            step: 0,
+            reference: Reference::default(),
+            next_push: 0,
+            monitor: settings.loss_of_control.map(Monitor::new),
+            recorded: 0,
+            signal_names,
+        }
+    }
+
+    /// The names of the driver's signals, in the order [`Self::finish`] records them.
+    pub fn signal_names(&self) -> &[String] {
+        &self.signal_names
+    }
+
     /// One step of the loop at `t = step dt`: pushes due, the true state (computed once), the
     /// loss-of-control check, the sensors, the set-points, the driver, the delivered torques,
     /// the record (every `record_every`-th step, and always when `last` or lost), then the
-    /// plant's step unless `last` or lost.
+    /// plant's step unless `last` or lost. It is [`Self::sense`], the driver, then
+    /// [`Self::finish`].
     pub fn step(
         &mut self,
         plant: &mut dyn Plant,
@@ -163,6 +188,41 @@ impl LoopState {
         recorder: &mut dyn Recorder,
         last: bool,
     ) -> Result<StepOutcome, Diverged> {
+        let sensed = self.sense(plant, sensors, reference, settings);
+        let command = match driver {
+            Driver::Feedback(c) => c.update(
+                sensed.t_secs,
+                settings.dt_secs,
+                &sensed.measurement,
+                &self.reference,
+            ),
+            Driver::OpenLoop(f) => f(sensed.t_secs),
+        };
+        let signals = |names: &[String]| match driver {
+            Driver::Feedback(c) => {
+                let mut values = vec![f64::NAN; names.len()];
+                for (n, v) in c.signals() {
+                    if let Some(k) = names.iter().position(|x| *x == n) {
+                        values[k] = v;
+                    }
+                }
+                (values, c.saturated())
+            }
+            Driver::OpenLoop(_) => (Vec::new(), false),
+        };
+        self.finish(sensed, command, signals, plant, settings, recorder, last)
+    }
+
+    /// The first half of a step: the pushes due, the true state, the loss-of-control check,
+    /// the sensors' reading and the set-points (stored in [`Self::reference`]). What a
+    /// driver decides from; [`Self::finish`] completes the step.
+    pub fn sense(
+        &mut self,
+        plant: &mut dyn Plant,
+        sensors: &mut SensorModel,
+        reference: &mut dyn SetpointSource,
+        settings: &LoopSettings,
+    ) -> Sensed {
         let dt_secs = settings.dt_secs;
         let t = self.step as f64 * dt_secs;
         while let Some((t_push, impulse)) = settings.pushes.get(self.next_push)
@@ -171,36 +231,50 @@ impl LoopState {
             plant.push(*impulse);
             self.next_push += 1;
         }
-        let mut state = plant.true_state();
+        let state = plant.true_state();
         let lost = self.monitor.as_mut().and_then(|w| w.check(t, &state));
-        let m = sensors.measure(&state);
-        let sp = reference.setpoints(t, &m);
+        let measurement = sensors.measure(&state);
+        let sp = reference.setpoints(t, &measurement);
         let r = &mut self.reference;
         r.shell_rate_rad_per_sec = sp.rate_rad_per_sec;
         r.lean_rad = sp.lean_rad;
-        let command = match driver {
-            Driver::Feedback(c) => c.update(t, dt_secs, &m, r),
-            Driver::OpenLoop(f) => f(t),
-        };
+        Sensed {
+            t_secs: t,
+            state,
+            lost,
+            measurement,
+        }
+    }
+
+    /// The second half of a step: the driver's `command` to the plant, the record (with the
+    /// driver's signals, asked for by name only on recorded steps), then the plant's step
+    /// unless `last` or lost.
+    pub fn finish(
+        &mut self,
+        sensed: Sensed,
+        command: MotorTorques,
+        signals: impl FnOnce(&[String]) -> (Vec<f64>, bool),
+        plant: &mut dyn Plant,
+        settings: &LoopSettings,
+        recorder: &mut dyn Recorder,
+        last: bool,
+    ) -> Result<StepOutcome, Diverged> {
+        let dt_secs = settings.dt_secs;
+        let Sensed {
+            t_secs: t,
+            mut state,
+            lost,
+            ..
+        } = sensed;
         state.applied_torque_nm = plant.apply(command);
         // The loop's clock (i dt) rather than the plant's accumulated sum of steps.
         state.t_secs = t;
+        let r = &mut self.reference;
         let every = settings.record_every.max(1);
         if self.step.is_multiple_of(every) || last || lost.is_some() {
             // The controller's internal signals, only for recorded steps (they are named
             // strings).
-            let (signals, saturated) = match driver {
-                Driver::Feedback(c) => {
-                    let mut values = vec![f64::NAN; self.signal_names.len()];
-                    for (n, v) in c.signals() {
-                        if let Some(k) = self.signal_names.iter().position(|x| *x == n) {
-                            values[k] = v;
-                        }
-                    }
-                    (values, c.saturated())
-                }
-                Driver::OpenLoop(_) => (Vec::new(), false),
-            };
+            let (signals, saturated) = signals(&self.signal_names);
             recorder.record(
                 self.recorded,
                 &Record {
@@ -222,6 +296,19 @@ impl LoopState {
         }
         Ok(StepOutcome { state, lost })
     }
+}
+
+/// What [`LoopState::sense`] read at the start of a step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensed {
+    /// The step's time on the loop's clock, s.
+    pub t_secs: f64,
+    /// The true state.
+    pub state: crate::state::TrueState,
+    /// The loss of control detected at this step, if any.
+    pub lost: Option<LossOfControl>,
+    /// What the sensors read.
+    pub measurement: Measurement,
 }
 
 /// Runs the closed loop for `settings.duration_secs` ([`LoopState::step`] after step).

@@ -117,6 +117,57 @@ pub struct RapierPlant {
     delay: Option<DelayLine>,
 }
 
+/// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,
+/// the multibody, the broad and narrow phases with their contact manifolds and warm-start
+/// impulses, the islands, the CCD state); the physics and collision pipelines, which
+/// Rapier documents as workspace only, start fresh (`tests/python_api.rs` checks the
+/// continuation).
+impl Clone for RapierPlant {
+    fn clone(&self) -> Self {
+        let w = &self.world;
+        let world = PhysicsWorld {
+            gravity: w.gravity,
+            integration_parameters: w.integration_parameters,
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: w.islands.clone(),
+            broad_phase: w.broad_phase.clone(),
+            narrow_phase: w.narrow_phase.clone(),
+            bodies: w.bodies.clone(),
+            colliders: w.colliders.clone(),
+            impulse_joints: w.impulse_joints.clone(),
+            multibody_joints: w.multibody_joints.clone(),
+            soft_bodies: w.soft_bodies.clone(),
+            ccd_solver: w.ccd_solver.clone(),
+        };
+        Self {
+            world,
+            shell: self.shell,
+            robot: self.robot,
+            yoke: self.yoke,
+            pendulum: self.pendulum,
+            shell_collider: self.shell_collider,
+            ground_collider: self.ground_collider,
+            params: self.params.clone(),
+            drivetrain: self.drivetrain,
+            torques_nm: self.torques_nm,
+            rolling_resistance_coefficient: self.rolling_resistance_coefficient,
+            normal_force_n: self.normal_force_n,
+            shell_angle_rad: self.shell_angle_rad,
+            t_secs: self.t_secs,
+            start_height_m: self.start_height_m,
+            contact_normal: self.contact_normal,
+            momentum_correction: self.momentum_correction,
+            correction: self.correction,
+            last_compensation: self.last_compensation,
+            check_implicit_term: self.check_implicit_term,
+            implicit_mismatch: self.implicit_mismatch,
+            terrain: self.terrain.clone(),
+            delay: self.delay.clone(),
+        }
+    }
+}
+
 fn dvec(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x, y, z)
 }
