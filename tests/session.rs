@@ -85,7 +85,8 @@ fn a_restored_snapshot_continues_bit_for_bit() {
 
 /// A manual run fed, step by step, the torques the scenario's LQR computes from the
 /// session's own measurement is the LQR's run (the same records but the empty signal
-/// columns): measure, apply, step is the loop.
+/// columns): measure, apply, step is the loop. An external driver of the pitch axis alone,
+/// the roll axis's motor left to the twin's `[idle_motor]`, gives the same run.
 #[test]
 fn manual_and_external_drivers_reproduce_the_controllers_run() {
     let f = repo_path("assets/scenarios/table5_smooth.toml");
@@ -97,11 +98,18 @@ fn manual_and_external_drivers_reproduce_the_controllers_run() {
         .expect("controller")
         .expect("feedback");
     let dt = prep.scenario.dt_secs;
-    let mut manual = Session::new(&f, &set, Drive::Manual, Vec::new(), true).expect("s");
+    let manual_drive = Drive::Manual {
+        driven: [true, true],
+    };
+    let mut manual = Session::new(&f, &set, manual_drive, Vec::new(), true).expect("s");
     let mut external = Session::new(
         &f,
         &set,
-        Drive::External { signals: 1 },
+        // The roll axis left to the twin's idle motor, as the scenario's LQR leaves it.
+        Drive::External {
+            signals: 1,
+            driven: [true, false],
+        },
         vec!["u_pitch_nm".into()],
         true,
     )
@@ -145,7 +153,10 @@ fn manual_and_external_drivers_reproduce_the_controllers_run() {
         Session::new(
             &f,
             &set,
-            Drive::External { signals: 2 },
+            Drive::External {
+                signals: 2,
+                driven: [true, true]
+            },
             vec!["one".into()],
             true
         )

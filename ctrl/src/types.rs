@@ -217,6 +217,14 @@ impl DualController {
     }
 }
 
+impl DualController {
+    /// Takes the part of `axis` (0 pitch, 1 roll) out: that motor then gets zero torque
+    /// from this controller (a caller drives it).
+    pub fn clear_axis(&mut self, axis: usize) {
+        self.axes[axis] = None;
+    }
+}
+
 impl Controller for DualController {
     fn name(&self) -> &str {
         &self.name

@@ -3,7 +3,7 @@
 //! ([`build_sensors`]), the controller ([`build_controller`]) and the set-points
 //! ([`ScheduleReference`]).
 
-use super::controllers::{ControllerGains, IdleMotor, build};
+use super::controllers::{ControllerGains, ControllerKind, IdleMotor, build};
 use super::loss_of_control::Limits;
 use super::scenario::{
     Axis, ControllerSpec, DisturbanceSpec, IdleMode, PathKind, PathSpec, Scenario, TerrainSpec,
@@ -445,14 +445,10 @@ fn axes_mask(axes: &[Axis]) -> [bool; 2] {
     [axes.contains(&Axis::Pitch), axes.contains(&Axis::Roll)]
 }
 
-/// Builds the feedback controller of a scenario (None for open loop).
-pub fn build_controller(
-    path: &Path,
-    prep: &Prepared,
-) -> Result<Option<Box<dyn Controller>>, InputError> {
-    let mut g = ControllerGains::default();
+/// What the motor of an axis no controller drives does, from the scenario's `[idle_motor]`.
+fn idle_motor(prep: &Prepared) -> IdleMotor {
     let idle = &prep.scenario.idle_motor;
-    g.idle = match idle.mode {
+    match idle.mode {
         IdleMode::Regulate => IdleMotor::Regulate,
         IdleMode::Hold => IdleMotor::Hold {
             kp_nm_per_rad: idle.kp_nm_per_rad,
@@ -461,6 +457,43 @@ pub fn build_controller(
         },
         IdleMode::Free => IdleMotor::Free,
         IdleMode::Steer => IdleMotor::Steer,
+    }
+}
+
+/// The twin's part of a run whose `driven` axes (pitch, roll) a caller drives (the Python
+/// API): the idle motor of each other axis as `[idle_motor]` says, limited as the twin's
+/// controllers are (None when both axes are driven).
+pub fn build_idle_controller(
+    path: &Path,
+    prep: &Prepared,
+    driven: [bool; 2],
+) -> Result<Option<Box<dyn Controller>>, InputError> {
+    if driven == [true, true] {
+        return Ok(None);
+    }
+    let mut g = ControllerGains {
+        idle: idle_motor(prep),
+        ..ControllerGains::default()
+    };
+    // The kind is never run: the driven axes take the caller's torques.
+    let mut c = build(ControllerKind::Lqr, &prep.robot, [false; 2], &mut g)
+        .map_err(|e| InputError::field(path, "idle_motor", e.to_string(), "fix [idle_motor]"))?;
+    for (axis, d) in driven.iter().enumerate() {
+        if *d {
+            c.clear_axis(axis);
+        }
+    }
+    Ok(Some(Box::new(c)))
+}
+
+/// Builds the feedback controller of a scenario (None for open loop).
+pub fn build_controller(
+    path: &Path,
+    prep: &Prepared,
+) -> Result<Option<Box<dyn Controller>>, InputError> {
+    let mut g = ControllerGains {
+        idle: idle_motor(prep),
+        ..ControllerGains::default()
     };
     let lqr_w = |q: Option<[f64; 4]>, r: Option<f64>| LqrWeights {
         q: q.unwrap_or(LqrWeights::default().q),

@@ -7,7 +7,8 @@
 //! loop), so that a restored run continues bit for bit.
 
 use super::build::{
-    BuiltPlant, Prepared, ScheduleReference, build_controller, build_plant, build_sensors, prepare,
+    BuiltPlant, Prepared, ScheduleReference, build_controller, build_idle_controller, build_plant,
+    build_sensors, prepare,
 };
 use super::loss_of_control::LossOfControl;
 use super::scenario::{ControllerSpec, OpenLoopSpec, schedule_at};
@@ -27,15 +28,21 @@ pub enum Drive {
     /// The scenario's own controller (or its open-loop torque schedule).
     Scenario,
     /// The torques given by [`Session::apply`], held until the next call (zero-order hold;
-    /// zero before the first).
-    Manual,
+    /// zero before the first), on the axes marked in `driven` (pitch, roll); the motor of an
+    /// axis not driven does what the scenario's `[idle_motor]` says.
+    Manual {
+        /// The axes the caller drives.
+        driven: [bool; 2],
+    },
     /// A driver outside the twin that reads [`Session::measure`] and answers with
-    /// [`Session::finish_step`] each step (a controller in Python); it records the signals
-    /// named here.
+    /// [`Session::finish_step`] each step (a controller in Python) on the axes marked in
+    /// `driven` (the others as `[idle_motor]` says); it records the signals named here.
     External {
         /// How many signals the driver records (their names are given to
         /// [`Session::new`]).
         signals: usize,
+        /// The axes it drives.
+        driven: [bool; 2],
     },
 }
 
@@ -130,7 +137,7 @@ impl Session {
         signal_names: Vec<String>,
         record: bool,
     ) -> Result<Self, InputError> {
-        if let Drive::External { signals } = drive
+        if let Drive::External { signals, .. } = drive
             && signals != signal_names.len()
         {
             return Err(InputError::field(
@@ -172,7 +179,9 @@ impl Session {
     ) -> Result<Snapshot, InputError> {
         let mut controller = match drive {
             Drive::Scenario => build_controller(path, prep)?,
-            Drive::Manual | Drive::External { .. } => None,
+            Drive::Manual { driven } | Drive::External { driven, .. } => {
+                build_idle_controller(path, prep, driven)?
+            }
         };
         let mut trace = Trace::default();
         let mut discard = Discard;
@@ -297,7 +306,7 @@ impl Session {
 
     /// The torques held from the next step on ([`Drive::Manual`] only), N m.
     pub fn apply(&mut self, torques: MotorTorques) -> Result<(), StepError> {
-        if self.drive != Drive::Manual {
+        if !matches!(self.drive, Drive::Manual { .. }) {
             return Err(StepError::WrongDrive(
                 "apply() is for a manually driven run: this one is driven by its controller",
             ));
@@ -325,30 +334,53 @@ impl Session {
         let mut taken = 0;
         while taken < n && !self.now.status.over() {
             self.sensed()?;
-            let command = self.command();
-            self.complete(command, None);
+            let (command, saturated) = self.command(self.now.held);
+            self.complete(command, None, saturated);
             taken += 1;
         }
         Ok(taken)
     }
 
-    fn command(&mut self) -> MotorTorques {
+    /// The step's command: the scenario's driver's, or `outside` (held or external) on the
+    /// driven axes and the idle motor's on the others; and whether the twin's part of it
+    /// saturated.
+    fn command(&mut self, outside: MotorTorques) -> (MotorTorques, bool) {
         let n = &mut self.now;
         let Some(s) = &n.sensed else {
             unreachable!("sensed before the command")
         };
-        match (&mut n.controller, &self.open_loop, self.drive) {
-            (Some(c), _, Drive::Scenario) => c.update(
+        let own = |c: &mut Box<dyn Controller>| {
+            let u = c.update(
                 s.t_secs,
                 self.settings.dt_secs,
                 &s.measurement,
                 &n.loop_state.reference,
+            );
+            (u, c.saturated())
+        };
+        match (self.drive, &mut n.controller, &self.open_loop) {
+            (Drive::Scenario, Some(c), _) => own(c),
+            (Drive::Scenario, None, Some(o)) => (
+                MotorTorques {
+                    pitch_nm: schedule_at(&o.pitch_torque_nm, s.t_secs),
+                    roll_nm: schedule_at(&o.roll_torque_nm, s.t_secs),
+                },
+                false,
             ),
-            (None, Some(o), Drive::Scenario) => MotorTorques {
-                pitch_nm: schedule_at(&o.pitch_torque_nm, s.t_secs),
-                roll_nm: schedule_at(&o.roll_torque_nm, s.t_secs),
-            },
-            _ => n.held,
+            (Drive::Scenario, None, None) => (MotorTorques::default(), false),
+            (Drive::Manual { driven } | Drive::External { driven, .. }, idle, _) => {
+                let (mut u, saturated) = match idle {
+                    Some(c) => own(c),
+                    None => (MotorTorques::default(), false),
+                };
+                if driven[0] {
+                    u.pitch_nm = outside.pitch_nm;
+                }
+                if driven[1] {
+                    u.roll_nm = outside.roll_nm;
+                }
+                (u, saturated)
+            }
         }
     }
 
@@ -360,7 +392,7 @@ impl Session {
         signals: Vec<f64>,
         saturated: bool,
     ) -> Result<(), StepError> {
-        let Drive::External { signals: k } = self.drive else {
+        let Drive::External { signals: k, .. } = self.drive else {
             return Err(StepError::WrongDrive(
                 "finish_step() is for a controller outside the twin",
             ));
@@ -371,13 +403,14 @@ impl Session {
             ));
         }
         self.sensed()?;
-        self.complete(command, Some((signals, saturated)));
+        let (command, idle_saturated) = self.command(command);
+        self.complete(command, Some(signals), saturated || idle_saturated);
         Ok(())
     }
 
     /// The second half of the step (the command to the plant, the record, the plant's
     /// step), and the status it leaves.
-    fn complete(&mut self, command: MotorTorques, external: Option<(Vec<f64>, bool)>) {
+    fn complete(&mut self, command: MotorTorques, external: Option<Vec<f64>>, saturated: bool) {
         let n = &mut self.now;
         let Some(sensed) = n.sensed.take() else {
             unreachable!("sensed before completing")
@@ -387,18 +420,19 @@ impl Session {
         let mut discard = Discard;
         let recorder = Self::recorder(&mut n.trace, self.record, &mut discard);
         let controller = &n.controller;
+        let scenario = self.drive == Drive::Scenario;
         let signals = |names: &[String]| match (external, controller) {
-            (Some(e), _) => e,
-            (None, Some(c)) => {
+            (Some(e), _) => (e, saturated),
+            (None, Some(c)) if scenario => {
                 let mut values = vec![f64::NAN; names.len()];
                 for (name, v) in c.signals() {
                     if let Some(k) = names.iter().position(|x| *x == name) {
                         values[k] = v;
                     }
                 }
-                (values, c.saturated())
+                (values, saturated)
             }
-            (None, None) => (Vec::new(), false),
+            _ => (Vec::new(), saturated),
         };
         match n.loop_state.finish(
             sensed,
