@@ -5,8 +5,8 @@
 use super::CliError;
 use crate::error::{EXIT_EXPECTATION_FAILED, EXIT_LOST_CONTROL};
 use crate::record::csv::CsvRecorder;
+use crate::run::Outcome;
 use crate::run::controllers::ControllerKind;
-use crate::run::{Outcome, Prepared};
 use anyhow::Context;
 use clap::Args;
 use std::io::Write;
@@ -104,7 +104,11 @@ pub fn run(a: &RunArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             let mut both = crate::record::Tee(vec![&mut csv, &mut live]);
             let outcome = crate::run::execute(&a.scenario, &prep, !a.quiet, &mut both)?;
             let intended = crate::run::paths::intended_path(&prep, &outcome.trace);
-            live.finish(&outcome.trace, &intended, &events(&prep, &outcome))?;
+            live.finish(
+                &outcome.trace,
+                &intended,
+                &crate::run::files::events(&prep, &outcome),
+            )?;
             outcome
         };
         #[cfg(not(feature = "viz"))]
@@ -215,43 +219,4 @@ fn write_outputs(
         return Ok(EXIT_EXPECTATION_FAILED);
     }
     Ok(0)
-}
-
-/// Events of a run for the Rerun text log, `(t_secs, text, is_warning)`: pushes, the start
-/// of each saturation episode, failed expectations at the end.
-#[cfg(feature = "viz")]
-pub fn events(prep: &Prepared, outcome: &Outcome) -> Vec<(f64, String, bool)> {
-    let mut out: Vec<(f64, String, bool)> = prep
-        .scenario
-        .disturbances
-        .push
-        .iter()
-        .map(|p| {
-            (
-                p.t_secs,
-                format!("push: impulse {:?} N s", p.impulse_n_s),
-                false,
-            )
-        })
-        .collect();
-    let mut was = false;
-    for x in &outcome.trace.records {
-        if x.saturated && !was {
-            out.push((x.state.t_secs, "motor torque saturated".to_string(), false));
-        }
-        was = x.saturated;
-    }
-    out.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let end = outcome.summary.simulated_secs;
-    for e in outcome.summary.expectations.iter().filter(|e| !e.holds) {
-        out.push((
-            end,
-            format!(
-                "expectation failed: {} (measured {:.5})",
-                e.expectation, e.measured
-            ),
-            true,
-        ));
-    }
-    out
 }

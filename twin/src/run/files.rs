@@ -96,3 +96,41 @@ fn write_path_figure(prep: &Prepared, outcome: &Outcome, file: &Path) -> Result<
     )?;
     Ok(())
 }
+
+/// Events of a run for the Rerun text log, `(t_secs, text, is_warning)`: pushes, the start
+/// of each saturation episode, failed expectations at the end.
+pub fn events(prep: &Prepared, outcome: &Outcome) -> Vec<(f64, String, bool)> {
+    let mut out: Vec<(f64, String, bool)> = prep
+        .scenario
+        .disturbances
+        .push
+        .iter()
+        .map(|p| {
+            (
+                p.t_secs,
+                format!("push: impulse {:?} N s", p.impulse_n_s),
+                false,
+            )
+        })
+        .collect();
+    let mut was = false;
+    for x in &outcome.trace.records {
+        if x.saturated && !was {
+            out.push((x.state.t_secs, "motor torque saturated".to_string(), false));
+        }
+        was = x.saturated;
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let end = outcome.summary.simulated_secs;
+    for e in outcome.summary.expectations.iter().filter(|e| !e.holds) {
+        out.push((
+            end,
+            format!(
+                "expectation failed: {} (measured {:.5})",
+                e.expectation, e.measured
+            ),
+            true,
+        ));
+    }
+    out
+}

@@ -100,6 +100,7 @@ pub struct Snapshot {
     held: MotorTorques,
     trace: Trace,
     status: Status,
+    last: Option<(Measurement, Reference)>,
 }
 
 /// A scenario's run, one step at a time.
@@ -205,6 +206,7 @@ impl Session {
             held: MotorTorques::default(),
             trace,
             status: Status::default(),
+            last: None,
         })
     }
 
@@ -287,6 +289,12 @@ impl Session {
     /// twice in one step gives the same values (the noise is drawn once per step).
     pub fn measure(&mut self) -> Result<Measurement, StepError> {
         Ok(self.sensed()?.measurement)
+    }
+
+    /// The reading and set-points of the last step taken (None before the first): what a
+    /// run that is over was last seen as.
+    pub fn last_reading(&self) -> Option<(Measurement, Reference)> {
+        self.now.last
     }
 
     /// The set-points of the current step.
@@ -417,6 +425,7 @@ impl Session {
         };
         let steps = self.settings.steps();
         let last = n.loop_state.step >= steps;
+        n.last = Some((sensed.measurement, n.loop_state.reference));
         let mut discard = Discard;
         let recorder = Self::recorder(&mut n.trace, self.record, &mut discard);
         let controller = &n.controller;
