@@ -307,7 +307,7 @@ impl Session {
     /// applied: the state a step starts from is the one [`Self::measure`] reads).
     pub fn true_state(&mut self) -> TrueState {
         match self.sensed() {
-            Ok(s) => s.state.clone(),
+            Ok(s) => s.state,
             Err(_) => self.now.plant.as_plant_ref().true_state(),
         }
     }
@@ -488,7 +488,7 @@ impl Session {
                 s.lost.as_ref(),
             ),
             diverged: s.diverged.clone(),
-            loss_of_control: s.lost.clone(),
+            loss_of_control: s.lost,
         }
     }
 }
