@@ -965,41 +965,36 @@ impl VecSim {
         let frame_skip = self.frame_skip;
         let (sims, ended, seeds): (&mut Vec<Session>, &mut Vec<bool>, &mut Vec<u64>) =
             (&mut sims, &mut ended, &mut seeds);
-        let mut step_all =
-            move || -> Vec<Result<([f64; OBSERVATION_LEN], bool, bool, bool), String>> {
-                sims.par_iter_mut()
-                    .zip(ended.par_iter_mut())
-                    .zip(seeds.par_iter_mut())
-                    .zip(u.par_iter())
-                    .map(|(((s, e), seed), u)| {
-                        let mut was_reset = false;
-                        if *e {
-                            s.reset(Some(*seed)).map_err(|x| x.to_string())?;
-                            *seed = seed.wrapping_add(n as u64);
-                            *e = false;
-                            was_reset = true;
-                        } else {
-                            s.apply(ctrl::MotorTorques::from_array(*u))
-                                .map_err(|x| x.to_string())?;
-                            s.step(frame_skip).map_err(|x| x.to_string())?;
-                        }
-                        let st = s.status().clone();
-                        let terminated = st.lost.is_some() || st.diverged.is_some();
-                        let truncated = st.finished && !terminated;
-                        *e = terminated || truncated;
-                        let (m, r) = match (s.measure(), s.reference()) {
-                            (Ok(m), Ok(r)) => (m, r),
-                            _ => s.last_reading().ok_or("no reading")?,
-                        };
-                        let mut o = [0.0; OBSERVATION_LEN];
-                        observation(&m, &r, &mut o);
-                        Ok((o, terminated, truncated, was_reset))
-                    })
+        let one = |(((s, e), seed), u): (((&mut Session, &mut bool), &mut u64), &[f64; 2])| {
+            step_one(s, e, seed, u, n, frame_skip)
+        };
+        let sequential = self
+            .pool
+            .as_ref()
+            .is_some_and(|p| p.current_num_threads() == 1);
+        let results: Vec<TwinStep> = py.detach(|| {
+            if sequential {
+                // One worker: on this thread, with no hop to a pool's thread and back.
+                sims.iter_mut()
+                    .zip(ended.iter_mut())
+                    .zip(seeds.iter_mut())
+                    .zip(u.iter())
+                    .map(one)
                     .collect()
-            };
-        let results = py.detach(|| match &self.pool {
-            Some(p) => p.install(step_all),
-            None => step_all(),
+            } else {
+                let mut all = || {
+                    sims.par_iter_mut()
+                        .zip(ended.par_iter_mut())
+                        .zip(seeds.par_iter_mut())
+                        .zip(u.par_iter())
+                        .map(one)
+                        .collect()
+                };
+                match &self.pool {
+                    Some(p) => p.install(all),
+                    None => all(),
+                }
+            }
         });
         let mut obs = Array2::<f64>::zeros((n, OBSERVATION_LEN));
         let mut term = vec![false; n];
@@ -1019,6 +1014,43 @@ impl VecSim {
             PyArray1::from_vec(py, reset),
         ))
     }
+}
+
+/// What one twin's step gave: its observation, terminated, truncated, reset by this call.
+type TwinStep = Result<([f64; OBSERVATION_LEN], bool, bool, bool), String>;
+
+/// One twin's part of [`VecSim::step`]: reset if its run ended at the last call, else the
+/// torques held for `frame_skip` steps; then its observation and flags.
+fn step_one(
+    s: &mut Session,
+    ended: &mut bool,
+    seed: &mut u64,
+    u: &[f64; 2],
+    n: usize,
+    frame_skip: usize,
+) -> TwinStep {
+    let mut was_reset = false;
+    if *ended {
+        s.reset(Some(*seed)).map_err(|x| x.to_string())?;
+        *seed = seed.wrapping_add(n as u64);
+        *ended = false;
+        was_reset = true;
+    } else {
+        s.apply(ctrl::MotorTorques::from_array(*u))
+            .map_err(|x| x.to_string())?;
+        s.step(frame_skip).map_err(|x| x.to_string())?;
+    }
+    let st = s.status();
+    let terminated = st.lost.is_some() || st.diverged.is_some();
+    let truncated = st.finished && !terminated;
+    *ended = terminated || truncated;
+    let (m, r) = match (s.measure(), s.reference()) {
+        (Ok(m), Ok(r)) => (m, r),
+        _ => s.last_reading().ok_or("no reading")?,
+    };
+    let mut o = [0.0; OBSERVATION_LEN];
+    observation(&m, &r, &mut o);
+    Ok((o, terminated, truncated, was_reset))
 }
 
 /// The Python module.
