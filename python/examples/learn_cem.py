@@ -125,5 +125,5 @@ if __name__ == "__main__":
     for seed in seeds:
         history, theta = learn(seed)
         print(f"seed {seed}: mean return {history[0]:.1f} -> {history[-1]:.1f} "
-              f"(max {3.0 / 0.01:.0f}); Table V error at 50 rps "
+              f"(of at most 301: 300 steps of 10 ms and the final one); Table V error at 50 rps "
               f"{table5_error(theta):.2f} %; theta {np.round(theta, 3).tolist()}")

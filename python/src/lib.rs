@@ -9,7 +9,6 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, MutexGuard};
 use twin::run::session::{Drive, Session, Snapshot, StepError};
@@ -834,6 +833,8 @@ struct VecSim {
     /// Per twin, its next reset's seed.
     seeds: Mutex<Vec<u64>>,
     frame_skip: usize,
+    /// How many threads step the twins: the calling thread and `threads - 1` in `pool`.
+    threads: usize,
     pool: Option<rayon::ThreadPool>,
     limits: ctrl::MotorLimits,
 }
@@ -841,7 +842,9 @@ struct VecSim {
 #[pymethods]
 impl VecSim {
     /// `VecSim(scenario, n, overrides=None, axes=None, frame_skip=10, threads=None)`: `n`
-    /// manually driven twins (no records kept); `threads` workers (default: rayon's).
+    /// manually driven twins (no records kept), stepped on `threads` threads (default: the
+    /// machine's cores): the calling thread and `threads - 1` workers of a pool of its own,
+    /// each taking a contiguous share of the twins.
     #[new]
     #[pyo3(signature = (scenario, n, overrides=None, axes=None, frame_skip=10, threads=None))]
     fn new(
@@ -867,20 +870,25 @@ impl VecSim {
                     .map_err(bad_input)?,
             );
         }
-        let pool = match threads {
-            Some(t) => Some(
+        let threads = threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
+            .max(1);
+        let pool = if threads > 1 {
+            Some(
                 rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
+                    .num_threads(threads - 1)
                     .build()
                     .map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
-            ),
-            None => None,
+            )
+        } else {
+            None
         };
         Ok(Self {
             sims: Mutex::new(sims),
             ended: Mutex::new(vec![false; n]),
             seeds: Mutex::new((0..n as u64).collect()),
             frame_skip,
+            threads,
             pool,
             limits,
         })
@@ -963,36 +971,33 @@ impl VecSim {
         }
         let u: Vec<[f64; 2]> = u.outer_iter().map(|r| [r[0], r[1]]).collect();
         let frame_skip = self.frame_skip;
-        let (sims, ended, seeds): (&mut Vec<Session>, &mut Vec<bool>, &mut Vec<u64>) =
+        let mut results: Vec<TwinStep> = vec![Err(String::new()); n];
+        let share = n.div_ceil(self.threads.min(n));
+        let (sims, ended, seeds): (&mut [Session], &mut [bool], &mut [u64]) =
             (&mut sims, &mut ended, &mut seeds);
-        let one = |(((s, e), seed), u): (((&mut Session, &mut bool), &mut u64), &[f64; 2])| {
-            step_one(s, e, seed, u, n, frame_skip)
-        };
-        let sequential = self
-            .pool
-            .as_ref()
-            .is_some_and(|p| p.current_num_threads() == 1);
-        let results: Vec<TwinStep> = py.detach(|| {
-            if sequential {
-                // One worker: on this thread, with no hop to a pool's thread and back.
-                sims.iter_mut()
-                    .zip(ended.iter_mut())
-                    .zip(seeds.iter_mut())
-                    .zip(u.iter())
-                    .map(one)
-                    .collect()
-            } else {
-                let mut all = || {
-                    sims.par_iter_mut()
-                        .zip(ended.par_iter_mut())
-                        .zip(seeds.par_iter_mut())
-                        .zip(u.par_iter())
-                        .map(one)
-                        .collect()
-                };
-                match &self.pool {
-                    Some(p) => p.install(all),
-                    None => all(),
+        py.detach(|| {
+            let mut chunks = sims
+                .chunks_mut(share)
+                .zip(ended.chunks_mut(share))
+                .zip(seeds.chunks_mut(share))
+                .zip(u.chunks(share))
+                .zip(results.chunks_mut(share));
+            let first = chunks.next();
+            match &self.pool {
+                // The other shares on the pool's workers, the first on this thread (no hop
+                // to a worker and back for it), all done when the scope ends.
+                Some(pool) => pool.in_place_scope(|scope| {
+                    for ((((s, e), sd), u), out) in chunks {
+                        scope.spawn(move |_| step_share(s, e, sd, u, out, n, frame_skip));
+                    }
+                    if let Some(((((s, e), sd), u), out)) = first {
+                        step_share(s, e, sd, u, out, n, frame_skip);
+                    }
+                }),
+                None => {
+                    for ((((s, e), sd), u), out) in first.into_iter().chain(chunks) {
+                        step_share(s, e, sd, u, out, n, frame_skip);
+                    }
                 }
             }
         });
@@ -1018,6 +1023,28 @@ impl VecSim {
 
 /// What one twin's step gave: its observation, terminated, truncated, reset by this call.
 type TwinStep = Result<([f64; OBSERVATION_LEN], bool, bool, bool), String>;
+
+/// [`step_one`] for a contiguous share of the twins, into `out`.
+fn step_share(
+    sims: &mut [Session],
+    ended: &mut [bool],
+    seeds: &mut [u64],
+    u: &[[f64; 2]],
+    out: &mut [TwinStep],
+    n: usize,
+    frame_skip: usize,
+) {
+    for i in 0..sims.len() {
+        out[i] = step_one(
+            &mut sims[i],
+            &mut ended[i],
+            &mut seeds[i],
+            &u[i],
+            n,
+            frame_skip,
+        );
+    }
+}
 
 /// One twin's part of [`VecSim::step`]: reset if its run ended at the last call, else the
 /// torques held for `frame_skip` steps; then its observation and flags.
