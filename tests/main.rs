@@ -25,6 +25,7 @@ mod scenarios;
 mod session;
 mod sweep;
 mod terrain_contact;
+mod time_varying;
 mod turning;
 mod viewer;
 mod viz;

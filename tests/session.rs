@@ -27,7 +27,7 @@ fn run_to_end(s: &mut Session) {
 #[test]
 fn a_session_stepped_to_its_end_writes_what_twin_run_writes_on_every_bundled_scenario() {
     let files = bundled();
-    assert_eq!(files.len(), 12, "bundled scenarios: {files:?}");
+    assert_eq!(files.len(), 13, "bundled scenarios: {files:?}");
     for f in files {
         let out = tempfile::tempdir().expect("tempdir");
         let res = run_scenario(&f, out.path(), &[]);

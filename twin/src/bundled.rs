@@ -54,6 +54,10 @@ pub const FILES: &[(&str, &str)] = &[
         include_str!("../../assets/scenarios/path_waypoints_uneven.toml"),
     ),
     (
+        "assets/scenarios/payload_carpet_mrac.toml",
+        include_str!("../../assets/scenarios/payload_carpet_mrac.toml"),
+    ),
+    (
         "assets/scenarios/sysid_prbs.toml",
         include_str!("../../assets/scenarios/sysid_prbs.toml"),
     ),

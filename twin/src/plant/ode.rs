@@ -5,8 +5,8 @@ use super::delay::DelayLine;
 use super::drivetrain::Drivetrain;
 use super::integrate::Integrator;
 use super::{
-    Diverged, Plant, PlantKind, PlantState, TrueState, quat_axis_angle, quat_mul,
-    rolling_resistance_nm,
+    Diverged, LivePerturbation, PerturbUnsupported, Plant, PlantKind, PlantState, TrueState,
+    quat_axis_angle, quat_mul, rolling_resistance_nm,
 };
 use crate::models::coupled::CoupledModel;
 use crate::models::linear::LinearModel;
@@ -116,6 +116,9 @@ pub struct OdePlant {
     /// The robot's command delay (None: none).
     delay: Option<DelayLine>,
     delay_secs: f64,
+    /// The robot the model was built from (a live change of the pendulum's mass rebuilds
+    /// the model from it).
+    params: RobotParams,
 }
 
 impl OdePlant {
@@ -134,6 +137,7 @@ impl OdePlant {
             weight_n: (p.shell.mass_kg + p.pendulum.mass_kg) * p.environment.gravity_m_s2,
             delay: DelayLine::new(p.motor.command_delay_secs),
             delay_secs: p.motor.command_delay_secs,
+            params: p.clone(),
         }
     }
 
@@ -218,6 +222,22 @@ impl Plant for OdePlant {
             .drivetrain
             .deliver_both(command, self.motor_speed_rps());
         self.torques_nm
+    }
+
+    /// Rebuilds the model with the pendulum's new mass (the state stays: the generalised
+    /// velocities do not jump) and sets C_rr with the new weight; the friction does not
+    /// enter a model that rolls without slipping.
+    fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {
+        let mut robot = self.params.clone();
+        robot.pendulum.mass_kg = p.pendulum_mass_kg;
+        let model = AnalyticModel::of_kind(self.model.kind(), &robot)
+            .ok_or(PerturbUnsupported { plant: self.kind() })?;
+        self.model = model;
+        self.weight_n =
+            (robot.shell.mass_kg + robot.pendulum.mass_kg) * robot.environment.gravity_m_s2;
+        self.rolling_resistance_nm = p.rolling_resistance * self.weight_n * self.radius_m;
+        self.params = robot;
+        Ok(())
     }
 
     fn set_state(&mut self, s: &PlantState) {

@@ -2,7 +2,7 @@
 //! motors → integrate, each recorded step sent to a [`Recorder`].
 
 use super::loss_of_control::{Limits, LossOfControl, Monitor};
-use crate::plant::{Diverged, Plant};
+use crate::plant::{Diverged, LivePerturbation, Plant};
 use crate::record::{Record, Recorder, Trace};
 use crate::sensors::SensorModel;
 use ctrl::{Controller, Measurement, MotorTorques, Reference};
@@ -58,6 +58,33 @@ pub struct LoopSettings {
     pub pushes: Vec<(f64, [f64; 3])>,
     /// Loss-of-control limits checked at every step (`None`: not watched).
     pub loss_of_control: Option<Limits>,
+    /// The plant's live parameters at the start, when they change during the run.
+    pub parameters: Option<LivePerturbation>,
+    /// The changes of those parameters during the run.
+    pub changes: Vec<ParameterStep>,
+}
+
+/// When a [`ParameterStep`] happens.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ChangeTrigger {
+    /// At the step at this time, s.
+    AtTime(f64),
+    /// At the step where the shell centre's x has crossed this (either way), m.
+    CrossingX(f64),
+}
+
+/// A change of the plant's live parameters during a run, in absolute values (`None`: the
+/// parameter keeps its value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParameterStep {
+    /// When.
+    pub trigger: ChangeTrigger,
+    /// The pendulum's mass from then on, kg.
+    pub pendulum_mass_kg: Option<f64>,
+    /// The ground's friction coefficient from then on.
+    pub friction: Option<f64>,
+    /// The rolling-resistance coefficient from then on.
+    pub rolling_resistance: Option<f64>,
 }
 
 impl LoopSettings {
@@ -69,7 +96,18 @@ impl LoopSettings {
             record_every: 1,
             pushes: Vec::new(),
             loss_of_control: None,
+            parameters: None,
+            changes: Vec::new(),
         }
+    }
+
+    /// With the plant's live parameters `initial` changing by `changes` during the run.
+    pub fn with_changes(mut self, initial: LivePerturbation, changes: Vec<ParameterStep>) -> Self {
+        if !changes.is_empty() {
+            self.parameters = Some(initial);
+        }
+        self.changes = changes;
+        self
     }
 
     /// Watching for loss of control with `limits`.
@@ -109,6 +147,11 @@ pub struct LoopState {
     monitor: Option<Monitor>,
     recorded: usize,
     signal_names: Vec<String>,
+    /// The plant's live parameters now, and which changes have happened.
+    parameters: Option<LivePerturbation>,
+    fired: Vec<bool>,
+    /// The shell centre's x at the last step (for the crossing triggers).
+    last_x_m: Option<f64>,
 }
 
 /// What one step of the loop did.
@@ -139,6 +182,9 @@ impl LoopState {
             monitor: settings.loss_of_control.map(Monitor::new),
             recorded: 0,
             signal_names,
+            parameters: settings.parameters,
+            fired: vec![false; settings.changes.len()],
+            last_x_m: None,
         }
     }
 
@@ -165,6 +211,9 @@ impl LoopState {
             monitor: settings.loss_of_control.map(Monitor::new),
             recorded: 0,
             signal_names,
+            parameters: settings.parameters,
+            fired: vec![false; settings.changes.len()],
+            last_x_m: None,
         }
     }
 
@@ -231,7 +280,11 @@ impl LoopState {
             plant.push(*impulse);
             self.next_push += 1;
         }
-        let state = plant.true_state();
+        let mut state = plant.true_state();
+        if !settings.changes.is_empty() && self.change_parameters(plant, &state, t, settings) {
+            // The step starts with the new parameters (the energy, say, reads them).
+            state = plant.true_state();
+        }
         let lost = self.monitor.as_mut().and_then(|w| w.check(t, &state));
         let measurement = sensors.measure(&state);
         let sp = reference.setpoints(t, &measurement);
@@ -244,6 +297,45 @@ impl LoopState {
             lost,
             measurement,
         }
+    }
+
+    /// The parameter changes due at this step (by time, or by the centre's x crossing their
+    /// position since the last step) given to the plant; whether any was.
+    fn change_parameters(
+        &mut self,
+        plant: &mut dyn Plant,
+        state: &crate::state::TrueState,
+        t: f64,
+        settings: &LoopSettings,
+    ) -> bool {
+        let x = state.position_m[0];
+        let last_x = self.last_x_m.replace(x);
+        let Some(mut p) = self.parameters else {
+            return false;
+        };
+        let mut changed = false;
+        for (c, fired) in settings.changes.iter().zip(self.fired.iter_mut()) {
+            let due = match c.trigger {
+                ChangeTrigger::AtTime(at) => at <= t + 0.5 * settings.dt_secs,
+                ChangeTrigger::CrossingX(at) => last_x.is_some_and(|x0| (x0 < at) != (x < at)),
+            };
+            if *fired || !due {
+                continue;
+            }
+            *fired = true;
+            changed = true;
+            p.pendulum_mass_kg = c.pendulum_mass_kg.unwrap_or(p.pendulum_mass_kg);
+            p.friction = c.friction.unwrap_or(p.friction);
+            p.rolling_resistance = c.rolling_resistance.unwrap_or(p.rolling_resistance);
+        }
+        if changed {
+            self.parameters = Some(p);
+            if let Err(e) = plant.perturb(&p) {
+                // Every plant takes live changes (`tests/time_varying.rs` runs each).
+                unreachable!("{e}");
+            }
+        }
+        changed
     }
 
     /// The second half of a step: the driver's `command` to the plant, the record (with the

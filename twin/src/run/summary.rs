@@ -9,7 +9,7 @@ use super::expect::{ExpectationResult, Metric};
 use super::loss_of_control::LossOfControl;
 use super::metrics::{StepMetrics, mean_and_variance, step_metrics};
 use super::scenario::{ControllerSpec, schedule_at};
-use super::sim_loop::{Driver, LoopSettings, run};
+use super::sim_loop::{ChangeTrigger, Driver, LoopSettings, ParameterStep, run};
 use crate::error::InputError;
 use crate::plant::{Diverged, PlantKind};
 use crate::record::{Progress, Record, Recorder, Tee, Trace};
@@ -118,7 +118,27 @@ pub fn reference(prep: &Prepared) -> ScheduleReference {
 /// The loop settings of a scenario.
 pub fn loop_settings(prep: &Prepared) -> LoopSettings {
     let s = &prep.scenario;
+    let surface = prep.terrain.surface();
+    let changes = s
+        .disturbances
+        .change
+        .iter()
+        .map(|c| ParameterStep {
+            trigger: match (c.at_t_secs, c.at_x_m) {
+                (Some(t), _) => ChangeTrigger::AtTime(t),
+                (None, Some(x)) => ChangeTrigger::CrossingX(x),
+                // Validation asks for exactly one trigger.
+                (None, None) => ChangeTrigger::AtTime(f64::INFINITY),
+            },
+            pendulum_mass_kg: c
+                .pendulum_mass_scale
+                .map(|k| k * prep.robot.pendulum.mass_kg),
+            friction: c.friction_scale.map(|k| k * surface.friction),
+            rolling_resistance: c.rolling_resistance,
+        })
+        .collect();
     LoopSettings::new(s.duration_secs, s.dt_secs)
+        .with_changes(super::build::perturbed(prep, &s.disturbances), changes)
         .record_every(s.outputs.record_every)
         .watch(loss_of_control_limits(prep))
         .with_pushes(

@@ -406,6 +406,10 @@ pub struct DisturbanceSpec {
     /// Added rolling-resistance coefficient.
     #[serde(default)]
     pub rolling_resistance_add: f64,
+    /// The plant's parameters changing during the run (a payload, a carpet), each at a time
+    /// or where the ball's centre crosses a position: `[[disturbances.change]]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub change: Vec<ParameterChange>,
 }
 
 impl Default for DisturbanceSpec {
@@ -415,8 +419,34 @@ impl Default for DisturbanceSpec {
             pendulum_mass_scale: 1.0,
             friction_scale: 1.0,
             rolling_resistance_add: 0.0,
+            change: Vec::new(),
         }
     }
+}
+
+/// One change of the plant's parameters during a run, at `at_t_secs` or at the step where
+/// the shell centre's x crosses `at_x_m` (either way, once); the parameters it gives take
+/// their new values from then on, the others keep theirs. The controllers keep the nominal
+/// model; the plant's state does not jump (a payload joins the pendulum at its velocity).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParameterChange {
+    /// When, s (from the run's start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_t_secs: Option<f64>,
+    /// Where: the step at which the shell centre's x crosses this, m (world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_x_m: Option<f64>,
+    /// The pendulum's mass from then on, as a multiple of the robot file's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pendulum_mass_scale: Option<f64>,
+    /// The ground's friction from then on, as a multiple of the terrain's (no effect on the
+    /// analytic plants, which roll without slipping).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_scale: Option<f64>,
+    /// The rolling-resistance coefficient C_rr from then on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rolling_resistance: Option<f64>,
 }
 
 /// The shape of a `[path]`.

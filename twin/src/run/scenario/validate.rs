@@ -147,6 +147,51 @@ impl Scenario {
             "disturbances.rolling_resistance_add",
             self.disturbances.rolling_resistance_add,
         )?;
+        for (i, c) in self.disturbances.change.iter().enumerate() {
+            let f = |k: &str| format!("disturbances.change[{i}].{k}");
+            match (c.at_t_secs, c.at_x_m) {
+                (Some(t), None) => {
+                    check_non_negative(file, &f("at_t_secs"), t)?;
+                    if t > self.duration_secs {
+                        return Err(InputError::field(
+                            file,
+                            &f("at_t_secs"),
+                            format!("{t} s is past the run's end ({} s)", self.duration_secs),
+                            "give a time within the run, or lengthen duration_secs",
+                        ));
+                    }
+                }
+                (None, Some(x)) => check_finite(file, &f("at_x_m"), x)?,
+                _ => {
+                    return Err(InputError::field(
+                        file,
+                        &f("at_t_secs"),
+                        "a change needs exactly one trigger",
+                        "give at_t_secs (a time) or at_x_m (a position the centre crosses)",
+                    ));
+                }
+            }
+            if let Some(v) = c.pendulum_mass_scale {
+                check_positive(file, &f("pendulum_mass_scale"), v)?;
+            }
+            if let Some(v) = c.friction_scale {
+                check_positive(file, &f("friction_scale"), v)?;
+            }
+            if let Some(v) = c.rolling_resistance {
+                check_non_negative(file, &f("rolling_resistance"), v)?;
+            }
+            if c.pendulum_mass_scale.is_none()
+                && c.friction_scale.is_none()
+                && c.rolling_resistance.is_none()
+            {
+                return Err(InputError::field(
+                    file,
+                    &f("pendulum_mass_scale"),
+                    "the change changes nothing",
+                    "give pendulum_mass_scale, friction_scale or rolling_resistance",
+                ));
+            }
+        }
         for (i, p) in self.disturbances.push.iter().enumerate() {
             check_non_negative(file, &format!("disturbances.push[{i}].t_secs"), p.t_secs)?;
             for v in p.impulse_n_s {
