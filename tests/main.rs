@@ -1,5 +1,6 @@
 //! The integration tests of sphere-twin, one module per invariant (one binary, one link).
 
+mod bench;
 mod bundled;
 mod calibration;
 mod care_lyapunov;

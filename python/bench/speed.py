@@ -7,7 +7,8 @@ From the repository's root, with the wheel installed (``pip install ./python``) 
 the MuJoCo rows, ``pip install mujoco``. Every figure is twin (or MuJoCo) steps per second
 of simulated 1 ms steps, the median of ``--repeats`` interleaved repetitions:
 
-- native: ``twin bench --only 'rapier flat'`` (MRAC and sensors in the loop, no Python);
+- native: ``twin bench --only 'rapier flat'``, the plant's step alone and the loop with
+  MRAC and sensors (no Python);
 - (a) ``sim.step()`` alone, one call per step, a manual run (no controller, the sensors
   read, nothing recorded);
 - (b) ``sim.measure()``, a Python controller (the LQR port), ``sim.apply()``,
@@ -24,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import statistics
 import subprocess
 import sys
@@ -43,16 +43,20 @@ import lqr  # noqa: E402
 SCENARIO = "assets/scenarios/table5_smooth.toml"
 
 
-def native(seconds: float) -> float:
-    out = subprocess.run(
-        [str(ROOT / "target/release/twin"), "bench", "--only", "rapier flat", "--no-pso",
-         "--runs", "1", "--seconds", str(seconds)],
-        capture_output=True, text=True, check=True, cwd=ROOT,
-    ).stdout
-    m = re.search(r"rapier flat\s+(\d+)", out)
-    if not m:
-        raise RuntimeError(f"twin bench printed no rate:\n{out}")
-    return float(m.group(1))
+def native(seconds: float, mode: str) -> float:
+    """``twin bench``'s figure for the Rapier twin on flat ground: ``bare`` (the plant's
+    step alone) or ``loop`` (MRAC and sensors)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.json"
+        subprocess.run(
+            [str(ROOT / "target/release/twin"), "bench", "--only", "rapier flat", "--no-pso",
+             "--runs", "1", "--seconds", str(seconds), "--json", str(out)],
+            capture_output=True, text=True, check=True, cwd=ROOT,
+        )
+        rows = json.loads(out.read_text())["rows"]
+    return next(r["steps_per_sec"] for r in rows if r["mode"] == mode)
 
 
 def sim_step(seconds: float) -> float:
@@ -131,7 +135,8 @@ def main() -> None:
         have_mujoco = False
         print("mujoco is not installed: its rows are left out (pip install mujoco)")
     cases = {
-        "native twin loop (twin bench)": lambda: native(a.seconds),
+        "native twin, bare step (twin bench)": lambda: native(a.seconds, "bare"),
+        "native twin loop, MRAC + sensors (twin bench)": lambda: native(a.seconds, "loop"),
         "(a) sim.step() per call": lambda: sim_step(a.seconds),
         "(b) measure + Python LQR + apply + step": lambda: python_controller(a.seconds),
         "(c) env.step(), frame_skip 1": lambda: env_step(a.seconds, 1),
