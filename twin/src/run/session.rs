@@ -12,7 +12,7 @@ use super::build::{
 };
 use super::loss_of_control::LossOfControl;
 use super::scenario::{ControllerSpec, OpenLoopSpec, schedule_at};
-use super::sim_loop::{Driver, LoopSettings, LoopState, Sensed};
+use super::sim_loop::{Driver, LoopSettings, LoopState, Sensed, signal_values};
 use super::summary::{Outcome, loop_settings, reference, summarise};
 use crate::error::InputError;
 use crate::plant::Diverged;
@@ -432,15 +432,7 @@ impl Session {
         let scenario = self.drive == Drive::Scenario;
         let signals = |names: &[String]| match (external, controller) {
             (Some(e), _) => (e, saturated),
-            (None, Some(c)) if scenario => {
-                let mut values = vec![f64::NAN; names.len()];
-                for (name, v) in c.signals() {
-                    if let Some(k) = names.iter().position(|x| *x == name) {
-                        values[k] = v;
-                    }
-                }
-                (values, saturated)
-            }
+            (None, Some(c)) if scenario => (signal_values(&**c, names), saturated),
             _ => (Vec::new(), saturated),
         };
         match n.loop_state.finish(

@@ -170,30 +170,12 @@ impl LoopState {
         settings: &LoopSettings,
         recorder: &mut dyn Recorder,
     ) -> Self {
-        let signal_names: Vec<String> = match driver {
-            Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
-            Driver::OpenLoop(_) => Vec::new(),
-        };
-        recorder.begin(&signal_names);
-        Self {
-            step: 0,
-            reference: Reference::default(),
-            next_push: 0,
-            monitor: settings.loss_of_control.map(Monitor::new),
-            recorded: 0,
-            signal_names,
-            parameters: settings.parameters,
-            fired: vec![false; settings.changes.len()],
-            last_x_m: None,
-        }
+        Self::begin_named(names_of(driver), settings, recorder)
     }
 
     /// Takes the signal names of a new driver (a controller swapped mid-run).
     pub fn rename_signals(&mut self, driver: &Driver<'_>) {
-        self.signal_names = match driver {
-            Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
-            Driver::OpenLoop(_) => Vec::new(),
-        };
+        self.signal_names = names_of(driver);
     }
 
     /// The state before the first step of a driver that is not a Rust [`Driver`] (a
@@ -248,15 +230,7 @@ impl LoopState {
             Driver::OpenLoop(f) => f(sensed.t_secs),
         };
         let signals = |names: &[String]| match driver {
-            Driver::Feedback(c) => {
-                let mut values = vec![f64::NAN; names.len()];
-                for (n, v) in c.signals() {
-                    if let Some(k) = names.iter().position(|x| *x == n) {
-                        values[k] = v;
-                    }
-                }
-                (values, c.saturated())
-            }
+            Driver::Feedback(c) => (signal_values(&**c, names), c.saturated()),
             Driver::OpenLoop(_) => (Vec::new(), false),
         };
         self.finish(sensed, command, signals, plant, settings, recorder, last)
@@ -388,6 +362,25 @@ impl LoopState {
         }
         Ok(StepOutcome { state, lost })
     }
+}
+
+/// The names of a driver's signals.
+fn names_of(driver: &Driver<'_>) -> Vec<String> {
+    match driver {
+        Driver::Feedback(c) => c.signals().into_iter().map(|(n, _)| n).collect(),
+        Driver::OpenLoop(_) => Vec::new(),
+    }
+}
+
+/// A controller's signals in the order of `names` (NaN for a name it does not give now).
+pub fn signal_values(c: &dyn Controller, names: &[String]) -> Vec<f64> {
+    let mut values = vec![f64::NAN; names.len()];
+    for (n, v) in c.signals() {
+        if let Some(k) = names.iter().position(|x| *x == n) {
+            values[k] = v;
+        }
+    }
+    values
 }
 
 /// What [`LoopState::sense`] read at the start of a step.

@@ -155,7 +155,7 @@ impl Scenario {
                     if t > self.duration_secs {
                         return Err(InputError::field(
                             file,
-                            &f("at_t_secs"),
+                            f("at_t_secs"),
                             format!("{t} s is past the run's end ({} s)", self.duration_secs),
                             "give a time within the run, or lengthen duration_secs",
                         ));
@@ -165,7 +165,7 @@ impl Scenario {
                 _ => {
                     return Err(InputError::field(
                         file,
-                        &f("at_t_secs"),
+                        f("at_t_secs"),
                         "a change needs exactly one trigger",
                         "give at_t_secs (a time) or at_x_m (a position the centre crosses)",
                     ));
@@ -186,7 +186,7 @@ impl Scenario {
             {
                 return Err(InputError::field(
                     file,
-                    &f("pendulum_mass_scale"),
+                    f("pendulum_mass_scale"),
                     "the change changes nothing",
                     "give pendulum_mass_scale, friction_scale or rolling_resistance",
                 ));
