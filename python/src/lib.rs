@@ -430,8 +430,8 @@ impl Sim {
     #[cfg(not(feature = "viz"))]
     fn render_rgb(&self, _width: u32, _height: u32) -> PyResult<Vec<u8>> {
         Err(PyRuntimeError::new_err(
-            "render: this wheel has no renderer; build it with the `viz` feature \
-             (`maturin build --features viz`)",
+            "render: this wheel has no renderer; install it with \
+             MATURIN_PEP517_ARGS=\"--features viz,twin/default\" pip install ./python",
         ))
     }
 
@@ -752,6 +752,12 @@ impl Sim {
     /// wheel built with the `viz` feature). Returns the files written.
     #[pyo3(signature = (out, rrd=None))]
     fn save(&self, out: PathBuf, rrd: Option<PathBuf>) -> PyResult<Vec<PathBuf>> {
+        if let Some(r) = &rrd
+            && !cfg!(feature = "viz")
+        {
+            // Refused before anything is written.
+            return save_rrd_unsupported(r);
+        }
         let s = self.session()?;
         let outcome = s.outcome();
         let csv_text = twin::record::csv::trace_bytes(&outcome.trace).map_err(bad_input)?;
@@ -816,8 +822,14 @@ fn save_rrd(
     _outcome: &twin::run::Outcome,
     rrd: &Path,
 ) -> PyResult<()> {
+    save_rrd_unsupported(rrd)
+}
+
+/// The error of a `.rrd` asked of a wheel without Rerun.
+fn save_rrd_unsupported<T>(rrd: &Path) -> PyResult<T> {
     Err(PyValueError::new_err(format!(
-        "{}: this wheel has no Rerun support; build it with the `viz` feature (`maturin build --features viz`)",
+        "{}: this wheel has no Rerun support; install it with \
+         MATURIN_PEP517_ARGS=\"--features viz,twin/default\" pip install ./python",
         rrd.display()
     )))
 }
