@@ -355,6 +355,10 @@ struct SimState {
 struct Sim {
     inner: Mutex<Session>,
     controller: Option<Py<PyAny>>,
+    /// The Python controller's signal names (fixed at the start) and whether it says when
+    /// it saturated: looked up once, not at every step.
+    signal_names: Vec<String>,
+    reports_saturation: bool,
     limits: ctrl::MotorLimits,
     gear_ratio: f64,
     id: usize,
@@ -445,8 +449,8 @@ impl Sim {
         let m = s.measure().map_err(step_error)?;
         let r = s.reference().map_err(step_error)?;
         let dt = s.settings().dt_secs;
-        let names = s.signal_names().to_vec();
         drop(s);
+        let names = &self.signal_names;
         let c = c.bind(py);
         let out = c.call_method1("update", (Measurement::from(&m), Reference::from(&r), dt))?;
         let (tp, tr): (f64, f64) = out.extract().map_err(|_| {
@@ -460,7 +464,7 @@ impl Sim {
             let sig = sig.cast::<PyDict>().map_err(|_| {
                 PyValueError::new_err("controller.signals must return a dict of name: value")
             })?;
-            for n in &names {
+            for n in names {
                 let v: f64 = match sig.get_item(n)? {
                     Some(v) => v.extract()?,
                     None => f64::NAN,
@@ -468,7 +472,7 @@ impl Sim {
                 signals.push(v);
             }
         }
-        if c.hasattr("saturated")? {
+        if self.reports_saturation {
             let v = c.getattr("saturated")?;
             saturated = if v.is_callable() { v.call0()? } else { v }.extract()?;
         }
@@ -536,12 +540,19 @@ impl Sim {
             (None, true) => (Drive::Manual { driven }, Vec::new()),
             (None, false) => (Drive::Scenario, Vec::new()),
         };
-        let session = Session::new(&scenario, &set, drive, names, record).map_err(bad_input)?;
+        let reports_saturation = match &controller {
+            Some(c) => c.bind(py).hasattr("saturated")?,
+            None => false,
+        };
+        let session =
+            Session::new(&scenario, &set, drive, names.clone(), record).map_err(bad_input)?;
         let limits = twin::run::controllers::motor_limits(&session.prepared().robot);
         let gear_ratio = session.prepared().robot.motor.gear_ratio;
         Ok(Self {
             inner: Mutex::new(session),
             controller,
+            signal_names: names,
+            reports_saturation,
             limits,
             gear_ratio,
             id: NEXT_SIM.fetch_add(1, std::sync::atomic::Ordering::Relaxed),

@@ -11,7 +11,6 @@ use super::build::{
     build_sensors, prepare,
 };
 use super::loss_of_control::LossOfControl;
-use super::scenario::{ControllerSpec, OpenLoopSpec, schedule_at};
 use super::sim_loop::{Driver, LoopSettings, LoopState, Sensed, signal_values};
 use super::summary::{Outcome, loop_settings, reference, summarise};
 use crate::error::InputError;
@@ -111,7 +110,6 @@ pub struct Session {
     drive: Drive,
     signal_names: Vec<String>,
     record: bool,
-    open_loop: Option<OpenLoopSpec>,
     now: Snapshot,
 }
 
@@ -152,10 +150,6 @@ impl Session {
             ));
         }
         let settings = loop_settings(&prep);
-        let open_loop = match &prep.scenario.controller {
-            ControllerSpec::OpenLoop(o) => Some(o.clone()),
-            _ => None,
-        };
         let now = Self::fresh(path, &prep, drive, &signal_names, &settings, record)?;
         let signal_names = now.loop_state.signal_names().to_vec();
         Ok(Self {
@@ -165,7 +159,6 @@ impl Session {
             drive,
             signal_names,
             record,
-            open_loop,
             now,
         })
     }
@@ -186,7 +179,7 @@ impl Session {
         };
         let mut trace = Trace::default();
         let mut discard = Discard;
-        let recorder: &mut dyn Recorder = if record { &mut trace } else { &mut discard };
+        let recorder = Self::recorder(&mut trace, record, &mut discard);
         let loop_state = match (drive, controller.as_deref_mut()) {
             (Drive::Scenario, Some(c)) => {
                 LoopState::begin(&Driver::Feedback(c), settings, recorder)
@@ -366,17 +359,13 @@ impl Session {
             );
             (u, c.saturated())
         };
-        match (self.drive, &mut n.controller, &self.open_loop) {
-            (Drive::Scenario, Some(c), _) => own(c),
-            (Drive::Scenario, None, Some(o)) => (
-                MotorTorques {
-                    pitch_nm: schedule_at(&o.pitch_torque_nm, s.t_secs),
-                    roll_nm: schedule_at(&o.roll_torque_nm, s.t_secs),
-                },
+        match (self.drive, &mut n.controller) {
+            (Drive::Scenario, Some(c)) => own(c),
+            (Drive::Scenario, None) => (
+                self.prep.scenario.controller.open_loop_torques_at(s.t_secs),
                 false,
             ),
-            (Drive::Scenario, None, None) => (MotorTorques::default(), false),
-            (Drive::Manual { driven } | Drive::External { driven, .. }, idle, _) => {
+            (Drive::Manual { driven } | Drive::External { driven, .. }, idle) => {
                 let (mut u, saturated) = match idle {
                     Some(c) => own(c),
                     None => (MotorTorques::default(), false),

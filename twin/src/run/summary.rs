@@ -8,12 +8,11 @@ use super::build::{
 use super::expect::{ExpectationResult, Metric};
 use super::loss_of_control::LossOfControl;
 use super::metrics::{StepMetrics, mean_and_variance, step_metrics};
-use super::scenario::{ControllerSpec, schedule_at};
+
 use super::sim_loop::{ChangeTrigger, Driver, LoopSettings, ParameterStep, run};
 use crate::error::InputError;
 use crate::plant::{Diverged, PlantKind};
 use crate::record::{Progress, Record, Recorder, Tee, Trace};
-use ctrl::MotorTorques;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -163,17 +162,7 @@ pub fn execute(
     let mut sensors = build_sensors(prep);
     let mut controller = build_controller(path, prep)?;
     let mut reference = reference(prep);
-    let open_loop = match &s.controller {
-        ControllerSpec::OpenLoop(o) => Some(o.clone()),
-        _ => None,
-    };
-    let schedule = move |t: f64| match &open_loop {
-        Some(o) => MotorTorques {
-            pitch_nm: schedule_at(&o.pitch_torque_nm, t),
-            roll_nm: schedule_at(&o.roll_torque_nm, t),
-        },
-        None => MotorTorques::default(),
-    };
+    let schedule = |t: f64| s.controller.open_loop_torques_at(t);
     let settings = loop_settings(prep);
     let steps_total = settings.steps() as u64;
     let mut bar = Progress::new(steps_total, s.dt_secs, progress && steps_total > 200_000);

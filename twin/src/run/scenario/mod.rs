@@ -147,6 +147,18 @@ pub enum ControllerSpec {
 }
 
 impl ControllerSpec {
+    /// The torques an open-loop schedule gives at `t_secs` (zero for a feedback
+    /// controller, which gives its own).
+    pub fn open_loop_torques_at(&self, t_secs: f64) -> ctrl::MotorTorques {
+        match self {
+            ControllerSpec::OpenLoop(o) => ctrl::MotorTorques {
+                pitch_nm: schedule_at(&o.pitch_torque_nm, t_secs),
+                roll_nm: schedule_at(&o.roll_torque_nm, t_secs),
+            },
+            _ => ctrl::MotorTorques::default(),
+        }
+    }
+
     /// The feedback controller's kind (`None` for open-loop schedules).
     pub fn kind(&self) -> Option<ControllerKind> {
         Some(match self {

@@ -161,17 +161,8 @@ impl ViewApp {
         if sim.signal_origin.is_none() {
             sim.signal_origin = sim.history.back().map(|r| r.signals.clone());
         }
-        let open_loop = match &sim.prep.scenario.controller {
-            ControllerSpec::OpenLoop(o) => Some(o.clone()),
-            _ => None,
-        };
-        let schedule = move |t: f64| match &open_loop {
-            Some(o) => ctrl::MotorTorques {
-                pitch_nm: schedule_at(&o.pitch_torque_nm, t),
-                roll_nm: schedule_at(&o.roll_torque_nm, t),
-            },
-            None => ctrl::MotorTorques::default(),
-        };
+        let spec = sim.prep.scenario.controller.clone();
+        let schedule = move |t: f64| spec.open_loop_torques_at(t);
         let last_step = match self.drive {
             Drive::Scenario => sim.settings.steps(),
             Drive::Joystick => usize::MAX,

@@ -37,7 +37,7 @@ use crate::run::Prepared;
 use crate::run::build::ScheduleReference;
 use crate::run::build::{BuiltPlant, build_controller, build_plant, build_sensors};
 use crate::run::controllers::ControllerKind;
-use crate::run::scenario::{ControllerSpec, DisturbanceSpec, IdleMode, Scenario, schedule_at};
+use crate::run::scenario::{ControllerSpec, DisturbanceSpec, IdleMode, Scenario};
 use crate::run::sim_loop::{Driver, LoopSettings, LoopState, SetpointSource, Setpoints};
 use crate::run::summary::{loop_settings, reference};
 use crate::viz::render::{Camera, FrameState, Renderer};
