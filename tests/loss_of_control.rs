@@ -192,8 +192,8 @@ fn tune_writes_gains_that_table5_reads_and_bundled_gains_are_valid() {
     let res = sphere_twin_tests::twin(&[
         "tune",
         "hsmc",
-        "--scenarios",
-        smooth.to_str().expect("utf8"),
+        "--conditions",
+        "1",
         "--out",
         g,
         "--population",
@@ -223,8 +223,8 @@ fn tune_writes_gains_that_table5_reads_and_bundled_gains_are_valid() {
         g,
         "--duration-secs",
         "0.5",
-        "--seeds",
-        "1",
+        "--conditions",
+        "2",
     ]);
     assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
     // A gains file under another controller's name is refused with its file and field.

@@ -1,5 +1,6 @@
 //! The integration tests of sphere-twin, one module per invariant (one binary, one link).
 
+mod adrc_observer;
 mod bench;
 mod bundled;
 mod calibration;
@@ -11,6 +12,7 @@ mod controllers;
 mod drivetrain;
 mod energy;
 mod equilibrium;
+mod evaluation;
 mod hsmc;
 mod linearization;
 mod loss_of_control;

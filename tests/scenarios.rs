@@ -321,6 +321,8 @@ fn table5_study_runs_both_grounds_and_set_points() {
         repo_path("terrains/uneven.toml").to_str().expect("utf8"),
         "--controllers",
         "lqr",
+        "--conditions",
+        "2",
         "--duration-secs",
         "2.0",
     ]);
@@ -337,7 +339,7 @@ fn table5_study_runs_both_grounds_and_set_points() {
         .expect("cell");
     // The mean motor speed independently: the set-point reached on smooth ground.
     assert!(
-        smooth50["error_pct"].as_f64().expect("number") < 10.0,
+        smooth50["error_pct"]["mean"].as_f64().expect("number") < 10.0,
         "{smooth50}"
     );
 }
@@ -461,8 +463,8 @@ fn twin_works_from_an_empty_folder_with_the_bundled_files() {
                 "assets/gains",
                 "--controllers",
                 "lqr,mrac",
-                "--seeds",
-                "1",
+                "--conditions",
+                "2",
                 "--duration-secs",
                 "1.0",
                 "--out",
@@ -536,8 +538,8 @@ fn table5_takes_a_terrain_path_with_quotes_and_backslashes() {
         "table5",
         "--controllers",
         "lqr",
-        "--seeds",
-        "1",
+        "--conditions",
+        "2",
         "--duration-secs",
         "1.0",
         "--terrain",

@@ -56,6 +56,9 @@ pub enum DesignError {
         /// Largest real part of the closed-loop eigenvalues.
         max_real_part: f64,
     },
+    /// An observer's own error dynamics are not stable (continuous or at the control period).
+    #[error("the extended state observer is not stable: {0}")]
+    ObserverUnstable(String),
     /// Dimensions of the inputs do not agree.
     #[error("dimension mismatch: {0}")]
     Dimension(String),

@@ -75,6 +75,8 @@ pub struct Mrac {
     pub last_model_error: Vector4<f64>,
     /// The last unsaturated control `ρ̂ e`.
     pub last_command: f64,
+    /// Steps adapted and steps frozen by saturation since the start.
+    pub steps: [u64; 2],
 }
 
 impl Mrac {
@@ -108,7 +110,18 @@ impl Mrac {
             last_error: Vector4::zeros(),
             last_model_error: Vector4::zeros(),
             last_command: 0.0,
+            steps: [0, 0],
         })
+    }
+
+    /// The share of the steps so far in which saturation froze the adaptation.
+    pub fn frozen_share(&self) -> f64 {
+        let total = self.steps[0] + self.steps[1];
+        if total == 0 {
+            0.0
+        } else {
+            self.steps[1] as f64 / total as f64
+        }
     }
 
     /// The Lyapunov function of eq. (24), `V = e_rᵀ H e_r + ρ̃ N ρ̃ᵀ`, for the true plant
@@ -147,8 +160,10 @@ impl SubsystemController for Mrac {
     fn applied(&mut self, torque_nm: f64, dt: f64) {
         let saturated = (torque_nm - self.last_command).abs() > 1e-12 * (1.0 + torque_nm.abs());
         if saturated {
+            self.steps[1] += 1;
             return;
         }
+        self.steps[0] += 1;
         let s = (self.plant.b.transpose() * self.h * self.last_model_error)[0];
         let rho0 = self.k * self.params.rho0_scale;
         for i in 0..4 {
@@ -163,12 +178,14 @@ impl SubsystemController for Mrac {
         self.last_error = Vector4::zeros();
         self.last_model_error = Vector4::zeros();
         self.last_command = 0.0;
+        self.steps = [0, 0];
     }
 
     fn signals(&self) -> Vec<(String, f64)> {
         let mut out: Vec<(String, f64)> = (0..4)
             .map(|i| (format!("rho_hat_{i}"), self.rho_hat[i]))
             .collect();
+        out.push(("adaptation_frozen_share".into(), self.frozen_share()));
         if let Some(x_r) = self.x_r {
             out.push(("ref_model_rate_rad_per_sec".into(), x_r[1]));
         }

@@ -145,9 +145,13 @@ pub fn tune_adrc(
             "PSO bounds must satisfy 0 < low < high, got ({lo}, {hi})"
         )));
     }
+    let base = AdrcParams {
+        h_secs: settings.dt_secs,
+        ..*base
+    };
     let problem = AdrcCost {
         plant: *plant,
-        base: *base,
+        base,
         settings: *settings,
     };
     let best = minimize(

@@ -102,6 +102,10 @@ pub const FILES: &[(&str, &str)] = &[
         include_str!("../../assets/paths/waypoints.csv"),
     ),
     (
+        "assets/studies/evaluation.toml",
+        include_str!("../../assets/studies/evaluation.toml"),
+    ),
+    (
         "assets/studies/gaussian_roughness.toml",
         include_str!("../../assets/studies/gaussian_roughness.toml"),
     ),

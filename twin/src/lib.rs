@@ -25,6 +25,7 @@ pub mod robot;
 pub mod run;
 pub mod sensors;
 pub mod state;
+pub mod study;
 pub mod sweep;
 pub mod terrain;
 #[cfg(feature = "viz")]

@@ -1,6 +1,7 @@
 //! The `twin` command line: `main` parses, each subcommand's `run` returns a `Result`, and
 //! errors map to exit codes (2 bad input, 3 diverged, 4 failed expectation).
 
+mod adaptation;
 mod bench;
 mod calib;
 mod crossing;
@@ -120,6 +121,7 @@ pub fn run(
             study::StudyKind::Crossing(s) => crossing::run_crossing(s, out).map(|()| 0),
             study::StudyKind::Robustness(s) => robustness::run_robustness(s, out).map(|()| 0),
             study::StudyKind::Turning(s) => turning::run_turning(s, out).map(|()| 0),
+            study::StudyKind::Adaptation(s) => adaptation::run_adaptation(s, out).map(|()| 0),
         },
     };
     match result {

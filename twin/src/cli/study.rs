@@ -40,6 +40,9 @@ pub enum StudyKind {
     Robustness(super::robustness::RobustnessArgs),
     /// The steady turn radius of the twin against the steady-turn model (speeds x leans).
     Turning(super::turning::TurningArgs),
+    /// MRAC and DOB-MRAC (ρ̂₀ = K) over decades of N against LQR with the same reference
+    /// model, on nominal, perturbed and time-varying plants: does adaptation help?
+    Adaptation(super::adaptation::AdaptationArgs),
 }
 
 /// Arguments of `twin study sim`.

@@ -1,8 +1,10 @@
 //! `twin study table5`: the paper's experiment of section 4.2 / Table V on the Rapier twin.
 //! Motor-speed set-points 50, 100 and 150 rps, smooth ground (flat, C_rr 0.005) and uneven
-//! ground (the bundled `terrains/uneven` heightfield, C_rr 0.02), every controller; per run
-//! the mean motor speed, its error against the set-point and its variance over the steady
-//! window, as in Table V. The robot's real sensors (noise, quantisation) are in the loop.
+//! ground (realisations of the bundled field's statistics, C_rr 0.02), every controller, on
+//! the test set of `assets/studies/evaluation.toml` (conditions no tuning saw); per run the
+//! mean motor speed, its error against the set-point and its variance over the steady
+//! window, as in Table V, and per cell their mean over the set's conditions with a 95 %
+//! interval. The robot's real sensors (noise, quantisation) are in the loop.
 
 use super::CliError;
 use crate::error::InputError;
@@ -12,9 +14,11 @@ use crate::record::Discard;
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::ControllerKind;
 use crate::run::controllers::design_plant;
-use crate::run::scenario::{FlatSpec, HeightfieldSpec, Scenario, TerrainSpec};
 use crate::run::{Prepared, execute};
-use crate::terrain::{Surface, Terrain};
+use crate::study::cells::{SMOOTH_START_XY_M, cell_scenario};
+use crate::study::sets::{Condition, EvaluationSets, Which};
+use crate::study::stats::{Estimate, Verdict, paired};
+use crate::terrain::Terrain;
 use anyhow::Context;
 use clap::Args;
 use ctrl::adrc::AdrcParams;
@@ -32,27 +36,31 @@ pub struct Table5Args {
     /// Length of each run, s (the statistics use its second half).
     #[arg(long, default_value_t = 5.0)]
     pub duration_secs: f64,
-    /// Uneven-ground heightfield (TOML sidecar).
-    #[arg(long, default_value = "terrains/uneven.toml")]
-    pub terrain: PathBuf,
+    /// The train and test conditions (`assets/studies/evaluation.toml`).
+    #[arg(long, default_value = crate::study::sets::DEFAULT_FILE)]
+    pub sets: PathBuf,
+    /// Which set the table is on: `test` (what no tuning saw) or `train`.
+    #[arg(long, value_enum, default_value = "test")]
+    pub on: Which,
+    /// One heightfield (TOML sidecar) for every uneven condition instead of the set's
+    /// realisations (the set's start points and seeds still vary).
+    #[arg(long)]
+    pub terrain: Option<PathBuf>,
+    /// Only the first N conditions of each ground (default: all of the set).
+    #[arg(long)]
+    pub conditions: Option<usize>,
     /// Controllers, comma-separated (default: all).
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
-    /// Seed of the sensors (of the first run of each uneven cell).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Seeds of sensor noise per uneven-ground cell (seed, seed + 1, ...): the table gives
-    /// their mean and the spread of the error.
-    #[arg(long, default_value_t = 3)]
-    pub seeds: u64,
     /// Folder of tuned gains (`twin tune`, e.g. `assets/gains`): a controller with a
-    /// `NAME.toml` there runs with those gains; the others (and every controller without this
-    /// flag) with their untuned, paper-style defaults.
+    /// `NAME.toml` there runs with those gains and nothing is tuned for it; the others (and
+    /// every controller without this flag) with their untuned, paper-style defaults.
     #[arg(long)]
     pub gains: Option<PathBuf>,
 }
 
-/// One cell of the table.
+/// One cell of the table: a controller at a set-point on one ground, over the set's
+/// conditions.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Cell {
     /// `smooth` or `uneven`.
@@ -61,18 +69,24 @@ pub struct Cell {
     pub target_rps: f64,
     /// Controller.
     pub controller: String,
-    /// Mean motor speed over the second half, rps.
-    pub mean_rps: f64,
-    /// |mean - target| / target, %.
-    pub error_pct: f64,
-    /// Variance of the motor speed over the second half, rps².
-    pub variance_rps2: f64,
-    /// Standard deviation of the error over the seeds, % (0 for one seed).
-    pub error_spread_pct: f64,
-    /// Seeds run.
-    pub seeds: u64,
-    /// The first loss of control among the seeds, if any (then the figures are of the runs
-    /// up to it, and the cell is marked).
+    /// The set the cell is on (`test` or `train`).
+    pub set: String,
+    /// The conditions, in order (`flat` or `uneven#<terrain seed>`, each with its seed).
+    pub conditions: Vec<String>,
+    /// Mean motor speed over the second half, rps, over the conditions.
+    pub mean_rps: Estimate,
+    /// |mean - target| / target, %, over the conditions.
+    pub error_pct: Estimate,
+    /// Variance of the motor speed over the second half, rps², over the conditions.
+    pub variance_rps2: Estimate,
+    /// The error of each condition, % (for paired comparisons).
+    pub errors_pct: Vec<f64>,
+    /// The variance of each condition, rps².
+    pub variances_rps2: Vec<f64>,
+    /// Conditions that lost control.
+    pub losses: usize,
+    /// The first loss of control among the conditions, if any (then the figures are of the
+    /// runs up to it, and the cell is marked).
     pub loss_of_control: Option<crate::run::loss_of_control::LossOfControl>,
     /// The paper's measured value of this cell (LQR, Fuzzy-PID, PSO-ADRC, HSMC, MRAC only).
     pub paper: Option<PaperCell>,
@@ -109,6 +123,16 @@ pub enum Ground {
     Uneven,
 }
 
+impl Ground {
+    /// `smooth` or `uneven`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Smooth => "smooth",
+            Self::Uneven => "uneven",
+        }
+    }
+}
+
 /// The paper's Table V as bundled.
 #[derive(Debug, Clone, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -127,56 +151,51 @@ pub fn paper_table() -> Result<PaperTable, InputError> {
     crate::error::parse_toml(Path::new("assets/paper/table5.toml"), PAPER_TABLE5_TOML)
 }
 
-/// The run template of every Table V cell (the parts every cell shares).
-const TEMPLATE: &str = "name = \"table5\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 5.0\n[controller]\nkind = \"lqr\"\n[reference]\nslew_rad_per_sec2 = 5.0\n[initial]\nposition_xy_m = [-4.5, 0.0]\n";
-
-/// One cell's scenario: the template with the cell's values set as typed fields (no text is
-/// built or spliced: a terrain path with quotes or backslashes is just a path).
-fn cell_scenario(
-    controller: ControllerKind,
-    gains: Option<&str>,
-    adrc_params: Option<[f64; 5]>,
-    target_rps: f64,
-    uneven_file: Option<&Path>,
-    duration_secs: f64,
-    seed: u64,
-) -> Result<Scenario, InputError> {
-    let cmd = Path::new("<table5>");
-    let mut s: Scenario = crate::error::parse_toml(cmd, TEMPLATE)?;
-    s.duration_secs = duration_secs;
-    s.seed = seed;
-    s.terrain = match uneven_file {
-        Some(f) => TerrainSpec::Heightfield(HeightfieldSpec {
-            file: f.to_path_buf(),
-        }),
-        None => TerrainSpec::Flat(FlatSpec {
-            friction: 1.0,
-            rolling_resistance: 0.005,
-        }),
+/// The conditions of each ground of the table.
+pub fn table_conditions(
+    sets: &EvaluationSets,
+    on: Which,
+    terrain: Option<&Path>,
+    limit: Option<usize>,
+) -> Result<[(Ground, Vec<Condition>); 2], InputError> {
+    let mut smooth = sets.flat_conditions(on, SMOOTH_START_XY_M);
+    let mut uneven = match terrain {
+        None => sets.uneven_conditions(on),
+        Some(file) => {
+            let t = Terrain::load(file)?;
+            let set = sets.set(on);
+            (0..set.terrain_seeds.len())
+                .map(|i| Condition {
+                    label: format!("{}", file.display()),
+                    terrain_seed: None,
+                    terrain: t.clone(),
+                    start_xy_m: set.start_xy_m[i % set.start_xy_m.len()],
+                    seed: set.seeds[i % set.seeds.len()],
+                })
+                .collect()
+        }
     };
-    // The controller: its kind and the gains file's `[controller]` keys (parsed, as the
-    // file was), or PSO-ADRC's tuned parameters.
-    s.controller = crate::run::controllers::controller_with(&s.controller, controller, gains)?;
-    if gains.is_none()
-        && let Some(p) = adrc_params
-        && let crate::run::scenario::ControllerSpec::PsoAdrc(spec) = &mut s.controller
-    {
-        spec.params = Some(p);
+    if let Some(n) = limit {
+        smooth.truncate(n);
+        uneven.truncate(n);
     }
-    s.reference.pitch_motor_rps = vec![[0.0, target_rps]];
-    Ok(s)
+    Ok([(Ground::Smooth, smooth), (Ground::Uneven, uneven)])
 }
 
 /// Runs the study.
 pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
-    if a.seeds == 0 {
-        return Err(
-            InputError::field(cmd, "--seeds", "must be at least 1", "give --seeds 3").into(),
-        );
+    if a.conditions == Some(0) {
+        return Err(InputError::field(
+            cmd,
+            "--conditions",
+            "must be at least 1",
+            "give --conditions 2, or leave it out for the whole set",
+        )
+        .into());
     }
-    let uneven = Terrain::load(&a.terrain)?;
+    let sets = EvaluationSets::load(&a.sets)?;
     let robot = crate::robot::RobotParams::xk1();
     let paper = paper_table()?;
     let kinds: Vec<ControllerKind> = if a.controllers.is_empty() {
@@ -184,49 +203,38 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     } else {
         a.controllers.clone()
     };
-    // PSO-ADRC is tuned once (the scenario's seed) and the gains reused in every cell.
-    let adrc = if kinds.contains(&ControllerKind::PsoAdrc) {
+    let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
+    // The untuned PSO-ADRC is tuned once (the paper's PSO on the nominal model) and the
+    // gains reused in every cell; with a gains file nothing is tuned.
+    let adrc_index = kinds.iter().position(|k| *k == ControllerKind::PsoAdrc);
+    let adrc = if adrc_index.is_some_and(|i| gains[i].is_none()) {
         let plant = design_plant(&robot, Subsystem::Linear);
-        let settings = PsoSettings {
-            seed: a.seed,
-            ..PsoSettings::default()
-        };
-        let tuned = tune_adrc(&plant, &AdrcParams::for_plant(&plant), &settings)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let tuned = tune_adrc(
+            &plant,
+            &AdrcParams::for_plant(&plant),
+            &PsoSettings::default(),
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
         Some(tuned.params.tuned())
     } else {
         None
     };
-    let grounds = [
-        (
-            Ground::Smooth,
-            Terrain::Flat(Surface {
-                friction: 1.0,
-                rolling_resistance: 0.005,
-            }),
-        ),
-        (Ground::Uneven, uneven.clone()),
-    ];
-    let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
+    let grounds = table_conditions(&sets, a.on, a.terrain.as_deref(), a.conditions)?;
     // Every run of the table, in the table's order; they run in parallel (rayon) and each
     // is deterministic, so the table does not depend on the number of threads.
     let mut jobs = Vec::new();
-    for (gi, (ground, _)) in grounds.iter().enumerate() {
+    for (gi, (_, conditions)) in grounds.iter().enumerate() {
         for target in [50.0, 100.0, 150.0] {
             for ki in 0..kinds.len() {
-                let seeds = if *ground == Ground::Uneven {
-                    a.seeds
-                } else {
-                    1
-                };
-                for seed in a.seed..a.seed + seeds {
-                    jobs.push((gi, target, ki, seed));
+                for ci in 0..conditions.len() {
+                    jobs.push((gi, target, ki, ci));
                 }
             }
         }
     }
-    let run_one = |&(gi, target, ki, seed): &(usize, f64, usize, u64)| {
-        let (ground, terrain) = &grounds[gi];
+    let run_one = |&(gi, target, ki, ci): &(usize, f64, usize, usize)| {
+        let (ground, conditions) = &grounds[gi];
+        let condition = &conditions[ci];
         let kind = kinds[ki];
         let params = (kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
         let scenario = cell_scenario(
@@ -234,15 +242,17 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             gains[ki].as_deref(),
             params,
             target,
-            (*ground == Ground::Uneven).then_some(a.terrain.as_path()),
+            condition,
+            (*ground == Ground::Uneven)
+                .then_some(a.terrain.as_deref())
+                .flatten(),
             a.duration_secs,
-            seed,
         )?;
         scenario.validate(cmd)?;
         let prep = Prepared {
             scenario,
             robot: robot.clone(),
-            terrain: terrain.clone(),
+            terrain: condition.terrain.clone(),
             path: None,
         };
         let outcome = execute(cmd, &prep, false, &mut Discard)?;
@@ -256,26 +266,23 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         jobs.par_iter().map(run_one).collect::<Result<_, _>>()?
     };
     let mut cells = Vec::new();
-    // Motor speed against time of the first seed, per (ground, set-point), per controller.
+    // Motor speed against time of the first condition, per (ground, set-point), per
+    // controller.
     let mut curves: Vec<(Ground, f64, Vec<Series>)> = Vec::new();
-    let mut runs = jobs.iter().zip(&outcomes).peekable();
-    for (ground, _) in &grounds {
+    let mut runs = outcomes.iter();
+    for (ground, conditions) in &grounds {
         for target in [50.0, 100.0, 150.0] {
             let mut series = Vec::new();
             for kind in &kinds {
                 let name = kind.name();
-                let seeds = if *ground == Ground::Uneven {
-                    a.seeds
-                } else {
-                    1
-                };
-                let (mut errors, mut means, mut vars, mut lost) = (vec![], vec![], vec![], None);
-                for _ in 0..seeds {
-                    let Some((&(_, _, _, seed), outcome)) = runs.next() else {
+                let (mut errors, mut means, mut vars, mut lost, mut losses) =
+                    (vec![], vec![], vec![], None, 0);
+                for ci in 0..conditions.len() {
+                    let Some(outcome) = runs.next() else {
                         unreachable!("one outcome per job");
                     };
                     let recs = &outcome.trace.records;
-                    if seed == a.seed {
+                    if ci == 0 {
                         series.push(Series {
                             label: name.into(),
                             points: recs
@@ -293,25 +300,26 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
                     errors.push((mean - target).abs() / target * 100.0);
                     means.push(mean);
                     vars.push(var);
+                    if outcome.loss_of_control.is_some() {
+                        losses += 1;
+                    }
                     lost = lost.or(outcome.loss_of_control);
                 }
-                let avg = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-                let e = avg(&errors);
-                let spread = (errors.iter().map(|x| (x - e).powi(2)).sum::<f64>()
-                    / errors.len() as f64)
-                    .sqrt();
                 cells.push(Cell {
-                    ground: match ground {
-                        Ground::Smooth => "smooth".into(),
-                        Ground::Uneven => "uneven".into(),
-                    },
+                    ground: ground.name().into(),
                     target_rps: target,
                     controller: name.to_string(),
-                    mean_rps: avg(&means),
-                    error_pct: e,
-                    variance_rps2: avg(&vars),
-                    error_spread_pct: spread,
-                    seeds,
+                    set: a.on.name().into(),
+                    conditions: conditions
+                        .iter()
+                        .map(|c| format!("{} seed {}", c.label, c.seed))
+                        .collect(),
+                    mean_rps: Estimate::of(&means),
+                    error_pct: Estimate::of(&errors),
+                    variance_rps2: Estimate::of(&vars),
+                    errors_pct: errors,
+                    variances_rps2: vars,
+                    losses,
                     loss_of_control: lost,
                     paper: paper.cell.iter().copied().find(|p| {
                         p.ground == *ground && p.target_rps == target && p.controller == *kind
@@ -327,7 +335,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             curves.push((*ground, target, series));
         }
     }
-    let md = markdown(&cells, &kinds, &paper, a);
+    let md = markdown(&cells, &kinds, &paper, a, &grounds);
     for (ground, fig, file) in [
         (Ground::Smooth, "Fig. 8", "fig8_smooth.png"),
         (Ground::Uneven, "Fig. 9", "fig9_uneven.png"),
@@ -345,7 +353,10 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             .collect();
         write_figure(
             &a.out.join(file),
-            &format!("{fig} on the twin: pitch motor speed, {ground:?} ground"),
+            &format!(
+                "{fig} on the twin: pitch motor speed, {ground:?} ground, first {} condition",
+                a.on.name()
+            ),
             &panels,
             3,
             (1500, 450),
@@ -358,16 +369,29 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
 }
 
 /// The table in the paper's layout (rows: ground, set-point, statistic; columns:
-/// controllers), each cell "twin / paper", then the paper's orderings checked.
+/// controllers), each cell "twin / paper", then the paper's orderings checked with paired
+/// intervals.
 fn markdown(
     cells: &[Cell],
     kinds: &[ControllerKind],
     paper: &PaperTable,
     a: &Table5Args,
+    grounds: &[(Ground, Vec<Condition>); 2],
 ) -> String {
+    let uneven_what = match &a.terrain {
+        Some(f) => format!("the one field {}", f.display()),
+        None => format!(
+            "{} realisations of the uneven-ground statistics",
+            grounds[1].1.len()
+        ),
+    };
     let mut md = format!(
-        "# Table V: the Rapier twin beside the paper\n\nMotor speed (rps) over the second half of {} s runs; each cell is twin / paper (the paper: {}). Uneven-ground cells are the mean over {} seeds of sensor noise, the error with its spread (±1 sd). LOST marks a run that lost control.\n\n| ground | set-point | statistic |",
-        a.duration_secs, paper.source, a.seeds
+        "# Table V: the Rapier twin beside the paper, on the {set} set\n\nMotor speed (rps) over the second half of {dur} s runs; each cell is twin / paper (the paper: {src}). On the **{set}** set of `{sets}`: smooth cells are the mean over {ns} seeds of sensor noise (flat ground has no realisation), uneven cells the mean over {uneven_what}, each with its own start point and seed; ± is the 95 % interval of the mean (Student t over the conditions). LOST marks a cell where a run lost control.\n\n| ground | set-point | statistic |",
+        set = a.on.name(),
+        dur = a.duration_secs,
+        src = paper.source,
+        sets = a.sets.display(),
+        ns = grounds[0].1.len(),
     );
     for k in kinds {
         let _ = write!(md, " {} |", k.name());
@@ -392,15 +416,13 @@ fn markdown(
                         continue;
                     };
                     let twin = match (stat, &c.loss_of_control) {
-                        (_, Some(l)) if stat == "error" => {
-                            format!("LOST ({}, {:.2} s)", l.cause, l.t_secs)
-                        }
-                        ("error", _) if c.seeds > 1 => {
-                            format!("{:.2} ± {:.2} %", c.error_pct, c.error_spread_pct)
-                        }
-                        ("error", _) => format!("{:.2} %", c.error_pct),
-                        ("mean", _) => format!("{:.2}", c.mean_rps),
-                        _ => format!("{:.2}", c.variance_rps2),
+                        ("error", Some(l)) => format!(
+                            "LOST {}/{} ({}, {:.2} s)",
+                            c.losses, c.error_pct.n, l.cause, l.t_secs
+                        ),
+                        ("error", _) => format!("{} %", c.error_pct.show(2)),
+                        ("mean", _) => c.mean_rps.show(2),
+                        _ => c.variance_rps2.show(2),
                     };
                     let theirs = c.paper.map_or("-".to_string(), |p| match stat {
                         "error" => format!("{:.2} %", p.error_pct),
@@ -414,7 +436,7 @@ fn markdown(
         }
     }
     // The paper's claim for smooth ground: error and variance MRAC < Fuzzy-PID < HSMC <
-    // PSO-ADRC < LQR.
+    // PSO-ADRC < LQR; each step of it is a paired difference over the same conditions.
     let order = [
         ControllerKind::Mrac,
         ControllerKind::FuzzyPid,
@@ -425,26 +447,42 @@ fn markdown(
     if order.iter().all(|k| kinds.contains(k)) {
         let _ = writeln!(
             md,
-            "\nThe paper's smooth-ground ordering, error and variance MRAC < Fuzzy-PID < HSMC < PSO-ADRC < LQR, on the twin:\n"
+            "\nThe paper's ordering, error and variance MRAC < Fuzzy-PID < HSMC < PSO-ADRC < LQR, step by step as paired differences A - B over the same {} conditions (mean ± 95 % interval; `<` holds, `>` reversed, a tie where the interval contains zero), and MRAC - LQR:\n",
+            a.on.name()
         );
-        for t in [50.0, 100.0, 150.0] {
-            for (stat, get) in [
-                ("error", (|c: &Cell| c.error_pct) as fn(&Cell) -> f64),
-                ("variance", |c: &Cell| c.variance_rps2),
-            ] {
-                let mut ranked: Vec<(ControllerKind, f64)> = order
-                    .iter()
-                    .filter_map(|k| find("smooth", t, k).map(|c| (*k, get(c))))
-                    .collect();
-                ranked.sort_by(|x, y| x.1.total_cmp(&y.1));
-                let twin: Vec<&str> = ranked.iter().map(|(k, _)| k.name()).collect();
-                let holds = ranked.iter().map(|(k, _)| *k).eq(order.iter().copied());
-                let _ = writeln!(
-                    md,
-                    "- {t} rps, {stat}: {} ({})",
-                    twin.join(" < "),
-                    if holds { "holds" } else { "does not hold" }
-                );
+        let _ = write!(md, "| ground | set-point | statistic |");
+        for w in order.windows(2) {
+            let _ = write!(md, " {} - {} |", w[0].name(), w[1].name());
+        }
+        md.push_str(" mrac - lqr | ordering |\n|---|---|---|---|---|---|---|---|---|\n");
+        for g in ["smooth", "uneven"] {
+            for t in [50.0, 100.0, 150.0] {
+                for (stat, get) in [
+                    (
+                        "error %",
+                        (|c: &Cell| c.errors_pct.clone()) as fn(&Cell) -> Vec<f64>,
+                    ),
+                    ("variance", |c: &Cell| c.variances_rps2.clone()),
+                ] {
+                    let _ = write!(md, "| {g} | {t} rps | {stat} |");
+                    let mut holds = true;
+                    let pairs: Vec<(ControllerKind, ControllerKind)> = order
+                        .windows(2)
+                        .map(|w| (w[0], w[1]))
+                        .chain([(ControllerKind::Mrac, ControllerKind::Lqr)])
+                        .collect();
+                    for (i, (x, y)) in pairs.iter().enumerate() {
+                        let (Some(cx), Some(cy)) = (find(g, t, x), find(g, t, y)) else {
+                            continue;
+                        };
+                        let p = paired(&get(cx), &get(cy));
+                        if i < 4 {
+                            holds &= p.verdict == Verdict::Smaller;
+                        }
+                        let _ = write!(md, " {} {} |", p.difference.show(3), p.verdict.symbol());
+                    }
+                    let _ = writeln!(md, " {} |", if holds { "holds" } else { "does not hold" });
+                }
             }
         }
     }

@@ -1,25 +1,37 @@
-//! `twin tune CONTROLLER`: one tuning procedure for every controller. The same optimiser
-//! (the particle swarm of `ctrl::pso::minimize`), the same budget (population x
-//! iterations) and the same cost, evaluated under the conditions Table V judges the
-//! controllers in: the Rapier twin with the bundled robot's drivetrain, limits and sensors,
-//! flat ground with C_rr 0.005, the set-points 50, 100 and 150 motor rps ramped at 5 rad/s²
-//! (`assets/scenarios/table5_smooth.toml`), and the same set-points on the bundled uneven
-//! field (`assets/scenarios/uneven_mrac.toml`), each with 3 seeds of sensor noise. The cost of a gain vector
-//! is, summed over the six runs, the ITAE of the motor-speed error relative to the
-//! set-point and of the shell-rate error relative to the rate that speed gives (a motor at
-//! speed does not stop shell and pendulum rocking together), plus an effort term `w ∫ u² dt`, plus a penalty of 100 (and the share of the
-//! run left) for a loss of control.
+//! `twin tune CONTROLLER`: one robust tuning procedure for every controller. The same
+//! optimiser (the particle swarm of `ctrl::pso::minimize`), the same budget (population x
+//! iterations, whatever the number of free parameters) and the same cost, evaluated on the
+//! **train** set of `assets/studies/evaluation.toml` only (Table V and the other studies
+//! judge on the test set): the Rapier twin with the bundled robot's drivetrain, limits and
+//! sensors, the set-points 50, 100 and 150 motor rps ramped at 5 rad/s², on
+//! - flat ground (C_rr 0.005) with the nominal robot,
+//! - flat ground with a fixed set of perturbed robots: pendulum mass x0.7 and x1.3, rolling
+//!   resistance 0.05, feedback interference 1 rad/s, and a payload (pendulum mass x1.3) that
+//!   joins at half the run,
+//! - the train set's uneven realisations (each with its start point and seed),
+//!
+//! each condition with its own train seed. A controller that adapts can win here if
+//! adaptation helps. The cost of a gain vector is, summed over the runs, the ITAE of the
+//! motor-speed error relative to the set-point and of the shell-rate error relative to the
+//! rate that speed gives (a motor at speed does not stop shell and pendulum rocking
+//! together), plus an effort term `w ∫ u² dt`, plus a penalty of 100 (and the share of the run
+//! left) for a loss of control. A gain vector whose controller cannot be built (an unstable
+//! HSMC surface, an unstable ESO) costs the swarm's penalty.
 //!
 //! Each controller's free parameters are named ([`free_parameters`]); the tuned values are
 //! written as the `[controller]` table of `assets/gains/NAME.toml`, which `twin study
-//! table5 --gains assets/gains` reads, so a study is reproducible without retuning.
+//! table5 --gains assets/gains` reads, so a study is reproducible without retuning. The
+//! parameters that end within 1 % (of the box, in the searched coordinate) of an edge are
+//! reported in the file's header and on stdout.
 
 use super::CliError;
 use crate::error::InputError;
 use crate::output::write_atomic;
 use crate::record::Discard;
 use crate::run::controllers::ControllerKind;
-use crate::run::{execute, prepare};
+use crate::run::{Prepared, execute};
+use crate::study::cells::Perturbation;
+use crate::study::sets::{Condition, EvaluationSets, Which};
 use anyhow::Context;
 use clap::Args;
 use std::fmt::Write as _;
@@ -31,21 +43,20 @@ use std::path::{Path, PathBuf};
 pub struct TuneArgs {
     /// The controller to tune.
     pub controller: ControllerKind,
-    /// The judged conditions (scenario files), each run at 50, 100 and 150 rps.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "assets/scenarios/table5_smooth.toml,assets/scenarios/uneven_mrac.toml"
-    )]
-    pub scenarios: Vec<PathBuf>,
+    /// The train and test conditions; tuning uses the train set only.
+    #[arg(long, default_value = crate::study::sets::DEFAULT_FILE)]
+    pub sets: PathBuf,
+    /// Only the first N tuning conditions (default: all; each runs at 50, 100 and 150 rps).
+    #[arg(long)]
+    pub conditions: Option<usize>,
     /// Folder of the gains file `NAME.toml`.
     #[arg(long, default_value = "assets/gains")]
     pub out: PathBuf,
     /// Swarm size (the same for every controller).
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 16)]
     pub population: usize,
     /// Swarm iterations (the same for every controller).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 12)]
     pub iterations: u64,
     /// Length of each evaluation run, s (Table V's runs are 5 s).
     #[arg(long, default_value_t = 5.0)]
@@ -53,10 +64,38 @@ pub struct TuneArgs {
     /// Seed of the swarm.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
-    /// Sensor seeds per condition (the scenario's seed, seed + 1, ...; Table V runs 3 per
-    /// uneven cell): gains tuned on one noise sequence can lose control on the next.
-    #[arg(long, default_value_t = 3)]
-    pub sensor_seeds: u64,
+}
+
+/// One tuning condition: a ground, start point and seed of the train set, and a perturbation.
+#[derive(Debug, Clone)]
+pub struct TuningCondition {
+    /// The ground, start point and seed.
+    pub condition: Condition,
+    /// The robot's perturbation.
+    pub perturbation: Perturbation,
+}
+
+/// The tuning conditions: the perturbations on flat ground (the train seeds cycled), then
+/// the train set's uneven realisations with the nominal robot.
+pub fn tuning_conditions(sets: &EvaluationSets) -> Vec<TuningCondition> {
+    let flat = sets.flat_conditions(Which::Train, crate::study::cells::SMOOTH_START_XY_M);
+    let mut out: Vec<TuningCondition> = Perturbation::TUNING
+        .iter()
+        .enumerate()
+        .map(|(i, p)| TuningCondition {
+            condition: flat[i % flat.len()].clone(),
+            perturbation: *p,
+        })
+        .collect();
+    out.extend(
+        sets.uneven_conditions(Which::Train)
+            .into_iter()
+            .map(|condition| TuningCondition {
+                condition,
+                perturbation: Perturbation::Nominal,
+            }),
+    );
+    out
 }
 
 /// One free parameter: its scenario key (with an index into an array key), its range and
@@ -108,17 +147,23 @@ const fn f(key: &'static str, index: Option<usize>, lower: f64, upper: f64, log:
 
 /// The named free parameters of each controller.
 pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
+    // The first box was 0.01-1000 for Q and 0.01-100 for R. Round 8's optima sat on
+    // q[0] = 1000 (LQR, DOB-MRAC), q[2], q[3] = 0.01 and r = 0.01 (MRAC), and the first
+    // robust tuning put DOB-MRAC's R on 100: each of those edges is two decades further out,
+    // for every controller that has Q and R (the widening stops there; what still ends on
+    // an edge is reported).
     let q = [
-        f("q", Some(0), 0.01, 1000.0, true),
-        f("q", Some(1), 0.01, 1000.0, true),
-        f("q", Some(2), 0.01, 1000.0, true),
-        f("q", Some(3), 0.01, 1000.0, true),
-        f("r", None, 0.01, 100.0, true),
+        f("q", Some(0), 1e-4, 1e5, true),
+        f("q", Some(1), 1e-4, 1e5, true),
+        f("q", Some(2), 1e-4, 1e5, true),
+        f("q", Some(3), 1e-4, 1e5, true),
+        f("r", None, 1e-4, 1e4, true),
     ];
     let mrac = [
-        f("rho0_scale", None, 0.05, 1.0, false),
-        // The adaptation matrix N = diag(n, n, n, n).
-        f("n", Some(4), 1.0, 1000.0, true),
+        f("rho0_scale", None, 0.05, 1.5, false),
+        // The adaptation matrix N = diag(n, n, n, n): down to where ρ̂ moves by tens of
+        // percent within a run (see `twin study adaptation`).
+        f("n", Some(4), 1e-3, 1e4, true),
     ];
     match kind {
         ControllerKind::Lqr => q.to_vec(),
@@ -134,7 +179,7 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
             f("c2", None, 0.1, 100.0, true),
             // Negative: searched in log10 of its magnitude.
             f("a", None, -10.0, -0.01, true),
-            f("k", None, 0.1, 100.0, true),
+            f("k", None, 0.1, 1e4, true),
             f("eta", None, 0.01, 10.0, true),
             f("phi", None, 0.01, 10.0, true),
         ],
@@ -145,7 +190,7 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
             f("delta", Some(0), 1e-4, 1.0, true),
             f("delta", Some(1), 1e-4, 1.0, true),
             f("delta", Some(2), 1e-6, 0.1, true),
-            f("ke", None, 0.05, 20.0, true),
+            f("ke", None, 5e-4, 20.0, true),
             f("kec", None, 0.005, 5.0, true),
         ],
         // About the hand design `AdrcParams::for_plant` (r = 20, b0 = -A23 = 21.8,
@@ -158,8 +203,10 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
             f("params", Some(2), 1.0, 1e4, true),
             f("params", Some(3), 10.0, 1e6, true),
             f("params", Some(4), 10.0, 1e7, true),
-            f("k1", None, 0.1, 1000.0, true),
+            f("k1", None, 1e-3, 1000.0, true),
             f("k2", None, 0.1, 100.0, true),
+            // Han's TD filter factor h0, from the control period (1 ms) up.
+            f("td_filter_secs", None, 1e-3, 1.0, true),
         ],
     }
 }
@@ -201,46 +248,44 @@ pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
 
 pub use crate::run::controllers::gains_lines;
 
-use crate::run::controllers::gains_line_overrides as overrides;
-
-/// The cost of one gain vector under the judged conditions (its runs in parallel; each run
-/// is deterministic and the sum is taken in a fixed order, so the cost does not depend on
-/// the number of threads).
-fn cost(a: &TuneArgs, lines: &str) -> f64 {
+/// The cost of one gain vector over the tuning runs (in parallel; each run is deterministic
+/// and the sum is taken in a fixed order, so the cost does not depend on the number of
+/// threads).
+fn cost(a: &TuneArgs, runs: &[(TuningCondition, f64)], flat_crr: f64, lines: &str) -> f64 {
     use rayon::prelude::*;
-    let runs: Vec<(&PathBuf, f64, u64)> = a
-        .scenarios
-        .iter()
-        .flat_map(|s| {
-            [50.0, 100.0, 150.0]
-                .into_iter()
-                .flat_map(move |r| (0..a.sensor_seeds).map(move |k| (s, r, k)))
-        })
-        .collect();
     let costs: Vec<f64> = runs
         .par_iter()
-        .map(|(scenario, rps, k)| run_cost(a, lines, scenario, *rps, *k))
+        .map(|(c, rps)| run_cost(a, c, *rps, flat_crr, lines))
         .collect();
     costs.iter().sum()
 }
 
-/// The cost of one run: `scenario` at `rps`, sensor seed offset `k`.
-fn run_cost(a: &TuneArgs, lines: &str, scenario: &Path, rps: f64, k: u64) -> f64 {
-    let mut set = overrides(lines);
-    if k > 0 {
-        let Ok(base) = prepare(scenario, &[]) else {
-            return f64::INFINITY;
-        };
-        set.push(format!("seed={}", base.scenario.seed + k));
-    }
-    set.push(format!("reference.pitch_motor_rps=[[0.0, {rps}]]"));
-    set.push(format!("duration_secs={}", a.duration_secs));
-    set.push("expect=[]".into());
-    set.push("loss_of_control.allowed=true".into());
-    let Ok(prep) = prepare(scenario, &set) else {
+/// The cost of one run: a tuning condition at `rps`.
+fn run_cost(a: &TuneArgs, c: &TuningCondition, rps: f64, flat_crr: f64, lines: &str) -> f64 {
+    let cmd = Path::new("<tune>");
+    let Ok(mut scenario) = crate::study::cells::cell_scenario(
+        a.controller,
+        Some(lines),
+        None,
+        rps,
+        &c.condition,
+        None,
+        a.duration_secs,
+    ) else {
         return f64::INFINITY;
     };
-    let Ok(o) = execute(scenario, &prep, false, &mut Discard) else {
+    c.perturbation.apply(&mut scenario, flat_crr);
+    scenario.loss_of_control.allowed = true;
+    if scenario.validate(cmd).is_err() {
+        return f64::INFINITY;
+    }
+    let prep = Prepared {
+        scenario,
+        robot: crate::robot::RobotParams::xk1(),
+        terrain: c.condition.terrain.clone(),
+        path: None,
+    };
+    let Ok(o) = execute(cmd, &prep, false, &mut Discard) else {
         return f64::INFINITY;
     };
     if o.diverged.is_some() {
@@ -268,29 +313,61 @@ fn run_cost(a: &TuneArgs, lines: &str, scenario: &Path, rps: f64, k: u64) -> f64
 /// Weight of the effort term against the ITAE, 1/(N m)² (the same for every controller).
 pub const EFFORT_WEIGHT: f64 = 0.1;
 
+/// The free parameters within 1 % of their box's width (in the searched coordinate) of an
+/// edge at `point`: `(parameter, value, "lower" | "upper")`.
+pub fn on_edges(kind: ControllerKind, point: &[f64]) -> Vec<(String, f64, &'static str)> {
+    free_parameters(kind)
+        .iter()
+        .zip(point)
+        .filter_map(|(p, &x)| {
+            let (lo, hi) = p.coordinates();
+            let tol = 0.01 * (hi - lo);
+            let name = match p.index {
+                Some(4) | None => p.key.to_string(),
+                Some(i) => format!("{}[{i}]", p.key),
+            };
+            let value = p.value(x);
+            // Which bound of the parameter itself (a negative log parameter flips them).
+            let (at_lo, at_hi) = (x - lo < tol, hi - x < tol);
+            let flip = p.log && p.upper < 0.0;
+            match (at_lo, at_hi) {
+                (true, _) => Some((name, value, if flip { "upper" } else { "lower" })),
+                (_, true) => Some((name, value, if flip { "lower" } else { "upper" })),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
 /// Runs `twin tune`.
 pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
-    if a.population == 0 || a.iterations == 0 || a.sensor_seeds == 0 {
+    if a.population == 0 || a.iterations == 0 || a.conditions == Some(0) {
         return Err(InputError::field(
             cmd,
-            "--population/--iterations/--sensor-seeds",
+            "--population/--iterations/--conditions",
             "must be at least 1",
-            "give e.g. --population 12 --iterations 10 --sensor-seeds 3",
+            "give e.g. --population 12 --iterations 10, and leave --conditions out",
         )
         .into());
     }
-    // Fail on a bad scenario before the swarm starts.
-    for s in &a.scenarios {
-        prepare(s, &[])?;
+    let sets = EvaluationSets::load(&a.sets)?;
+    let mut conditions = tuning_conditions(&sets);
+    if let Some(n) = a.conditions {
+        conditions.truncate(n);
     }
+    let runs: Vec<(TuningCondition, f64)> = conditions
+        .iter()
+        .flat_map(|c| [50.0, 100.0, 150.0].map(|r| (c.clone(), r)))
+        .collect();
+    let flat_crr = sets.terrain.flat_rolling_resistance;
     let free = free_parameters(a.controller);
     let lower: Vec<f64> = free.iter().map(|p| p.coordinates().0).collect();
     let upper: Vec<f64> = free.iter().map(|p| p.coordinates().1).collect();
     let t0 = std::time::Instant::now();
     let best = ctrl::pso::minimize(
-        &|x: &[f64]| cost(a, &controller_lines(a.controller, x)),
+        &|x: &[f64]| cost(a, &runs, flat_crr, &controller_lines(a.controller, x)),
         lower,
         upper,
         a.population,
@@ -298,33 +375,49 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
         a.seed,
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let wall = t0.elapsed().as_secs_f64();
     let lines = controller_lines(a.controller, &best.position);
+    let edges = on_edges(a.controller, &best.position);
+    let edge_text = if edges.is_empty() {
+        "no parameter on a box edge".to_string()
+    } else {
+        format!(
+            "on a box edge: {}",
+            edges
+                .iter()
+                .map(|(n, v, side)| format!("{n} = {v:.6} ({side})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
     let file = a.out.join(format!("{}.toml", a.controller.name()));
+    let labels: Vec<String> = conditions
+        .iter()
+        .map(|c| {
+            format!(
+                "{} {} seed {}",
+                c.condition.label,
+                c.perturbation.label(),
+                c.condition.seed
+            )
+        })
+        .collect();
     let text = format!(
-        "# `twin tune {name}`: particle swarm of {pop} x {it} on {scenario} at 50/100/150 rps x {seeds} sensor seeds,\n# {dur} s per run, swarm seed {seed}; cost (ITAE of the relative motor-speed and shell-rate errors + {w} ∫u²dt\n# + loss-of-control penalty, summed over the set-points) {cost:.6}, {evals} evaluations.\n[controller]\n{lines}",
+        "# `twin tune {name}`: particle swarm of {pop} x {it} (seed {seed}) on the train set of {sets}:\n# {nruns} runs per evaluation ({conds}; each at 50/100/150 rps, {dur} s)\n# x {evals} evaluations = {total} runs, {wall:.0} s on this machine; cost (ITAE of the relative motor-speed and\n# shell-rate errors + {w} ∫u²dt + loss-of-control penalty, summed) {cost:.6}; {edge_text}.\n[controller]\n{lines}",
         name = a.controller.name(),
         pop = a.population,
         it = a.iterations,
-        scenario = a
-            .scenarios
-            .iter()
-            .map(|s| s.display().to_string())
-            .collect::<Vec<_>>()
-            .join(" and "),
-        dur = a.duration_secs,
         seed = a.seed,
-        seeds = a.sensor_seeds,
+        sets = a.sets.display(),
+        nruns = runs.len(),
+        conds = labels.join("; "),
+        dur = a.duration_secs,
+        evals = best.evaluations,
+        total = runs.len() as u64 * best.evaluations,
         w = EFFORT_WEIGHT,
         cost = best.cost,
-        evals = best.evaluations,
     );
     write_atomic(&file, text.as_bytes())?;
-    writeln!(
-        out,
-        "{text}\nwrote {} ({:.1} s)",
-        file.display(),
-        t0.elapsed().as_secs_f64()
-    )
-    .context("writing output")?;
+    writeln!(out, "{text}\nwrote {} ({wall:.1} s)", file.display()).context("writing output")?;
     Ok(())
 }

@@ -531,16 +531,19 @@ pub fn build_controller(
                 let mut params = ctrl::adrc::AdrcParams::for_plant(&plant).with_tuned(p);
                 params.k1 = c.k1.unwrap_or(params.k1);
                 params.k2 = c.k2.unwrap_or(params.k2);
+                params.td_filter_secs = c.td_filter_secs.unwrap_or(params.td_filter_secs);
+                params.h_secs = prep.scenario.dt_secs;
                 g.adrc = Some(params);
-            } else if c.k1.is_some() || c.k2.is_some() {
+            } else if c.k1.is_some() || c.k2.is_some() || c.td_filter_secs.is_some() {
                 return Err(InputError::field(
                     path,
                     "controller.k1",
-                    "k1/k2 are set but `params` is not (the PSO of the untuned ADRC tunes the other five only)",
-                    "give `params = [r, b0, beta01, beta02, beta03]` too, or leave k1/k2 out",
+                    "k1/k2/td_filter_secs are set but `params` is not (the PSO of the untuned ADRC tunes the other five only)",
+                    "give `params = [r, b0, beta01, beta02, beta03]` too, or leave k1/k2/td_filter_secs out",
                 ));
             }
             g.pso.seed = c.pso_seed.unwrap_or(prep.scenario.seed);
+            g.pso.dt_secs = prep.scenario.dt_secs;
             axes_mask(&c.axes)
         }
         ControllerSpec::Hsmc(c) => {

@@ -298,6 +298,10 @@ pub struct PsoAdrcSpec {
     pub k1: Option<f64>,
     /// NLSEF rate gain k2, 1/s (absent: the hand design's).
     pub k2: Option<f64>,
+    /// The tracking differentiator's filter factor h0, s (at least `dt_secs`; absent: the
+    /// hand design's 0.01 s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub td_filter_secs: Option<f64>,
     /// Seed of the swarm.
     pub pso_seed: Option<u64>,
 }
