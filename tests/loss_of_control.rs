@@ -163,6 +163,8 @@ fn robustness_study_runs_every_case() {
             .expect("utf8"),
         "--controllers",
         "lqr,mrac",
+        "--conditions",
+        "2",
         "--duration-secs",
         "2.0",
     ]);
@@ -172,7 +174,7 @@ fn robustness_study_runs_every_case() {
     )
     .expect("valid");
     let runs = runs.as_array().expect("array");
-    assert_eq!(runs.len(), 13 * 2);
+    assert_eq!(runs.len(), 13 * 2 * 2, "cases x controllers x test seeds");
     for r in runs {
         assert!(r["loss_of_control"].is_null(), "{r}");
         let e = r["error_pct"].as_f64().expect("error");

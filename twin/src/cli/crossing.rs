@@ -1,9 +1,11 @@
-//! `twin study crossing`: every controller across the bundled uneven field at the Table V
-//! set-points (50, 100, 150 motor rps) from several start points, each run long enough to
-//! cross 8.5 m of the field from x = -4.5 m. A cell passes when the run ends without a loss
-//! of control (pendulum over, motor over speed, sustained slip, off the ground, or off the
-//! field: a robot without heading control can drift off its side). The scenario is
-//! `assets/scenarios/uneven_mrac.toml` with the controller, set-point and start overridden.
+//! `twin study crossing`: every controller across uneven ground at the Table V set-points
+//! (50, 100, 150 motor rps), on the test set's realisations (each from its own start point
+//! and with its own seed: ground no tuning saw), each run long enough to cross 8.5 m. A cell
+//! passes when the run ends without a loss of control (pendulum over, motor over speed,
+//! sustained slip, off the ground, or off the field: a robot without heading control can
+//! drift off its side). The scenario `assets/scenarios/uneven_mrac.toml` gives the rest (the
+//! robot, the step, the sensors); the controller, set-point, start, seed and ground are set
+//! as typed values.
 
 use super::CliError;
 use crate::output::{write_atomic, write_json_atomic};
@@ -29,14 +31,12 @@ pub struct CrossingArgs {
     /// Controllers (default: all), e.g. `lqr,mrac`.
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
-    /// Lateral start positions y, m (x = -4.5 m).
-    #[arg(
-        long,
-        value_delimiter = ',',
-        allow_negative_numbers = true,
-        default_value = "-2,-1,0,1,2"
-    )]
-    pub start_y_m: Vec<f64>,
+    /// The train and test conditions (the study runs on the test set's realisations).
+    #[arg(long, default_value = crate::study::sets::DEFAULT_FILE)]
+    pub sets: PathBuf,
+    /// Only the first N realisations of the test set (default: all).
+    #[arg(long)]
+    pub conditions: Option<usize>,
     /// Distance each run covers at its set-point, m.
     #[arg(long, default_value_t = 8.5)]
     pub distance_m: f64,
@@ -53,8 +53,12 @@ pub struct CrossingRun {
     pub controller: String,
     /// Motor set-point, rps.
     pub target_rps: f64,
-    /// Start y, m.
-    pub start_y_m: f64,
+    /// The realisation (`uneven#<terrain seed>`).
+    pub terrain: String,
+    /// Start point, m.
+    pub start_xy_m: [f64; 2],
+    /// The seed of the sensors.
+    pub seed: u64,
     /// Simulated time, s.
     pub simulated_secs: f64,
     /// Distance from the start, m.
@@ -74,55 +78,79 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
     } else {
         a.controllers.clone()
     };
+    if a.conditions == Some(0) {
+        return Err(crate::error::InputError::field(
+            "<command line>",
+            "--conditions",
+            "must be at least 1",
+            "give --conditions 2, or leave it out",
+        )
+        .into());
+    }
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     let robot = prepare(&a.scenario, &[])?.robot;
-    let mut runs = Vec::new();
-    for kind in &kinds {
-        let gains = match &a.gains {
-            Some(dir) => super::tune::gains_lines(dir, *kind)?,
-            None => None,
-        };
+    let sets = crate::study::sets::EvaluationSets::load(&a.sets)?;
+    let mut conditions = sets.uneven_conditions(crate::study::sets::Which::Test);
+    if let Some(n) = a.conditions {
+        conditions.truncate(n);
+    }
+    let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
+    let mut jobs = Vec::new();
+    for ki in 0..kinds.len() {
         for rps in [50.0, 100.0, 150.0] {
-            let speed_m_per_sec =
-                rps * std::f64::consts::TAU / robot.motor.gear_ratio * robot.shell.radius_m;
-            let duration = (a.distance_m / speed_m_per_sec + 1.0).min(60.0);
-            for y in &a.start_y_m {
-                // The run: the template changed as a typed value.
-                let mut s = base.clone();
-                s.controller = crate::run::controllers::controller_with(
-                    &base.controller,
-                    *kind,
-                    gains.as_deref(),
-                )?;
-                s.reference.pitch_motor_rps = vec![[0.0, rps]];
-                s.initial.position_xy_m = [-4.5, *y];
-                s.duration_secs = duration;
-                s.expect.clear();
-                let prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
-                let o = execute(&a.scenario, &prep, false, &mut Discard)?;
-                if let Some(d) = o.diverged {
-                    return Err(CliError::Diverged(d));
-                }
-                let m = &o.summary.metrics;
-                let get = |k: crate::run::expect::Metric| m.get(&k).copied();
-                runs.push(CrossingRun {
-                    controller: kind.name().to_string(),
-                    target_rps: rps,
-                    start_y_m: *y,
-                    simulated_secs: o.summary.simulated_secs,
-                    distance_m: get(crate::run::expect::Metric::DistanceM).unwrap_or(0.0),
-                    max_pendulum_angle_rad: get(crate::run::expect::Metric::MaxPendulumAngleRad)
-                        .unwrap_or(f64::NAN),
-                    motor_speed_error_pct: get(crate::run::expect::Metric::MotorSpeedErrorPct),
-                    loss_of_control: o.loss_of_control,
-                });
+            for ci in 0..conditions.len() {
+                jobs.push((ki, rps, ci));
             }
         }
     }
+    let run_one = |&(ki, rps, ci): &(usize, f64, usize)| {
+        let kind = kinds[ki];
+        let c = &conditions[ci];
+        let speed_m_per_sec =
+            rps * std::f64::consts::TAU / robot.motor.gear_ratio * robot.shell.radius_m;
+        let duration = (a.distance_m / speed_m_per_sec + 1.0).min(60.0);
+        // The run: the template changed as a typed value, the ground given as a value.
+        let mut s = base.clone();
+        s.controller =
+            crate::run::controllers::controller_with(&base.controller, kind, gains[ki].as_deref())?;
+        s.reference.pitch_motor_rps = vec![[0.0, rps]];
+        s.initial.position_xy_m = c.start_xy_m;
+        s.seed = c.seed;
+        s.duration_secs = duration;
+        s.expect.clear();
+        let mut prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
+        prep.terrain = c.terrain.clone();
+        let o = execute(&a.scenario, &prep, false, &mut Discard)?;
+        if let Some(d) = o.diverged {
+            return Err(CliError::Diverged(d));
+        }
+        let m = &o.summary.metrics;
+        let get = |k: crate::run::expect::Metric| m.get(&k).copied();
+        Ok(CrossingRun {
+            controller: kind.name().to_string(),
+            target_rps: rps,
+            terrain: c.label.clone(),
+            start_xy_m: c.start_xy_m,
+            seed: c.seed,
+            simulated_secs: o.summary.simulated_secs,
+            distance_m: get(crate::run::expect::Metric::DistanceM).unwrap_or(0.0),
+            max_pendulum_angle_rad: get(crate::run::expect::Metric::MaxPendulumAngleRad)
+                .unwrap_or(f64::NAN),
+            motor_speed_error_pct: get(crate::run::expect::Metric::MotorSpeedErrorPct),
+            loss_of_control: o.loss_of_control,
+        })
+    };
+    let runs: Vec<CrossingRun> = {
+        use rayon::prelude::*;
+        jobs.par_iter()
+            .map(run_one)
+            .collect::<Result<_, CliError>>()?
+    };
     let mut md = format!(
-        "# Crossing the uneven field ({}), {} m from x = -4.5 m\n\n| controller | set-point | start y (m) | result | max pendulum (rad) | motor-speed error |\n|---|---|---|---|---|---|\n",
-        a.scenario.display(),
-        a.distance_m
+        "# Crossing uneven ground, {} m, on the **test** set's {} realisations of `{}`\n\n| controller | set-point | ground | start (m) | seed | result | max pendulum (rad) | motor-speed error |\n|---|---|---|---|---|---|---|---|\n",
+        a.distance_m,
+        conditions.len(),
+        a.sets.display()
     );
     for r in &runs {
         let result = match &r.loss_of_control {
@@ -137,12 +165,20 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
             .map_or("-".to_string(), |e| format!("{e:.2} %"));
         let _ = writeln!(
             md,
-            "| {} | {} rps | {} | {result} | {:.3} | {err} |",
-            r.controller, r.target_rps, r.start_y_m, r.max_pendulum_angle_rad
+            "| {} | {} rps | {} | {:?} | {} | {result} | {:.3} | {err} |",
+            r.controller, r.target_rps, r.terrain, r.start_xy_m, r.seed, r.max_pendulum_angle_rad
         );
     }
     let crossed = runs.iter().filter(|r| r.loss_of_control.is_none()).count();
     let _ = writeln!(md, "\n{crossed} of {} runs crossed.", runs.len());
+    for kind in &kinds {
+        let mine: Vec<&CrossingRun> = runs
+            .iter()
+            .filter(|r| r.controller == kind.name())
+            .collect();
+        let ok = mine.iter().filter(|r| r.loss_of_control.is_none()).count();
+        let _ = writeln!(md, "- {}: {ok} of {} crossed", kind.name(), mine.len());
+    }
     write_atomic(&a.out.join("crossing.md"), md.as_bytes())?;
     write_json_atomic(&a.out.join("crossing.json"), &runs)?;
     write!(out, "{md}").context("writing output")?;

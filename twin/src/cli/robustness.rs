@@ -1,12 +1,14 @@
 //! `twin study robustness`: every controller designed on the nominal robot, run on a
 //! perturbed plant (pendulum mass scaled 0.7-1.3, rolling resistance C_rr up to 0.05, ground
 //! friction scaled 0.5-1.0, random interference on the rate feedback up to the paper's
-//! 1 rad/s), the Rapier twin on flat ground at 3 rad/s of shell rate (the bundled default
-//! scenario with the perturbation as overrides). Per case: the rate error over the last 20 %
-//! of the run, the motor-speed variance, the rise time, and loss of control. This is where
-//! MRAC's adaptation should show, or not.
+//! 1 rad/s), the Rapier twin on flat ground (Table V's smooth condition at 100 rps, with the
+//! perturbation set as typed fields), over the test set's seeds (sensor noise and
+//! interference no tuning saw). Per case: the rate error over the last 20 % of the run, the
+//! motor-speed variance, the rise time, each the mean over the seeds with its 95 % interval,
+//! and losses of control. This is where MRAC's adaptation should show, or not.
 
 use super::CliError;
+use crate::error::InputError;
 use crate::models::Subsystem;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::Discard;
@@ -15,6 +17,8 @@ use crate::run::controllers::{ControllerKind, design_plant};
 use crate::run::expect::Metric;
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::{execute, prepare};
+use crate::study::sets::EvaluationSets;
+use crate::study::stats::Estimate;
 use anyhow::Context;
 use clap::Args;
 use ctrl::adrc::AdrcParams;
@@ -43,6 +47,12 @@ pub struct RobustnessArgs {
     /// runs with its untuned defaults.
     #[arg(long)]
     pub gains: Option<PathBuf>,
+    /// The train and test conditions (the study runs on the test set's seeds).
+    #[arg(long, default_value = crate::study::sets::DEFAULT_FILE)]
+    pub sets: PathBuf,
+    /// Only the first N seeds of the test set (default: all).
+    #[arg(long)]
+    pub conditions: Option<usize>,
 }
 
 /// One perturbation.
@@ -132,6 +142,8 @@ pub struct RobustnessRun {
     pub case: Case,
     /// Controller.
     pub controller: String,
+    /// The test seed (sensor noise and interference).
+    pub seed: u64,
     /// Rate error over the last 20 % of the run, % (absent when control was lost).
     pub error_pct: Option<f64>,
     /// Motor-speed variance over the second half, rps².
@@ -149,27 +161,51 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     } else {
         a.controllers.clone()
     };
+    if a.conditions.is_some_and(|c| c < 2) {
+        return Err(InputError::field(
+            "<command line>",
+            "--conditions",
+            "must be at least 2 (an interval needs two seeds)",
+            "give --conditions 2 or more, or leave it out",
+        )
+        .into());
+    }
+    let sets = EvaluationSets::load(&a.sets)?;
+    let mut seeds = sets.test.seeds.clone();
+    if let Some(n) = a.conditions {
+        seeds.truncate(n);
+    }
     let robot = prepare(&a.scenario, &[])?.robot;
-    // PSO-ADRC tuned once on the nominal design model, like every other design here.
-    let plant = design_plant(&robot, Subsystem::Linear);
-    let adrc = tune_adrc(
-        &plant,
-        &AdrcParams::for_plant(&plant),
-        &PsoSettings::default(),
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?
-    .params
-    .tuned();
     let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
+    // The untuned PSO-ADRC is tuned once on the nominal design model, like every other
+    // design here; with a gains file nothing is tuned.
+    let adrc = match kinds.iter().position(|k| *k == ControllerKind::PsoAdrc) {
+        Some(i) if gains[i].is_none() => {
+            let plant = design_plant(&robot, Subsystem::Linear);
+            Some(
+                tune_adrc(
+                    &plant,
+                    &AdrcParams::for_plant(&plant),
+                    &PsoSettings::default(),
+                )
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+                .params
+                .tuned(),
+            )
+        }
+        _ => None,
+    };
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     let mut jobs = Vec::new();
     for case in CASES {
         for ki in 0..kinds.len() {
-            jobs.push((case, ki));
+            for &seed in &seeds {
+                jobs.push((case, ki, seed));
+            }
         }
     }
     // Each run is deterministic; rayon spreads them over the cores, in the table's order.
-    let run_one = |&(case, ki): &(Case, usize)| {
+    let run_one = |&(case, ki, seed): &(Case, usize, u64)| {
         let kind = kinds[ki];
         // The run: the template changed as a typed value.
         let mut s = base.clone();
@@ -178,8 +214,9 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
         if gains[ki].is_none()
             && let crate::run::scenario::ControllerSpec::PsoAdrc(p) = &mut s.controller
         {
-            p.params = Some(adrc);
+            p.params = adrc;
         }
+        s.seed = seed;
         s.duration_secs = a.duration_secs;
         s.expect.clear();
         s.loss_of_control.allowed = true;
@@ -193,6 +230,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
         Ok(RobustnessRun {
             case,
             controller: kind.name().to_string(),
+            seed,
             error_pct: m.get(&Metric::SteadyStateErrorPct).copied(),
             variance_rps2: m.get(&Metric::MotorSpeedVarianceRps2).copied(),
             rise_time_secs: m.get(&Metric::RiseTimeSecs).copied(),
@@ -206,9 +244,10 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
             .collect::<Result<_, CliError>>()?
     };
     let mut md = format!(
-        "# Robustness: controllers designed on the nominal robot, run on a perturbed twin\n\n{}, {} s per run. Each cell: rate error over the last 20 % / motor-speed variance (rps²) / rise time (s); LOST: lost control.\n\n| case |",
+        "# Robustness: controllers designed on the nominal robot, run on a perturbed twin\n\n{}, {} s per run, on the **test** set's seeds {:?} (sensor noise and interference no tuning saw). Each cell: rate error over the last 20 % (mean ± 95 % interval over the seeds) / motor-speed variance (rps², mean) / rise time (s, mean); LOST k/n: k of the n seeds lost control (the figures are then of the others).\n\n| case |",
         a.scenario.display(),
-        a.duration_secs
+        a.duration_secs,
+        seeds
     );
     for k in &kinds {
         let _ = write!(md, " {} |", k.name());
@@ -227,21 +266,41 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
         };
         let _ = write!(md, "| {label} |");
         for k in &kinds {
-            let r = runs
+            let cell_runs: Vec<&RobustnessRun> = runs
                 .iter()
-                .find(|r| r.case == case && r.controller == k.name());
-            let cell = match r {
-                Some(RobustnessRun {
-                    loss_of_control: Some(l),
-                    ..
-                }) => format!("LOST ({}, {:.2} s)", l.cause, l.t_secs),
-                Some(r) => format!(
-                    "{} % / {} / {}",
-                    fmt(r.error_pct, 2),
-                    fmt(r.variance_rps2, 2),
-                    fmt(r.rise_time_secs, 2)
+                .filter(|r| r.case == case && r.controller == k.name())
+                .collect();
+            let kept: Vec<&&RobustnessRun> = cell_runs
+                .iter()
+                .filter(|r| r.loss_of_control.is_none())
+                .collect();
+            let of = |f: fn(&RobustnessRun) -> Option<f64>| {
+                let v: Vec<f64> = kept.iter().filter_map(|r| f(r)).collect();
+                (!v.is_empty()).then(|| Estimate::of(&v))
+            };
+            let lost = cell_runs.len() - kept.len();
+            let figures = format!(
+                "{} % / {} / {}",
+                of(|r| r.error_pct).map_or("-".into(), |e| e.show(2)),
+                fmt(of(|r| r.variance_rps2).map(|e| e.mean), 2),
+                fmt(of(|r| r.rise_time_secs).map(|e| e.mean), 2)
+            );
+            let cell = match cell_runs.iter().find_map(|r| r.loss_of_control.as_ref()) {
+                Some(l) if kept.is_empty() => {
+                    format!(
+                        "LOST {lost}/{} ({}, {:.2} s)",
+                        cell_runs.len(),
+                        l.cause,
+                        l.t_secs
+                    )
+                }
+                Some(l) => format!(
+                    "{figures}; LOST {lost}/{} ({}, {:.2} s)",
+                    cell_runs.len(),
+                    l.cause,
+                    l.t_secs
                 ),
-                None => String::new(),
+                None => figures,
             };
             let _ = write!(md, " {cell} |");
         }
@@ -264,7 +323,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
             .map(|k| {
                 let mut points: Vec<(f64, f64)> = runs
                     .iter()
-                    .filter(|r| r.controller == k.name())
+                    .filter(|r| r.controller == k.name() && r.seed == seeds[0])
                     .filter_map(|r| {
                         let x = match r.case.parameter {
                             "nominal" => match *p {
@@ -290,7 +349,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     .collect();
     write_figure(
         &a.out.join("robustness.png"),
-        "Robustness: rate error of each controller under perturbations",
+        "Robustness: rate error of each controller under perturbations (first test seed)",
         &panels,
         2,
         (1200, 800),

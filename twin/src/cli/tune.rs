@@ -174,20 +174,24 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
             &[f("observer_bandwidth_rad_per_sec", None, 2.0, 100.0, true)],
         ]
         .concat(),
+        // Widened by two decades where an optimum sat on the first box's edge (round 8:
+        // k = 100; the first robust tuning: c1 = 100, eta = 10, phi = 0.01).
         ControllerKind::Hsmc => vec![
-            f("c1", None, 0.1, 100.0, true),
+            f("c1", None, 0.1, 1e4, true),
             f("c2", None, 0.1, 100.0, true),
             // Negative: searched in log10 of its magnitude.
             f("a", None, -10.0, -0.01, true),
             f("k", None, 0.1, 1e4, true),
-            f("eta", None, 0.01, 10.0, true),
-            f("phi", None, 0.01, 10.0, true),
+            f("eta", None, 0.01, 1e3, true),
+            f("phi", None, 1e-4, 10.0, true),
         ],
+        // Widened by two decades where an optimum sat on the first box's edge (round 8:
+        // ke = 0.05; the first robust tuning: delta[0] = 1e-4).
         ControllerKind::FuzzyPid => vec![
             f("base", Some(0), 1e-3, 10.0, true),
             f("base", Some(1), 1e-3, 10.0, true),
             f("base", Some(2), 1e-5, 1.0, true),
-            f("delta", Some(0), 1e-4, 1.0, true),
+            f("delta", Some(0), 1e-6, 1.0, true),
             f("delta", Some(1), 1e-4, 1.0, true),
             f("delta", Some(2), 1e-6, 0.1, true),
             f("ke", None, 5e-4, 20.0, true),
@@ -196,15 +200,17 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
         // About the hand design `AdrcParams::for_plant` (r = 20, b0 = -A23 = 21.8,
         // observer bandwidth 30 rad/s, controller 4 rad/s), 3 to 6 decades each like the
         // others' boxes. The paper's own box (1e-4 to 1e5 in every parameter) is 9 decades
-        // wide; with this budget the swarm finds nothing in it.
+        // wide; with this budget the swarm finds nothing in it. Widened by two decades where
+        // an optimum sat on the first box's edge (round 8: k1 = 0.1; the first robust
+        // tuning: r = 1000, beta03 = 10, k2 = 100).
         ControllerKind::PsoAdrc => vec![
-            f("params", Some(0), 1.0, 1000.0, true),
+            f("params", Some(0), 1.0, 1e5, true),
             f("params", Some(1), 1.0, 500.0, true),
             f("params", Some(2), 1.0, 1e4, true),
             f("params", Some(3), 10.0, 1e6, true),
-            f("params", Some(4), 10.0, 1e7, true),
+            f("params", Some(4), 0.1, 1e7, true),
             f("k1", None, 1e-3, 1000.0, true),
-            f("k2", None, 0.1, 100.0, true),
+            f("k2", None, 0.1, 1e4, true),
             // Han's TD filter factor h0, from the control period (1 ms) up.
             f("td_filter_secs", None, 1e-3, 1.0, true),
         ],
@@ -245,8 +251,6 @@ pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
     }
     out
 }
-
-pub use crate::run::controllers::gains_lines;
 
 /// The cost of one gain vector over the tuning runs (in parallel; each run is deterministic
 /// and the sum is taken in a fixed order, so the cost does not depend on the number of
@@ -323,7 +327,8 @@ pub fn on_edges(kind: ControllerKind, point: &[f64]) -> Vec<(String, f64, &'stat
             let (lo, hi) = p.coordinates();
             let tol = 0.01 * (hi - lo);
             let name = match p.index {
-                Some(4) | None => p.key.to_string(),
+                Some(4) if p.key == "n" => p.key.to_string(),
+                None => p.key.to_string(),
                 Some(i) => format!("{}[{i}]", p.key),
             };
             let value = p.value(x);

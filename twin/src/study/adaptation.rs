@@ -78,6 +78,9 @@ impl PlantCase {
     }
 }
 
+/// ρ̂_i / K_i against time: `(t, [ratio; 4])`.
+pub type Trajectory = Vec<(f64, [f64; 4])>;
+
 /// The figures of one run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RunFigures {
@@ -136,7 +139,7 @@ pub struct Report {
     pub k_norm: f64,
     /// ρ̂_i(t) / K_i of the first seed on the time-varying plant, for each MRAC N: `(n,
     /// [(t, [ratio; 4])])`.
-    pub trajectories: Vec<(f64, Vec<(f64, [f64; 4])>)>,
+    pub trajectories: Vec<(f64, Trajectory)>,
 }
 
 /// The controller of one row.
@@ -173,7 +176,7 @@ fn run_one(
     plant: PlantCase,
     condition: &Condition,
     k: &[f64; 4],
-) -> Result<(RunFigures, Vec<(f64, [f64; 4])>), InputError> {
+) -> Result<(RunFigures, Trajectory), InputError> {
     let cmd = Path::new("<study adaptation>");
     let mut scenario = cell_scenario(
         ControllerKind::Lqr,
@@ -343,7 +346,7 @@ pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, InputError> {
     let jobs: Vec<(usize, usize)> = (0..specs.len())
         .flat_map(|i| (0..conditions.len()).map(move |c| (i, c)))
         .collect();
-    let results: Vec<(RunFigures, Vec<(f64, [f64; 4])>)> = jobs
+    let results: Vec<(RunFigures, Trajectory)> = jobs
         .par_iter()
         .map(|&(i, c)| {
             let (kind, n, p) = specs[i];
