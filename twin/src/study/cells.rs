@@ -17,7 +17,7 @@ pub const SMOOTH_START_XY_M: [f64; 2] = [-4.5, 0.0];
 
 /// One cell's scenario: the template with the cell's values set as typed fields (no text is
 /// built or spliced: a terrain path with quotes or backslashes is just a path). The terrain
-/// itself is given to the run as a value ([`Prepared::terrain`]); the spec records the flat
+/// itself is given to the run as a value ([`crate::run::Prepared::terrain`]); the spec records the flat
 /// surface, or the file when one was given.
 pub fn cell_scenario(
     controller: ControllerKind,
