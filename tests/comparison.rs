@@ -19,6 +19,9 @@ fn tuned_gains_meet_table5_on_both_grounds() {
         "2",
     ]);
     assert_eq!(res.code, 0, "{}{}", res.stdout, res.stderr);
+    // Given gains, nothing is tuned: the table says where each controller's gains came from.
+    assert!(!res.stdout.contains("tuned now"), "{}", res.stdout);
+    assert!(res.stdout.contains("- pso_adrc: gains"), "{}", res.stdout);
     let cells: Vec<serde_json::Value> = serde_json::from_str(
         &std::fs::read_to_string(out.join("table5.json")).expect("table5.json"),
     )

@@ -185,3 +185,33 @@ fn adaptation_at_a_huge_n_is_lqr_and_rho_moves_as_one_over_n() {
         );
     }
 }
+
+#[test]
+fn a_matching_gain_is_found_where_one_exists_and_only_there() {
+    use twin::study::adaptation::matching;
+    let robot = twin::robot::RobotParams::xk1();
+    let plant = twin::run::controllers::design_plant(&robot, twin::models::Subsystem::Linear);
+    let k = ctrl::lqr::lqr(&plant, &ctrl::lqr::LqrWeights::default())
+        .expect("lqr")
+        .k;
+    // The nominal plant matches with ρ* = K.
+    let m = matching(&plant, &plant, &k);
+    assert!(m.residual_pct < 1e-12, "{m:?}");
+    assert!(m.rho_star_from_k_pct < 1e-12, "{m:?}");
+    // A motor c times stronger (B_p = c B, A unchanged) matches with ρ* = K / c.
+    let c = 1.7;
+    let strong = ctrl::LinearPlant {
+        a: plant.a,
+        b: plant.b * c,
+    };
+    let m = matching(&plant, &strong, &k);
+    assert!(m.residual_pct < 1e-12, "{m:?}");
+    for i in 0..4 {
+        assert!((m.rho_star[i] - k[i] / c).abs() < 1e-12 * k.norm(), "{m:?}");
+    }
+    // A heavier pendulum changes A: no gain matches.
+    let mut heavy = robot.clone();
+    heavy.pendulum.mass_kg *= 1.3;
+    let hp = twin::run::controllers::design_plant(&heavy, twin::models::Subsystem::Linear);
+    assert!(matching(&plant, &hp, &k).residual_pct > 1.0);
+}

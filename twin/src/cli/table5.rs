@@ -207,6 +207,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     // The untuned PSO-ADRC is tuned once (the paper's PSO on the nominal model) and the
     // gains reused in every cell; with a gains file nothing is tuned.
     let adrc_index = kinds.iter().position(|k| *k == ControllerKind::PsoAdrc);
+    let mut sources = String::new();
     let adrc = if adrc_index.is_some_and(|i| gains[i].is_none()) {
         let plant = design_plant(&robot, Subsystem::Linear);
         let tuned = tune_adrc(
@@ -215,10 +216,26 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             &PsoSettings::default(),
         )
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+        sources.push_str(&format!(
+            "PSO-ADRC tuned now by the paper's PSO on the nominal linear model ({} evaluations).\n",
+            tuned.evaluations
+        ));
         Some(tuned.params.tuned())
     } else {
         None
     };
+    for (k, g) in kinds.iter().zip(&gains) {
+        let _ = writeln!(
+            sources,
+            "- {}: {}",
+            k.name(),
+            match (g, &a.gains) {
+                (Some(_), Some(dir)) =>
+                    format!("gains {}", dir.join(format!("{}.toml", k.name())).display()),
+                _ => "untuned defaults".to_string(),
+            }
+        );
+    }
     let grounds = table_conditions(&sets, a.on, a.terrain.as_deref(), a.conditions)?;
     // Every run of the table, in the table's order; they run in parallel (rayon) and each
     // is deterministic, so the table does not depend on the number of threads.
@@ -335,7 +352,10 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             curves.push((*ground, target, series));
         }
     }
-    let md = markdown(&cells, &kinds, &paper, a, &grounds);
+    let md = format!(
+        "{}\nGains:\n{sources}",
+        markdown(&cells, &kinds, &paper, a, &grounds)
+    );
     for (ground, fig, file) in [
         (Ground::Smooth, "Fig. 8", "fig8_smooth.png"),
         (Ground::Uneven, "Fig. 9", "fig9_uneven.png"),

@@ -128,9 +128,47 @@ pub struct Row {
     pub recovery_vs_lqr: Option<Paired>,
 }
 
+/// Whether a matching gain ρ* exists for a plant: with `u = ρ e`, the plant
+/// `ẋ = A_p x + B_p u` becomes `(A_p - B_p ρ) x + B_p ρ x'`, the reference model is
+/// `A_r x_r + B K x'`, so a matching ρ* needs `A_p - B_p ρ* = A_r` and `B_p ρ* = B K`. The
+/// least-squares ρ* of both, and what is left.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Matching {
+    /// The least-squares ρ*.
+    pub rho_star: [f64; 4],
+    /// `|ρ* - K| / |K|`, %.
+    pub rho_star_from_k_pct: f64,
+    /// The residual `sqrt(|A_p - B_p ρ* - A_r|² + |B_p ρ* - B K|²)` (Frobenius), relative
+    /// to `|B K|`, %: 0 when a matching ρ* exists.
+    pub residual_pct: f64,
+}
+
+/// The matching analysis of the plant `(a_p, b_p)` against the reference model of the
+/// nominal `(a, b)` with gain `k`.
+pub fn matching(
+    nominal: &ctrl::LinearPlant,
+    perturbed: &ctrl::LinearPlant,
+    k: &nalgebra::RowVector4<f64>,
+) -> Matching {
+    let a_r = nominal.a - nominal.b * k;
+    let bk = nominal.b * k;
+    let b = perturbed.b;
+    let m1 = perturbed.a - a_r;
+    // min over ρ of |m1 - b ρ|² + |b ρ - bk|²: ρ = bᵀ (m1 + bk) / (2 |b|²).
+    let rho = (b.transpose() * (m1 + bk)) / (2.0 * b.norm_squared());
+    let residual = ((m1 - b * rho).norm_squared() + (b * rho - bk).norm_squared()).sqrt();
+    Matching {
+        rho_star: [rho[0], rho[1], rho[2], rho[3]],
+        rho_star_from_k_pct: 100.0 * (rho - k).norm() / k.norm(),
+        residual_pct: 100.0 * residual / bk.norm(),
+    }
+}
+
 /// The study's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
+    /// The matching analysis on the nominal and on the perturbed robot's linear model.
+    pub matching: [Matching; 2],
     /// The rows: LQR, then MRAC and DOB-MRAC for each N, for each plant.
     pub rows: Vec<Row>,
     /// The seeds (the test set's flat conditions).
@@ -333,6 +371,14 @@ pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, InputError> {
             )
         })?
         .k;
+    let mut heavy = robot.clone();
+    heavy.pendulum.mass_kg *= s.payload_scale;
+    let heavy_plant =
+        crate::run::controllers::design_plant(&heavy, crate::models::Subsystem::Linear);
+    let matched = [
+        matching(&plant, &plant, &k),
+        matching(&plant, &heavy_plant, &k),
+    ];
     let k: [f64; 4] = [k[0], k[1], k[2], k[3]];
     let mut specs: Vec<(ControllerKind, f64, PlantCase)> = Vec::new();
     for p in PlantCase::ALL {
@@ -406,6 +452,7 @@ pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, InputError> {
         ));
     }
     Ok(Report {
+        matching: matched,
         rows,
         seeds: conditions.iter().map(|c| c.seed).collect(),
         k_norm: k.iter().map(|v| v * v).sum::<f64>().sqrt(),
@@ -415,6 +462,7 @@ pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, InputError> {
 
 /// The report as markdown.
 pub fn markdown(r: &Report, s: &Settings) -> String {
+    let [nom, heavy] = r.matching;
     let mut md = format!(
         "# Adaptation study: MRAC and DOB-MRAC (ρ̂₀ = K) against LQR with the same reference model\n\n\
          Flat ground (C_rr 0.005), {target} rps, {dur} s runs, on the **test** set's flat seeds {seeds:?}. \
@@ -422,8 +470,7 @@ pub fn markdown(r: &Report, s: &Settings) -> String {
          Reference model Q = {q:?}, R = {rr}; |K| = {kn:.4}. Error: mean relative motor-speed error from {settle} s after {tc} s to the end; \
          recovery: the last time after {tc} s the motor speed's 0.1 s mean is outside ±{band} %; ρ̂ moved: max |ρ̂ - ρ̂({tc} s)| / |K|; frozen: steps in which saturation froze the adaptation. \
          Every figure is the mean ± 95 % interval over the seeds; \"- LQR\" is the paired difference over the same seeds (`<`: smaller than LQR's, `>`: larger, a tie where the interval contains zero).\n\n\
-         Figures of a row with a lost run are of the runs that kept control, and it has no paired difference.\n\n\
-         | plant | controller | N | error % | error - LQR (pp) | recovery s | recovery - LQR (s) | ρ̂ moved after the change, % of K | ρ̂ from K, max % | frozen % | lost |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+         Figures of a row with a lost run are of the runs that kept control, and it has no paired difference.\n",
         target = s.target_rps,
         dur = s.duration_secs,
         seeds = r.seeds,
@@ -435,6 +482,20 @@ pub fn markdown(r: &Report, s: &Settings) -> String {
         settle = s.settle_secs,
         band = s.band_pct,
     );
+    let _ = writeln!(
+        md,
+        "\nDoes a matching gain exist? On the nominal linear model ρ* = K exactly (residual {:.1e} %). On the robot with the pendulum x{}: the least-squares ρ* is {:.2} % from K and leaves a residual of {:.2} % of |B K|: {}.",
+        nom.residual_pct,
+        s.payload_scale,
+        heavy.rho_star_from_k_pct,
+        heavy.residual_pct,
+        if heavy.residual_pct > 1e-6 {
+            "no gain makes the perturbed plant the reference model, so the Lyapunov argument (V̇ = -|e_r|² ≤ 0, which assumes one) does not hold there, and adaptation can at best move ρ̂ toward the least-squares compromise"
+        } else {
+            "a matching gain exists"
+        }
+    );
+    md.push_str("\n| plant | controller | N | error % | error - LQR (pp) | recovery s | recovery - LQR (s) | ρ̂ moved after the change, % of K | ρ̂ from K, max % | frozen % | lost |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for row in &r.rows {
         let pd = |p: &Option<Paired>, d: usize| {
             p.map_or("-".to_string(), |p| {
