@@ -102,7 +102,8 @@ fn idle_steering_motor_keeps_the_uneven_run_on_course_and_a_free_one_does_not() 
     }
 }
 
-/// `twin study crossing` of LQR and MRAC over 2.5 m from y = -1, 0, 1 into `out`, plus `extra`.
+/// `twin study crossing` of LQR and MRAC over 2.5 m on the first 3 test realisations into
+/// `out`, plus `extra`.
 fn short_crossing(out: &std::path::Path, extra: &[&str]) -> sphere_twin_tests::CliOutput {
     let scenario = sphere_twin_tests::repo_path("assets/scenarios/uneven_mrac.toml");
     let mut args = vec![
@@ -114,7 +115,8 @@ fn short_crossing(out: &std::path::Path, extra: &[&str]) -> sphere_twin_tests::C
         scenario.to_str().expect("utf8"),
         "--controllers",
         "lqr,mrac",
-        "--start-y-m=-1,0,1",
+        "--conditions",
+        "3",
         "--distance-m",
         "2.5",
     ];

@@ -647,8 +647,8 @@ fn a_damaged_or_incomplete_merge_is_refused() {
 /// to. A change detector for run ids: when a change to the code changes these results on
 /// purpose, bump `twin::run::build::MODEL_VERSION` and put the new pair here.
 const RESULTS_DIGEST: (u32, &str) = (
-    1,
-    "33a73e1580d321fe7a8845a60b33557b4636b933fdd14d3738ffaedba94a0034",
+    2,
+    "09d9e35f449b1303072c14c2fd4d35129990708fdc8e14dca5636abd710ef8bf",
 );
 
 #[test]

@@ -159,11 +159,14 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
         f("q", Some(3), 1e-4, 1e5, true),
         f("r", None, 1e-4, 1e4, true),
     ];
+    // ρ̂₀ / K and N: the first boxes were 0.05-1 (linear) and 1-1000; round 8 and the first
+    // robust tuning put ρ̂₀ on 1 and on 0.05, N on 1e4 (DOB-MRAC): each edge is two decades
+    // further out (ρ̂₀ now searched in log10).
     let mrac = [
-        f("rho0_scale", None, 0.05, 1.5, false),
+        f("rho0_scale", None, 5e-4, 100.0, true),
         // The adaptation matrix N = diag(n, n, n, n): down to where ρ̂ moves by tens of
         // percent within a run (see `twin study adaptation`).
-        f("n", Some(4), 1e-3, 1e4, true),
+        f("n", Some(4), 1e-3, 1e6, true),
     ];
     match kind {
         ControllerKind::Lqr => q.to_vec(),
@@ -171,14 +174,15 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
         ControllerKind::DobMrac => [
             &q[..],
             &mrac[..],
-            &[f("observer_bandwidth_rad_per_sec", None, 2.0, 100.0, true)],
+            // First box 2-100 rad/s; the first robust tuning put it on 100.
+            &[f("observer_bandwidth_rad_per_sec", None, 2.0, 1e4, true)],
         ]
         .concat(),
         // Widened by two decades where an optimum sat on the first box's edge (round 8:
-        // k = 100; the first robust tuning: c1 = 100, eta = 10, phi = 0.01).
+        // k = 100; the robust tunings: c1 = 100, eta = 10, phi = 0.01, then c2 = 0.1).
         ControllerKind::Hsmc => vec![
             f("c1", None, 0.1, 1e4, true),
-            f("c2", None, 0.1, 100.0, true),
+            f("c2", None, 1e-3, 100.0, true),
             // Negative: searched in log10 of its magnitude.
             f("a", None, -10.0, -0.01, true),
             f("k", None, 0.1, 1e4, true),
@@ -186,16 +190,16 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
             f("phi", None, 1e-4, 10.0, true),
         ],
         // Widened by two decades where an optimum sat on the first box's edge (round 8:
-        // ke = 0.05; the first robust tuning: delta[0] = 1e-4).
+        // ke = 0.05; the robust tunings: delta[0] = 1e-4, then delta[2] = 0.1, kec = 5).
         ControllerKind::FuzzyPid => vec![
             f("base", Some(0), 1e-3, 10.0, true),
             f("base", Some(1), 1e-3, 10.0, true),
             f("base", Some(2), 1e-5, 1.0, true),
             f("delta", Some(0), 1e-6, 1.0, true),
             f("delta", Some(1), 1e-4, 1.0, true),
-            f("delta", Some(2), 1e-6, 0.1, true),
+            f("delta", Some(2), 1e-6, 10.0, true),
             f("ke", None, 5e-4, 20.0, true),
-            f("kec", None, 0.005, 5.0, true),
+            f("kec", None, 0.005, 500.0, true),
         ],
         // About the hand design `AdrcParams::for_plant` (r = 20, b0 = -A23 = 21.8,
         // observer bandwidth 30 rad/s, controller 4 rad/s), 3 to 6 decades each like the

@@ -50,9 +50,12 @@ impl Estimate {
         )
     }
 
-    /// `mean ± half-width` with `digits` decimals.
+    /// `mean ± half-width` with `digits` decimals (`-` when the mean is not a number: no
+    /// run gave the figure).
     pub fn show(&self, digits: usize) -> String {
-        if self.n == 1 {
+        if self.mean.is_nan() {
+            "-".to_string()
+        } else if self.n == 1 {
             format!("{:.digits$}", self.mean)
         } else {
             format!("{:.digits$} ± {:.digits$}", self.mean, self.half_width_95)
