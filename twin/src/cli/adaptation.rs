@@ -193,26 +193,35 @@ fn verdicts(r: &Report) -> String {
                     )
                 })
                 .collect();
+            // Down the N grid (largest first): where ρ̂ first moves by 10 % of |K| after the
+            // change, and where a run first loses control.
             let moved10 = rows
                 .iter()
-                .filter(|x| x.losses == 0 && x.rho_from_k_pct.mean >= 10.0)
-                .map(|x| x.n.unwrap_or(f64::NAN))
-                .fold(None, |m: Option<f64>, n| Some(m.map_or(n, |m| m.max(n))));
+                .find(|x| x.losses == 0 && x.rho_movement_pct.mean >= 10.0)
+                .and_then(|x| x.n);
+            let first_lost = rows.iter().find(|x| x.losses > 0).and_then(|x| x.n);
+            let first = match (moved10, first_lost) {
+                (Some(m), Some(l)) if m > l => "the 10 % movement comes first",
+                (Some(_), Some(_)) => "the loss of control comes first",
+                (Some(_), None) => "no N lost control",
+                (None, Some(_)) => "the loss of control comes first",
+                (None, None) => "neither happens on this grid",
+            };
             let max_moved = rows
                 .iter()
                 .filter(|x| x.losses == 0)
-                .map(|x| (x.rho_from_k_pct.mean, x.n.unwrap_or(f64::NAN)))
+                .map(|x| (x.rho_movement_pct.mean, x.n.unwrap_or(f64::NAN)))
                 .fold((0.0, f64::NAN), |a, b| if b.0 > a.0 { b } else { a });
             let _ = writeln!(
                 md,
-                "- {kind}, {}: error below LQR's at N = [{}]; above at [{}]; tie at [{}]; lost control at [{}]; ρ̂ came ≥ 10 % of |K| from K {}; at most {:.3} % (N = {:e}) among the N that kept control.",
+                "- {kind}, {}: error below LQR's at N = [{}]; above at [{}]; tie at [{}]; lost control at [{}]; ρ̂ moved by ≥ 10 % of |K| after the change first at {} ({first}); at most {:.3} % (N = {:e}) among the N that kept control.",
                 plant.name(),
                 better.join(", "),
                 worse.join(", "),
                 tie.join(", "),
                 lost.join(", "),
-                moved10.map_or("at no N that kept control".to_string(), |n| format!(
-                    "at N = {n:e} and below"
+                moved10.map_or("no N that kept control".to_string(), |n| format!(
+                    "N = {n:e}"
                 )),
                 max_moved.0,
                 max_moved.1,
