@@ -92,15 +92,7 @@ pub fn run_adaptation(a: &AdaptationArgs, out: &mut dyn Write) -> Result<(), Cli
         )
         .into());
     }
-    if a.conditions.is_some_and(|c| c < 2) {
-        return Err(InputError::field(
-            cmd,
-            "--conditions",
-            "must be at least 2 (an interval needs two seeds)",
-            "give --conditions 2 or more, or leave it out",
-        )
-        .into());
-    }
+    crate::study::sets::check_conditions(a.conditions, 2)?;
     let sets = EvaluationSets::load(&a.sets)?;
     let defaults = ctrl::mrac::MracParams::default();
     let (mut q, mut r) = (defaults.weights.q, defaults.weights.r);

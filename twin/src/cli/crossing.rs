@@ -78,15 +78,7 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
     } else {
         a.controllers.clone()
     };
-    if a.conditions == Some(0) {
-        return Err(crate::error::InputError::field(
-            "<command line>",
-            "--conditions",
-            "must be at least 1",
-            "give --conditions 2, or leave it out",
-        )
-        .into());
-    }
+    crate::study::sets::check_conditions(a.conditions, 1)?;
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     let robot = prepare(&a.scenario, &[])?.robot;
     let sets = crate::study::sets::EvaluationSets::load(&a.sets)?;

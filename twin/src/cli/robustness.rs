@@ -8,7 +8,6 @@
 //! and losses of control. This is where MRAC's adaptation should show, or not.
 
 use super::CliError;
-use crate::error::InputError;
 use crate::models::Subsystem;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::Discard;
@@ -161,15 +160,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     } else {
         a.controllers.clone()
     };
-    if a.conditions.is_some_and(|c| c < 2) {
-        return Err(InputError::field(
-            "<command line>",
-            "--conditions",
-            "must be at least 2 (an interval needs two seeds)",
-            "give --conditions 2 or more, or leave it out",
-        )
-        .into());
-    }
+    crate::study::sets::check_conditions(a.conditions, 2)?;
     let sets = EvaluationSets::load(&a.sets)?;
     let mut seeds = sets.test.seeds.clone();
     if let Some(n) = a.conditions {

@@ -186,15 +186,7 @@ pub fn table_conditions(
 pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
-    if a.conditions == Some(0) {
-        return Err(InputError::field(
-            cmd,
-            "--conditions",
-            "must be at least 1",
-            "give --conditions 2, or leave it out for the whole set",
-        )
-        .into());
-    }
+    crate::study::sets::check_conditions(a.conditions, 1)?;
     let sets = EvaluationSets::load(&a.sets)?;
     let robot = crate::robot::RobotParams::xk1();
     let paper = paper_table()?;

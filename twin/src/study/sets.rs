@@ -273,6 +273,30 @@ impl EvaluationSets {
     }
 }
 
+/// Checks a study's `--conditions N` (the first N of a set): at least `min` (2 where the
+/// study gives intervals over them).
+pub fn check_conditions(n: Option<usize>, min: usize) -> Result<(), InputError> {
+    match n {
+        Some(n) if n < min => Err(InputError::field(
+            "<command line>",
+            "--conditions",
+            format!(
+                "is {n}; must be at least {min}{}",
+                if min > 1 {
+                    " (an interval needs two conditions)"
+                } else {
+                    ""
+                }
+            ),
+            format!(
+                "give --conditions {} or more, or leave it out for the whole set",
+                min.max(2)
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// The path of the sets a command was given (or the bundled default).
 pub fn load_or_default(path: Option<&PathBuf>) -> Result<EvaluationSets, InputError> {
     EvaluationSets::load(path.map_or(Path::new(DEFAULT_FILE), |p| p.as_path()))
