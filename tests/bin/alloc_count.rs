@@ -1,0 +1,99 @@
+//! Heap allocations per step in the steady state (issue 24's item 2), counted by a counting
+//! global allocator (`stats_alloc`) in a binary of its own, since the tests run in parallel
+//! in one binary. A benchmark run by hand: `cargo run --release -p sphere-twin-tests --bin
+//! alloc-count`. Prints, per case, the allocations and bytes per step over 2000 steps after
+//! 2000 steps of warm-up (0 is the aim).
+
+use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
+use std::alloc::System;
+use std::path::Path;
+use twin::Plant;
+use twin::plant::rapier::{RapierInit, RapierPlant};
+use twin::robot::RobotParams;
+use twin::run::session::{Drive, Session};
+use twin::terrain::{RoughSpec, Surface, Terrain, generate_rough};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+const WARM: usize = 2000;
+const COUNT: usize = 2000;
+
+fn per_step(name: &str, mut step: impl FnMut(usize)) {
+    for k in 0..WARM {
+        step(k);
+    }
+    let region = Region::new(GLOBAL);
+    for k in WARM..WARM + COUNT {
+        step(k);
+    }
+    let c = region.change();
+    println!(
+        "| {name} | {:.2} | {:.0} |",
+        c.allocations as f64 / COUNT as f64,
+        c.bytes_allocated as f64 / COUNT as f64
+    );
+}
+
+fn bare(plant: &mut RapierPlant, k: usize) {
+    let t = k as f64 * 1e-3;
+    plant.apply(ctrl::MotorTorques {
+        pitch_nm: 0.2 * (std::f64::consts::TAU * 0.5 * t).sin(),
+        roll_nm: 0.0,
+    });
+    plant.step(1e-3).expect("step");
+}
+
+fn main() {
+    let p = RobotParams::xk1();
+    let flat = Terrain::Flat(Surface::default());
+    let field = Terrain::Heightfield(
+        generate_rough(&RoughSpec {
+            rms_m: 0.008,
+            correlation_m: 0.25,
+            size_m: 10.0,
+            cells: 128,
+            seed: 2,
+        }),
+        Surface::default(),
+    );
+    let init = RapierInit {
+        position_xy_m: [-3.0, 0.0],
+        ..Default::default()
+    };
+    println!("| per step, steady state | allocations | bytes |\n|---|---|---|");
+    for (name, terrain) in [("flat", &flat), ("128x128 heightfield, 10 m", &field)] {
+        let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
+        per_step(&format!("Rapier {name}: apply + step"), |k| {
+            bare(&mut plant, k)
+        });
+        let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
+        per_step(&format!("Rapier {name}: true_state"), |k| {
+            bare(&mut plant, k);
+            std::hint::black_box(plant.true_state());
+        });
+    }
+    for (scenario, what) in [
+        (
+            "assets/scenarios/default.toml",
+            "the loop, MRAC + sensors, flat",
+        ),
+        (
+            "assets/scenarios/uneven_mrac.toml",
+            "the loop, MRAC + sensors, uneven field",
+        ),
+    ] {
+        let path = sphere_twin_tests::repo_path(scenario);
+        let mut s = Session::new(
+            Path::new(&path),
+            &["duration_secs=100".into()],
+            Drive::Scenario,
+            Vec::new(),
+            false,
+        )
+        .expect("session");
+        per_step(&format!("{what} (a session, nothing recorded)"), |_| {
+            s.step(1).expect("step");
+        });
+    }
+}
