@@ -73,6 +73,32 @@ fn main() {
             std::hint::black_box(plant.true_state());
         });
     }
+    // The loop's parts, each alone, on the default scenario (MRAC on flat ground).
+    let path = sphere_twin_tests::repo_path("assets/scenarios/default.toml");
+    let prep = twin::run::prepare(Path::new(&path), &[]).expect("prepare");
+    let mut plant = RapierPlant::new(&p, &flat, init, 1e-3);
+    let state = plant.true_state();
+    let mut sensors = twin::run::build::build_sensors(&prep);
+    per_step("the sensors' measure", |_| {
+        std::hint::black_box(sensors.measure(&state));
+    });
+    let mut controller = twin::run::build::build_controller(Path::new(&path), &prep)
+        .expect("controller")
+        .expect("a feedback controller");
+    let m = sensors.measure(&state);
+    let r = ctrl::Reference {
+        shell_rate_rad_per_sec: [3.0, 0.0],
+        ..Default::default()
+    };
+    per_step("the controller's update (MRAC, the idle roll axis)", |k| {
+        std::hint::black_box(controller.update(k as f64 * 1e-3, 1e-3, &m, &r));
+    });
+    let mut monitor =
+        twin::run::loss_of_control::Monitor::new(twin::run::build::loss_of_control_limits(&prep));
+    per_step("the loss-of-control monitor", |k| {
+        bare(&mut plant, k);
+        std::hint::black_box(monitor.check(k as f64 * 1e-3, &plant.true_state()));
+    });
     for (scenario, what) in [
         (
             "assets/scenarios/default.toml",

@@ -33,6 +33,11 @@ pub trait Recorder {
     fn begin(&mut self, _signal_names: &[String]) {}
     /// One recorded step; `index` counts records from 0.
     fn record(&mut self, index: usize, record: &Record);
+    /// Whether the records are kept anywhere: the loop builds a record (and reads the
+    /// controller's named signals, which allocate) only for a recorder that keeps them.
+    fn keeps_records(&self) -> bool {
+        true
+    }
 }
 
 /// A whole run in memory.
@@ -69,6 +74,10 @@ impl Recorder for Tee<'_> {
             r.record(index, record);
         }
     }
+
+    fn keeps_records(&self) -> bool {
+        self.0.iter().any(|r| r.keeps_records())
+    }
 }
 
 /// Records nothing (for benchmarks and tuning runs that only need the final state).
@@ -77,6 +86,10 @@ pub struct Discard;
 
 impl Recorder for Discard {
     fn record(&mut self, _index: usize, _record: &Record) {}
+
+    fn keeps_records(&self) -> bool {
+        false
+    }
 }
 
 /// A progress bar (`indicatif`) advanced to each record's time.

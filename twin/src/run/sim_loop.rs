@@ -338,19 +338,21 @@ impl LoopState {
         let r = &mut self.reference;
         let every = settings.record_every.max(1);
         if self.step.is_multiple_of(every) || last || lost.is_some() {
-            // The controller's internal signals, only for recorded steps (they are named
-            // strings).
-            let (signals, saturated) = signals(&self.signal_names);
-            recorder.record(
-                self.recorded,
-                &Record {
-                    state,
-                    reference: *r,
-                    command,
-                    signals,
-                    saturated,
-                },
-            );
+            if recorder.keeps_records() {
+                // The controller's internal signals, only for recorded steps that are kept
+                // (they are named strings: reading them allocates).
+                let (signals, saturated) = signals(&self.signal_names);
+                recorder.record(
+                    self.recorded,
+                    &Record {
+                        state,
+                        reference: *r,
+                        command,
+                        signals,
+                        saturated,
+                    },
+                );
+            }
             self.recorded += 1;
         }
         if lost.is_none() && !last {
