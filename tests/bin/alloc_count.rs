@@ -68,7 +68,7 @@ fn main() {
             bare(&mut plant, k)
         });
         let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
-        per_step(&format!("Rapier {name}: true_state"), |k| {
+        per_step(&format!("Rapier {name}: apply + step + true_state"), |k| {
             bare(&mut plant, k);
             std::hint::black_box(plant.true_state());
         });
@@ -95,10 +95,13 @@ fn main() {
     });
     let mut monitor =
         twin::run::loss_of_control::Monitor::new(twin::run::build::loss_of_control_limits(&prep));
-    per_step("the loss-of-control monitor", |k| {
-        bare(&mut plant, k);
-        std::hint::black_box(monitor.check(k as f64 * 1e-3, &plant.true_state()));
-    });
+    per_step(
+        "Rapier flat: apply + step + the loss-of-control monitor",
+        |k| {
+            bare(&mut plant, k);
+            std::hint::black_box(monitor.check(k as f64 * 1e-3, &plant.true_state()));
+        },
+    );
     for (scenario, what) in [
         (
             "assets/scenarios/default.toml",
