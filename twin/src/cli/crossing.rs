@@ -111,7 +111,9 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
         s.duration_secs = duration;
         s.expect.clear();
         let mut prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
+        // The realisation, as a value and as the spec the run's summary records.
         prep.terrain = c.terrain.clone();
+        prep.scenario.terrain = c.spec.clone();
         let o = execute(&a.scenario, &prep, false, &mut Discard)?;
         if let Some(d) = o.diverged {
             return Err(CliError::Diverged(d));

@@ -14,6 +14,7 @@ use crate::record::Discard;
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::ControllerKind;
 use crate::run::controllers::design_plant;
+use crate::run::scenario::{HeightfieldSpec, TerrainSpec};
 use crate::run::{Prepared, execute};
 use crate::study::cells::{SMOOTH_START_XY_M, cell_scenario};
 use crate::study::sets::{Condition, EvaluationSets, Which};
@@ -167,8 +168,10 @@ pub fn table_conditions(
             (0..set.terrain_seeds.len())
                 .map(|i| Condition {
                     label: format!("{}", file.display()),
-                    terrain_seed: None,
                     terrain: t.clone(),
+                    spec: TerrainSpec::Heightfield(HeightfieldSpec {
+                        file: file.to_path_buf(),
+                    }),
                     start_xy_m: set.start_xy_m[i % set.start_xy_m.len()],
                     seed: set.seeds[i % set.seeds.len()],
                 })
@@ -242,7 +245,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         }
     }
     let run_one = |&(gi, target, ki, ci): &(usize, f64, usize, usize)| {
-        let (ground, conditions) = &grounds[gi];
+        let (_, conditions) = &grounds[gi];
         let condition = &conditions[ci];
         let kind = kinds[ki];
         let params = (kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
@@ -252,9 +255,6 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
             params,
             target,
             condition,
-            (*ground == Ground::Uneven)
-                .then_some(a.terrain.as_deref())
-                .flatten(),
             a.duration_secs,
         )?;
         scenario.validate(cmd)?;

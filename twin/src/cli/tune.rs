@@ -277,7 +277,6 @@ fn run_cost(a: &TuneArgs, c: &TuningCondition, rps: f64, flat_crr: f64, lines: &
         None,
         rps,
         &c.condition,
-        None,
         a.duration_secs,
     ) else {
         return f64::INFINITY;

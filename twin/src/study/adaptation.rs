@@ -222,7 +222,6 @@ fn run_one(
         None,
         s.target_rps,
         condition,
-        None,
         s.duration_secs,
     )?;
     scenario.controller = controller(kind, s, n);

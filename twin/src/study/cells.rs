@@ -4,9 +4,8 @@
 
 use crate::error::InputError;
 use crate::run::controllers::ControllerKind;
-use crate::run::scenario::{FlatSpec, HeightfieldSpec, ParameterChange, Scenario, TerrainSpec};
+use crate::run::scenario::{ParameterChange, Scenario};
 use crate::study::sets::Condition;
-use crate::terrain::Terrain;
 use std::path::Path;
 
 /// The run template of every Table V cell (the parts every cell shares).
@@ -17,15 +16,14 @@ pub const SMOOTH_START_XY_M: [f64; 2] = [-4.5, 0.0];
 
 /// One cell's scenario: the template with the cell's values set as typed fields (no text is
 /// built or spliced: a terrain path with quotes or backslashes is just a path). The terrain
-/// itself is given to the run as a value ([`crate::run::Prepared::terrain`]); the spec records the flat
-/// surface, or the file when one was given.
+/// itself is given to the run as a value ([`crate::run::Prepared::terrain`]); the spec records
+/// what it was made from ([`Condition::spec`]).
 pub fn cell_scenario(
     controller: ControllerKind,
     gains: Option<&str>,
     adrc_params: Option<[f64; 5]>,
     target_rps: f64,
     condition: &Condition,
-    uneven_file: Option<&Path>,
     duration_secs: f64,
 ) -> Result<Scenario, InputError> {
     let cmd = Path::new("<table5>");
@@ -33,19 +31,7 @@ pub fn cell_scenario(
     s.duration_secs = duration_secs;
     s.seed = condition.seed;
     s.initial.position_xy_m = condition.start_xy_m;
-    s.terrain = match (&condition.terrain, uneven_file) {
-        (Terrain::Flat(f), _) => TerrainSpec::Flat(FlatSpec {
-            friction: f.friction,
-            rolling_resistance: f.rolling_resistance,
-        }),
-        (_, Some(f)) => TerrainSpec::Heightfield(HeightfieldSpec {
-            file: f.to_path_buf(),
-        }),
-        (_, None) => TerrainSpec::Flat(FlatSpec {
-            friction: 1.0,
-            rolling_resistance: 0.0,
-        }),
-    };
+    s.terrain = condition.spec.clone();
     // The controller: its kind and the gains file's `[controller]` keys (parsed, as the
     // file was), or PSO-ADRC's tuned parameters.
     s.controller = crate::run::controllers::controller_with(&s.controller, controller, gains)?;

@@ -10,6 +10,7 @@
 //! nothing).
 
 use crate::error::InputError;
+use crate::run::scenario::{FlatSpec, TerrainSpec};
 use crate::terrain::{Family, GeneratedTerrain, Surface, Terrain};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -87,10 +88,11 @@ impl Which {
 pub struct Condition {
     /// `flat` or `uneven#<terrain seed>`.
     pub label: String,
-    /// The terrain seed of an uneven realisation (None: flat).
-    pub terrain_seed: Option<u64>,
     /// The ground.
     pub terrain: Terrain,
+    /// What the ground was made from, as a scenario says it (flat, the generated
+    /// realisation, or a heightfield file): the run's spec records it.
+    pub spec: TerrainSpec,
     /// The start point, m.
     pub start_xy_m: [f64; 2],
     /// The sensor and interference seed.
@@ -239,13 +241,17 @@ impl EvaluationSets {
     /// studies (`start`).
     pub fn flat_conditions(&self, which: Which, start: [f64; 2]) -> Vec<Condition> {
         let flat = self.flat();
+        let spec = TerrainSpec::Flat(FlatSpec {
+            friction: 1.0,
+            rolling_resistance: self.terrain.flat_rolling_resistance,
+        });
         self.set(which)
             .seeds
             .iter()
             .map(|&seed| Condition {
                 label: "flat".into(),
-                terrain_seed: None,
                 terrain: flat.clone(),
+                spec: spec.clone(),
                 start_xy_m: start,
                 seed,
             })
@@ -263,8 +269,8 @@ impl EvaluationSets {
                 let g = self.generated(ts);
                 Condition {
                     label: format!("uneven#{ts}"),
-                    terrain_seed: Some(ts),
                     terrain: Terrain::Heightfield(g.generate(), g.surface()),
+                    spec: TerrainSpec::Generated(g),
                     start_xy_m: set.start_xy_m[i % set.start_xy_m.len()],
                     seed: set.seeds[i % set.seeds.len()],
                 }
