@@ -225,23 +225,16 @@ fn run_one(
         s.duration_secs,
     )?;
     scenario.controller = controller(kind, s, n);
-    let at_share = match plant {
-        PlantCase::Nominal => None,
-        PlantCase::Perturbed => Some(0.0),
-        PlantCase::TimeVarying => Some(s.change_at_secs / s.duration_secs),
-    };
-    if let Some(at_share) = at_share {
-        Perturbation::Payload {
-            scale: s.payload_scale,
-            at_share,
-        }
-        .apply(&mut scenario, 0.0);
-    }
-    if plant == PlantCase::Perturbed {
+    let perturbation = match plant {
+        PlantCase::Nominal => Perturbation::Nominal,
         // From the start: the mass scale itself, not a change at t = 0.
-        scenario.disturbances.change.clear();
-        scenario.disturbances.pendulum_mass_scale = s.payload_scale;
-    }
+        PlantCase::Perturbed => Perturbation::PendulumMass(s.payload_scale),
+        PlantCase::TimeVarying => Perturbation::Payload {
+            scale: s.payload_scale,
+            at_share: s.change_at_secs / s.duration_secs,
+        },
+    };
+    perturbation.apply(&mut scenario, 0.0);
     scenario.loss_of_control.allowed = true;
     scenario.outputs.record_every = 1;
     scenario.validate(cmd)?;
