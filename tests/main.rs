@@ -26,6 +26,7 @@ mod reduction;
 mod robot_file;
 mod scenarios;
 mod session;
+mod study_engine;
 mod sweep;
 mod terrain_contact;
 mod time_varying;

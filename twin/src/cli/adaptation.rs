@@ -5,7 +5,7 @@ use super::CliError;
 use crate::error::InputError;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::plot::write_figure;
-use crate::run::controllers::{ControllerKind, controller_with, gains_lines};
+use crate::run::controllers::{ControllerKind, controller_with, gains_of};
 use crate::run::scenario::ControllerSpec;
 use crate::study::adaptation::{PlantCase, Report, Settings, markdown, run, trajectory_panels};
 use crate::study::sets::EvaluationSets;
@@ -103,16 +103,16 @@ pub fn run_adaptation(a: &AdaptationArgs, out: &mut dyn Write) -> Result<(), Cli
             q: None,
             r: None,
         });
-        if let Some(lines) = gains_lines(dir, ControllerKind::Mrac)?
+        if let Some(g) = gains_of(dir, ControllerKind::Mrac)?
             && let ControllerSpec::Mrac(m) =
-                controller_with(&template, ControllerKind::Mrac, Some(&lines))?
+                controller_with(&template, ControllerKind::Mrac, Some(&g))?
         {
             q = m.q.unwrap_or(q);
             r = m.r.unwrap_or(r);
         }
-        if let Some(lines) = gains_lines(dir, ControllerKind::DobMrac)?
+        if let Some(g) = gains_of(dir, ControllerKind::DobMrac)?
             && let ControllerSpec::DobMrac(m) =
-                controller_with(&template, ControllerKind::DobMrac, Some(&lines))?
+                controller_with(&template, ControllerKind::DobMrac, Some(&g))?
         {
             bandwidth = m.observer_bandwidth_rad_per_sec.unwrap_or(bandwidth);
         }

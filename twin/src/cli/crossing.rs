@@ -9,10 +9,10 @@
 
 use super::CliError;
 use crate::output::{write_atomic, write_json_atomic};
-use crate::record::Discard;
 use crate::run::controllers::ControllerKind;
 use crate::run::loss_of_control::LossOfControl;
-use crate::run::{execute, prepare};
+use crate::run::prepare;
+use crate::study::engine::{self, Job};
 use anyhow::Context;
 use clap::Args;
 use std::fmt::Write as _;
@@ -87,37 +87,48 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
         conditions.truncate(n);
     }
     let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
-    let mut jobs = Vec::new();
-    for ki in 0..kinds.len() {
+    // One shared value of each realisation (not a copy, nor a file read, per run).
+    let terrains: Vec<std::sync::Arc<crate::terrain::Terrain>> = conditions
+        .iter()
+        .map(|c| std::sync::Arc::new(c.terrain.clone()))
+        .collect();
+    // Every run, in the table's order; the engine runs them in parallel.
+    let (mut jobs, mut keys) = (Vec::new(), Vec::new());
+    for (ki, &kind) in kinds.iter().enumerate() {
         for rps in [50.0, 100.0, 150.0] {
-            for ci in 0..conditions.len() {
-                jobs.push((ki, rps, ci));
+            for (ci, c) in conditions.iter().enumerate() {
+                let speed_m_per_sec =
+                    rps * std::f64::consts::TAU / robot.motor.gear_ratio * robot.shell.radius_m;
+                let duration = (a.distance_m / speed_m_per_sec + 1.0).min(60.0);
+                // The run: the template changed as a typed value, the ground given as a value.
+                let mut s = base.clone();
+                s.controller = crate::run::controllers::controller_with(
+                    &base.controller,
+                    kind,
+                    gains[ki].as_ref(),
+                )?;
+                s.reference.pitch_motor_rps = vec![[0.0, rps]];
+                s.initial.position_xy_m = c.start_xy_m;
+                s.seed = c.seed;
+                s.duration_secs = duration;
+                s.expect.clear();
+                // The realisation: its spec in the scenario (what the run's id and summary record),
+                // its value given.
+                s.terrain = c.spec.clone();
+                jobs.push(Job::new(
+                    jobs.len(),
+                    &a.scenario,
+                    s,
+                    Some(terrains[ci].clone()),
+                )?);
+                keys.push((kind, rps, ci));
             }
         }
     }
-    let run_one = |&(ki, rps, ci): &(usize, f64, usize)| {
-        let kind = kinds[ki];
+    let runs: Vec<CrossingRun> = engine::run_all(&jobs, |j, ran| {
+        let o = ran.converged()?;
+        let (kind, rps, ci) = keys[j.index];
         let c = &conditions[ci];
-        let speed_m_per_sec =
-            rps * std::f64::consts::TAU / robot.motor.gear_ratio * robot.shell.radius_m;
-        let duration = (a.distance_m / speed_m_per_sec + 1.0).min(60.0);
-        // The run: the template changed as a typed value, the ground given as a value.
-        let mut s = base.clone();
-        s.controller =
-            crate::run::controllers::controller_with(&base.controller, kind, gains[ki].as_deref())?;
-        s.reference.pitch_motor_rps = vec![[0.0, rps]];
-        s.initial.position_xy_m = c.start_xy_m;
-        s.seed = c.seed;
-        s.duration_secs = duration;
-        s.expect.clear();
-        let mut prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
-        // The realisation, as a value and as the spec the run's summary records.
-        prep.terrain = c.terrain.clone();
-        prep.scenario.terrain = c.spec.clone();
-        let o = execute(&a.scenario, &prep, false, &mut Discard)?;
-        if let Some(d) = o.diverged {
-            return Err(CliError::Diverged(d));
-        }
         let m = &o.summary.metrics;
         let get = |k: crate::run::expect::Metric| m.get(&k).copied();
         Ok(CrossingRun {
@@ -133,13 +144,7 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
             motor_speed_error_pct: get(crate::run::expect::Metric::MotorSpeedErrorPct),
             loss_of_control: o.loss_of_control,
         })
-    };
-    let runs: Vec<CrossingRun> = {
-        use rayon::prelude::*;
-        jobs.par_iter()
-            .map(run_one)
-            .collect::<Result<_, CliError>>()?
-    };
+    })?;
     let mut md = format!(
         "# Crossing uneven ground, {} m, on the **test** set's {} realisations of `{}`\n\n| controller | set-point | ground | start (m) | seed | result | max pendulum (rad) | motor-speed error |\n|---|---|---|---|---|---|---|---|\n",
         a.distance_m,

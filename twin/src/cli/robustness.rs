@@ -10,12 +10,12 @@
 use super::CliError;
 use crate::models::Subsystem;
 use crate::output::{write_atomic, write_json_atomic};
-use crate::record::Discard;
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::{ControllerKind, design_plant};
 use crate::run::expect::Metric;
 use crate::run::loss_of_control::LossOfControl;
-use crate::run::{execute, prepare};
+use crate::run::prepare;
+use crate::study::engine::{self, Job};
 use crate::study::sets::EvaluationSets;
 use crate::study::stats::Estimate;
 use anyhow::Context;
@@ -187,36 +187,37 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
         _ => None,
     };
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
-    let mut jobs = Vec::new();
+    // Every run, in the table's order; the engine runs them in parallel.
+    let (mut jobs, mut keys) = (Vec::new(), Vec::new());
     for case in CASES {
-        for ki in 0..kinds.len() {
+        for (ki, kind) in kinds.iter().enumerate() {
             for &seed in &seeds {
-                jobs.push((case, ki, seed));
+                let kind = *kind;
+                // The run: the template changed as a typed value.
+                let mut s = base.clone();
+                s.controller = crate::run::controllers::controller_with(
+                    &base.controller,
+                    kind,
+                    gains[ki].as_ref(),
+                )?;
+                if gains[ki].is_none()
+                    && let crate::run::scenario::ControllerSpec::PsoAdrc(p) = &mut s.controller
+                {
+                    p.params = adrc;
+                }
+                s.seed = seed;
+                s.duration_secs = a.duration_secs;
+                s.expect.clear();
+                s.loss_of_control.allowed = true;
+                case.apply(&mut s);
+                jobs.push(Job::new(jobs.len(), &a.scenario, s, None)?);
+                keys.push((case, kind, seed));
             }
         }
     }
-    // Each run is deterministic; rayon spreads them over the cores, in the table's order.
-    let run_one = |&(case, ki, seed): &(Case, usize, u64)| {
-        let kind = kinds[ki];
-        // The run: the template changed as a typed value.
-        let mut s = base.clone();
-        s.controller =
-            crate::run::controllers::controller_with(&base.controller, kind, gains[ki].as_deref())?;
-        if gains[ki].is_none()
-            && let crate::run::scenario::ControllerSpec::PsoAdrc(p) = &mut s.controller
-        {
-            p.params = adrc;
-        }
-        s.seed = seed;
-        s.duration_secs = a.duration_secs;
-        s.expect.clear();
-        s.loss_of_control.allowed = true;
-        case.apply(&mut s);
-        let prep = crate::run::build::prepare_scenario(&a.scenario, s)?;
-        let o = execute(&a.scenario, &prep, false, &mut Discard)?;
-        if let Some(d) = o.diverged {
-            return Err(CliError::Diverged(d));
-        }
+    let runs: Vec<RobustnessRun> = engine::run_all(&jobs, |j, ran| {
+        let o = ran.converged()?;
+        let (case, kind, seed) = keys[j.index];
         let m = &o.summary.metrics;
         Ok(RobustnessRun {
             case,
@@ -227,13 +228,7 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
             rise_time_secs: m.get(&Metric::RiseTimeSecs).copied(),
             loss_of_control: o.loss_of_control,
         })
-    };
-    let runs: Vec<RobustnessRun> = {
-        use rayon::prelude::*;
-        jobs.par_iter()
-            .map(run_one)
-            .collect::<Result<_, CliError>>()?
-    };
+    })?;
     let mut md = format!(
         "# Robustness: controllers designed on the nominal robot, run on a perturbed twin\n\n{}, {} s per run, on the **test** set's seeds {:?} (sensor noise and interference no tuning saw). Each cell: rate error over the last 20 % (mean ± 95 % interval over the seeds) / motor-speed variance (rps², mean) / rise time (s, mean); LOST k/n: k of the n seeds lost control (the figures are then of the others).\n\n| case |",
         a.scenario.display(),

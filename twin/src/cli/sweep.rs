@@ -1,6 +1,7 @@
 //! `twin sweep SPEC` and `twin merge DIR...` (see [`crate::sweep`]).
 
 use super::CliError;
+use crate::error::InputError;
 use crate::sweep::spec::{Sweep, parse_shard};
 use crate::sweep::{Options, execute, merge};
 use anyhow::Context;
@@ -157,6 +158,32 @@ pub fn run_sweep(a: &SweepArgs, out: &mut dyn Write) -> Result<(), CliError> {
 
 /// Runs `twin merge`.
 pub fn run_merge(a: &MergeArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    // A study's shards (`study.json`) merge into the study's own outputs.
+    if a.dirs
+        .first()
+        .is_some_and(|d| d.join(crate::study::engine::MANIFEST).exists())
+    {
+        if a.allow_partial {
+            return Err(InputError::field(
+                Path::new("<command line>"),
+                "--allow-partial",
+                "a study's table needs every run",
+                "run the missing shards, then merge without --allow-partial",
+            )
+            .into());
+        }
+        let first = crate::study::engine::Manifest::of_shards(&a.dirs)?;
+        return match first.1.study.as_str() {
+            "table5" => super::table5::merge_table5(&first, &a.dirs, &a.out, out),
+            other => Err(InputError::field(
+                &first.0,
+                "study",
+                format!("`{other}` has no merge"),
+                "merge the shards of `twin study table5` or of `twin sweep`",
+            )
+            .into()),
+        };
+    }
     let (m, missing) = merge(&a.dirs, &a.out, a.allow_partial)?;
     writeln!(
         out,

@@ -1,37 +1,25 @@
-//! `twin study table5`: the paper's experiment of section 4.2 / Table V on the Rapier twin.
-//! Motor-speed set-points 50, 100 and 150 rps, smooth ground (flat, C_rr 0.005) and uneven
-//! ground (realisations of the bundled field's statistics, C_rr 0.02), every controller, on
-//! the test set of `assets/studies/evaluation.toml` (conditions no tuning saw); per run the
-//! mean motor speed, its error against the set-point and its variance over the steady
-//! window, as in Table V, and per cell their mean over the set's conditions with a 95 %
-//! interval. The robot's real sensors (noise, quantisation) are in the loop.
+//! `twin study table5`: the paper's experiment of section 4.2 / Table V on the Rapier twin
+//! ([`crate::study::table5`]), resumable and sharded by the study engine; the CLI parses the
+//! arguments and prints.
 
 use super::CliError;
 use crate::error::InputError;
-use crate::models::Subsystem;
-use crate::output::{write_atomic, write_json_atomic};
-use crate::record::Discard;
-use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::ControllerKind;
-use crate::run::controllers::design_plant;
-use crate::run::scenario::{HeightfieldSpec, TerrainSpec};
-use crate::run::{Prepared, execute};
-use crate::study::cells::{SMOOTH_START_XY_M, cell_scenario};
-use crate::study::sets::{Condition, EvaluationSets, Which};
-use crate::study::stats::{Estimate, Verdict, paired};
-use crate::terrain::Terrain;
+use crate::study::engine::{self, Manifest};
+use crate::study::sets::Which;
+use crate::study::table5::{CellRun, Settings, plan, report, write};
 use anyhow::Context;
 use clap::Args;
-use ctrl::adrc::AdrcParams;
-use ctrl::pso::{PsoSettings, tune_adrc};
-use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+pub use crate::study::table5::{PaperTable, paper_table};
 
 /// Arguments of `twin study table5`.
 #[derive(Debug, Args)]
 pub struct Table5Args {
-    /// Output folder for table5.md and table5.json.
+    /// Output folder: table5.md, table5.json, the figures, study.json and the runs (`runs/`;
+    /// a rerun into it runs only what is missing).
     #[arg(long, default_value = "out/table5")]
     pub out: PathBuf,
     /// Length of each run, s (the statistics use its second half).
@@ -58,445 +46,130 @@ pub struct Table5Args {
     /// every controller without this flag) with their untuned, paper-style defaults.
     #[arg(long)]
     pub gains: Option<PathBuf>,
+    /// Only shard i of n of the runs (`i/n`, e.g. an array job's task); merge the shards'
+    /// folders with `twin merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
 }
 
-/// One cell of the table: a controller at a set-point on one ground, over the set's
-/// conditions.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct Cell {
-    /// `smooth` or `uneven`.
-    pub ground: String,
-    /// Set-point, rps.
-    pub target_rps: f64,
-    /// Controller.
-    pub controller: String,
-    /// The set the cell is on (`test` or `train`).
-    pub set: String,
-    /// The conditions, in order (`flat` or `uneven#<terrain seed>`, each with its seed).
-    pub conditions: Vec<String>,
-    /// Mean motor speed over the second half, rps, over the conditions.
-    pub mean_rps: Estimate,
-    /// |mean - target| / target, %, over the conditions.
-    pub error_pct: Estimate,
-    /// Variance of the motor speed over the second half, rps², over the conditions.
-    pub variance_rps2: Estimate,
-    /// The error of each condition, % (for paired comparisons).
-    pub errors_pct: Vec<f64>,
-    /// The variance of each condition, rps².
-    pub variances_rps2: Vec<f64>,
-    /// Conditions that lost control.
-    pub losses: usize,
-    /// The first loss of control among the conditions, if any (then the figures are of the
-    /// runs up to it, and the cell is marked).
-    pub loss_of_control: Option<crate::run::loss_of_control::LossOfControl>,
-    /// The paper's measured value of this cell (LQR, Fuzzy-PID, PSO-ADRC, HSMC, MRAC only).
-    pub paper: Option<PaperCell>,
-}
-
-/// One cell of the paper's Table V (`assets/paper/table5.toml`).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PaperCell {
-    /// `smooth` or `uneven`.
-    #[serde(skip_serializing)]
-    pub ground: Ground,
-    /// Set-point, rps.
-    #[serde(skip_serializing)]
-    pub target_rps: f64,
-    /// Controller.
-    #[serde(skip_serializing)]
-    pub controller: ControllerKind,
-    /// Error, %.
-    pub error_pct: f64,
-    /// Mean, rps.
-    pub mean_rps: f64,
-    /// Variance, rps².
-    pub variance_rps2: f64,
-}
-
-/// The ground of a Table V condition.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ground {
-    /// Flat, C_rr 0.005.
-    Smooth,
-    /// The bundled uneven heightfield.
-    Uneven,
-}
-
-impl Ground {
-    /// `smooth` or `uneven`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Smooth => "smooth",
-            Self::Uneven => "uneven",
-        }
-    }
-}
-
-/// The paper's Table V as bundled.
-#[derive(Debug, Clone, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PaperTable {
-    /// Where it was read from.
-    pub source: String,
-    /// Its cells.
-    pub cell: Vec<PaperCell>,
-}
-
-/// The text of `assets/paper/table5.toml`.
-pub const PAPER_TABLE5_TOML: &str = include_str!("../../../assets/paper/table5.toml");
-
-/// The paper's Table V.
-pub fn paper_table() -> Result<PaperTable, InputError> {
-    crate::error::parse_toml(Path::new("assets/paper/table5.toml"), PAPER_TABLE5_TOML)
-}
-
-/// The conditions of each ground of the table.
-pub fn table_conditions(
-    sets: &EvaluationSets,
-    on: Which,
-    terrain: Option<&Path>,
-    limit: Option<usize>,
-) -> Result<[(Ground, Vec<Condition>); 2], InputError> {
-    let mut smooth = sets.flat_conditions(on, SMOOTH_START_XY_M);
-    let mut uneven = match terrain {
-        None => sets.uneven_conditions(on),
-        Some(file) => {
-            let t = Terrain::load(file)?;
-            let set = sets.set(on);
-            (0..set.terrain_seeds.len())
-                .map(|i| Condition {
-                    label: format!("{}", file.display()),
-                    terrain: t.clone(),
-                    spec: TerrainSpec::Heightfield(HeightfieldSpec {
-                        file: file.to_path_buf(),
-                    }),
-                    start_xy_m: set.start_xy_m[i % set.start_xy_m.len()],
-                    seed: set.seeds[i % set.seeds.len()],
-                })
-                .collect()
-        }
-    };
-    if let Some(n) = limit {
-        smooth.truncate(n);
-        uneven.truncate(n);
-    }
-    Ok([(Ground::Smooth, smooth), (Ground::Uneven, uneven)])
-}
-
-/// Runs the study.
+/// Runs the study (or one shard of it).
 pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
-    let cmd = Path::new("<command line>");
-    crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
-    crate::study::sets::check_conditions(a.conditions, 1)?;
-    let sets = EvaluationSets::load(&a.sets)?;
-    let robot = crate::robot::RobotParams::xk1();
-    let paper = paper_table()?;
-    let kinds: Vec<ControllerKind> = if a.controllers.is_empty() {
-        ControllerKind::ALL.to_vec()
-    } else {
-        a.controllers.clone()
+    let settings = Settings {
+        duration_secs: a.duration_secs,
+        sets: a.sets.clone(),
+        on: a.on,
+        terrain: a.terrain.clone(),
+        conditions: a.conditions,
+        controllers: a.controllers.clone(),
+        gains: a.gains.clone(),
     };
-    let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
-    // The untuned PSO-ADRC is tuned once (the paper's PSO on the nominal model) and the
-    // gains reused in every cell; with a gains file nothing is tuned.
-    let adrc_index = kinds.iter().position(|k| *k == ControllerKind::PsoAdrc);
-    let mut sources = String::new();
-    let adrc = if adrc_index.is_some_and(|i| gains[i].is_none()) {
-        let plant = design_plant(&robot, Subsystem::Linear);
-        let tuned = tune_adrc(
-            &plant,
-            &AdrcParams::for_plant(&plant),
-            &PsoSettings::default(),
+    let shard = match &a.shard {
+        Some(s) => Some(crate::sweep::spec::parse_shard(s).map_err(|e| {
+            InputError::field(
+                Path::new("<command line>"),
+                "--shard",
+                e,
+                "give i/n with 0 <= i < n, e.g. --shard 0/2",
+            )
+        })?),
+        None => None,
+    };
+    let plan = plan(&settings)?;
+    let t0 = std::time::Instant::now();
+    let p = engine::run_into(
+        &plan.jobs,
+        &a.out,
+        &engine::Options {
+            jobs: a.jobs,
+            shard,
+            max_runs: None,
+            progress: false,
+        },
+        |j, ran| crate::study::table5::measure(&plan, j, &ran),
+    )?;
+    let manifest = Manifest::new("table5", &settings, &plan.jobs, &a.out, shard)?;
+    crate::output::write_json_atomic(&a.out.join(engine::MANIFEST), &manifest)?;
+    if let Some((i, n)) = shard {
+        writeln!(
+            out,
+            "table5 shard {i}/{n}: ran {} runs in {:.1} s, {} already in {}; merge the shards' folders with `twin merge DIR... --out DIR`",
+            p.ran,
+            t0.elapsed().as_secs_f64(),
+            p.skipped,
+            a.out.display()
         )
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-        sources.push_str(&format!(
-            "PSO-ADRC tuned now by the paper's PSO on the nominal linear model ({} evaluations).\n",
-            tuned.evaluations
-        ));
-        Some(tuned.params.tuned())
-    } else {
-        None
-    };
-    for (k, g) in kinds.iter().zip(&gains) {
-        let _ = writeln!(
-            sources,
-            "- {}: {}",
-            k.name(),
-            match (g, &a.gains) {
-                (Some(_), Some(dir)) =>
-                    format!("gains {}", dir.join(format!("{}.toml", k.name())).display()),
-                _ => "untuned defaults".to_string(),
-            }
-        );
+        .context("writing output")?;
+        return Ok(());
     }
-    let grounds = table_conditions(&sets, a.on, a.terrain.as_deref(), a.conditions)?;
-    // Every run of the table, in the table's order; they run in parallel (rayon) and each
-    // is deterministic, so the table does not depend on the number of threads.
-    let mut jobs = Vec::new();
-    for (gi, (_, conditions)) in grounds.iter().enumerate() {
-        for target in [50.0, 100.0, 150.0] {
-            for ki in 0..kinds.len() {
-                for ci in 0..conditions.len() {
-                    jobs.push((gi, target, ki, ci));
-                }
-            }
-        }
-    }
-    let run_one = |&(gi, target, ki, ci): &(usize, f64, usize, usize)| {
-        let (_, conditions) = &grounds[gi];
-        let condition = &conditions[ci];
-        let kind = kinds[ki];
-        let params = (kind == ControllerKind::PsoAdrc).then_some(adrc).flatten();
-        let scenario = cell_scenario(
-            kind,
-            gains[ki].as_deref(),
-            params,
-            target,
-            condition,
-            a.duration_secs,
-        )?;
-        scenario.validate(cmd)?;
-        let prep = Prepared {
-            scenario,
-            robot: robot.clone(),
-            terrain: condition.terrain.clone(),
-            path: None,
-        };
-        let outcome = execute(cmd, &prep, false, &mut Discard)?;
-        if let Some(d) = outcome.diverged {
-            return Err(CliError::Diverged(d));
-        }
-        Ok::<_, CliError>(outcome)
-    };
-    let outcomes: Vec<_> = {
-        use rayon::prelude::*;
-        jobs.par_iter().map(run_one).collect::<Result<_, _>>()?
-    };
-    let mut cells = Vec::new();
-    // Motor speed against time of the first condition, per (ground, set-point), per
-    // controller.
-    let mut curves: Vec<(Ground, f64, Vec<Series>)> = Vec::new();
-    let mut runs = outcomes.iter();
-    for (ground, conditions) in &grounds {
-        for target in [50.0, 100.0, 150.0] {
-            let mut series = Vec::new();
-            for kind in &kinds {
-                let name = kind.name();
-                let (mut errors, mut means, mut vars, mut lost, mut losses) =
-                    (vec![], vec![], vec![], None, 0);
-                for ci in 0..conditions.len() {
-                    let Some(outcome) = runs.next() else {
-                        unreachable!("one outcome per job");
-                    };
-                    let recs = &outcome.trace.records;
-                    if ci == 0 {
-                        series.push(Series {
-                            label: name.into(),
-                            points: recs
-                                .iter()
-                                .map(|r| (r.state.t_secs, r.state.motor_speed_rps[0]))
-                                .collect(),
-                            dashed: false,
-                        });
-                    }
-                    let half: Vec<f64> = recs[recs.len() / 2..]
-                        .iter()
-                        .map(|r| r.state.motor_speed_rps[0])
-                        .collect();
-                    let (mean, var) = crate::run::metrics::mean_and_variance(&half);
-                    errors.push((mean - target).abs() / target * 100.0);
-                    means.push(mean);
-                    vars.push(var);
-                    if outcome.loss_of_control.is_some() {
-                        losses += 1;
-                    }
-                    lost = lost.or(outcome.loss_of_control);
-                }
-                cells.push(Cell {
-                    ground: ground.name().into(),
-                    target_rps: target,
-                    controller: name.to_string(),
-                    set: a.on.name().into(),
-                    conditions: conditions
-                        .iter()
-                        .map(|c| format!("{} seed {}", c.label, c.seed))
-                        .collect(),
-                    mean_rps: Estimate::of(&means),
-                    error_pct: Estimate::of(&errors),
-                    variance_rps2: Estimate::of(&vars),
-                    errors_pct: errors,
-                    variances_rps2: vars,
-                    losses,
-                    loss_of_control: lost,
-                    paper: paper.cell.iter().copied().find(|p| {
-                        p.ground == *ground && p.target_rps == target && p.controller == *kind
-                    }),
-                });
-            }
-            let end = a.duration_secs;
-            series.push(Series {
-                label: "set-point".into(),
-                points: vec![(0.0, target), (end, target)],
-                dashed: true,
-            });
-            curves.push((*ground, target, series));
-        }
-    }
-    let md = format!(
-        "{}\nGains:\n{sources}",
-        markdown(&cells, &kinds, &paper, a, &grounds)
-    );
-    for (ground, fig, file) in [
-        (Ground::Smooth, "Fig. 8", "fig8_smooth.png"),
-        (Ground::Uneven, "Fig. 9", "fig9_uneven.png"),
-    ] {
-        let panels: Vec<Panel> = curves
-            .iter()
-            .filter(|(g, _, _)| *g == ground)
-            .map(|(_, target, series)| Panel {
-                title: format!("{target} rps"),
-                x_label: "t (s)".into(),
-                y_label: "motor speed (rps)".into(),
-                series: series.clone(),
-                equal_axes: false,
-            })
-            .collect();
-        write_figure(
-            &a.out.join(file),
-            &format!(
-                "{fig} on the twin: pitch motor speed, {ground:?} ground, first {} condition",
-                a.on.name()
-            ),
-            &panels,
-            3,
-            (1500, 450),
-        )?;
-    }
-    write_atomic(&a.out.join("table5.md"), md.as_bytes())?;
-    write_json_atomic(&a.out.join("table5.json"), &cells)?;
-    write!(out, "{md}").context("writing output")?;
+    finish(&plan, &manifest, &[a.out.clone()], &a.out, out)
+}
+
+/// Makes the table from the runs held by `dirs` into `dest` (the study's own folder, or a
+/// merge's).
+fn finish(
+    plan: &crate::study::table5::Plan,
+    manifest: &Manifest,
+    dirs: &[PathBuf],
+    dest: &Path,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    let (found, _) = engine::gather::<CellRun>(
+        dirs,
+        &manifest.run_ids,
+        false,
+        &dirs[0].join(engine::MANIFEST),
+        &|d| format!("`twin study table5 ... --out {}`", d.display()),
+    )?;
+    let runs: Vec<CellRun> = found.into_iter().flatten().collect();
+    let r = report(plan, &runs);
+    write(&r, &plan.settings, dest)?;
+    write!(out, "{}", r.markdown).context("writing output")?;
     Ok(())
 }
 
-/// The table in the paper's layout (rows: ground, set-point, statistic; columns:
-/// controllers), each cell "twin / paper", then the paper's orderings checked with paired
-/// intervals.
-fn markdown(
-    cells: &[Cell],
-    kinds: &[ControllerKind],
-    paper: &PaperTable,
-    a: &Table5Args,
-    grounds: &[(Ground, Vec<Condition>); 2],
-) -> String {
-    let uneven_what = match &a.terrain {
-        Some(f) => format!("the one field {}", f.display()),
-        None => format!(
-            "{} realisations of the uneven-ground statistics",
-            grounds[1].1.len()
-        ),
+/// Merges shard folders of one Table V into `dest`: the same outputs as the whole study run
+/// at once. Refused (exit 2, nothing written) when a run is missing or damaged, or when the
+/// study planned now from the shards' settings has other runs (its inputs or the code
+/// changed since).
+pub fn merge_table5(
+    first: &(PathBuf, Manifest),
+    dirs: &[PathBuf],
+    dest: &Path,
+    out: &mut dyn Write,
+) -> Result<(), CliError> {
+    let (file, manifest) = first;
+    let settings: Settings = serde_json::from_value(manifest.settings.clone()).map_err(|e| {
+        InputError::field(
+            file,
+            "settings",
+            format!("are not Table V's settings: {e}"),
+            "run the shards again with this twin",
+        )
+    })?;
+    let plan = plan(&settings)?;
+    let ids: Vec<String> = plan.jobs.iter().map(|j| j.id.clone()).collect();
+    if ids != manifest.run_ids {
+        return Err(InputError::field(
+            file,
+            "run_ids",
+            "are not the runs this study makes now: its inputs (sets, gains, terrain files) or the code changed since the shards ran",
+            "run the shards again",
+        )
+        .into());
+    }
+    let (found, _) = engine::gather::<CellRun>(dirs, &manifest.run_ids, false, file, &|d| {
+        format!("`twin study table5 ... --out {}`", d.display())
+    })?;
+    let runs: Vec<CellRun> = found.into_iter().flatten().collect();
+    engine::store_all(dest, &runs)?;
+    let whole = Manifest {
+        runs_here: runs.len(),
+        shard: None,
+        ..manifest.clone()
     };
-    let mut md = format!(
-        "# Table V: the Rapier twin beside the paper, on the {set} set\n\nMotor speed (rps) over the second half of {dur} s runs; each cell is twin / paper (the paper: {src}). On the **{set}** set of `{sets}`: smooth cells are the mean over {ns} seeds of sensor noise (flat ground has no realisation), uneven cells the mean over {uneven_what}, each with its own start point and seed; ± is the 95 % interval of the mean (Student t over the conditions). LOST marks a cell where a run lost control.\n\n| ground | set-point | statistic |",
-        set = a.on.name(),
-        dur = a.duration_secs,
-        src = paper.source,
-        sets = a.sets.display(),
-        ns = grounds[0].1.len(),
-    );
-    for k in kinds {
-        let _ = write!(md, " {} |", k.name());
-    }
-    md.push_str("\n|---|---|---|");
-    for _ in kinds {
-        md.push_str("---|");
-    }
-    md.push('\n');
-    let find = |g: &str, t: f64, k: &ControllerKind| {
-        cells
-            .iter()
-            .find(|c| c.ground == g && c.target_rps == t && c.controller == k.name())
-    };
-    for g in ["smooth", "uneven"] {
-        for t in [50.0, 100.0, 150.0] {
-            for stat in ["error", "mean", "variance"] {
-                let _ = write!(md, "| {g} | {t} rps | {stat} |");
-                for k in kinds {
-                    let Some(c) = find(g, t, k) else {
-                        md.push_str(" |");
-                        continue;
-                    };
-                    let twin = match (stat, &c.loss_of_control) {
-                        ("error", Some(l)) => format!(
-                            "LOST {}/{} ({}, {:.2} s)",
-                            c.losses, c.error_pct.n, l.cause, l.t_secs
-                        ),
-                        ("error", _) => format!("{} %", c.error_pct.show(2)),
-                        ("mean", _) => c.mean_rps.show(2),
-                        _ => c.variance_rps2.show(2),
-                    };
-                    let theirs = c.paper.map_or("-".to_string(), |p| match stat {
-                        "error" => format!("{:.2} %", p.error_pct),
-                        "mean" => format!("{:.2}", p.mean_rps),
-                        _ => format!("{:.2}", p.variance_rps2),
-                    });
-                    let _ = write!(md, " {twin} / {theirs} |");
-                }
-                md.push('\n');
-            }
-        }
-    }
-    // The paper's claim for smooth ground: error and variance MRAC < Fuzzy-PID < HSMC <
-    // PSO-ADRC < LQR; each step of it is a paired difference over the same conditions.
-    let order = [
-        ControllerKind::Mrac,
-        ControllerKind::FuzzyPid,
-        ControllerKind::Hsmc,
-        ControllerKind::PsoAdrc,
-        ControllerKind::Lqr,
-    ];
-    if order.iter().all(|k| kinds.contains(k)) {
-        let _ = writeln!(
-            md,
-            "\nThe paper's ordering, error and variance MRAC < Fuzzy-PID < HSMC < PSO-ADRC < LQR, step by step as paired differences A - B over the same {} conditions (mean ± 95 % interval; `<` holds, `>` reversed, a tie where the interval contains zero), and MRAC - LQR:\n",
-            a.on.name()
-        );
-        let _ = write!(md, "| ground | set-point | statistic |");
-        for w in order.windows(2) {
-            let _ = write!(md, " {} - {} |", w[0].name(), w[1].name());
-        }
-        md.push_str(" mrac - lqr | ordering |\n|---|---|---|---|---|---|---|---|---|\n");
-        for g in ["smooth", "uneven"] {
-            for t in [50.0, 100.0, 150.0] {
-                for (stat, get) in [
-                    (
-                        "error %",
-                        (|c: &Cell| c.errors_pct.clone()) as fn(&Cell) -> Vec<f64>,
-                    ),
-                    ("variance", |c: &Cell| c.variances_rps2.clone()),
-                ] {
-                    let _ = write!(md, "| {g} | {t} rps | {stat} |");
-                    let mut holds = true;
-                    let pairs: Vec<(ControllerKind, ControllerKind)> = order
-                        .windows(2)
-                        .map(|w| (w[0], w[1]))
-                        .chain([(ControllerKind::Mrac, ControllerKind::Lqr)])
-                        .collect();
-                    for (i, (x, y)) in pairs.iter().enumerate() {
-                        let (Some(cx), Some(cy)) = (find(g, t, x), find(g, t, y)) else {
-                            continue;
-                        };
-                        let p = paired(&get(cx), &get(cy));
-                        if i < 4 {
-                            holds &= p.verdict == Verdict::Smaller;
-                        }
-                        let _ = write!(md, " {} {} |", p.difference.show(3), p.verdict.symbol());
-                    }
-                    let _ = writeln!(md, " {} |", if holds { "holds" } else { "does not hold" });
-                }
-            }
-        }
-    }
-    md
+    crate::output::write_json_atomic(&dest.join(engine::MANIFEST), &whole)?;
+    finish(&plan, &whole, &[dest.to_path_buf()], dest, out)
 }

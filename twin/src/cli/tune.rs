@@ -27,14 +27,12 @@
 use super::CliError;
 use crate::error::InputError;
 use crate::output::write_atomic;
-use crate::record::Discard;
-use crate::run::controllers::ControllerKind;
-use crate::run::{Prepared, execute};
+use crate::run::controllers::{ControllerKind, Gains};
 use crate::study::cells::Perturbation;
+use crate::study::engine::{self, Job, Ran};
 use crate::study::sets::{Condition, EvaluationSets, Which};
 use anyhow::Context;
 use clap::Args;
-use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -73,6 +71,8 @@ pub struct TuningCondition {
     pub condition: Condition,
     /// The robot's perturbation.
     pub perturbation: Perturbation,
+    /// The condition's ground, one value shared by every run on it.
+    pub terrain: std::sync::Arc<crate::terrain::Terrain>,
 }
 
 /// The tuning conditions: the perturbations on flat ground (the train seeds cycled), then
@@ -83,6 +83,7 @@ pub fn tuning_conditions(sets: &EvaluationSets) -> Vec<TuningCondition> {
         .iter()
         .enumerate()
         .map(|(i, p)| TuningCondition {
+            terrain: std::sync::Arc::new(flat[i % flat.len()].terrain.clone()),
             condition: flat[i % flat.len()].clone(),
             perturbation: *p,
         })
@@ -91,6 +92,7 @@ pub fn tuning_conditions(sets: &EvaluationSets) -> Vec<TuningCondition> {
         sets.uneven_conditions(Which::Train)
             .into_iter()
             .map(|condition| TuningCondition {
+                terrain: std::sync::Arc::new(condition.terrain.clone()),
                 condition,
                 perturbation: Perturbation::Nominal,
             }),
@@ -221,80 +223,67 @@ pub fn free_parameters(kind: ControllerKind) -> Vec<Free> {
     }
 }
 
-/// The `[controller]` lines of a point of the search space (values from swarm coordinates).
-pub fn controller_lines(kind: ControllerKind, point: &[f64]) -> String {
+/// The `[controller]` keys of a point of the search space (values from swarm coordinates).
+pub fn controller_gains(kind: ControllerKind, point: &[f64]) -> Gains {
     let free = free_parameters(kind);
-    let value = |p: &Free, x: f64| p.value(x);
     let mut keys: Vec<&str> = Vec::new();
     for p in &free {
         if !keys.contains(&p.key) {
             keys.push(p.key);
         }
     }
-    let mut out = format!("kind = \"{}\"\n", kind.name());
+    let mut gains = Gains::new();
     for key in keys {
         let items: Vec<(Option<usize>, f64)> = free
             .iter()
             .zip(point)
             .filter(|(p, _)| p.key == key)
-            .map(|(p, x)| (p.index, value(p, *x)))
+            .map(|(p, x)| (p.index, p.value(*x)))
             .collect();
-        let text = match items.as_slice() {
+        let value = match items.as_slice() {
             // The one-number adaptation gain N fills all four entries of `n`.
-            [(Some(4), v)] => format!("[{v}, {v}, {v}, {v}]"),
-            [(None, v)] => format!("{v}"),
-            many => format!(
-                "[{}]",
-                many.iter()
-                    .map(|(_, v)| v.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
+            [(Some(4), v)] => toml::Value::Array(vec![(*v).into(); 4]),
+            [(None, v)] => (*v).into(),
+            many => toml::Value::Array(many.iter().map(|(_, v)| (*v).into()).collect()),
         };
-        let _ = writeln!(out, "{key} = {text}");
+        gains.insert(key.to_string(), value);
     }
-    out
+    gains
 }
 
 /// The cost of one gain vector over the tuning runs (in parallel; each run is deterministic
 /// and the sum is taken in a fixed order, so the cost does not depend on the number of
 /// threads).
-fn cost(a: &TuneArgs, runs: &[(TuningCondition, f64)], flat_crr: f64, lines: &str) -> f64 {
-    use rayon::prelude::*;
-    let costs: Vec<f64> = runs
-        .par_iter()
-        .map(|(c, rps)| run_cost(a, c, *rps, flat_crr, lines))
+fn cost(a: &TuneArgs, runs: &[(TuningCondition, f64)], flat_crr: f64, gains: &Gains) -> f64 {
+    // The runs of this gain vector, run by the study engine in memory (no run files).
+    let jobs: Result<Vec<Job>, InputError> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, (c, rps))| {
+            let mut scenario = crate::study::cells::cell_scenario(
+                a.controller,
+                Some(gains),
+                None,
+                *rps,
+                &c.condition,
+                a.duration_secs,
+            )?;
+            c.perturbation.apply(&mut scenario, flat_crr);
+            scenario.loss_of_control.allowed = true;
+            Job::new(i, Path::new("<tune>"), scenario, Some(c.terrain.clone()))
+        })
         .collect();
-    costs.iter().sum()
+    // Gains that make no valid scenario cost infinitely much, as does a failed run.
+    let Ok(jobs) = jobs else {
+        return f64::INFINITY;
+    };
+    engine::run_all(&jobs, |j, ran| Ok(run_cost(a, runs[j.index].1, &ran)))
+        .map_or(f64::INFINITY, |costs| costs.iter().sum())
 }
 
-/// The cost of one run: a tuning condition at `rps`.
-fn run_cost(a: &TuneArgs, c: &TuningCondition, rps: f64, flat_crr: f64, lines: &str) -> f64 {
-    let cmd = Path::new("<tune>");
-    let Ok(mut scenario) = crate::study::cells::cell_scenario(
-        a.controller,
-        Some(lines),
-        None,
-        rps,
-        &c.condition,
-        a.duration_secs,
-    ) else {
-        return f64::INFINITY;
-    };
-    c.perturbation.apply(&mut scenario, flat_crr);
-    scenario.loss_of_control.allowed = true;
-    if scenario.validate(cmd).is_err() {
-        return f64::INFINITY;
-    }
-    let prep = Prepared {
-        scenario,
-        robot: crate::robot::RobotParams::xk1(),
-        terrain: c.condition.terrain.clone(),
-        path: None,
-    };
-    let Ok(o) = execute(cmd, &prep, false, &mut Discard) else {
-        return f64::INFINITY;
-    };
+/// The cost of one run at `rps` (infinite for a diverged one).
+fn run_cost(a: &TuneArgs, rps: f64, ran: &Ran) -> f64 {
+    let (prep, o) = (&ran.prepared, &ran.outcome);
     if o.diverged.is_some() {
         return f64::INFINITY;
     }
@@ -375,7 +364,7 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let upper: Vec<f64> = free.iter().map(|p| p.coordinates().1).collect();
     let t0 = std::time::Instant::now();
     let best = ctrl::pso::minimize(
-        &|x: &[f64]| cost(a, &runs, flat_crr, &controller_lines(a.controller, x)),
+        &|x: &[f64]| cost(a, &runs, flat_crr, &controller_gains(a.controller, x)),
         lower,
         upper,
         a.population,
@@ -384,7 +373,12 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;
     let wall = t0.elapsed().as_secs_f64();
-    let lines = controller_lines(a.controller, &best.position);
+    let mut controller = toml::Table::new();
+    controller.insert("kind".into(), a.controller.name().into());
+    controller.extend(controller_gains(a.controller, &best.position));
+    let mut doc = toml::Table::new();
+    doc.insert("controller".into(), toml::Value::Table(controller));
+    let body = toml::to_string(&doc).map_err(|e| anyhow::anyhow!("writing the gains: {e}"))?;
     let edges = on_edges(a.controller, &best.position);
     let edge_text = if edges.is_empty() {
         "no parameter on a box edge".to_string()
@@ -411,7 +405,7 @@ pub fn run_tune(a: &TuneArgs, out: &mut dyn Write) -> Result<(), CliError> {
         })
         .collect();
     let text = format!(
-        "# `twin tune {name}`: particle swarm of {pop} x {it} (seed {seed}) on the train set of {sets}:\n# {nruns} runs per evaluation ({conds}; each at 50/100/150 rps, {dur} s)\n# x {evals} evaluations = {total} runs, {wall:.0} s on this machine; cost (ITAE of the relative motor-speed and\n# shell-rate errors + {w} ∫u²dt + loss-of-control penalty, summed) {cost:.6}; {edge_text}.\n[controller]\n{lines}",
+        "# `twin tune {name}`: particle swarm of {pop} x {it} (seed {seed}) on the train set of {sets}:\n# {nruns} runs per evaluation ({conds}; each at 50/100/150 rps, {dur} s)\n# x {evals} evaluations = {total} runs, {wall:.0} s on this machine; cost (ITAE of the relative motor-speed and\n# shell-rate errors + {w} ∫u²dt + loss-of-control penalty, summed) {cost:.6}; {edge_text}.\n{body}",
         name = a.controller.name(),
         pop = a.population,
         it = a.iterations,

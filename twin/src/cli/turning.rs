@@ -9,9 +9,8 @@
 use super::CliError;
 use crate::models::turning::turn_radius_m;
 use crate::output::{write_atomic, write_json_atomic};
-use crate::record::Discard;
 use crate::record::plot::{Panel, Series, write_figure};
-use crate::run::{execute, prepare};
+use crate::study::engine::{self, Job};
 use anyhow::Context;
 use clap::Args;
 use std::fmt::Write as _;
@@ -56,27 +55,28 @@ pub struct TurnCell {
     pub max_slip_m_per_sec: f64,
 }
 
-fn scenario_text(speed: f64, lean: f64, radius_m: f64, duration: f64) -> String {
-    format!(
-        "name = \"turning\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = {duration}\nseed = 1\n[terrain]\nkind = \"flat\"\nrolling_resistance = 0.0\n[controller]\nkind = \"mrac\"\naxes = [\"pitch\"]\n[reference]\npitch_rate_rad_per_sec = [[0.0, {rate}]]\nslew_rad_per_sec2 = 5.0\nlean_rad = [[0.0, 0.0], [1.0, {lean}]]\n[idle_motor]\nmode = \"steer\"\n[outputs]\nrecord_every = 10\n",
-        rate = speed / radius_m
-    )
+/// The run template every cell shares (its speed, lean and length are set as typed fields).
+const TEMPLATE: &str = "name = \"turning\"\nplant = \"rapier\"\ndt_secs = 0.001\nduration_secs = 12.0\nseed = 1\n[terrain]\nkind = \"flat\"\nrolling_resistance = 0.0\n[controller]\nkind = \"mrac\"\naxes = [\"pitch\"]\n[reference]\npitch_rate_rad_per_sec = [[0.0, 0.0]]\nslew_rad_per_sec2 = 5.0\nlean_rad = [[0.0, 0.0], [1.0, 0.0]]\n[idle_motor]\nmode = \"steer\"\n[outputs]\nrecord_every = 10\n";
+
+/// The scenario of one cell: the template with the speed (as the shell's rate), the lean
+/// (from 1 s) and the run's length set.
+fn cell_scenario(
+    speed: f64,
+    lean: f64,
+    radius_m: f64,
+    duration: f64,
+) -> Result<crate::run::scenario::Scenario, CliError> {
+    let mut s: crate::run::scenario::Scenario =
+        crate::error::parse_toml(Path::new("<turning>"), TEMPLATE)?;
+    s.duration_secs = duration;
+    s.reference.pitch_rate_rad_per_sec = vec![[0.0, speed / radius_m]];
+    s.reference.lean_rad = vec![[0.0, 0.0], [1.0, lean]];
+    Ok(s)
 }
 
-/// Runs one cell.
-fn cell(a: &TurningArgs, dir: &Path, speed: f64, lean: f64) -> Result<TurnCell, CliError> {
+/// Measures one cell's run.
+fn cell(speed: f64, lean: f64, o: &crate::run::Outcome) -> TurnCell {
     let robot = crate::robot::RobotParams::xk1();
-    let file = dir.join(format!("turn_{speed}_{lean}.toml"));
-    std::fs::write(
-        &file,
-        scenario_text(speed, lean, robot.shell.radius_m, a.duration_secs),
-    )
-    .with_context(|| format!("writing {}", file.display()))?;
-    let prep = prepare(&file, &[])?;
-    let o = execute(&file, &prep, false, &mut Discard)?;
-    if let Some(d) = o.diverged {
-        return Err(CliError::Diverged(d));
-    }
     let recs = &o.trace.records;
     let tail = &recs[recs.len() * 3 / 5..];
     let n = tail.len() as f64;
@@ -109,7 +109,7 @@ fn cell(a: &TurningArgs, dir: &Path, speed: f64, lean: f64) -> Result<TurnCell, 
         .iter()
         .map(|r| r.state.slip_m_per_sec)
         .fold(0.0, f64::max);
-    Ok(TurnCell {
+    TurnCell {
         speed_m_per_sec: speed,
         lean_rad: lean,
         measured_speed_m_per_sec: v,
@@ -118,7 +118,7 @@ fn cell(a: &TurningArgs, dir: &Path, speed: f64, lean: f64) -> Result<TurnCell, 
         model_radius_m: model,
         difference_pct: (twin - model) / model * 100.0,
         max_slip_m_per_sec: max_slip,
-    })
+    }
 }
 
 /// Runs the study.
@@ -131,18 +131,24 @@ pub fn run_turning(a: &TurningArgs, out: &mut dyn Write) -> Result<(), CliError>
     for l in &a.leans_rad {
         crate::error::check_positive(cmd, "--leans-rad", *l)?;
     }
-    let scratch = tempfile::tempdir().context("scratch folder")?;
-    let jobs: Vec<(f64, f64)> = a
+    let radius_m = crate::robot::RobotParams::xk1().shell.radius_m;
+    let keys: Vec<(f64, f64)> = a
         .speeds_m_per_sec
         .iter()
         .flat_map(|v| a.leans_rad.iter().map(move |l| (*v, *l)))
         .collect();
-    let cells: Vec<TurnCell> = {
-        use rayon::prelude::*;
-        jobs.par_iter()
-            .map(|(v, l)| cell(a, scratch.path(), *v, *l))
-            .collect::<Result<_, _>>()?
-    };
+    let jobs = keys
+        .iter()
+        .enumerate()
+        .map(|(i, (v, l))| {
+            let s = cell_scenario(*v, *l, radius_m, a.duration_secs)?;
+            Ok(Job::new(i, Path::new("<turning>"), s, None)?)
+        })
+        .collect::<Result<Vec<Job>, CliError>>()?;
+    let cells: Vec<TurnCell> = engine::run_all(&jobs, |j, ran| {
+        let (v, l) = keys[j.index];
+        Ok(cell(v, l, ran.converged()?))
+    })?;
     let mut md = String::from(
         "# Steady turn radius: the Rapier twin against the steady-turn model\n\nFlat ground, no rolling resistance; MRAC holds the speed, the steering servo the lean. Radii in m; the model at the measured speed and lean.\n\n| speed (m/s) | lean (rad) | measured lean (rad) | twin R | model R | difference | max slip (m/s) |\n|---|---|---|---|---|---|---|\n",
     );

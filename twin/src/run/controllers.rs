@@ -233,41 +233,38 @@ pub fn build(
     ))
 }
 
-/// `--set` overrides of gains lines (none for `None`).
-pub fn gains_overrides(lines: Option<&str>) -> Vec<String> {
-    lines.map_or_else(Vec::new, gains_line_overrides)
-}
+/// The `[controller]` keys of a gains file (`kind` left out), as parsed: what a tuning writes
+/// and a study sets on its template's controller.
+pub type Gains = toml::Table;
 
-/// The scenario controller `template` with its kind set to `kind` and the `key = value`
-/// lines of a gains file (parsed, as the file was) set on it, as a typed value: what
-/// `--set controller.kind=... --set controller.KEY=...` gives, without building that text.
-/// The template's other keys are kept, as those overrides keep them.
+/// The scenario controller `template` with its kind set to `kind` and a gains file's keys
+/// set on it, as a typed value: what `--set controller.kind=... --set controller.KEY=...`
+/// gives, without building that text. The template's other keys are kept, as those
+/// overrides keep them.
 pub fn controller_with(
     template: &crate::run::scenario::ControllerSpec,
     kind: ControllerKind,
-    gains: Option<&str>,
+    gains: Option<&Gains>,
 ) -> Result<crate::run::scenario::ControllerSpec, InputError> {
     let table = match toml::Value::try_from(template) {
         Ok(toml::Value::Table(t)) => t,
         _ => toml::Table::new(),
     };
-    controller_from(table, kind, gains, Path::new("<gains>"))
+    controller_from(table, kind, gains)
 }
 
 /// A typed controller from the `[controller]` keys in `table`, its kind set to `kind`, and
-/// the `key = value` lines of `gains` (parsed; `gains_source` names them in errors) set on
-/// it: the one place a controller's keys become a `ControllerSpec`.
+/// the keys of `gains` set on it: the one place a controller's keys become a
+/// `ControllerSpec`.
 pub fn controller_from(
     mut table: toml::Table,
     kind: ControllerKind,
-    gains: Option<&str>,
-    gains_source: &Path,
+    gains: Option<&Gains>,
 ) -> Result<crate::run::scenario::ControllerSpec, InputError> {
     let here = Path::new("<controller>");
     table.insert("kind".into(), kind.name().into());
-    if let Some(lines) = gains {
-        let g: toml::Table = crate::error::parse_toml(gains_source, lines)?;
-        table.extend(g);
+    if let Some(g) = gains {
+        table.extend(g.iter().map(|(k, v)| (k.clone(), v.clone())));
     }
     toml::Value::Table(table).try_into().map_err(|e| {
         InputError::field(
@@ -279,23 +276,14 @@ pub fn controller_from(
     })
 }
 
-/// `--set` overrides of the `[controller]` lines.
-pub fn gains_line_overrides(lines: &str) -> Vec<String> {
-    lines
-        .lines()
-        .filter_map(|l| l.split_once(" = "))
-        .map(|(k, v)| format!("controller.{k}={v}"))
-        .collect()
-}
-
-/// The `[controller]` lines (without `kind`) of `DIR/NAME.toml`, if that gains file exists.
-pub fn gains_lines(dir: &Path, kind: ControllerKind) -> Result<Option<String>, InputError> {
+/// The `[controller]` keys (without `kind`) of `DIR/NAME.toml`, if that gains file exists.
+pub fn gains_of(dir: &Path, kind: ControllerKind) -> Result<Option<Gains>, InputError> {
     let file = dir.join(format!("{}.toml", kind.name()));
     if !crate::bundled::exists(&file) {
         return Ok(None);
     }
-    let table: toml::Table = crate::error::load_toml(&file)?;
-    let Some(toml::Value::Table(c)) = table.get("controller") else {
+    let mut table: toml::Table = crate::error::load_toml(&file)?;
+    let Some(toml::Value::Table(mut c)) = table.remove("controller") else {
         return Err(InputError::field(
             &file,
             "controller",
@@ -311,24 +299,29 @@ pub fn gains_lines(dir: &Path, kind: ControllerKind) -> Result<Option<String>, I
             "each gains file holds the gains of the controller it is named after",
         ));
     }
-    Ok(Some(
-        c.iter()
-            .filter(|(k, _)| *k != "kind")
-            .map(|(k, v)| format!("{k} = {v}\n"))
-            .collect(),
-    ))
+    c.remove("kind");
+    // The keys must make this controller (a typo is named here, not in a run).
+    controller_from(c.clone(), kind, None).map_err(|e| {
+        InputError::field(
+            &file,
+            "controller",
+            e.problem,
+            "give the controller's own keys",
+        )
+    })?;
+    Ok(Some(c))
 }
 
-/// The gains lines of each of `kinds` in `dir` (`None` for a controller without a gains
-/// file there, or for every one when there is no `dir`).
+/// The gains of each of `kinds` in `dir` (`None` for a controller without a gains file
+/// there, or for every one when there is no `dir`).
 pub fn gains_of_each(
     dir: Option<&Path>,
     kinds: &[ControllerKind],
-) -> Result<Vec<Option<String>>, InputError> {
+) -> Result<Vec<Option<Gains>>, InputError> {
     kinds
         .iter()
         .map(|k| match dir {
-            Some(d) => gains_lines(d, *k),
+            Some(d) => gains_of(d, *k),
             None => Ok(None),
         })
         .collect()

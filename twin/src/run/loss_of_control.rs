@@ -41,7 +41,7 @@ impl std::fmt::Display for Cause {
 }
 
 /// When and why control was lost.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LossOfControl {
     /// Why.
     pub cause: Cause,

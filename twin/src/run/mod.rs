@@ -11,6 +11,7 @@ pub mod files;
 pub mod loss_of_control;
 pub mod metrics;
 pub mod paths;
+pub mod reference;
 pub mod scenario;
 pub mod session;
 pub mod sim_loop;

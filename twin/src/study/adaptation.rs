@@ -13,12 +13,11 @@
 //! same seeds as a paired difference with its 95 % interval.
 
 use crate::error::InputError;
-use crate::record::Discard;
 use crate::record::plot::{Panel, Series};
 use crate::run::controllers::ControllerKind;
 use crate::run::scenario::{ControllerSpec, LqrSpec, MracSpec};
-use crate::run::{Prepared, execute};
 use crate::study::cells::{Perturbation, SMOOTH_START_XY_M, cell_scenario};
+use crate::study::engine::{self, Job};
 use crate::study::sets::{Condition, EvaluationSets, Which};
 use crate::study::stats::{Estimate, Paired, paired};
 use serde::Serialize;
@@ -205,16 +204,15 @@ fn controller(kind: ControllerKind, s: &Settings, n: f64) -> ControllerSpec {
     }
 }
 
-/// Runs one (controller, N, plant, seed) and measures it; also returns the ρ̂ / K
-/// trajectory.
-fn run_one(
+/// The run of one (controller, N, plant, seed).
+fn job(
+    index: usize,
     s: &Settings,
     kind: ControllerKind,
     n: f64,
     plant: PlantCase,
     condition: &Condition,
-    k: &[f64; 4],
-) -> Result<(RunFigures, Trajectory), InputError> {
+) -> Result<Job, InputError> {
     let cmd = Path::new("<study adaptation>");
     let mut scenario = cell_scenario(
         ControllerKind::Lqr,
@@ -237,14 +235,21 @@ fn run_one(
     perturbation.apply(&mut scenario, 0.0);
     scenario.loss_of_control.allowed = true;
     scenario.outputs.record_every = 1;
-    scenario.validate(cmd)?;
-    let prep = Prepared {
+    Job::new(
+        index,
+        cmd,
         scenario,
-        robot: crate::robot::RobotParams::xk1(),
-        terrain: condition.terrain.clone(),
-        path: None,
-    };
-    let o = execute(cmd, &prep, false, &mut Discard)?;
+        Some(std::sync::Arc::new(condition.terrain.clone())),
+    )
+}
+
+/// Measures one run; also returns the ρ̂ / K trajectory.
+fn measure(
+    s: &Settings,
+    prep: &crate::run::Prepared,
+    o: &crate::run::Outcome,
+    k: &[f64; 4],
+) -> Result<(RunFigures, Trajectory), InputError> {
     let names = &o.trace.signal_names;
     let rho_idx: Vec<Option<usize>> = (0..4)
         .map(|i| {
@@ -345,8 +350,7 @@ fn run_one(
 }
 
 /// Runs the study on the test set's flat seeds.
-pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, InputError> {
-    use rayon::prelude::*;
+pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, crate::error::Error> {
     let mut conditions = sets.flat_conditions(Which::Test, SMOOTH_START_XY_M);
     if let Some(n) = s.conditions {
         conditions.truncate(n);
@@ -381,16 +385,15 @@ pub fn run(sets: &EvaluationSets, s: &Settings) -> Result<Report, InputError> {
             }
         }
     }
-    let jobs: Vec<(usize, usize)> = (0..specs.len())
-        .flat_map(|i| (0..conditions.len()).map(move |c| (i, c)))
-        .collect();
-    let results: Vec<(RunFigures, Trajectory)> = jobs
-        .par_iter()
-        .map(|&(i, c)| {
-            let (kind, n, p) = specs[i];
-            run_one(s, kind, n, p, &conditions[c], &k)
-        })
-        .collect::<Result<_, _>>()?;
+    let mut jobs = Vec::new();
+    for &(kind, n, p) in &specs {
+        for c in &conditions {
+            jobs.push(job(jobs.len(), s, kind, n, p, c)?);
+        }
+    }
+    let results: Vec<(RunFigures, Trajectory)> = engine::run_all(&jobs, |_, ran| {
+        Ok(measure(s, &ran.prepared, &ran.outcome, &k)?)
+    })?;
     let mut rows = Vec::new();
     let mut trajectories = Vec::new();
     let per = conditions.len();

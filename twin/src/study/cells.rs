@@ -20,7 +20,7 @@ pub const SMOOTH_START_XY_M: [f64; 2] = [-4.5, 0.0];
 /// what it was made from ([`Condition::spec`]).
 pub fn cell_scenario(
     controller: ControllerKind,
-    gains: Option<&str>,
+    gains: Option<&crate::run::controllers::Gains>,
     adrc_params: Option<[f64; 5]>,
     target_rps: f64,
     condition: &Condition,

@@ -5,5 +5,7 @@
 
 pub mod adaptation;
 pub mod cells;
+pub mod engine;
 pub mod sets;
 pub mod stats;
+pub mod table5;

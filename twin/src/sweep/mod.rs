@@ -16,8 +16,9 @@ pub mod spec;
 
 use crate::error::InputError;
 use crate::output::write_json_atomic;
-use crate::record::Discard;
 use crate::run::expect::Metric;
+use crate::study::engine::{self, Job, Ran, RunFile};
+pub use crate::study::engine::{Progressed, Status};
 use serde::{Deserialize, Serialize};
 use spec::{RunSpec, Sweep, in_shard};
 use std::collections::BTreeMap;
@@ -32,7 +33,8 @@ pub struct RunResult {
     pub index: usize,
     /// Axis values.
     pub inputs: BTreeMap<String, serde_json::Value>,
-    /// The `--set` overrides of the template.
+    /// The `--set` overrides of the template ([`Patch::args`](crate::run::scenario::Patch::args)
+    /// of the run's patch: `twin run` with them reproduces the run).
     pub overrides: Vec<String>,
     /// Every metric of the run's summary (absent ones are left out).
     pub metrics: BTreeMap<String, f64>,
@@ -89,17 +91,6 @@ pub struct Options {
     pub progress: bool,
 }
 
-/// What a call did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Progressed {
-    /// Runs of this output already there.
-    pub skipped: usize,
-    /// Runs run now.
-    pub ran: usize,
-    /// Runs of this output still to run.
-    pub remaining: usize,
-}
-
 /// The metrics of a row, in column order.
 pub const METRICS: [Metric; 13] = [
     Metric::MotorSpeedErrorPct,
@@ -117,14 +108,31 @@ pub const METRICS: [Metric; 13] = [
     Metric::MaxSteeringJointRad,
 ];
 
-fn run_one(sweep: &Sweep, run: &RunSpec) -> Result<RunResult, InputError> {
-    let t0 = std::time::Instant::now();
-    let mut set = run.overrides.clone();
-    // A study records what it needs and never stops on a lost run.
-    set.push("loss_of_control.allowed=true".into());
-    set.push("expect=[]".into());
-    let prep = crate::run::prepare(&sweep.scenario_file, &set)?;
-    let o = crate::run::execute(&sweep.scenario_file, &prep, false, &mut Discard)?;
+impl RunFile for RunResult {
+    fn id(&self) -> &str {
+        &self.id
+    }
+}
+
+/// The engine's job of a run: the resolved scenario, recording what it needs and never
+/// stopping on a lost run.
+fn job(sweep: &Sweep, run: &RunSpec) -> Job {
+    let mut scenario = run.scenario.clone();
+    scenario.loss_of_control.allowed = true;
+    scenario.expect.clear();
+    Job {
+        index: run.index,
+        id: run.id.clone(),
+        file: sweep.scenario_file.clone(),
+        scenario,
+        terrain: None,
+    }
+}
+
+/// A sweep row's measurement of a run.
+fn measure(sweep: &Sweep, job: &Job, ran: &Ran) -> RunResult {
+    let run = &sweep.runs[job.index];
+    let (prep, o) = (&ran.prepared, &ran.outcome);
     let metrics = o
         .summary
         .metrics
@@ -143,7 +151,7 @@ fn run_one(sweep: &Sweep, run: &RunSpec) -> Result<RunResult, InputError> {
         crate::terrain::Terrain::Flat(_) => 0.0,
         crate::terrain::Terrain::Heightfield(g, _) => g.rms_m(),
     };
-    Ok(RunResult {
+    RunResult {
         id: run.id.clone(),
         index: run.index,
         inputs: run
@@ -156,124 +164,45 @@ fn run_one(sweep: &Sweep, run: &RunSpec) -> Result<RunResult, InputError> {
                 )
             })
             .collect(),
-        overrides: run.overrides.clone(),
+        overrides: run.patch.args(),
         metrics,
         loss_of_control_cause: cause,
         terrain_rms_m,
-        wall_secs: t0.elapsed().as_secs_f64(),
-    })
-}
-
-/// What an output folder holds of a sweep (of its shard): the runs done, the runs missing,
-/// the run files that cannot be read (damaged or truncated: a rerun runs them again), and
-/// the stale run files (ids of no run of this sweep: another spec, other input files or
-/// other code; never mixed into the outputs).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Status {
-    /// Indices of the runs done.
-    pub done: Vec<usize>,
-    /// Indices of the runs not there.
-    pub missing: Vec<usize>,
-    /// Run files of this sweep that cannot be read.
-    pub damaged: Vec<PathBuf>,
-    /// Run files of no run of this sweep.
-    pub stale: Vec<PathBuf>,
-}
-
-/// The [`Status`] of `out` for `sweep` (of shard `shard`).
-pub fn status(sweep: &Sweep, out: &Path, shard: Option<(usize, usize)>) -> Status {
-    let mut st = Status::default();
-    let ids: std::collections::BTreeSet<&str> = sweep.runs.iter().map(|r| r.id.as_str()).collect();
-    for r in sweep.runs.iter().filter(|r| in_shard(r.index, shard)) {
-        let file = out.join("runs").join(format!("{}.json", r.id));
-        if stored(out, &r.id).is_some() {
-            st.done.push(r.index);
-        } else {
-            st.missing.push(r.index);
-            if file.exists() {
-                st.damaged.push(file);
-            }
-        }
+        wall_secs: ran.wall_secs,
     }
-    st.stale = run_files(out)
-        .into_iter()
-        .filter(|(id, _)| !ids.contains(id.as_str()))
-        .map(|(_, p)| p)
-        .collect();
-    st
 }
 
-/// The run files in `out/runs` (`<id>.json`), by path: `(id, path)`; none when the folder
-/// is not there.
-fn run_files(out: &Path) -> Vec<(String, PathBuf)> {
-    let Ok(entries) = std::fs::read_dir(out.join("runs")) else {
-        return Vec::new();
-    };
-    let mut files: Vec<(String, PathBuf)> = entries
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .filter_map(|p| Some((p.file_stem()?.to_str()?.to_string(), p.clone())))
-        .collect();
-    files.sort_by(|a, b| a.1.cmp(&b.1));
-    files
+/// What an output folder holds of a sweep (of its shard): the engine's [`Status`].
+pub fn status(sweep: &Sweep, out: &Path, shard: Option<(usize, usize)>) -> Status {
+    let ids: Vec<String> = sweep.runs.iter().map(|r| r.id.clone()).collect();
+    engine::status::<RunResult>(&ids, out, shard)
 }
 
 /// The stored result of run `id` in `out`, if there.
 pub fn stored(out: &Path, id: &str) -> Option<RunResult> {
-    let text = std::fs::read_to_string(out.join("runs").join(format!("{id}.json"))).ok()?;
-    serde_json::from_str(&text).ok()
+    engine::stored(out, id)
 }
 
 /// Runs the sweep's runs (of the shard) that `opts.out` does not hold yet, then writes
 /// `runs.csv`, `timings.csv`, `sweep.json` and, once the whole sweep is there, the figures.
-pub fn execute(sweep: &Sweep, opts: &Options) -> anyhow::Result<Progressed> {
-    use rayon::prelude::*;
+pub fn execute(sweep: &Sweep, opts: &Options) -> Result<Progressed, crate::error::Error> {
+    let jobs: Vec<Job> = sweep.runs.iter().map(|r| job(sweep, r)).collect();
+    let progressed = engine::run_into(
+        &jobs,
+        &opts.out,
+        &engine::Options {
+            jobs: Some(opts.jobs),
+            shard: opts.shard,
+            max_runs: opts.max_runs,
+            progress: opts.progress,
+        },
+        |j, ran| Ok(measure(sweep, j, &ran)),
+    )?;
     let mine: Vec<&RunSpec> = sweep
         .runs
         .iter()
         .filter(|r| in_shard(r.index, opts.shard))
         .collect();
-    let todo: Vec<&RunSpec> = mine
-        .iter()
-        .copied()
-        .filter(|r| stored(&opts.out, &r.id).is_none())
-        .collect();
-    let skipped = mine.len() - todo.len();
-    let now: Vec<&RunSpec> = todo
-        .iter()
-        .copied()
-        .take(opts.max_runs.unwrap_or(usize::MAX))
-        .collect();
-    std::fs::create_dir_all(opts.out.join("runs"))?;
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(now.len() as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
-        .build()?;
-    let results: Vec<anyhow::Result<()>> = pool.install(|| {
-        now.par_iter()
-            .map(|r| {
-                let res = run_one(sweep, r)?;
-                write_json_atomic(&opts.out.join("runs").join(format!("{}.json", r.id)), &res)?;
-                bar.inc(1);
-                Ok(())
-            })
-            .collect()
-    });
-    bar.finish_and_clear();
-    for r in results {
-        r?;
-    }
     let here: Vec<RunResult> = mine
         .iter()
         .filter_map(|r| stored(&opts.out, &r.id))
@@ -293,11 +222,7 @@ pub fn execute(sweep: &Sweep, opts: &Options) -> anyhow::Result<Progressed> {
         figures: sweep.spec.figures.clone(),
     };
     report::write_outputs(&opts.out, &manifest, &here)?;
-    Ok(Progressed {
-        skipped,
-        ran: now.len(),
-        remaining: todo.len() - now.len(),
-    })
+    Ok(progressed)
 }
 
 /// Joins shard outputs `dirs` into `out`: the runs of all, one manifest. Refused (exit 2)
@@ -369,65 +294,15 @@ pub fn merge(
             .into());
         }
     }
-    let wanted: std::collections::BTreeSet<&str> =
-        first.run_ids.iter().map(String::as_str).collect();
-    let mut by_id: BTreeMap<String, RunResult> = BTreeMap::new();
-    for d in dirs {
-        for (id, p) in run_files(d) {
-            // A run file of another spec or code (a stale id) is not this sweep's: skipped.
-            if !wanted.contains(id.as_str()) {
-                continue;
-            }
-            let r = std::fs::read_to_string(&p)
-                .map_err(|e| e.to_string())
-                .and_then(|text| {
-                    serde_json::from_str::<RunResult>(&text).map_err(|e| e.to_string())
-                })
-                .map_err(|e| {
-                    InputError::field(
-                        &p,
-                        "run",
-                        format!("is damaged or truncated: {e}"),
-                        format!(
-                            "delete it and run its shard again (`twin sweep ... --out {}`), which reruns only the missing runs",
-                            d.display()
-                        ),
-                    )
-                })?;
-            by_id.insert(r.id.clone(), r);
-        }
-    }
-    let missing: Vec<(usize, String)> = first
-        .run_ids
-        .iter()
-        .enumerate()
-        .filter(|(_, id)| !by_id.contains_key(*id))
-        .map(|(i, id)| (i, id.clone()))
+    let (found, missing) =
+        engine::gather::<RunResult>(dirs, &first.run_ids, allow_partial, &first_file, &|d| {
+            format!("`twin sweep ... --out {}`", d.display())
+        })?;
+    let by_id: BTreeMap<String, RunResult> = found
+        .into_iter()
+        .flatten()
+        .map(|r| (r.id.clone(), r))
         .collect();
-    if !missing.is_empty() && !allow_partial {
-        let list: Vec<String> = missing
-            .iter()
-            .take(10)
-            .map(|(i, id)| format!("run {i} ({id})"))
-            .collect();
-        return Err(InputError::field(
-            &first_file,
-            "runs_total",
-            format!(
-                "is {}, but the shards hold {}: missing {}{}",
-                first.runs_total,
-                by_id.len(),
-                list.join(", "),
-                if missing.len() > 10 {
-                    format!(" and {} more", missing.len() - 10)
-                } else {
-                    String::new()
-                }
-            ),
-            "run the shards that hold them again (a shard's `twin sweep` reruns only its missing runs), or merge what is there with --allow-partial",
-        )
-        .into());
-    }
     std::fs::create_dir_all(out.join("runs")).map_err(anyhow::Error::from)?;
     for r in by_id.values() {
         write_json_atomic(&out.join("runs").join(format!("{}.json", r.id)), r)?;

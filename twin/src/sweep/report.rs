@@ -54,13 +54,22 @@ pub fn runs_csv(manifest: &Manifest, runs: &[RunResult]) -> Result<Vec<u8>> {
         row.push(format_number(r.terrain_rms_m));
         row.push(
             std::iter::once(manifest.scenario_file.clone())
-                .chain(r.overrides.iter().map(|o| format!("--set '{o}'")))
+                .chain(
+                    r.overrides
+                        .iter()
+                        .map(|o| format!("--set {}", shell_quoted(o))),
+                )
                 .collect::<Vec<_>>()
                 .join(" "),
         );
         w.write_record(&row).context("CSV row")?;
     }
     w.into_inner().map_err(|e| anyhow::anyhow!("CSV: {e}"))
+}
+
+/// `s` in single quotes for a POSIX shell (a `'` in it closed, escaped and reopened).
+fn shell_quoted(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
 }
 
 /// Writes the outputs of the runs `runs` (in index order) held by `out`.

@@ -31,7 +31,8 @@
 //! prepared and validated) before any runs, and an error names the spec file and the axis.
 
 use crate::error::{InputError, load_toml};
-use crate::run::controllers::ControllerKind;
+use crate::run::controllers::{ControllerKind, Gains};
+use crate::run::scenario::Patch;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -97,8 +98,11 @@ pub struct RunSpec {
     pub index: usize,
     /// The axis values of this run, by axis name (TOML values as written).
     pub inputs: BTreeMap<String, toml::Value>,
-    /// The `--set` overrides of the template that make this run.
-    pub overrides: Vec<String>,
+    /// The typed changes of the template that make this run (as `--set` text only in its
+    /// row's command line, [`Patch::args`]).
+    pub patch: Patch,
+    /// The template with the patch, resolved and checked.
+    pub scenario: crate::run::scenario::Scenario,
     /// Hash of everything the run reads ([`crate::run::build::input_digest`]: the code's
     /// model version, the resolved scenario, the files it loads), hex.
     pub id: String,
@@ -119,14 +123,6 @@ pub struct Sweep {
     pub runs: Vec<RunSpec>,
     /// SHA-256 of the effective spec (spec text, template text, gains texts, runs), hex.
     pub spec_sha256: String,
-}
-
-/// A TOML value as an override's right-hand side.
-pub fn value_text(v: &toml::Value) -> String {
-    match v {
-        toml::Value::String(s) => format!("\"{s}\""),
-        other => other.to_string(),
-    }
 }
 
 fn axis_error(file: &Path, axis: &str, what: impl Into<String>, fix: &str) -> InputError {
@@ -234,17 +230,16 @@ impl Sweep {
                 "add at least one axis, e.g. [grid] seed = [1, 2]",
             ));
         }
-        // Fixed overrides.
-        let mut fixed: Vec<String> = spec
-            .set
-            .iter()
-            .map(|(k, v)| format!("{k}={}", value_text(v)))
-            .collect();
-        if let Some(d) = spec.duration_secs {
-            fixed.push(format!("duration_secs={d}"));
+        // Fixed changes.
+        let mut fixed = Patch::new();
+        for (k, v) in &spec.set {
+            fixed.set(k.clone(), v.clone());
         }
-        // The gains lines of each controller named on the controller axis.
-        let mut gains_text: BTreeMap<String, String> = BTreeMap::new();
+        if let Some(d) = spec.duration_secs {
+            fixed.set("duration_secs", d);
+        }
+        // The gains of each controller named on the controller axis.
+        let mut gains: BTreeMap<String, Gains> = BTreeMap::new();
         if let Some((_, values)) = axes.iter().find(|(n, _)| n == "controller") {
             for v in values {
                 let name = v.as_str().ok_or_else(|| {
@@ -266,13 +261,13 @@ impl Sweep {
                             )
                         })?;
                 if let Some(g) = &gains_dir {
-                    let lines = crate::run::controllers::gains_lines(g, kind)?;
-                    gains_text.insert(name.to_string(), lines.unwrap_or_default());
+                    let keys = crate::run::controllers::gains_of(g, kind)?;
+                    gains.insert(name.to_string(), keys.unwrap_or_default());
                 }
             }
         }
         // Expand: sample points outermost, then the grid (names in order).
-        let mut runs = Vec::new();
+        let mut pending: Vec<(BTreeMap<String, toml::Value>, Patch)> = Vec::new();
         let total_grid: usize = axes.iter().map(|(_, v)| v.len()).product();
         for point in &sample_points {
             for k in 0..total_grid {
@@ -290,57 +285,57 @@ impl Sweep {
                         picks.push((name.clone(), v));
                     }
                 }
-                let mut overrides = fixed.clone();
+                let mut patch = fixed.clone();
                 for (name, v) in &picks {
                     inputs.insert(name.clone(), v.clone());
-                    overrides.extend(axis_overrides(file, name, v, &spec.set, &gains_text)?);
+                    patch.extend(&axis_patch(file, name, v, &spec.set, &gains)?);
                 }
-                let index = runs.len();
-                runs.push(RunSpec {
-                    index,
-                    inputs,
-                    overrides,
-                    // Set below, once the run's scenario is checked.
-                    id: String::new(),
-                });
+                pending.push((inputs, patch));
             }
         }
         // Check every run before any runs: the scenario each makes must prepare. Then its
         // id: the digest of everything it reads (so an edited heightfield, robot or
         // waypoint file, or other code, makes new runs; never a stale result).
-        for r in &mut runs {
-            crate::run::build::check(&scenario_file, &r.overrides)
-                .and_then(|s| crate::run::build::input_digest(&scenario_file, &s))
-                .map(|d| r.id = hex(&d)[..16].to_string())
-                .map_err(|e| {
-                    let axis = r
-                        .inputs
-                        .keys()
-                        .find(|k| {
-                            e.to_string()
-                                .contains(k.split('.').next_back().unwrap_or(k))
-                        })
-                        .cloned()
-                        .unwrap_or_else(|| "set".into());
-                    InputError::field(
-                        file,
-                        if axis == "set" {
-                            axis
-                        } else {
-                            format!("grid.{axis}")
-                        },
-                        format!(
-                            "run {} ({}) makes a bad scenario: {e}",
-                            r.index,
-                            r.inputs
-                                .iter()
-                                .map(|(k, v)| format!("{k} = {v}"))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                        "fix the axis values or the template",
-                    )
-                })?;
+        let mut runs = Vec::with_capacity(pending.len());
+        for (index, (inputs, patch)) in pending.into_iter().enumerate() {
+            let checked = crate::run::build::check(&scenario_file, &patch).and_then(|s| {
+                let d = crate::run::build::input_digest(&scenario_file, &s)?;
+                Ok((s, hex(&d)[..16].to_string()))
+            });
+            let (scenario, id) = checked.map_err(|e| {
+                let axis = inputs
+                    .keys()
+                    .find(|k| {
+                        e.to_string()
+                            .contains(k.split('.').next_back().unwrap_or(k))
+                    })
+                    .cloned()
+                    .unwrap_or_else(|| "set".into());
+                InputError::field(
+                    file,
+                    if axis == "set" {
+                        axis
+                    } else {
+                        format!("grid.{axis}")
+                    },
+                    format!(
+                        "run {index} ({}) makes a bad scenario: {e}",
+                        inputs
+                            .iter()
+                            .map(|(k, v)| format!("{k} = {v}"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                    "fix the axis values or the template",
+                )
+            })?;
+            runs.push(RunSpec {
+                index,
+                inputs,
+                patch,
+                scenario,
+                id,
+            });
         }
         if let Some(f) = &spec.figures {
             for (field, axis) in [("figures.x", Some(&f.x)), ("figures.y", f.y.as_ref())] {
@@ -361,9 +356,11 @@ impl Sweep {
         let mut h = Sha256::new();
         h.update(spec_text.as_bytes());
         h.update(template_text.as_bytes());
-        for (k, g) in &gains_text {
+        for (k, g) in &gains {
             h.update(k.as_bytes());
-            h.update(g.as_bytes());
+            for (key, value) in g {
+                h.update(format!("{key} = {value}\n").as_bytes());
+            }
         }
         for r in &runs {
             h.update(r.id.as_bytes());
@@ -382,22 +379,22 @@ impl Sweep {
     }
 }
 
-/// The overrides one axis value makes.
-fn axis_overrides(
+/// The changes one axis value makes.
+fn axis_patch(
     file: &Path,
     name: &str,
     v: &toml::Value,
     set: &toml::Table,
-    gains: &BTreeMap<String, String>,
-) -> Result<Vec<String>, InputError> {
-    Ok(match name {
+    gains: &BTreeMap<String, Gains>,
+) -> Result<Patch, InputError> {
+    let mut o = Patch::new();
+    match name {
         "controller" => {
             let kind = v.as_str().unwrap_or_default();
-            let mut o = vec![format!("controller.kind=\"{kind}\"")];
-            if let Some(lines) = gains.get(kind) {
-                o.extend(crate::run::controllers::gains_line_overrides(lines));
+            o.set("controller.kind", kind);
+            for (k, g) in gains.get(kind).into_iter().flatten() {
+                o.set(format!("controller.{k}"), g.clone());
             }
-            o
         }
         "target_rps" => {
             let rps = v
@@ -411,7 +408,10 @@ fn axis_overrides(
                         "give motor speeds in rps, e.g. [50.0, 100.0]",
                     )
                 })?;
-            vec![format!("reference.pitch_motor_rps=[[0.0, {rps}]]")]
+            o.set(
+                "reference.pitch_motor_rps",
+                toml::Value::Array(vec![toml::Value::Array(vec![0.0.into(), rps.into()])]),
+            );
         }
         "seed" => {
             let s = v.as_integer().filter(|s| *s >= 0).ok_or_else(|| {
@@ -422,7 +422,7 @@ fn axis_overrides(
                     "give non-negative integers, e.g. [1, 2]",
                 )
             })?;
-            let mut o = vec![format!("seed={s}")];
+            o.set("seed", s);
             // A generated terrain takes the run's seed too (common random numbers across
             // the other axes).
             let generated = set
@@ -431,9 +431,8 @@ fn axis_overrides(
                 .and_then(toml::Value::as_str)
                 == Some("generated");
             if generated {
-                o.push(format!("terrain.seed={s}"));
+                o.set("terrain.seed", s);
             }
-            o
         }
         // A robot file per run (relative to the template scenario, or absolute).
         "robot" => {
@@ -445,9 +444,11 @@ fn axis_overrides(
                     "give robot files, e.g. [\"../robots/xk1.toml\", \"../robots/mine.toml\"]",
                 ));
             }
-            vec![format!("robot={}", value_text(v))]
+            o.set("robot", v.clone());
         }
-        key if key.contains('.') => vec![format!("{key}={}", value_text(v))],
+        key if key.contains('.') => {
+            o.set(key, v.clone());
+        }
         other => {
             return Err(axis_error(
                 file,
@@ -456,12 +457,11 @@ fn axis_overrides(
                 "use controller, target_rps, seed, robot or a dotted scenario key (e.g. \"terrain.rms_height_m\")",
             ));
         }
-    })
+    }
+    Ok(o)
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
+use crate::study::engine::hex;
 
 /// Parses `i/n`.
 pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
@@ -482,7 +482,4 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
-/// Whether a run belongs to shard `i` of `n` (round robin over the run order).
-pub fn in_shard(index: usize, shard: Option<(usize, usize)>) -> bool {
-    shard.is_none_or(|(i, n)| index % n == i)
-}
+pub use crate::study::engine::in_shard;

@@ -1,6 +1,7 @@
 //! The contact twin as a [`Plant`]: apply torques through the drivetrain, step Rapier with
 //! the momentum correction, read the true state, take pushes and live perturbations.
 
+use super::readout::quat_of;
 use super::*;
 
 impl Plant for RapierPlant {

@@ -111,7 +111,7 @@ impl ViewChanges<'_> {
             let panel = Path::new("<gains panel>");
             let mut table: toml::Table = crate::error::parse_toml(panel, self.gains)?;
             table.insert("axes".into(), toml::Value::Array(vec!["pitch".into()]));
-            s.controller = crate::run::controllers::controller_from(table, self.kind, None, panel)?;
+            s.controller = crate::run::controllers::controller_from(table, self.kind, None)?;
         }
         let d = &mut s.disturbances;
         let (p, q) = (self.perturb, self.scenario_perturb);
@@ -163,10 +163,12 @@ pub(super) const JOYSTICK_LEAN_RAD: f64 = 0.15;
 /// How fast the held left/right key turns the held heading, rad/s.
 pub(super) const JOYSTICK_HEADING_RATE_RAD_PER_SEC: f64 = 0.8;
 
-/// The bundled tuned gains of `kind` as `key = value` lines (empty: the defaults).
+/// The bundled tuned gains of `kind` as the panel's editable `key = value` lines (empty:
+/// the defaults).
 pub(super) fn tuned_gains(kind: ControllerKind) -> String {
-    crate::run::controllers::gains_lines(Path::new("assets/gains"), kind)
+    crate::run::controllers::gains_of(Path::new("assets/gains"), kind)
         .ok()
         .flatten()
+        .map(|g| g.iter().map(|(k, v)| format!("{k} = {v}\n")).collect())
         .unwrap_or_default()
 }
