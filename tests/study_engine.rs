@@ -162,6 +162,7 @@ fn a_patch_written_as_text_parses_back_to_the_same_run() {
         .set("robot", robot.display().to_string())
         .set("duration_secs", 0.2)
         .set("seed", 3)
+        .set("expect", toml::Value::Array(Vec::new()))
         .set(
             "reference.pitch_motor_rps",
             toml::Value::Array(vec![toml::Value::Array(vec![0.0.into(), 80.0.into()])]),
@@ -178,7 +179,7 @@ fn a_patch_written_as_text_parses_back_to_the_same_run() {
         twin::run::build::input_digest(&template, &b).expect("digest")
     );
     // The same run: `twin run` with the text gives the patch's summary.
-    let (oa, ob) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ob = tmp.path().join("b");
     let prep = twin::run::build::prepare_patched(&template, &patch).expect("prepare");
     let outcome =
         twin::run::execute(&template, &prep, false, &mut twin::record::Discard).expect("run");
@@ -197,5 +198,4 @@ fn a_patch_written_as_text_parses_back_to_the_same_run() {
     let travelled = summary["metrics"]["travelled_m"].as_f64().expect("metric");
     let mine = outcome.summary.metrics[&twin::run::expect::Metric::TravelledM];
     assert_eq!(travelled, mine, "the same run");
-    let _ = oa;
 }

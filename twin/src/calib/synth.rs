@@ -199,19 +199,14 @@ pub fn synthesize(
             .step(opts.dt_secs)
             .map_err(|e| InputError::file(scenario_file, format!("the true run diverged: {e}")))?;
     }
-    let terrain = match &prep.scenario.terrain {
+    let spec = match &prep.scenario.terrain {
         TerrainSpec::Heightfield(h) => {
             let file = crate::run::scenario::Scenario::resolve(scenario_file, &h.file);
-            let rel = relative_to(&file, out_dir);
-            format!(
-                "kind = \"heightfield\"\nfile = {:?}\n",
-                rel.display().to_string()
-            )
+            TerrainSpec::Heightfield(crate::run::scenario::HeightfieldSpec {
+                file: relative_to(&file, out_dir),
+            })
         }
-        TerrainSpec::Flat(f) => format!(
-            "kind = \"flat\"\nfriction = {}\nrolling_resistance = {}\n",
-            f.friction, f.rolling_resistance
-        ),
+        TerrainSpec::Flat(f) => TerrainSpec::Flat(f.clone()),
         TerrainSpec::Generated(_) => {
             return Err(InputError::field(
                 scenario_file,
@@ -221,10 +216,15 @@ pub fn synthesize(
             ));
         }
     };
+    // The ground's table and the CSV's name written by the TOML serializer (a path with
+    // quotes or backslashes is escaped as TOML escapes it).
+    let terrain = toml::to_string(&spec)
+        .map_err(|e| InputError::file(scenario_file, format!("the terrain as TOML: {e}")))?;
+    let csv_name = toml::Value::String(csv_name.to_string());
     let sidecar = format!(
         "# A log made by `twin synth-log` from {scenario} (the true robot's sensors, \
          jittered samples, gaps).\n\
-         csv = {csv_name:?}\n\n\
+         csv = {csv_name}\n\n\
          [time]\ncolumn = \"t_ms\"\nunit = \"ms\"\n\n\
          [commands]\nkind = \"current\"\ntorque_constant_nm_per_a = {kt}\n\
          through_drivetrain = true\npitch = \"cmd_pitch_a\"\nroll = \"cmd_roll_a\"\n\n\

@@ -4,25 +4,23 @@
 mod adaptation;
 mod bench;
 mod calib;
-mod crossing;
 mod design;
 mod model;
 #[cfg(feature = "viz")]
 mod render;
 #[cfg(feature = "viz")]
 pub use crate::viz::render::parse_size;
-mod robustness;
 mod run;
 mod study;
 mod sweep;
 pub mod table5;
 mod terrain;
 mod tune;
-mod turning;
 mod validate;
 
 use crate::error::{EXIT_BAD_INPUT, InputError};
 use crate::robot::RobotParams;
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::ffi::OsString;
 use std::io::Write;
@@ -118,9 +116,9 @@ pub fn run(
         Command::Study(a) => match &a.what {
             study::StudyKind::Sim(s) => study::run_sim(s, out).map(|()| 0),
             study::StudyKind::Table5(s) => table5::run_table5(s, out).map(|()| 0),
-            study::StudyKind::Crossing(s) => crossing::run_crossing(s, out).map(|()| 0),
-            study::StudyKind::Robustness(s) => robustness::run_robustness(s, out).map(|()| 0),
-            study::StudyKind::Turning(s) => turning::run_turning(s, out).map(|()| 0),
+            study::StudyKind::Crossing(s) => print_study(crate::study::crossing::run(s), out),
+            study::StudyKind::Robustness(s) => print_study(crate::study::robustness::run(s), out),
+            study::StudyKind::Turning(s) => print_study(crate::study::turning::run(s), out),
             study::StudyKind::Adaptation(s) => adaptation::run_adaptation(s, out).map(|()| 0),
         },
     };
@@ -131,6 +129,12 @@ pub fn run(
             e.exit_code()
         }
     }
+}
+
+/// Prints a study's table (its files are written).
+fn print_study(table: Result<String, CliError>, out: &mut dyn Write) -> Result<u8, CliError> {
+    write!(out, "{}", table?).context("writing output")?;
+    Ok(0)
 }
 
 /// The paper's Table V as bundled (`assets/paper/table5.toml`).

@@ -35,11 +35,11 @@ pub enum StudyKind {
     /// The experiment of section 4.2 (Table V) on the Rapier twin, smooth and uneven ground.
     Table5(super::table5::Table5Args),
     /// Every controller across the uneven field from several start points (loss of control).
-    Crossing(super::crossing::CrossingArgs),
+    Crossing(crate::study::crossing::CrossingArgs),
     /// Every controller on a perturbed plant (pendulum mass, C_rr, friction, noise).
-    Robustness(super::robustness::RobustnessArgs),
+    Robustness(crate::study::robustness::RobustnessArgs),
     /// The steady turn radius of the twin against the steady-turn model (speeds x leans).
-    Turning(super::turning::TurningArgs),
+    Turning(crate::study::turning::TurningArgs),
     /// MRAC and DOB-MRAC (ρ̂₀ = K) over decades of N against LQR with the same reference
     /// model, on nominal, perturbed and time-varying plants: does adaptation help?
     Adaptation(super::adaptation::AdaptationArgs),

@@ -235,9 +235,21 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             &a.out.join("robot_fit.toml"),
             format!("{header}{text}").as_bytes(),
         )?;
+        let mut table = toml::Table::new();
+        table.insert(
+            "terrain".into(),
+            toml::Value::try_from(crate::run::scenario::TerrainSpec::Flat(
+                crate::run::scenario::FlatSpec {
+                    friction: fitted_surface.friction,
+                    rolling_resistance: fitted_surface.rolling_resistance,
+                },
+            ))
+            .map_err(|e| anyhow::anyhow!("the fitted terrain as TOML: {e}"))?,
+        );
         let terrain = format!(
-            "# The ground's fields fitted by `twin fit` (scenario and log sidecar syntax).\n[terrain]\nkind = \"flat\"\nfriction = {}\nrolling_resistance = {}\n",
-            fitted_surface.friction, fitted_surface.rolling_resistance
+            "# The ground's fields fitted by `twin fit` (scenario and log sidecar syntax).\n{}",
+            toml::to_string(&table)
+                .map_err(|e| anyhow::anyhow!("the fitted terrain as TOML: {e}"))?
         );
         write_atomic(&a.out.join("terrain_fit.toml"), terrain.as_bytes())?;
     } else {

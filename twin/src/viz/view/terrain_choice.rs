@@ -121,28 +121,10 @@ impl Generated {
     }
 
     /// The same terrain as a `twin run --set` override, for a command line that reproduces
-    /// a viewer run (a test checks that it parses to [`Self::spec`]).
+    /// a viewer run: [`Self::spec`] written by [`Patch::args`](crate::run::scenario::Patch::args)
+    /// (a test checks that it parses back to it).
     pub fn override_line(&self) -> String {
-        let params = match self.family {
-            Family::Gaussian => format!(
-                "family = \"gaussian\", rms_height_m = {}, correlation_m = {}",
-                self.a, self.b
-            ),
-            Family::Iso8608 => format!(
-                "family = \"iso8608\", class = \"{}\", length_scale = {}",
-                self.iso_class(),
-                self.b
-            ),
-            Family::Obstacles => format!(
-                "family = \"obstacles\", height_m = {}, spacing_m = {}",
-                self.a, self.b
-            ),
-            Family::Slope => format!("family = \"slope\", slope_rad = {}", self.a),
-        };
-        format!(
-            "terrain={{kind = \"generated\", {params}, seed = {}, size_m = 20.0, cells = 256}}",
-            self.seed
-        )
+        terrain_override(&crate::run::scenario::TerrainSpec::Generated(self.spec()))
     }
 
     /// For the status line.
@@ -171,8 +153,7 @@ impl TerrainChoice {
     pub fn override_line(&self) -> Option<String> {
         match self {
             Self::Scenario => None,
-            Self::Flat => Some("terrain={kind = \"flat\"}".into()),
-            Self::Generated(g) => Some(g.override_line()),
+            Self::Flat | Self::Generated(_) => self.spec().as_ref().map(terrain_override),
         }
     }
 
@@ -239,4 +220,13 @@ impl TerrainChoice {
         }
         regenerate
     }
+}
+
+/// `terrain=...`, the `--set` text of a terrain spec.
+fn terrain_override(spec: &crate::run::scenario::TerrainSpec) -> String {
+    let mut p = crate::run::scenario::Patch::new();
+    if let Ok(v) = toml::Value::try_from(spec) {
+        p.set("terrain", v);
+    }
+    p.args().pop().unwrap_or_default()
 }

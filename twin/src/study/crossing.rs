@@ -1,4 +1,4 @@
-//! `twin study crossing`: every controller across uneven ground at the Table V set-points
+//! The study behind `twin study crossing`: every controller across uneven ground at the Table V set-points
 //! (50, 100, 150 motor rps), on the test set's realisations (each from its own start point
 //! and with its own seed: ground no tuning saw), each run long enough to cross 8.5 m. A cell
 //! passes when the run ends without a loss of control (pendulum over, motor over speed,
@@ -7,20 +7,18 @@
 //! robot, the step, the sensors); the controller, set-point, start, seed and ground are set
 //! as typed values.
 
-use super::CliError;
+use crate::error::Error;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::run::controllers::ControllerKind;
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::prepare;
 use crate::study::engine::{self, Job};
-use anyhow::Context;
 use clap::Args;
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::PathBuf;
 
 /// Arguments of `twin study crossing`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct CrossingArgs {
     /// The scenario every run starts from.
     #[arg(long, default_value = "assets/scenarios/uneven_mrac.toml")]
@@ -72,7 +70,8 @@ pub struct CrossingRun {
 }
 
 /// Runs the study.
-pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliError> {
+/// Runs the study, writes its files into `a.out` and returns its table (markdown).
+pub fn run(a: &CrossingArgs) -> Result<String, Error> {
     let kinds = if a.controllers.is_empty() {
         ControllerKind::ALL.to_vec()
     } else {
@@ -180,6 +179,5 @@ pub fn run_crossing(a: &CrossingArgs, out: &mut dyn Write) -> Result<(), CliErro
     }
     write_atomic(&a.out.join("crossing.md"), md.as_bytes())?;
     write_json_atomic(&a.out.join("crossing.json"), &runs)?;
-    write!(out, "{md}").context("writing output")?;
-    Ok(())
+    Ok(md)
 }

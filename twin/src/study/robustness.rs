@@ -1,4 +1,4 @@
-//! `twin study robustness`: every controller designed on the nominal robot, run on a
+//! The study behind `twin study robustness`: every controller designed on the nominal robot, run on a
 //! perturbed plant (pendulum mass scaled 0.7-1.3, rolling resistance C_rr up to 0.05, ground
 //! friction scaled 0.5-1.0, random interference on the rate feedback up to the paper's
 //! 1 rad/s), the Rapier twin on flat ground (Table V's smooth condition at 100 rps, with the
@@ -7,7 +7,7 @@
 //! motor-speed variance, the rise time, each the mean over the seeds with its 95 % interval,
 //! and losses of control. This is where MRAC's adaptation should show, or not.
 
-use super::CliError;
+use crate::error::Error;
 use crate::models::Subsystem;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
@@ -18,16 +18,14 @@ use crate::run::prepare;
 use crate::study::engine::{self, Job};
 use crate::study::sets::EvaluationSets;
 use crate::study::stats::Estimate;
-use anyhow::Context;
 use clap::Args;
 use ctrl::adrc::AdrcParams;
 use ctrl::pso::{PsoSettings, tune_adrc};
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::PathBuf;
 
 /// Arguments of `twin study robustness`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct RobustnessArgs {
     /// The scenario every run starts from (by default Table V's smooth-ground condition at
     /// 100 rps, the conditions `twin tune` tunes in).
@@ -154,7 +152,8 @@ pub struct RobustnessRun {
 }
 
 /// Runs the study.
-pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), CliError> {
+/// Runs the study, writes its files into `a.out` and returns its table (markdown).
+pub fn run(a: &RobustnessArgs) -> Result<String, Error> {
     let kinds = if a.controllers.is_empty() {
         ControllerKind::ALL.to_vec()
     } else {
@@ -342,6 +341,5 @@ pub fn run_robustness(a: &RobustnessArgs, out: &mut dyn Write) -> Result<(), Cli
     )?;
     write_atomic(&a.out.join("robustness.md"), md.as_bytes())?;
     write_json_atomic(&a.out.join("robustness.json"), &runs)?;
-    write!(out, "{md}").context("writing output")?;
-    Ok(())
+    Ok(md)
 }

@@ -1,4 +1,4 @@
-//! `twin study turning`: the steady turn radius of the Rapier twin against the independent
+//! The study behind `twin study turning`: the steady turn radius of the Rapier twin against the independent
 //! steady-turn model (`twin::models::turning`, derived in its module docs), over a grid of
 //! speeds and leans on flat ground. Each run holds a speed (MRAC on the drive axle) and a
 //! lean (the steering servo) and measures, over the last 40 % of the run, the mean speed, the
@@ -6,19 +6,17 @@
 //! radius is speed / yaw rate, the model's is evaluated at the measured speed and lean.
 //! The model assumes no rolling resistance, so the runs have none.
 
-use super::CliError;
+use crate::error::Error;
 use crate::models::turning::turn_radius_m;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
 use crate::study::engine::{self, Job};
-use anyhow::Context;
 use clap::Args;
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `twin study turning`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct TurningArgs {
     /// Speeds, m/s.
     #[arg(long, value_delimiter = ',', default_value = "0.3,0.45,0.6")]
@@ -65,7 +63,7 @@ fn cell_scenario(
     lean: f64,
     radius_m: f64,
     duration: f64,
-) -> Result<crate::run::scenario::Scenario, CliError> {
+) -> Result<crate::run::scenario::Scenario, Error> {
     let mut s: crate::run::scenario::Scenario =
         crate::error::parse_toml(Path::new("<turning>"), TEMPLATE)?;
     s.duration_secs = duration;
@@ -122,7 +120,8 @@ fn cell(speed: f64, lean: f64, o: &crate::run::Outcome) -> TurnCell {
 }
 
 /// Runs the study.
-pub fn run_turning(a: &TurningArgs, out: &mut dyn Write) -> Result<(), CliError> {
+/// Runs the study, writes its files into `a.out` and returns its table (markdown).
+pub fn run(a: &TurningArgs) -> Result<String, Error> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
     for v in &a.speeds_m_per_sec {
@@ -144,7 +143,7 @@ pub fn run_turning(a: &TurningArgs, out: &mut dyn Write) -> Result<(), CliError>
             let s = cell_scenario(*v, *l, radius_m, a.duration_secs)?;
             Ok(Job::new(i, Path::new("<turning>"), s, None)?)
         })
-        .collect::<Result<Vec<Job>, CliError>>()?;
+        .collect::<Result<Vec<Job>, Error>>()?;
     let cells: Vec<TurnCell> = engine::run_all(&jobs, |j, ran| {
         let (v, l) = keys[j.index];
         Ok(cell(v, l, ran.converged()?))
@@ -200,6 +199,5 @@ pub fn run_turning(a: &TurningArgs, out: &mut dyn Write) -> Result<(), CliError>
     )?;
     write_atomic(&a.out.join("turning.md"), md.as_bytes())?;
     write_json_atomic(&a.out.join("turning.json"), &cells)?;
-    write!(out, "{md}").context("writing output")?;
-    Ok(())
+    Ok(md)
 }
