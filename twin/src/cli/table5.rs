@@ -104,7 +104,7 @@ pub fn run_table5(a: &Table5Args, out: &mut dyn Write) -> Result<(), CliError> {
         .context("writing output")?;
         return Ok(());
     }
-    finish(&plan, &manifest, &[a.out.clone()], &a.out, out)
+    finish(&plan, &manifest, std::slice::from_ref(&a.out), &a.out, out)
 }
 
 /// Makes the table from the runs held by `dirs` into `dest` (the study's own folder, or a

@@ -128,6 +128,18 @@ impl Session {
         Self::from_prepared(path, prep, drive, signal_names, record)
     }
 
+    /// [`Session::new`] with a typed patch of the scenario instead of `--set` text.
+    pub fn new_patched(
+        path: &Path,
+        patch: &crate::run::scenario::Patch,
+        drive: Drive,
+        signal_names: Vec<String>,
+        record: bool,
+    ) -> Result<Self, InputError> {
+        let prep = crate::run::build::prepare_patched(path, patch)?;
+        Self::from_prepared(path, prep, drive, signal_names, record)
+    }
+
     /// A session of a prepared scenario (that came from `path`).
     pub fn from_prepared(
         path: &Path,

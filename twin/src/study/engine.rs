@@ -285,6 +285,10 @@ pub fn status<R: RunFile>(ids: &[String], out: &Path, shard: Option<(usize, usiz
     st
 }
 
+/// What [`gather`] found: each run's measurement (`None`: missing) and the missing runs
+/// `(index, id)`.
+pub type Gathered<R> = (Vec<Option<R>>, Vec<(usize, String)>);
+
 /// The measurements of the runs `ids` found in the folders `dirs` (a run in several, the
 /// last's), in `ids`' order, and the runs none holds (`(index, id)`). A run file of one of
 /// `ids` that cannot be read is refused with its path, and so, unless `allow_partial`, is a
@@ -295,7 +299,7 @@ pub fn gather<R: RunFile>(
     allow_partial: bool,
     manifest: &Path,
     rerun: &dyn Fn(&Path) -> String,
-) -> Result<(Vec<Option<R>>, Vec<(usize, String)>), Error> {
+) -> Result<Gathered<R>, Error> {
     let wanted: std::collections::BTreeSet<&str> = ids.iter().map(String::as_str).collect();
     let mut by_id: BTreeMap<String, R> = BTreeMap::new();
     for d in dirs {

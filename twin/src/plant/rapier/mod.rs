@@ -116,6 +116,10 @@ pub struct RapierPlant {
     terrain: Terrain,
     /// The robot's command delay (None: none).
     delay: Option<DelayLine>,
+    /// The gimbal's pose and velocity at the end of the last step (`None` after anything
+    /// else changed the world): read once a step, not by each of `apply`, `step` and
+    /// `true_state` again.
+    gimbal_now: Option<(GimbalPose, GimbalVelocity)>,
 }
 
 /// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,
@@ -165,6 +169,7 @@ impl Clone for RapierPlant {
             implicit_mismatch: self.implicit_mismatch,
             terrain: self.terrain.clone(),
             delay: self.delay.clone(),
+            gimbal_now: self.gimbal_now,
         }
     }
 }
@@ -355,6 +360,7 @@ impl RapierPlant {
             implicit_mismatch: 0.0,
             terrain: terrain.clone(),
             delay: DelayLine::new(p.motor.command_delay_secs),
+            gimbal_now: None,
         };
         plant.shell_angle_rad = [theta, phi];
         plant.t_secs = s.t_secs;

@@ -37,7 +37,7 @@ impl RapierPlant {
     /// True motor speeds, rev/s: the gear ratio times each joint's rate (the shell relative
     /// to the pendulum).
     pub(super) fn motor_speed_rps(&self) -> [f64; 2] {
-        let (_, u) = self.gimbal_state();
+        let (_, u) = self.gimbal();
         self.motor_speed_of(&u)
     }
 
@@ -109,6 +109,12 @@ impl RapierPlant {
                 b.set_angvel(dvec(vel[3], vel[4], vel[5]), false);
             }
         }
+    }
+
+    /// The gimbal's pose and generalised velocity now: the end of the last step's, or read
+    /// from the bodies when something changed the world since.
+    pub(super) fn gimbal(&self) -> (GimbalPose, GimbalVelocity) {
+        self.gimbal_now.unwrap_or_else(|| self.gimbal_state())
     }
 
     /// The gimbal's pose and generalised velocity (Rapier's coordinates) from the bodies.

@@ -14,6 +14,7 @@ impl Plant for RapierPlant {
     /// momentum-form correction restarts, since its memory of the last step holds the old
     /// mass.
     fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {
+        self.gimbal_now = None;
         let body = &mut self.world.bodies[self.pendulum];
         body.set_additional_mass_properties(
             MassProperties::new(
@@ -50,6 +51,7 @@ impl Plant for RapierPlant {
     /// the whole robot through its centre; the ground's friction then converts part of it
     /// into rolling).
     fn push(&mut self, impulse_n_s: [f64; 3]) {
+        self.gimbal_now = None;
         let total = self.params.shell.mass_kg + self.params.pendulum.mass_kg;
         if let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.robot) {
             let mut gv = mb.generalized_velocity_mut();
@@ -96,7 +98,7 @@ impl Plant for RapierPlant {
             let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
             self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
         }
-        let (pose, u) = self.gimbal_state();
+        let (pose, u) = self.gimbal();
         // The motor torques, each on the shell with its reaction on the child (the gearbox's
         // friction is Rapier's: joint damping and the joints' capped velocity motors).
         let [pitch, roll] = self.torques_nm;
@@ -160,6 +162,7 @@ impl Plant for RapierPlant {
             b.reset_torques(false);
             b.add_torque(a_r * roll_effort, false);
         }
+        self.gimbal_now = None;
         self.world.step();
         if self.momentum_correction && self.check_implicit_term {
             self.check_implicit_coriolis(&pose, &u, &applied);
@@ -167,6 +170,7 @@ impl Plant for RapierPlant {
         self.sync_body_velocities();
         self.t_secs += dt_secs;
         let (pose_after, u_after) = self.gimbal_state();
+        self.gimbal_now = Some((pose_after, u_after));
         let rates = Self::shell_axis_rates(&pose_after, &u_after);
         self.shell_angle_rad[0] += rates[0] * dt_secs;
         self.shell_angle_rad[1] += rates[1] * dt_secs;
@@ -201,8 +205,9 @@ impl Plant for RapierPlant {
         let v = b.linvel();
         let w = b.angvel();
         let (pend, pend_rate) = self.pendulum_angles();
-        // The gimbal's pose and velocity once, for the rates, motor speeds and energy.
-        let (pose, u) = self.gimbal_state();
+        // The gimbal's pose and velocity (the step's own), for the rates, motor speeds and
+        // energy.
+        let (pose, u) = self.gimbal();
         let shell_rate = Self::shell_axis_rates(&pose, &u);
         TrueState {
             t_secs: self.t_secs,

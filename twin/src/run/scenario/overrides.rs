@@ -152,6 +152,6 @@ mod tests {
                 t.insert("odd key".into(), true.into());
                 toml::Value::Table(t)
             });
-        assert_eq!(Patch::parse(&p.args()).unwrap(), p);
+        assert_eq!(Patch::parse(&p.args()).expect("parses"), p);
     }
 }
