@@ -21,6 +21,8 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+pub use super::stats::{Statistics, statistics};
+
 /// How the Jacobian is obtained.
 pub enum Jacobian<'a> {
     /// An analytic Jacobian, `m x n`.
@@ -112,30 +114,54 @@ pub struct Fit {
     pub stats: Option<Statistics>,
 }
 
-/// The statistics of a fit at its solution, for the free parameters (those not on a bound
-/// are given; on a bound they are NaN).
-#[derive(Debug, Clone)]
-pub struct Statistics {
-    /// Degrees of freedom, residuals minus free parameters.
-    pub dof: usize,
-    /// Residual variance `rss / dof`.
-    pub residual_variance: f64,
-    /// The covariance `s² (JᵀJ)⁻¹`.
-    pub covariance: DMatrix<f64>,
-    /// Standard errors, the square roots of the covariance's diagonal.
-    pub std_error: Vec<f64>,
-    /// Half-widths of the 95 % intervals, `t(0.975, dof) std_error`.
-    pub ci95_half_width: Vec<f64>,
-    /// The correlation matrix.
-    pub correlation: DMatrix<f64>,
-    /// Condition number of the column-scaled J (singular values' ratio).
-    pub condition: f64,
-}
-
 /// Above this many Jacobian entries (residuals times free parameters) a step solves the
 /// normal equations instead of a QR of the stacked matrix, and the statistics come from the
 /// eigenvalues of the scaled JᵀJ instead of an SVD of J (the NIST problems stay below it).
 pub const NORMAL_EQUATIONS_ABOVE: usize = 1_000_000;
+
+/// `JᵀJ` of the columns `cols` of `j`, each dot product taken over the rows where both
+/// columns can be non-zero (from each column's first to its last non-zero row): a fit's
+/// window-state columns are zero outside their window, so the product costs
+/// `m (n_fields² + n_fields n_state + n_state²)`, not `m n²` (the dense product dominated a
+/// 20 s log's fit). Columns in parallel.
+pub fn gram(j: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {
+    let m = j.nrows();
+    let ranges: Vec<(usize, usize)> = cols
+        .iter()
+        .map(|&c| {
+            let col = j.column(c);
+            let first = (0..m).find(|&i| col[i] != 0.0).unwrap_or(m);
+            let last = (0..m).rev().find(|&i| col[i] != 0.0).map_or(0, |i| i + 1);
+            (first, last.max(first))
+        })
+        .collect();
+    let n = cols.len();
+    let upper: Vec<Vec<f64>> = (0..n)
+        .into_par_iter()
+        .map(|a| {
+            let ca = j.column(cols[a]);
+            (a..n)
+                .map(|b| {
+                    let lo = ranges[a].0.max(ranges[b].0);
+                    let hi = ranges[a].1.min(ranges[b].1);
+                    if lo >= hi {
+                        return 0.0;
+                    }
+                    let cb = j.column(cols[b]);
+                    ca.rows(lo, hi - lo).dot(&cb.rows(lo, hi - lo))
+                })
+                .collect()
+        })
+        .collect();
+    let mut g = DMatrix::zeros(n, n);
+    for (a, row) in upper.iter().enumerate() {
+        for (k, v) in row.iter().enumerate() {
+            g[(a, a + k)] = *v;
+            g[(a + k, a)] = *v;
+        }
+    }
+    g
+}
 
 /// Cost of a residual vector.
 fn sq(r: &DVector<f64>) -> f64 {
@@ -299,7 +325,7 @@ pub fn minimize(
         let solved = if m * nf > NORMAL_EQUATIONS_ABOVE {
             // Large problems: the normal equations by Cholesky (JᵀJ formed once per
             // Jacobian); the QR of a tall J costs 2 m n² per trial and dominates a fit.
-            let jtj = jtj_cache.get_or_insert_with(|| j.tr_mul(&j));
+            let jtj = jtj_cache.get_or_insert_with(|| gram(&j, &(0..n).collect::<Vec<_>>()));
             let mut a = DMatrix::zeros(nf, nf);
             let mut b = DVector::zeros(nf);
             for (p, &i) in free.iter().enumerate() {
@@ -425,92 +451,42 @@ pub fn minimize(
     }
 }
 
-/// Covariance, standard errors, intervals and correlations of the parameters not on a bound,
-/// from the SVD of the column-scaled Jacobian (a singular J gives infinite variances).
-pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Option<Statistics> {
-    let n = j.ncols();
-    let free: Vec<usize> = (0..n).filter(|&i| !at_bound[i]).collect();
-    let m = j.nrows();
-    let nf = free.len();
-    if m <= nf || nf == 0 {
-        return None;
-    }
-    let dof = m - nf;
-    let s2 = r.norm_squared() / dof as f64;
-    // Scale the columns to unit norm so the condition number speaks of the parameters'
-    // distinguishability, not their units.
-    let scales: Vec<f64> = free
-        .iter()
-        .map(|&i| {
-            let c = j.column(i).norm();
-            if c > 0.0 { c } else { 1.0 }
-        })
-        .collect();
-    let mut js = DMatrix::zeros(m, nf);
-    for (k, &i) in free.iter().enumerate() {
-        js.set_column(k, &(j.column(i) / scales[k]));
-    }
-    // The scaled J's singular values and right singular vectors: by its SVD, or for large
-    // problems by the eigen-decomposition of jsᵀ js.
-    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if m * nf > NORMAL_EQUATIONS_ABOVE {
-        let eig = js.tr_mul(&js).symmetric_eigen();
-        (
-            eig.eigenvalues.iter().map(|e| e.max(0.0).sqrt()).collect(),
-            eig.eigenvectors.transpose(),
-        )
-    } else {
-        let svd = js.svd(false, true);
-        (svd.singular_values.iter().copied().collect(), svd.v_t?)
-    };
-    let smax = sv.iter().copied().fold(0.0, f64::max);
-    let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
-    let condition = if smin > 0.0 {
-        smax / smin
-    } else {
-        f64::INFINITY
-    };
-    let mut cov_s = DMatrix::zeros(nf, nf);
-    for k in 0..sv.len() {
-        let inv = if sv[k] > 0.0 {
-            1.0 / (sv[k] * sv[k])
-        } else {
-            f64::INFINITY
-        };
-        let v = v_t.row(k).transpose();
-        cov_s += &v * v.transpose() * inv;
-    }
-    let mut covariance = DMatrix::from_element(n, n, f64::NAN);
-    for (a, &i) in free.iter().enumerate() {
-        for (b, &k) in free.iter().enumerate() {
-            covariance[(i, k)] = s2 * cov_s[(a, b)] / (scales[a] * scales[b]);
-        }
-    }
-    let std_error: Vec<f64> = (0..n).map(|i| covariance[(i, i)].sqrt()).collect();
-    let t = super::stats::student_t_quantile(0.975, dof as f64);
-    let ci95_half_width = std_error.iter().map(|s| t * s).collect();
-    let mut correlation = DMatrix::from_element(n, n, f64::NAN);
-    for &i in &free {
-        for &k in &free {
-            correlation[(i, k)] = covariance[(i, k)] / (std_error[i] * std_error[k]);
-        }
-    }
-    Some(Statistics {
-        dof,
-        residual_variance: s2,
-        covariance,
-        std_error,
-        ci95_half_width,
-        correlation,
-        condition,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// A linear least-squares problem: LM must reach the normal equations' solution and the
     /// textbook covariance in closed form.
+    /// The banded product equals the dense one on a matrix with a dense block and columns
+    /// zero outside their own row ranges.
+    #[test]
+    fn gram_equals_the_dense_product() {
+        let (m, n) = (60, 7);
+        let mut j = DMatrix::zeros(m, n);
+        for i in 0..m {
+            j[(i, 0)] = (i as f64 * 0.37).sin();
+            j[(i, 1)] = 1.0 + i as f64 * 0.01;
+            for w in 0..5 {
+                if i / 12 == w {
+                    j[(i, 2 + w)] = ((i * (w + 3)) as f64).cos();
+                }
+            }
+        }
+        let dense = j.tr_mul(&j);
+        let banded = gram(&j, &(0..n).collect::<Vec<_>>());
+        for a in 0..n {
+            for b in 0..n {
+                let scale = dense[(a, a)].sqrt() * dense[(b, b)].sqrt();
+                assert!(
+                    (dense[(a, b)] - banded[(a, b)]).abs() <= 1e-14 * scale,
+                    "({a}, {b}): {} against {}",
+                    banded[(a, b)],
+                    dense[(a, b)]
+                );
+            }
+        }
+    }
+
     #[test]
     fn straight_line_closed_form() {
         let xs: Vec<f64> = (0..20).map(f64::from).collect();

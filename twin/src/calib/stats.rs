@@ -1,5 +1,8 @@
-//! The Student-t distribution's quantile, for confidence intervals: the CDF through the
+//! The statistics of a fit at its solution (covariance, standard errors, intervals,
+//! correlations, the scaled Jacobian's condition) and the Student-t quantile they use: the CDF through the
 //! regularised incomplete beta function (Lentz's continued fraction) and a bisection.
+
+use nalgebra::{DMatrix, DVector};
 
 /// `ln Γ(x)` for `x > 0` (Lanczos, g = 7, 9 terms: about 15 digits).
 fn ln_gamma(x: f64) -> f64 {
@@ -121,6 +124,112 @@ pub fn student_t_quantile(p: f64, nu: f64) -> f64 {
         }
     }
     0.5 * (lo + hi)
+}
+
+/// The statistics of a fit at its solution, for the free parameters (those not on a bound
+/// are given; on a bound they are NaN).
+#[derive(Debug, Clone)]
+pub struct Statistics {
+    /// Degrees of freedom, residuals minus free parameters.
+    pub dof: usize,
+    /// Residual variance `rss / dof`.
+    pub residual_variance: f64,
+    /// The covariance `s² (JᵀJ)⁻¹`.
+    pub covariance: DMatrix<f64>,
+    /// Standard errors, the square roots of the covariance's diagonal.
+    pub std_error: Vec<f64>,
+    /// Half-widths of the 95 % intervals, `t(0.975, dof) std_error`.
+    pub ci95_half_width: Vec<f64>,
+    /// The correlation matrix.
+    pub correlation: DMatrix<f64>,
+    /// Condition number of the column-scaled J (singular values' ratio).
+    pub condition: f64,
+}
+
+/// Covariance, standard errors, intervals and correlations of the parameters not on a bound,
+/// from the SVD of the column-scaled Jacobian (a singular J gives infinite variances).
+pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Option<Statistics> {
+    let n = j.ncols();
+    let free: Vec<usize> = (0..n).filter(|&i| !at_bound[i]).collect();
+    let m = j.nrows();
+    let nf = free.len();
+    if m <= nf || nf == 0 {
+        return None;
+    }
+    let dof = m - nf;
+    let s2 = r.norm_squared() / dof as f64;
+    // Scale the columns to unit norm so the condition number speaks of the parameters'
+    // distinguishability, not their units.
+    let scales: Vec<f64> = free
+        .iter()
+        .map(|&i| {
+            let c = j.column(i).norm();
+            if c > 0.0 { c } else { 1.0 }
+        })
+        .collect();
+    // The scaled J's singular values and right singular vectors: by its SVD, or for large
+    // problems by the eigen-decomposition of jsᵀ js (from JᵀJ, scaled).
+    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if m * nf > super::lm::NORMAL_EQUATIONS_ABOVE {
+        let mut g = super::lm::gram(j, &free);
+        for a in 0..nf {
+            for b in 0..nf {
+                g[(a, b)] /= scales[a] * scales[b];
+            }
+        }
+        let eig = g.symmetric_eigen();
+        (
+            eig.eigenvalues.iter().map(|e| e.max(0.0).sqrt()).collect(),
+            eig.eigenvectors.transpose(),
+        )
+    } else {
+        let mut js = DMatrix::zeros(m, nf);
+        for (k, &i) in free.iter().enumerate() {
+            js.set_column(k, &(j.column(i) / scales[k]));
+        }
+        let svd = js.svd(false, true);
+        (svd.singular_values.iter().copied().collect(), svd.v_t?)
+    };
+    let smax = sv.iter().copied().fold(0.0, f64::max);
+    let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
+    let condition = if smin > 0.0 {
+        smax / smin
+    } else {
+        f64::INFINITY
+    };
+    let mut cov_s = DMatrix::zeros(nf, nf);
+    for k in 0..sv.len() {
+        let inv = if sv[k] > 0.0 {
+            1.0 / (sv[k] * sv[k])
+        } else {
+            f64::INFINITY
+        };
+        let v = v_t.row(k).transpose();
+        cov_s += &v * v.transpose() * inv;
+    }
+    let mut covariance = DMatrix::from_element(n, n, f64::NAN);
+    for (a, &i) in free.iter().enumerate() {
+        for (b, &k) in free.iter().enumerate() {
+            covariance[(i, k)] = s2 * cov_s[(a, b)] / (scales[a] * scales[b]);
+        }
+    }
+    let std_error: Vec<f64> = (0..n).map(|i| covariance[(i, i)].sqrt()).collect();
+    let t = student_t_quantile(0.975, dof as f64);
+    let ci95_half_width = std_error.iter().map(|s| t * s).collect();
+    let mut correlation = DMatrix::from_element(n, n, f64::NAN);
+    for &i in &free {
+        for &k in &free {
+            correlation[(i, k)] = covariance[(i, k)] / (std_error[i] * std_error[k]);
+        }
+    }
+    Some(Statistics {
+        dof,
+        residual_variance: s2,
+        covariance,
+        std_error,
+        ci95_half_width,
+        correlation,
+        condition,
+    })
 }
 
 #[cfg(test)]
