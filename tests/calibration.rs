@@ -101,11 +101,19 @@ fn truth_robot() -> twin::RobotParams {
 /// run on the true robot at dt = 0.25 ms and written by `twin synth-log` into `d` as
 /// `log.toml` + `log.csv`; returns the true robot's file.
 fn planar_log(d: &Path) -> std::path::PathBuf {
+    planar_log_of(d, 3.0)
+}
+
+/// [`planar_log`] of `duration_secs` of the PRBS.
+fn planar_log_of(d: &Path, duration_secs: f64) -> std::path::PathBuf {
     let text =
         std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
     let text = text
         .replace("plant = \"rapier\"", "plant = \"planar\"")
-        .replace("duration_secs = 20.0", "duration_secs = 3.0")
+        .replace(
+            "duration_secs = 20.0",
+            &format!("duration_secs = {duration_secs:?}"),
+        )
         .replace("rolling_resistance = 0.0", "rolling_resistance = 0.03");
     let scenario = d.join("prbs_planar.toml");
     std::fs::write(&scenario, text).expect("write");
@@ -243,6 +251,72 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
         );
     }
     twin::RobotParams::load(&out.join("robot_fit.toml")).expect("the fitted robot file loads");
+}
+
+/// The issue's recovery case at the fit's own step: the whole 20 s PRBS log of the true
+/// robot (made at dt = 0.25 ms, sampled at the sensor rate with jitter and gaps, noise and
+/// quantisation on) fitted at dt = 1 ms from the nominal robot with 0.5 s windows, on the
+/// planar plant. Measured (release, 2 cores, 50 s): converged in 128 steps, residual variance
+/// 1.89 (the 1 ms step's own error beside the noise), every value within 1.2 % of the truth
+/// (viscous friction +1.2 %, the others within 0.04 %), each 95 % interval under 0.6 % of
+/// its value. Asserted: converged, within 3 %, intervals under 10 % (the issue's figures).
+/// The intervals do not cover the truth here (the step's bias is not noise): README.
+#[test]
+fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    planar_log_of(d, 20.0);
+    let log = d.join("log.toml");
+    let out = d.join("fit");
+    let r = twin(&[
+        "fit",
+        log.to_str().expect("utf8"),
+        "--plant",
+        "planar",
+        "--dt-secs",
+        "0.001",
+        "--window-secs",
+        "0.5",
+        "--max-iterations",
+        "400",
+        "--params",
+        "pendulum.mass_kg,motor.coulomb_friction_nm,motor.viscous_friction_nm_per_rad_per_sec,\
+         terrain.rolling_resistance,sensors.gyro_bias_rad_per_sec,motor.command_delay_secs",
+        "--start",
+        "terrain.rolling_resistance=0",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let t = truth_robot();
+    let truth = [
+        t.pendulum.mass_kg,
+        t.motor.coulomb_friction_nm,
+        t.motor.viscous_friction_nm_per_rad_per_sec,
+        0.03,
+        t.sensors.gyro_bias_rad_per_sec,
+        t.motor.command_delay_secs,
+    ];
+    let params = report["params"].as_array().expect("params");
+    assert_eq!(params.len(), truth.len());
+    for (p, want) in params.iter().zip(truth) {
+        let name = p["name"].as_str().unwrap_or("?");
+        let value = p["value"].as_f64().expect("value");
+        let ci = p["ci95"].as_array().expect("ci");
+        let width = ci[1].as_f64().unwrap_or(f64::NAN) - ci[0].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            (value - want).abs() <= 0.03 * want,
+            "{name}: {value} against {want}\n{}",
+            r.stdout
+        );
+        assert!(
+            width <= 0.10 * value,
+            "{name}: interval {width} wide\n{}",
+            r.stdout
+        );
+    }
 }
 
 /// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no
