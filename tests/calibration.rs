@@ -89,6 +89,73 @@ fn truth_robot() -> twin::RobotParams {
     r
 }
 
+/// The six fields of the recovery case, as `twin fit --params` names them.
+const RECOVERY_PARAMS: &str = "pendulum.mass_kg,motor.coulomb_friction_nm,\
+    motor.viscous_friction_nm_per_rad_per_sec,terrain.rolling_resistance,\
+    sensors.gyro_bias_rad_per_sec,motor.command_delay_secs";
+
+/// `twin fit LOG --plant planar --dt-secs DT --window-secs 0.5` of the six fields from the
+/// nominal robot (C_rr started at 0) into `out`, with `extra` arguments; its report.
+fn fit_planar(log: &Path, out: &Path, dt_secs: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "fit",
+        log.to_str().expect("utf8"),
+        "--plant",
+        "planar",
+        "--dt-secs",
+        dt_secs,
+        "--window-secs",
+        "0.5",
+        "--params",
+        RECOVERY_PARAMS,
+        "--start",
+        "terrain.rolling_resistance=0",
+        "--out",
+        out.to_str().expect("utf8"),
+    ];
+    args.extend_from_slice(extra);
+    let r = twin(&args);
+    assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+    serde_json::from_str(&text).expect("json")
+}
+
+/// The truth of the six fields, in `RECOVERY_PARAMS`' order.
+fn recovery_truth() -> [f64; 6] {
+    let t = truth_robot();
+    [
+        t.pendulum.mass_kg,
+        t.motor.coulomb_friction_nm,
+        t.motor.viscous_friction_nm_per_rad_per_sec,
+        0.03,
+        t.sensors.gyro_bias_rad_per_sec,
+        t.motor.command_delay_secs,
+    ]
+}
+
+/// Each fitted field of `report` against the truth: `(name, value, truth, std error, 95 %
+/// interval's width)`.
+fn fitted_against_truth(report: &serde_json::Value) -> Vec<(String, f64, f64, f64, f64)> {
+    let params = report["params"].as_array().expect("params");
+    let truth = recovery_truth();
+    assert_eq!(params.len(), truth.len());
+    params
+        .iter()
+        .zip(truth)
+        .map(|(p, want)| {
+            let ci = p["ci95"].as_array().expect("ci");
+            let width = ci[1].as_f64().unwrap_or(f64::NAN) - ci[0].as_f64().unwrap_or(f64::NAN);
+            (
+                p["name"].as_str().unwrap_or("?").to_string(),
+                p["value"].as_f64().expect("value"),
+                want,
+                p["std_error"].as_f64().expect("std error"),
+                width,
+            )
+        })
+        .collect()
+}
+
 /// `twin synth-log` then `twin replay` with the true robot and the true step: every stage
 /// of the log's path (milliseconds, motor currents through a torque constant, wrapping
 /// 16-bit encoder counters, degrees per second, jittered sample times, the fractional
@@ -189,66 +256,18 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     planar_log(d);
-    let log = d.join("log.toml");
     let out = d.join("fit");
-    let r = twin(&[
-        "fit",
-        log.to_str().expect("utf8"),
-        "--plant",
-        "planar",
-        "--dt-secs",
-        "0.00025",
-        "--window-secs",
-        "0.5",
-        "--params",
-        "pendulum.mass_kg,motor.coulomb_friction_nm,motor.viscous_friction_nm_per_rad_per_sec,\
-         terrain.rolling_resistance,sensors.gyro_bias_rad_per_sec,motor.command_delay_secs",
-        "--start",
-        "terrain.rolling_resistance=0",
-        "--out",
-        out.to_str().expect("utf8"),
-    ]);
-    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
-    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let report = fit_planar(&d.join("log.toml"), &out, "0.00025", &[]);
     let variance = report["residual_variance"].as_f64().expect("variance");
     assert!(
         (variance - 1.0).abs() < 0.05,
         "residual variance {variance}"
     );
-    let t = truth_robot();
-    let truth = [
-        t.pendulum.mass_kg,
-        t.motor.coulomb_friction_nm,
-        t.motor.viscous_friction_nm_per_rad_per_sec,
-        0.03,
-        t.sensors.gyro_bias_rad_per_sec,
-        t.motor.command_delay_secs,
-    ];
-    let params = report["params"].as_array().expect("params");
-    assert_eq!(params.len(), truth.len());
-    for (p, want) in params.iter().zip(truth) {
-        let name = p["name"].as_str().unwrap_or("?");
-        let value = p["value"].as_f64().expect("value");
-        let se = p["std_error"].as_f64().expect("std error");
-        let ci = p["ci95"].as_array().expect("ci");
-        let width = ci[1].as_f64().unwrap_or(f64::NAN) - ci[0].as_f64().unwrap_or(f64::NAN);
+    for (name, value, want, se, width) in fitted_against_truth(&report) {
         let err = (value - want).abs();
-        assert!(
-            err <= 0.01 * want,
-            "{name}: {value} against {want}\n{}",
-            r.stdout
-        );
-        assert!(
-            width <= 0.02 * want,
-            "{name}: interval {width} wide\n{}",
-            r.stdout
-        );
-        assert!(
-            err < 4.0 * se,
-            "{name}: {err} off, std error {se}\n{}",
-            r.stdout
-        );
+        assert!(err <= 0.01 * want, "{name}: {value} against {want}");
+        assert!(width <= 0.02 * want, "{name}: interval {width} wide");
+        assert!(err < 4.0 * se, "{name}: {err} off, std error {se}");
     }
     twin::RobotParams::load(&out.join("robot_fit.toml")).expect("the fitted robot file loads");
 }
@@ -266,56 +285,18 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     planar_log_of(d, 20.0);
-    let log = d.join("log.toml");
-    let out = d.join("fit");
-    let r = twin(&[
-        "fit",
-        log.to_str().expect("utf8"),
-        "--plant",
-        "planar",
-        "--dt-secs",
+    let report = fit_planar(
+        &d.join("log.toml"),
+        &d.join("fit"),
         "0.001",
-        "--window-secs",
-        "0.5",
-        "--max-iterations",
-        "400",
-        "--params",
-        "pendulum.mass_kg,motor.coulomb_friction_nm,motor.viscous_friction_nm_per_rad_per_sec,\
-         terrain.rolling_resistance,sensors.gyro_bias_rad_per_sec,motor.command_delay_secs",
-        "--start",
-        "terrain.rolling_resistance=0",
-        "--out",
-        out.to_str().expect("utf8"),
-    ]);
-    assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
-    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
-    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
-    let t = truth_robot();
-    let truth = [
-        t.pendulum.mass_kg,
-        t.motor.coulomb_friction_nm,
-        t.motor.viscous_friction_nm_per_rad_per_sec,
-        0.03,
-        t.sensors.gyro_bias_rad_per_sec,
-        t.motor.command_delay_secs,
-    ];
-    let params = report["params"].as_array().expect("params");
-    assert_eq!(params.len(), truth.len());
-    for (p, want) in params.iter().zip(truth) {
-        let name = p["name"].as_str().unwrap_or("?");
-        let value = p["value"].as_f64().expect("value");
-        let ci = p["ci95"].as_array().expect("ci");
-        let width = ci[1].as_f64().unwrap_or(f64::NAN) - ci[0].as_f64().unwrap_or(f64::NAN);
+        &["--max-iterations", "400"],
+    );
+    for (name, value, want, _, width) in fitted_against_truth(&report) {
         assert!(
             (value - want).abs() <= 0.03 * want,
-            "{name}: {value} against {want}\n{}",
-            r.stdout
+            "{name}: {value} against {want}"
         );
-        assert!(
-            width <= 0.10 * value,
-            "{name}: interval {width} wide\n{}",
-            r.stdout
-        );
+        assert!(width <= 0.10 * value, "{name}: interval {width} wide");
     }
 }
 

@@ -35,6 +35,15 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// The controllers a study was asked for, or every one when none was named.
+    pub fn chosen_or_all(asked: &[ControllerKind]) -> Vec<ControllerKind> {
+        if asked.is_empty() {
+            Self::ALL.to_vec()
+        } else {
+            asked.to_vec()
+        }
+    }
+
     /// Every controller, in the paper's order plus ours.
     pub const ALL: [ControllerKind; 6] = [
         Self::Lqr,

@@ -69,14 +69,9 @@ pub struct CrossingRun {
     pub loss_of_control: Option<LossOfControl>,
 }
 
-/// Runs the study.
 /// Runs the study, writes its files into `a.out` and returns its table (markdown).
 pub fn run(a: &CrossingArgs) -> Result<String, Error> {
-    let kinds = if a.controllers.is_empty() {
-        ControllerKind::ALL.to_vec()
-    } else {
-        a.controllers.clone()
-    };
+    let kinds = ControllerKind::chosen_or_all(&a.controllers);
     crate::study::sets::check_conditions(a.conditions, 1)?;
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     let robot = prepare(&a.scenario, &[])?.robot;

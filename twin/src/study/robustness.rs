@@ -151,14 +151,9 @@ pub struct RobustnessRun {
     pub loss_of_control: Option<LossOfControl>,
 }
 
-/// Runs the study.
 /// Runs the study, writes its files into `a.out` and returns its table (markdown).
 pub fn run(a: &RobustnessArgs) -> Result<String, Error> {
-    let kinds = if a.controllers.is_empty() {
-        ControllerKind::ALL.to_vec()
-    } else {
-        a.controllers.clone()
-    };
+    let kinds = ControllerKind::chosen_or_all(&a.controllers);
     crate::study::sets::check_conditions(a.conditions, 2)?;
     let sets = EvaluationSets::load(&a.sets)?;
     let mut seeds = sets.test.seeds.clone();

@@ -207,11 +207,7 @@ pub fn plan(settings: &Settings) -> Result<Plan, Error> {
     let sets = EvaluationSets::load(&settings.sets)?;
     let robot = crate::robot::RobotParams::xk1();
     let paper = paper_table()?;
-    let kinds: Vec<ControllerKind> = if settings.controllers.is_empty() {
-        ControllerKind::ALL.to_vec()
-    } else {
-        settings.controllers.clone()
-    };
+    let kinds: Vec<ControllerKind> = ControllerKind::chosen_or_all(&settings.controllers);
     let gains: Vec<Option<Gains>> =
         crate::run::controllers::gains_of_each(settings.gains.as_deref(), &kinds)?;
     let adrc_index = kinds.iter().position(|k| *k == ControllerKind::PsoAdrc);

@@ -119,7 +119,6 @@ fn cell(speed: f64, lean: f64, o: &crate::run::Outcome) -> TurnCell {
     }
 }
 
-/// Runs the study.
 /// Runs the study, writes its files into `a.out` and returns its table (markdown).
 pub fn run(a: &TurningArgs) -> Result<String, Error> {
     let cmd = Path::new("<command line>");
