@@ -111,7 +111,7 @@ pub struct LqrSpec {
 
 /// MRAC and DOB-MRAC gains (one struct, since serde's `flatten` cannot be combined with
 /// `deny_unknown_fields`; the observer bandwidth is rejected for plain `mrac` by
-/// [`Scenario::validate`]).
+/// [`Scenario::validate`](super::Scenario::validate)).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MracSpec {
