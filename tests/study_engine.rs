@@ -199,3 +199,104 @@ fn a_patch_written_as_text_parses_back_to_the_same_run() {
     let mine = outcome.summary.metrics[&twin::run::expect::Metric::TravelledM];
     assert_eq!(travelled, mine, "the same run");
 }
+
+/// Crossing, robustness and turning on the same engine: each sharded in two and merged
+/// equals the study run at once, byte for byte, and a rerun into the whole's folder runs
+/// nothing.
+#[test]
+fn every_study_sharded_and_merged_equals_the_whole() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let gains = repo_path("assets/gains");
+    let gains = gains.to_str().expect("utf8");
+    let cases: [(&str, Vec<&str>, &[&str]); 3] = [
+        (
+            "crossing",
+            vec![
+                "--controllers",
+                "lqr",
+                "--conditions",
+                "2",
+                "--distance-m",
+                "0.5",
+                "--gains",
+                gains,
+            ],
+            &["crossing.json", "crossing.md"],
+        ),
+        (
+            "robustness",
+            vec![
+                "--controllers",
+                "lqr",
+                "--conditions",
+                "2",
+                "--duration-secs",
+                "0.3",
+                "--gains",
+                gains,
+            ],
+            &["robustness.json", "robustness.md", "robustness.png"],
+        ),
+        (
+            "turning",
+            vec![
+                "--speeds-m-per-sec",
+                "0.3",
+                "--leans-rad",
+                "0.05,0.1",
+                "--duration-secs",
+                "1.5",
+            ],
+            &["turning.json", "turning.md", "turning.png"],
+        ),
+    ];
+    for (study, args, files) in cases {
+        let run = |dir: &Path, shard: Option<&str>| {
+            let mut a = vec!["study", study, "--out", dir.to_str().expect("utf8")];
+            a.extend(args.iter().copied());
+            if let Some(s) = shard {
+                a.extend(["--shard", s]);
+            }
+            twin(&a)
+        };
+        let whole = tmp.path().join(format!("{study}_whole"));
+        let r = run(&whole, None);
+        assert_eq!(r.code, 0, "{study}: {}", r.stderr);
+        let again = run(&whole, None);
+        assert_eq!(again.stdout, r.stdout, "{study}: a rerun prints the same");
+        let (s0, s1) = (
+            tmp.path().join(format!("{study}_0")),
+            tmp.path().join(format!("{study}_1")),
+        );
+        for (dir, shard) in [(&s0, "0/2"), (&s1, "1/2")] {
+            let r = run(dir, Some(shard));
+            assert_eq!(r.code, 0, "{study} {shard}: {}", r.stderr);
+            assert!(
+                r.stdout.contains(&format!("{study} shard {shard}")),
+                "{}",
+                r.stdout
+            );
+        }
+        let merged = tmp.path().join(format!("{study}_merged"));
+        let m = twin(&[
+            "merge",
+            s0.to_str().expect("utf8"),
+            s1.to_str().expect("utf8"),
+            "--out",
+            merged.to_str().expect("utf8"),
+        ]);
+        assert_eq!(m.code, 0, "{study}: {}", m.stderr);
+        assert_eq!(
+            m.stdout, r.stdout,
+            "{study}: the merge prints the same table"
+        );
+        for f in files {
+            let a = std::fs::read(whole.join(f)).expect("whole");
+            let b = std::fs::read(merged.join(f)).expect("merged");
+            assert!(
+                a == b,
+                "{study}: {f} of the merged shards differs from the whole's"
+            );
+        }
+    }
+}

@@ -12,20 +12,31 @@ use crate::output::{write_atomic, write_json_atomic};
 use crate::run::controllers::ControllerKind;
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::prepare;
-use crate::study::engine::{self, Job};
+use crate::study::engine::{Job, Ran};
+use crate::study::runner::{self, Study};
 use clap::Args;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `twin study crossing`.
-#[derive(Debug, Clone, Args)]
+#[derive(Debug, Clone, PartialEq, Args, serde::Serialize, serde::Deserialize)]
 pub struct CrossingArgs {
     /// The scenario every run starts from.
     #[arg(long, default_value = "assets/scenarios/uneven_mrac.toml")]
     pub scenario: PathBuf,
-    /// Output folder for crossing.md and crossing.json.
+    /// Output folder: crossing.md, crossing.json, study.json and the runs (`runs/`; a rerun
+    /// into it runs only what is missing).
     #[arg(long, default_value = "out/study_crossing")]
+    #[serde(skip)]
     pub out: PathBuf,
+    /// Only shard i of n of the runs (`i/n`); merge the shards' folders with `twin merge`.
+    #[arg(long)]
+    #[serde(skip)]
+    pub shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    #[serde(skip)]
+    pub jobs: Option<usize>,
     /// Controllers (default: all), e.g. `lqr,mrac`.
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
@@ -45,7 +56,7 @@ pub struct CrossingArgs {
 }
 
 /// One run.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct CrossingRun {
     /// Controller.
     pub controller: String,
@@ -69,8 +80,29 @@ pub struct CrossingRun {
     pub loss_of_control: Option<LossOfControl>,
 }
 
-/// Runs the study, writes its files into `a.out` and returns its table (markdown).
+/// Runs the study (or a shard of it: `a.shard`) into `a.out`; returns what to print.
 pub fn run(a: &CrossingArgs) -> Result<String, Error> {
+    runner::run::<Plan>(
+        a,
+        &runner::Run {
+            out: a.out.clone(),
+            shard: runner::parse_shard(a.shard.as_deref())?,
+            jobs: a.jobs,
+        },
+    )
+}
+
+/// The study planned.
+pub struct Plan {
+    settings: CrossingArgs,
+    kinds: Vec<ControllerKind>,
+    conditions: Vec<crate::study::sets::Condition>,
+    /// Each run's controller, set-point and condition.
+    keys: Vec<(ControllerKind, f64, usize)>,
+    jobs: Vec<Job>,
+}
+
+fn plan(a: &CrossingArgs) -> Result<Plan, Error> {
     let kinds = ControllerKind::chosen_or_all(&a.controllers);
     crate::study::sets::check_conditions(a.conditions, 1)?;
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
@@ -119,10 +151,36 @@ pub fn run(a: &CrossingArgs) -> Result<String, Error> {
             }
         }
     }
-    let runs: Vec<CrossingRun> = engine::run_all(&jobs, |j, ran| {
+    Ok(Plan {
+        settings: a.clone(),
+        kinds,
+        conditions,
+        keys,
+        jobs,
+    })
+}
+
+impl Study for Plan {
+    const NAME: &'static str = "crossing";
+    type Settings = CrossingArgs;
+    type Figures = CrossingRun;
+
+    fn plan(settings: &CrossingArgs) -> Result<Self, Error> {
+        plan(settings)
+    }
+
+    fn settings(&self) -> &CrossingArgs {
+        &self.settings
+    }
+
+    fn jobs(&self) -> &[Job] {
+        &self.jobs
+    }
+
+    fn measure(&self, j: &Job, ran: &Ran) -> Result<CrossingRun, Error> {
         let o = ran.converged()?;
-        let (kind, rps, ci) = keys[j.index];
-        let c = &conditions[ci];
+        let (kind, rps, ci) = self.keys[j.index];
+        let c = &self.conditions[ci];
         let m = &o.summary.metrics;
         let get = |k: crate::run::expect::Metric| m.get(&k).copied();
         Ok(CrossingRun {
@@ -138,41 +196,50 @@ pub fn run(a: &CrossingArgs) -> Result<String, Error> {
             motor_speed_error_pct: get(crate::run::expect::Metric::MotorSpeedErrorPct),
             loss_of_control: o.loss_of_control,
         })
-    })?;
-    let mut md = format!(
-        "# Crossing uneven ground, {} m, on the **test** set's {} realisations of `{}`\n\n| controller | set-point | ground | start (m) | seed | result | max pendulum (rad) | motor-speed error |\n|---|---|---|---|---|---|---|---|\n",
-        a.distance_m,
-        conditions.len(),
-        a.sets.display()
-    );
-    for r in &runs {
-        let result = match &r.loss_of_control {
-            Some(l) => format!(
-                "LOST: {} at {:.2} s, {:.2} m",
-                l.cause, l.t_secs, r.distance_m
-            ),
-            None => format!("crossed {:.2} m", r.distance_m),
-        };
-        let err = r
-            .motor_speed_error_pct
-            .map_or("-".to_string(), |e| format!("{e:.2} %"));
-        let _ = writeln!(
-            md,
-            "| {} | {} rps | {} | {:?} | {} | {result} | {:.3} | {err} |",
-            r.controller, r.target_rps, r.terrain, r.start_xy_m, r.seed, r.max_pendulum_angle_rad
+    }
+
+    fn finish(&self, runs: Vec<CrossingRun>, out: &Path) -> Result<String, Error> {
+        let (a, kinds, conditions) = (&self.settings, &self.kinds, &self.conditions);
+        let mut md = format!(
+            "# Crossing uneven ground, {} m, on the **test** set's {} realisations of `{}`\n\n| controller | set-point | ground | start (m) | seed | result | max pendulum (rad) | motor-speed error |\n|---|---|---|---|---|---|---|---|\n",
+            a.distance_m,
+            conditions.len(),
+            a.sets.display()
         );
+        for r in &runs {
+            let result = match &r.loss_of_control {
+                Some(l) => format!(
+                    "LOST: {} at {:.2} s, {:.2} m",
+                    l.cause, l.t_secs, r.distance_m
+                ),
+                None => format!("crossed {:.2} m", r.distance_m),
+            };
+            let err = r
+                .motor_speed_error_pct
+                .map_or("-".to_string(), |e| format!("{e:.2} %"));
+            let _ = writeln!(
+                md,
+                "| {} | {} rps | {} | {:?} | {} | {result} | {:.3} | {err} |",
+                r.controller,
+                r.target_rps,
+                r.terrain,
+                r.start_xy_m,
+                r.seed,
+                r.max_pendulum_angle_rad
+            );
+        }
+        let crossed = runs.iter().filter(|r| r.loss_of_control.is_none()).count();
+        let _ = writeln!(md, "\n{crossed} of {} runs crossed.", runs.len());
+        for kind in kinds.iter() {
+            let mine: Vec<&CrossingRun> = runs
+                .iter()
+                .filter(|r| r.controller == kind.name())
+                .collect();
+            let ok = mine.iter().filter(|r| r.loss_of_control.is_none()).count();
+            let _ = writeln!(md, "- {}: {ok} of {} crossed", kind.name(), mine.len());
+        }
+        write_atomic(&out.join("crossing.md"), md.as_bytes())?;
+        write_json_atomic(&out.join("crossing.json"), &runs)?;
+        Ok(md)
     }
-    let crossed = runs.iter().filter(|r| r.loss_of_control.is_none()).count();
-    let _ = writeln!(md, "\n{crossed} of {} runs crossed.", runs.len());
-    for kind in &kinds {
-        let mine: Vec<&CrossingRun> = runs
-            .iter()
-            .filter(|r| r.controller == kind.name())
-            .collect();
-        let ok = mine.iter().filter(|r| r.loss_of_control.is_none()).count();
-        let _ = writeln!(md, "- {}: {ok} of {} crossed", kind.name(), mine.len());
-    }
-    write_atomic(&a.out.join("crossing.md"), md.as_bytes())?;
-    write_json_atomic(&a.out.join("crossing.json"), &runs)?;
-    Ok(md)
 }

@@ -11,6 +11,7 @@ pub mod cells;
 pub mod crossing;
 pub mod engine;
 pub mod robustness;
+pub mod runner;
 pub mod sets;
 pub mod stats;
 pub mod table5;

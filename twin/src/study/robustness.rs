@@ -15,25 +15,36 @@ use crate::run::controllers::{ControllerKind, design_plant};
 use crate::run::expect::Metric;
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::prepare;
-use crate::study::engine::{self, Job};
+use crate::study::engine::{Job, Ran};
+use crate::study::runner::{self, Study};
 use crate::study::sets::EvaluationSets;
 use crate::study::stats::Estimate;
 use clap::Args;
 use ctrl::adrc::AdrcParams;
 use ctrl::pso::{PsoSettings, tune_adrc};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `twin study robustness`.
-#[derive(Debug, Clone, Args)]
+#[derive(Debug, Clone, PartialEq, Args, serde::Serialize, serde::Deserialize)]
 pub struct RobustnessArgs {
     /// The scenario every run starts from (by default Table V's smooth-ground condition at
     /// 100 rps, the conditions `twin tune` tunes in).
     #[arg(long, default_value = "assets/scenarios/table5_smooth.toml")]
     pub scenario: PathBuf,
-    /// Output folder for robustness.md, robustness.json and robustness.png.
+    /// Output folder: robustness.md, robustness.json, robustness.png, study.json and the
+    /// runs (`runs/`; a rerun into it runs only what is missing).
     #[arg(long, default_value = "out/study_robustness")]
+    #[serde(skip)]
     pub out: PathBuf,
+    /// Only shard i of n of the runs (`i/n`); merge the shards' folders with `twin merge`.
+    #[arg(long)]
+    #[serde(skip)]
+    pub shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    #[serde(skip)]
+    pub jobs: Option<usize>,
     /// Controllers (default: all).
     #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
@@ -151,8 +162,42 @@ pub struct RobustnessRun {
     pub loss_of_control: Option<LossOfControl>,
 }
 
-/// Runs the study, writes its files into `a.out` and returns its table (markdown).
+/// What a run's file holds: its figures (the case, controller and seed come from the plan).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Figures {
+    /// Rate error over the last 20 % of the run, %.
+    pub error_pct: Option<f64>,
+    /// Motor-speed variance over the second half, rps².
+    pub variance_rps2: Option<f64>,
+    /// 10-90 % rise time of the shell rate, s.
+    pub rise_time_secs: Option<f64>,
+    /// The loss of control, if any.
+    pub loss_of_control: Option<LossOfControl>,
+}
+
+/// Runs the study (or a shard of it: `a.shard`) into `a.out`; returns what to print.
 pub fn run(a: &RobustnessArgs) -> Result<String, Error> {
+    runner::run::<Plan>(
+        a,
+        &runner::Run {
+            out: a.out.clone(),
+            shard: runner::parse_shard(a.shard.as_deref())?,
+            jobs: a.jobs,
+        },
+    )
+}
+
+/// The study planned.
+pub struct Plan {
+    settings: RobustnessArgs,
+    kinds: Vec<ControllerKind>,
+    seeds: Vec<u64>,
+    /// Each run's case, controller and seed.
+    keys: Vec<(Case, ControllerKind, u64)>,
+    jobs: Vec<Job>,
+}
+
+fn plan(a: &RobustnessArgs) -> Result<Plan, Error> {
     let kinds = ControllerKind::chosen_or_all(&a.controllers);
     crate::study::sets::check_conditions(a.conditions, 2)?;
     let sets = EvaluationSets::load(&a.sets)?;
@@ -209,31 +254,81 @@ pub fn run(a: &RobustnessArgs) -> Result<String, Error> {
             }
         }
     }
-    let runs: Vec<RobustnessRun> = engine::run_all(&jobs, |j, ran| {
+    Ok(Plan {
+        settings: a.clone(),
+        kinds,
+        seeds,
+        keys,
+        jobs,
+    })
+}
+
+impl Study for Plan {
+    const NAME: &'static str = "robustness";
+    type Settings = RobustnessArgs;
+    type Figures = Figures;
+
+    fn plan(settings: &RobustnessArgs) -> Result<Self, Error> {
+        plan(settings)
+    }
+
+    fn settings(&self) -> &RobustnessArgs {
+        &self.settings
+    }
+
+    fn jobs(&self) -> &[Job] {
+        &self.jobs
+    }
+
+    fn measure(&self, _: &Job, ran: &Ran) -> Result<Figures, Error> {
         let o = ran.converged()?;
-        let (case, kind, seed) = keys[j.index];
         let m = &o.summary.metrics;
-        Ok(RobustnessRun {
-            case,
-            controller: kind.name().to_string(),
-            seed,
+        Ok(Figures {
             error_pct: m.get(&Metric::SteadyStateErrorPct).copied(),
             variance_rps2: m.get(&Metric::MotorSpeedVarianceRps2).copied(),
             rise_time_secs: m.get(&Metric::RiseTimeSecs).copied(),
             loss_of_control: o.loss_of_control,
         })
-    })?;
+    }
+
+    fn finish(&self, figures: Vec<Figures>, out: &Path) -> Result<String, Error> {
+        let runs: Vec<RobustnessRun> = self
+            .keys
+            .iter()
+            .zip(figures)
+            .map(|(&(case, kind, seed), f)| RobustnessRun {
+                case,
+                controller: kind.name().to_string(),
+                seed,
+                error_pct: f.error_pct,
+                variance_rps2: f.variance_rps2,
+                rise_time_secs: f.rise_time_secs,
+                loss_of_control: f.loss_of_control,
+            })
+            .collect();
+        report(&self.settings, &self.kinds, &self.seeds, &runs, out)
+    }
+}
+
+/// The table, the figure and the JSON of the runs, written into `out`.
+fn report(
+    a: &RobustnessArgs,
+    kinds: &[ControllerKind],
+    seeds: &[u64],
+    runs: &[RobustnessRun],
+    out: &Path,
+) -> Result<String, Error> {
     let mut md = format!(
         "# Robustness: controllers designed on the nominal robot, run on a perturbed twin\n\n{}, {} s per run, on the **test** set's seeds {:?} (sensor noise and interference no tuning saw). Each cell: rate error over the last 20 % (mean ± 95 % interval over the seeds) / motor-speed variance (rps², mean) / rise time (s, mean); LOST k/n: k of the n seeds lost control (the figures are then of the others).\n\n| case |",
         a.scenario.display(),
         a.duration_secs,
         seeds
     );
-    for k in &kinds {
+    for k in kinds {
         let _ = write!(md, " {} |", k.name());
     }
     md.push_str("\n|---|");
-    for _ in &kinds {
+    for _ in kinds {
         md.push_str("---|");
     }
     md.push('\n');
@@ -245,7 +340,7 @@ pub fn run(a: &RobustnessArgs) -> Result<String, Error> {
             format!("{} = {}", case.parameter, case.value)
         };
         let _ = write!(md, "| {label} |");
-        for k in &kinds {
+        for k in kinds {
             let cell_runs: Vec<&RobustnessRun> = runs
                 .iter()
                 .filter(|r| r.case == case && r.controller == k.name())
@@ -328,13 +423,13 @@ pub fn run(a: &RobustnessArgs) -> Result<String, Error> {
     })
     .collect();
     write_figure(
-        &a.out.join("robustness.png"),
+        &out.join("robustness.png"),
         "Robustness: rate error of each controller under perturbations (first test seed)",
         &panels,
         2,
         (1200, 800),
     )?;
-    write_atomic(&a.out.join("robustness.md"), md.as_bytes())?;
-    write_json_atomic(&a.out.join("robustness.json"), &runs)?;
+    write_atomic(&out.join("robustness.md"), md.as_bytes())?;
+    write_json_atomic(&out.join("robustness.json"), &runs)?;
     Ok(md)
 }

@@ -17,7 +17,8 @@ use crate::run::controllers::{ControllerKind, Gains, design_plant};
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::scenario::{HeightfieldSpec, TerrainSpec};
 use crate::study::cells::{SMOOTH_START_XY_M, cell_scenario};
-use crate::study::engine::{Job, Ran, RunFile};
+use crate::study::engine::{Job, Ran};
+use crate::study::runner::Study;
 use crate::study::sets::{Condition, EvaluationSets, Which};
 use crate::study::stats::{Estimate, Verdict, paired};
 use crate::terrain::Terrain;
@@ -291,8 +292,6 @@ pub fn plan(settings: &Settings) -> Result<Plan, Error> {
 /// One run's measurement, as stored in a run file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellRun {
-    /// The run's id.
-    pub id: String,
     /// Mean motor speed over the second half, rps.
     pub mean_rps: f64,
     /// Its variance over the second half, rps².
@@ -302,12 +301,6 @@ pub struct CellRun {
     /// The motor speed against time `[t, rps]` (the first condition of each cell only: the
     /// figures).
     pub curve: Option<Vec<[f64; 2]>>,
-}
-
-impl RunFile for CellRun {
-    fn id(&self) -> &str {
-        &self.id
-    }
 }
 
 /// Measures one run of the plan (a divergence is an error: exit 3).
@@ -321,7 +314,6 @@ pub fn measure(plan: &Plan, job: &Job, ran: &Ran) -> Result<CellRun, Error> {
     let (mean, var) = crate::run::metrics::mean_and_variance(&half);
     let (_, _, _, ci) = plan.keys[job.index];
     Ok(CellRun {
-        id: job.id.clone(),
         mean_rps: mean,
         variance_rps2: var,
         loss_of_control: o.loss_of_control,
@@ -331,6 +323,34 @@ pub fn measure(plan: &Plan, job: &Job, ran: &Ran) -> Result<CellRun, Error> {
                 .collect()
         }),
     })
+}
+
+impl Study for Plan {
+    const NAME: &'static str = "table5";
+    type Settings = Settings;
+    type Figures = CellRun;
+
+    fn plan(settings: &Settings) -> Result<Self, Error> {
+        plan(settings)
+    }
+
+    fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    fn jobs(&self) -> &[Job] {
+        &self.jobs
+    }
+
+    fn measure(&self, job: &Job, ran: &Ran) -> Result<CellRun, Error> {
+        measure(self, job, ran)
+    }
+
+    fn finish(&self, runs: Vec<CellRun>, out: &Path) -> Result<String, Error> {
+        let r = report(self, &runs);
+        write(&r, &self.settings, out)?;
+        Ok(r.markdown)
+    }
 }
 
 /// The table made from every run's measurement (in the plan's order).

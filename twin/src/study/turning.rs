@@ -10,13 +10,14 @@ use crate::error::Error;
 use crate::models::turning::turn_radius_m;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
-use crate::study::engine::{self, Job};
+use crate::study::engine::{Job, Ran};
+use crate::study::runner::{self, Study};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `twin study turning`.
-#[derive(Debug, Clone, Args)]
+#[derive(Debug, Clone, PartialEq, Args, serde::Serialize, serde::Deserialize)]
 pub struct TurningArgs {
     /// Speeds, m/s.
     #[arg(long, value_delimiter = ',', default_value = "0.3,0.45,0.6")]
@@ -27,13 +28,23 @@ pub struct TurningArgs {
     /// Length of each run, s (the lean starts at 1 s; the last 40 % is measured).
     #[arg(long, default_value_t = 12.0)]
     pub duration_secs: f64,
-    /// Output folder for turning.md, turning.json and turning.png.
+    /// Output folder: turning.md, turning.json, turning.png, study.json and the runs
+    /// (`runs/`; a rerun into it runs only what is missing).
     #[arg(long, default_value = "out/study_turning")]
+    #[serde(skip)]
     pub out: PathBuf,
+    /// Only shard i of n of the runs (`i/n`); merge the shards' folders with `twin merge`.
+    #[arg(long)]
+    #[serde(skip)]
+    pub shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    #[serde(skip)]
+    pub jobs: Option<usize>,
 }
 
 /// One cell: the twin's steady turn against the model's.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct TurnCell {
     /// Speed set-point, m/s.
     pub speed_m_per_sec: f64,
@@ -119,8 +130,19 @@ fn cell(speed: f64, lean: f64, o: &crate::run::Outcome) -> TurnCell {
     }
 }
 
-/// Runs the study, writes its files into `a.out` and returns its table (markdown).
+/// Runs the study (or a shard of it: `a.shard`) into `a.out`; returns what to print.
 pub fn run(a: &TurningArgs) -> Result<String, Error> {
+    runner::run::<Plan>(
+        a,
+        &runner::Run {
+            out: a.out.clone(),
+            shard: runner::parse_shard(a.shard.as_deref())?,
+            jobs: a.jobs,
+        },
+    )
+}
+
+fn plan(a: &TurningArgs) -> Result<Plan, Error> {
     let cmd = Path::new("<command line>");
     crate::error::check_positive(cmd, "--duration-secs", a.duration_secs)?;
     for v in &a.speeds_m_per_sec {
@@ -143,14 +165,54 @@ pub fn run(a: &TurningArgs) -> Result<String, Error> {
             Ok(Job::new(i, Path::new("<turning>"), s, None)?)
         })
         .collect::<Result<Vec<Job>, Error>>()?;
-    let cells: Vec<TurnCell> = engine::run_all(&jobs, |j, ran| {
-        let (v, l) = keys[j.index];
+    Ok(Plan {
+        settings: a.clone(),
+        keys,
+        jobs,
+    })
+}
+
+/// The study planned.
+pub struct Plan {
+    settings: TurningArgs,
+    /// Each run's speed and lean.
+    keys: Vec<(f64, f64)>,
+    jobs: Vec<Job>,
+}
+
+impl Study for Plan {
+    const NAME: &'static str = "turning";
+    type Settings = TurningArgs;
+    type Figures = TurnCell;
+
+    fn plan(settings: &TurningArgs) -> Result<Self, Error> {
+        plan(settings)
+    }
+
+    fn settings(&self) -> &TurningArgs {
+        &self.settings
+    }
+
+    fn jobs(&self) -> &[Job] {
+        &self.jobs
+    }
+
+    fn measure(&self, j: &Job, ran: &Ran) -> Result<TurnCell, Error> {
+        let (v, l) = self.keys[j.index];
         Ok(cell(v, l, ran.converged()?))
-    })?;
+    }
+
+    fn finish(&self, cells: Vec<TurnCell>, out: &Path) -> Result<String, Error> {
+        report(&self.settings, &cells, out)
+    }
+}
+
+/// The table, the figure and the JSON of the cells, written into `out`.
+fn report(a: &TurningArgs, cells: &[TurnCell], out: &Path) -> Result<String, Error> {
     let mut md = String::from(
         "# Steady turn radius: the Rapier twin against the steady-turn model\n\nFlat ground, no rolling resistance; MRAC holds the speed, the steering servo the lean. Radii in m; the model at the measured speed and lean.\n\n| speed (m/s) | lean (rad) | measured lean (rad) | twin R | model R | difference | max slip (m/s) |\n|---|---|---|---|---|---|---|\n",
     );
-    for c in &cells {
+    for c in cells {
         let _ = writeln!(
             md,
             "| {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {:+.1} % | {:.1e} |",
@@ -184,7 +246,7 @@ pub fn run(a: &TurningArgs) -> Result<String, Error> {
         });
     }
     write_figure(
-        &a.out.join("turning.png"),
+        &out.join("turning.png"),
         "Steady turn radius against lean: twin and model",
         &[Panel {
             title: "turn radius".into(),
@@ -196,7 +258,7 @@ pub fn run(a: &TurningArgs) -> Result<String, Error> {
         1,
         (900, 600),
     )?;
-    write_atomic(&a.out.join("turning.md"), md.as_bytes())?;
-    write_json_atomic(&a.out.join("turning.json"), &cells)?;
+    write_atomic(&out.join("turning.md"), md.as_bytes())?;
+    write_json_atomic(&out.join("turning.json"), &cells)?;
     Ok(md)
 }
