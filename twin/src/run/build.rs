@@ -116,6 +116,15 @@ pub fn prepare_scenario(path: &Path, scenario: Scenario) -> Result<Prepared, Inp
     prepare_on(path, scenario, terrain)
 }
 
+/// The robot a scenario (from `path`) names, or the bundled XK-I: without loading its
+/// terrain or path.
+pub fn robot_of(path: &Path, scenario: &Scenario) -> Result<RobotParams, InputError> {
+    match &scenario.robot {
+        Some(r) => RobotParams::load(&Scenario::resolve(path, r)),
+        None => Ok(RobotParams::xk1()),
+    }
+}
+
 /// [`prepare_scenario`] on a ground the caller made (a study's shared realisation), which
 /// must be the one `scenario.terrain` specifies.
 pub fn prepare_on(
@@ -124,10 +133,7 @@ pub fn prepare_on(
     terrain: Terrain,
 ) -> Result<Prepared, InputError> {
     scenario.validate(path)?;
-    let robot = match &scenario.robot {
-        Some(r) => RobotParams::load(&Scenario::resolve(path, r))?,
-        None => RobotParams::xk1(),
-    };
+    let robot = robot_of(path, &scenario)?;
     let path_geometry = match &scenario.path {
         Some(spec) => Some(build_path(path, spec, scenario.initial.position_xy_m)?),
         None => None,

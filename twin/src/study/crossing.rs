@@ -11,7 +11,6 @@ use crate::error::Error;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::run::controllers::ControllerKind;
 use crate::run::loss_of_control::LossOfControl;
-use crate::run::prepare;
 use crate::study::engine::{Job, Ran};
 use crate::study::runner::{self, Study};
 use clap::Args;
@@ -106,7 +105,8 @@ fn plan(a: &CrossingArgs) -> Result<Plan, Error> {
     let kinds = ControllerKind::chosen_or_all(&a.controllers);
     crate::study::sets::check_conditions(a.conditions, 1)?;
     let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
-    let robot = prepare(&a.scenario, &[])?.robot;
+    // The template's robot (its heightfield is never read: each run has its realisation).
+    let robot = crate::run::build::robot_of(&a.scenario, &base)?;
     let sets = crate::study::sets::EvaluationSets::load(&a.sets)?;
     let mut conditions = sets.uneven_conditions(crate::study::sets::Which::Test);
     if let Some(n) = a.conditions {

@@ -14,7 +14,6 @@ use crate::record::plot::{Panel, Series, write_figure};
 use crate::run::controllers::{ControllerKind, design_plant};
 use crate::run::expect::Metric;
 use crate::run::loss_of_control::LossOfControl;
-use crate::run::prepare;
 use crate::study::engine::{Job, Ran};
 use crate::study::runner::{self, Study};
 use crate::study::sets::EvaluationSets;
@@ -205,7 +204,8 @@ fn plan(a: &RobustnessArgs) -> Result<Plan, Error> {
     if let Some(n) = a.conditions {
         seeds.truncate(n);
     }
-    let robot = prepare(&a.scenario, &[])?.robot;
+    let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
+    let robot = crate::run::build::robot_of(&a.scenario, &base)?;
     let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
     // The untuned PSO-ADRC is tuned once on the nominal design model, like every other
     // design here; with a gains file nothing is tuned.
@@ -225,7 +225,6 @@ fn plan(a: &RobustnessArgs) -> Result<Plan, Error> {
         }
         _ => None,
     };
-    let base = crate::run::scenario::Scenario::load(&a.scenario, &[])?;
     // Every run, in the table's order; the engine runs them in parallel.
     let (mut jobs, mut keys) = (Vec::new(), Vec::new());
     for case in CASES {
