@@ -155,8 +155,16 @@ impl Problem {
                     p[i] = v;
                     self.window_residuals(&self.setups(&p)?, &blocks, x)
                 };
-                let (ru, rd) = (eval(up)?, eval(down)?);
-                let span = up - down;
+                // Central where both sides make a robot; one-sided where a step leaves the
+                // physical region on one side (the bundled shell sits on the thin-shell
+                // bound I1 = 2/3 m1 r², which no box bound expresses).
+                let here = || base.iter().flatten().copied().collect::<Vec<f64>>();
+                let (ru, rd, span) = match (eval(up), eval(down)) {
+                    (Some(u), Some(d)) => (u, d, up - down),
+                    (Some(u), None) => (u, here(), up - x[i]),
+                    (None, Some(d)) => (here(), d, x[i] - down),
+                    (None, None) => return None,
+                };
                 Some(ru.iter().zip(&rd).map(|(a, b)| (a - b) / span).collect())
             })
             .collect();
