@@ -45,6 +45,32 @@ pub fn cell_scenario(
     Ok(s)
 }
 
+/// The untuned PSO-ADRC's parameters for the controllers `kinds` with `gains` (a gains
+/// file's keys each, or `None`): tuned once by the paper's PSO on `robot`'s nominal linear
+/// model when PSO-ADRC is among them without a gains file, with the PSO's evaluation count;
+/// `None` otherwise (nothing is tuned). Every study uses these same parameters in every run.
+pub fn untuned_adrc(
+    robot: &crate::robot::RobotParams,
+    kinds: &[ControllerKind],
+    gains: &[Option<crate::run::controllers::Gains>],
+) -> Result<Option<([f64; 5], u64)>, crate::error::Error> {
+    let wanted = kinds
+        .iter()
+        .zip(gains)
+        .any(|(k, g)| *k == ControllerKind::PsoAdrc && g.is_none());
+    if !wanted {
+        return Ok(None);
+    }
+    let plant = crate::run::controllers::design_plant(robot, crate::models::Subsystem::Linear);
+    let tuned = ctrl::pso::tune_adrc(
+        &plant,
+        &ctrl::adrc::AdrcParams::for_plant(&plant),
+        &ctrl::pso::PsoSettings::default(),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(Some((tuned.params.tuned(), tuned.evaluations)))
+}
+
 /// A perturbation of the robot in a tuning or study condition (the controllers keep the nominal
 /// model).
 #[derive(Debug, Clone, Copy, PartialEq)]

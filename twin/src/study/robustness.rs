@@ -8,10 +8,9 @@
 //! and losses of control. This is where MRAC's adaptation should show, or not.
 
 use crate::error::Error;
-use crate::models::Subsystem;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
-use crate::run::controllers::{ControllerKind, design_plant};
+use crate::run::controllers::ControllerKind;
 use crate::run::expect::Metric;
 use crate::run::loss_of_control::LossOfControl;
 use crate::study::engine::{Job, Ran};
@@ -19,8 +18,6 @@ use crate::study::runner::{self, Study};
 use crate::study::sets::EvaluationSets;
 use crate::study::stats::Estimate;
 use clap::Args;
-use ctrl::adrc::AdrcParams;
-use ctrl::pso::{PsoSettings, tune_adrc};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -209,22 +206,7 @@ fn plan(a: &RobustnessArgs) -> Result<Plan, Error> {
     let gains = crate::run::controllers::gains_of_each(a.gains.as_deref(), &kinds)?;
     // The untuned PSO-ADRC is tuned once on the nominal design model, like every other
     // design here; with a gains file nothing is tuned.
-    let adrc = match kinds.iter().position(|k| *k == ControllerKind::PsoAdrc) {
-        Some(i) if gains[i].is_none() => {
-            let plant = design_plant(&robot, Subsystem::Linear);
-            Some(
-                tune_adrc(
-                    &plant,
-                    &AdrcParams::for_plant(&plant),
-                    &PsoSettings::default(),
-                )
-                .map_err(|e| anyhow::anyhow!("{e}"))?
-                .params
-                .tuned(),
-            )
-        }
-        _ => None,
-    };
+    let adrc = crate::study::cells::untuned_adrc(&robot, &kinds, &gains)?.map(|(p, _)| p);
     // Every run, in the table's order; the engine runs them in parallel.
     let (mut jobs, mut keys) = (Vec::new(), Vec::new());
     for case in CASES {

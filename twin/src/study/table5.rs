@@ -10,10 +10,9 @@
 //! bytes).
 
 use crate::error::{Error, InputError};
-use crate::models::Subsystem;
 use crate::output::{write_atomic, write_json_atomic};
 use crate::record::plot::{Panel, Series, write_figure};
-use crate::run::controllers::{ControllerKind, Gains, design_plant};
+use crate::run::controllers::{ControllerKind, Gains};
 use crate::run::loss_of_control::LossOfControl;
 use crate::run::scenario::{HeightfieldSpec, TerrainSpec};
 use crate::study::cells::{SMOOTH_START_XY_M, cell_scenario};
@@ -22,8 +21,6 @@ use crate::study::runner::Study;
 use crate::study::sets::{Condition, EvaluationSets, Which};
 use crate::study::stats::{Estimate, Verdict, paired};
 use crate::terrain::Terrain;
-use ctrl::adrc::AdrcParams;
-use ctrl::pso::{PsoSettings, tune_adrc};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -211,24 +208,13 @@ pub fn plan(settings: &Settings) -> Result<Plan, Error> {
     let kinds: Vec<ControllerKind> = ControllerKind::chosen_or_all(&settings.controllers);
     let gains: Vec<Option<Gains>> =
         crate::run::controllers::gains_of_each(settings.gains.as_deref(), &kinds)?;
-    let adrc_index = kinds.iter().position(|k| *k == ControllerKind::PsoAdrc);
     let mut sources = String::new();
-    let adrc = if adrc_index.is_some_and(|i| gains[i].is_none()) {
-        let plant = design_plant(&robot, Subsystem::Linear);
-        let tuned = tune_adrc(
-            &plant,
-            &AdrcParams::for_plant(&plant),
-            &PsoSettings::default(),
-        )
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let adrc = crate::study::cells::untuned_adrc(&robot, &kinds, &gains)?.map(|(p, evaluations)| {
         sources.push_str(&format!(
-            "PSO-ADRC tuned now by the paper's PSO on the nominal linear model ({} evaluations).\n",
-            tuned.evaluations
+            "PSO-ADRC tuned now by the paper's PSO on the nominal linear model ({evaluations} evaluations).\n"
         ));
-        Some(tuned.params.tuned())
-    } else {
-        None
-    };
+        p
+    });
     for (k, g) in kinds.iter().zip(&gains) {
         let _ = writeln!(
             sources,
