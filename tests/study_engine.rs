@@ -27,6 +27,15 @@ fn small_table(out: &Path, extra: &[&str]) -> sphere_twin_tests::CliOutput {
     twin(&args)
 }
 
+/// `twin merge DIRS... --out OUT`.
+fn merge(dirs: &[&Path], out: &Path) -> sphere_twin_tests::CliOutput {
+    let mut args: Vec<String> = vec!["merge".into()];
+    args.extend(dirs.iter().map(|d| d.display().to_string()));
+    args.extend(["--out".into(), out.display().to_string()]);
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    twin(&refs)
+}
+
 fn run_files(dir: &Path) -> Vec<std::path::PathBuf> {
     let mut v: Vec<_> = std::fs::read_dir(dir.join("runs"))
         .map(|d| d.flatten().map(|e| e.path()).collect())
@@ -63,13 +72,7 @@ fn a_table5_sharded_in_two_and_merged_equals_the_whole_byte_for_byte() {
         assert!(!dir.join("table5.json").exists(), "a shard makes no table");
     }
     let merged = tmp.path().join("merged");
-    let m = twin(&[
-        "merge",
-        s0.to_str().expect("utf8"),
-        s1.to_str().expect("utf8"),
-        "--out",
-        merged.to_str().expect("utf8"),
-    ]);
+    let m = merge(&[&s0, &s1], &merged);
     assert_eq!(m.code, 0, "{}", m.stderr);
     for f in [
         "table5.json",
@@ -95,15 +98,8 @@ fn a_damaged_missing_or_foreign_table5_shard_is_refused() {
         assert_eq!(small_table(dir, &["--shard", shard]).code, 0);
     }
     let merged = tmp.path().join("merged");
-    let merge = |dirs: &[&Path]| {
-        let mut args: Vec<String> = vec!["merge".into()];
-        args.extend(dirs.iter().map(|d| d.display().to_string()));
-        args.extend(["--out".into(), merged.display().to_string()]);
-        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-        twin(&refs)
-    };
     // One shard alone: its partner's runs are missing, listed by index.
-    let r = merge(&[&s0]);
+    let r = merge(&[&s0], &merged);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert!(r.stderr.contains("missing run 1 ("), "{}", r.stderr);
     assert!(!merged.join("table5.json").exists(), "nothing written");
@@ -111,7 +107,7 @@ fn a_damaged_missing_or_foreign_table5_shard_is_refused() {
     let victim = run_files(&s1)[0].clone();
     let text = std::fs::read_to_string(&victim).expect("run file");
     std::fs::write(&victim, &text[..text.len() / 2]).expect("truncate");
-    let r = merge(&[&s0, &s1]);
+    let r = merge(&[&s0, &s1], &merged);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert!(
         r.stderr.contains(&victim.display().to_string()) && r.stderr.contains("truncated"),
@@ -122,7 +118,7 @@ fn a_damaged_missing_or_foreign_table5_shard_is_refused() {
     // Rerunning the shard runs exactly the damaged run again; then the merge works.
     let again = small_table(&s1, &["--shard", "1/2"]);
     assert!(again.stdout.contains("ran 1 runs"), "{}", again.stdout);
-    assert_eq!(merge(&[&s0, &s1]).code, 0);
+    assert_eq!(merge(&[&s0, &s1], &merged).code, 0);
     // A shard of other arguments is not merged with these.
     let other = tmp.path().join("other");
     let mut args = vec![
@@ -142,7 +138,7 @@ fn a_damaged_missing_or_foreign_table5_shard_is_refused() {
     let gains = repo_path("assets/gains");
     args.extend(["--gains", gains.to_str().expect("utf8")]);
     assert_eq!(twin(&args).code, 0);
-    let r = merge(&[&s0, &other]);
+    let r = merge(&[&s0, &other], &merged);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert!(r.stderr.contains("settings"), "{}", r.stderr);
 }
@@ -278,13 +274,7 @@ fn every_study_sharded_and_merged_equals_the_whole() {
             );
         }
         let merged = tmp.path().join(format!("{study}_merged"));
-        let m = twin(&[
-            "merge",
-            s0.to_str().expect("utf8"),
-            s1.to_str().expect("utf8"),
-            "--out",
-            merged.to_str().expect("utf8"),
-        ]);
+        let m = merge(&[&s0, &s1], &merged);
         assert_eq!(m.code, 0, "{study}: {}", m.stderr);
         assert_eq!(
             m.stdout, r.stdout,

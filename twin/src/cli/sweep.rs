@@ -172,23 +172,7 @@ pub fn run_merge(a: &MergeArgs, out: &mut dyn Write) -> Result<(), CliError> {
             )
             .into());
         }
-        let first = crate::study::engine::Manifest::of_shards(&a.dirs)?;
-        use crate::study::runner::merge as study_merge;
-        let text = match first.1.study.as_str() {
-            "table5" => study_merge::<crate::study::table5::Plan>(&first, &a.dirs, &a.out)?,
-            "crossing" => study_merge::<crate::study::crossing::Plan>(&first, &a.dirs, &a.out)?,
-            "robustness" => study_merge::<crate::study::robustness::Plan>(&first, &a.dirs, &a.out)?,
-            "turning" => study_merge::<crate::study::turning::Plan>(&first, &a.dirs, &a.out)?,
-            other => {
-                return Err(InputError::field(
-                    &first.0,
-                    "study",
-                    format!("`{other}` has no merge"),
-                    "merge the shards of `twin study table5|crossing|robustness|turning` or of `twin sweep`",
-                )
-                .into());
-            }
-        };
+        let text = crate::study::runner::merge_any(&a.dirs, &a.out)?;
         write!(out, "{text}").context("writing output")?;
         return Ok(());
     }

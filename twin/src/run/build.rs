@@ -113,7 +113,7 @@ pub fn prepare_patched(path: &Path, patch: &Patch) -> Result<Prepared, InputErro
 pub fn prepare_scenario(path: &Path, scenario: Scenario) -> Result<Prepared, InputError> {
     scenario.validate(path)?;
     let terrain = terrain_of(path, &scenario.terrain)?;
-    prepare_on(path, scenario, terrain)
+    resolve(path, scenario, terrain)
 }
 
 /// The robot a scenario (from `path`) names, or the bundled XK-I: without loading its
@@ -133,6 +133,11 @@ pub fn prepare_on(
     terrain: Terrain,
 ) -> Result<Prepared, InputError> {
     scenario.validate(path)?;
+    resolve(path, scenario, terrain)
+}
+
+/// The robot and the path of a validated scenario, with its ground.
+fn resolve(path: &Path, scenario: Scenario, terrain: Terrain) -> Result<Prepared, InputError> {
     let robot = robot_of(path, &scenario)?;
     let path_geometry = match &scenario.path {
         Some(spec) => Some(build_path(path, spec, scenario.initial.position_xy_m)?),

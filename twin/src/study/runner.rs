@@ -130,6 +130,26 @@ fn gathered<S: Study>(
     Ok(found.into_iter().flatten().map(|k| k.figures).collect())
 }
 
+/// Merges the shard folders `dirs` of one study, whichever their `study.json` names, into
+/// `dest`; returns what to print.
+pub fn merge_any(dirs: &[PathBuf], dest: &Path) -> Result<String, Error> {
+    use super::{crossing, robustness, table5, turning};
+    let first = Manifest::of_shards(dirs)?;
+    match first.1.study.as_str() {
+        n if n == table5::Plan::NAME => merge::<table5::Plan>(&first, dirs, dest),
+        n if n == crossing::Plan::NAME => merge::<crossing::Plan>(&first, dirs, dest),
+        n if n == robustness::Plan::NAME => merge::<robustness::Plan>(&first, dirs, dest),
+        n if n == turning::Plan::NAME => merge::<turning::Plan>(&first, dirs, dest),
+        other => Err(InputError::field(
+            &first.0,
+            "study",
+            format!("`{other}` has no merge"),
+            "merge the shards of `twin study table5|crossing|robustness|turning` or of `twin sweep`",
+        )
+        .into()),
+    }
+}
+
 /// Merges the shard folders `dirs` of one study `S` (whose first manifest is `first`) into
 /// `dest`: the outputs of the study run at once. Refused (exit 2, nothing written) when a
 /// run is missing or damaged, or when the study planned now from the shards' settings has

@@ -15,7 +15,6 @@ pub mod report;
 pub mod spec;
 
 use crate::error::InputError;
-use crate::output::write_json_atomic;
 use crate::run::expect::Metric;
 use crate::study::engine::{self, Job, Ran, RunFile};
 pub use crate::study::engine::{Progressed, Status};
@@ -298,17 +297,10 @@ pub fn merge(
         engine::gather::<RunResult>(dirs, &first.run_ids, allow_partial, &first_file, &|d| {
             format!("`twin sweep ... --out {}`", d.display())
         })?;
-    let by_id: BTreeMap<String, RunResult> = found
-        .into_iter()
-        .flatten()
-        .map(|r| (r.id.clone(), r))
-        .collect();
+    // In the sweep's order (its run ids'), which is the runs' index order.
+    let here: Vec<RunResult> = found.into_iter().flatten().collect();
     std::fs::create_dir_all(out.join("runs")).map_err(anyhow::Error::from)?;
-    for r in by_id.values() {
-        write_json_atomic(&out.join("runs").join(format!("{}.json", r.id)), r)?;
-    }
-    let mut here: Vec<RunResult> = by_id.into_values().collect();
-    here.sort_by_key(|r| r.index);
+    engine::store_all(out, &here)?;
     let manifest = Manifest {
         runs_here: here.len(),
         shard: None,
