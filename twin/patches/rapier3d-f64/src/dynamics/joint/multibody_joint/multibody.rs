@@ -47,19 +47,56 @@ fn concat_rb_mass_matrix(mass: Vector, inertia: Real) -> SMatrix<Real, SPATIAL_D
     result
 }
 
+
+/// Adds one link's terms to the two augmented mass matrices over the leading `nz` columns of
+/// its body Jacobian `J`: `out_wo_gyro += Jᵀ M J` and `out_gyro += Jᵀ M_g J`, where
+/// `M = diag(mass) ⊕ inertia` and `M_g = diag(mass) ⊕ augmented_inertia` (the gyroscopic
+/// term added).
+///
+/// Each entry is the same sum, term for term and in the same order, as nalgebra's `quadform`
+/// on the 6 x 6 block matrices (`work = M J_j` by `gemv`, then `J_rᵀ work` by a left-to-right
+/// dot product), whose zero blocks add exact zeros only; the linear block's partial sum is
+/// shared by the two matrices. So the matrices are bit-for-bit those of the two `quadform`s,
+/// at about a fifth of their work.
 #[cfg(feature = "dim3")]
-fn concat_rb_mass_matrix(
+fn add_link_mass_quadforms(
+    out_wo_gyro: &mut DMatrix<Real>,
+    out_gyro: &mut DMatrix<Real>,
     mass: Vector,
-    inertia: na::Matrix3<Real>,
-) -> SMatrix<Real, SPATIAL_DIM, SPATIAL_DIM> {
-    let mut result = SMatrix::<Real, SPATIAL_DIM, SPATIAL_DIM>::zeros();
-    result[(0, 0)] = mass.x;
-    result[(1, 1)] = mass.y;
-    result[(2, 2)] = mass.z;
-    result
-        .fixed_view_mut::<ANG_DIM, ANG_DIM>(DIM, DIM)
-        .copy_from(&inertia);
-    result
+    inertia: &na::Matrix3<Real>,
+    augmented_inertia: &na::Matrix3<Real>,
+    jacobian: &Jacobian<Real>,
+    nz: usize,
+) {
+    let m = [mass.x, mass.y, mass.z];
+    // Column-major storage: column `c` of `J` is `jac[6 c..6 c + 6]`, entry `(r, c)` of the
+    // `n x n` outputs is `[c n + r]`.
+    let jac = jacobian.as_slice();
+    let n = out_wo_gyro.nrows();
+    let out_wo_gyro = out_wo_gyro.as_mut_slice();
+    let out_gyro = out_gyro.as_mut_slice();
+    for j in 0..nz {
+        let jj = &jac[6 * j..6 * j + 6];
+        let lin = [m[0] * jj[0], m[1] * jj[1], m[2] * jj[2]];
+        let mut ang = [0.0; 3];
+        let mut ang_g = [0.0; 3];
+        for a in 0..3 {
+            ang[a] = inertia[(a, 0)] * jj[3] + inertia[(a, 1)] * jj[4] + inertia[(a, 2)] * jj[5];
+            ang_g[a] = augmented_inertia[(a, 0)] * jj[3]
+                + augmented_inertia[(a, 1)] * jj[4]
+                + augmented_inertia[(a, 2)] * jj[5];
+        }
+        let col_wo_gyro = &mut out_wo_gyro[j * n..j * n + nz];
+        let col_gyro = &mut out_gyro[j * n..j * n + nz];
+        for (r, (o, o_g)) in col_wo_gyro.iter_mut().zip(col_gyro.iter_mut()).enumerate() {
+            let jr = &jac[6 * r..6 * r + 6];
+            let lin_part = jr[0] * lin[0] + jr[1] * lin[1] + jr[2] * lin[2];
+            let e = lin_part + jr[3] * ang[0] + jr[4] * ang[1] + jr[5] * ang[2];
+            let e_g = lin_part + jr[3] * ang_g[0] + jr[4] * ang_g[1] + jr[5] * ang_g[2];
+            *o = e + *o;
+            *o_g = e_g + *o_g;
+        }
+    }
 }
 
 /// A holonomic coupling between two generalized coordinates of a single
@@ -854,6 +891,7 @@ impl Multibody {
             // past them. Restricting the products to those columns skips exact `+ 0` terms only,
             // so the matrices are bit-for-bit the same as with the full products.
             let nz = link.assembly_id + link.joint.ndofs();
+            #[cfg(feature = "dim2")]
             let body_jacobian_nz = body_jacobian.columns(0, nz);
 
             // NOTE: the mass matrix index reordering operates on the assumption that the assembly
@@ -887,12 +925,25 @@ impl Multibody {
                 augmented_inertia += gyroscopic_matrix * dt;
             }
 
-            // TODO: optimize that (knowing the structure of the augmented inertia matrix).
+            // The two mass matrices' terms, knowing the block structure of the link's 6 x 6
+            // mass matrix, in the same order as `quadform` on the block matrices.
+            #[cfg(feature = "dim3")]
+            add_link_mass_quadforms(
+                &mut self.augmented_mass,
+                &mut self.acc_augmented_mass,
+                rb_mass,
+                &rb_inertia.into(),
+                &augmented_inertia.into(),
+                body_jacobian,
+                nz,
+            );
+
             // TODO: this could be better optimized in 2D.
-            #[allow(clippy::useless_conversion)] // Needed in 3D, no-op in 2D
+            #[cfg(feature = "dim2")]
             let rb_mass_matrix_wo_gyro = concat_rb_mass_matrix(rb_mass, rb_inertia.into());
-            #[allow(clippy::useless_conversion)] // Needed in 3D, no-op in 2D
+            #[cfg(feature = "dim2")]
             let rb_mass_matrix = concat_rb_mass_matrix(rb_mass, augmented_inertia.into());
+            #[cfg(feature = "dim2")]
             if nz > 0 {
                 self.augmented_mass.view_mut((0, 0), (nz, nz)).quadform(
                     1.0,
