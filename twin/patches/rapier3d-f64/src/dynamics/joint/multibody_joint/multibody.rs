@@ -171,6 +171,7 @@ pub struct Multibody {
     coriolis_v: Vec<OMatrix<Real, Dim, Dyn>>,
     coriolis_w: Vec<OMatrix<Real, AngDim, Dyn>>,
     i_coriolis_dt: Jacobian<Real>,
+    energy_guard: EnergyGuardWorkspace,
 }
 impl Default for Multibody {
     fn default() -> Self {
@@ -204,6 +205,7 @@ impl Multibody {
             coriolis_v: Vec::new(),
             coriolis_w: Vec::new(),
             i_coriolis_dt: Jacobian::zeros(0),
+            energy_guard: EnergyGuardWorkspace::new(),
             root_is_dynamic: false,
             self_contacts_enabled,
             couplings: Vec::new(),
@@ -574,13 +576,14 @@ impl Multibody {
         // To prevent that, we enable a check that verifies the result and fallbacks
         // to the explicit term if needed
         let check_implicit_coriolis_divergence = dt * self.velocities.amax() >= 1.0e-3;
+        // The energy guard's vectors, kept from one step to the next (no allocation once sized).
+        let mut guard = core::mem::replace(&mut self.energy_guard, EnergyGuardWorkspace::new());
         // Generalized forces that derive from positions or external inputs
         // (gravity, user forces, spring position terms).
-        let mut pos_forces = DVector::zeros(if check_implicit_coriolis_divergence {
-            self.ndofs
-        } else {
-            0
-        });
+        let pos_forces = &mut guard.pos_forces;
+        if check_implicit_coriolis_divergence {
+            zeroed(pos_forces, self.ndofs);
+        }
 
         // Eqn 42 to 45
         for i in 0..self.links.len() {
@@ -682,11 +685,10 @@ impl Multibody {
 
         // Snapshot the full generalized forces: the energy guard may need them
         // for a re-solve with the plain mass matrix.
-        let gen_forces = if check_implicit_coriolis_divergence {
-            self.accelerations.clone()
-        } else {
-            DVector::zeros(0)
-        };
+        if check_implicit_coriolis_divergence {
+            sized(&mut guard.gen_forces, self.ndofs);
+            guard.gen_forces.copy_from(&self.accelerations);
+        }
 
         self.augmented_mass_indices
             .with_rearranged_rows_mut(&mut self.accelerations, |accs| {
@@ -694,8 +696,9 @@ impl Multibody {
             });
 
         if check_implicit_coriolis_divergence {
-            self.free_velocity_energy_guard(dt, &gen_forces, &pos_forces);
+            self.free_velocity_energy_guard(dt, &mut guard);
         }
+        self.energy_guard = guard;
     }
 
     // If the semi-implicit coriolis solve introduces more energy than the external
@@ -707,49 +710,63 @@ impl Multibody {
     // (indicating undesired/unrealistic energy injection), we fall back to re-solving
     // the forces effect but using only the mass matrix without the implicit coriolis
     // terms.
-    fn free_velocity_energy_guard(&mut self, dt: Real, gen_forces: &DVector, pos_forces: &DVector) {
+    fn free_velocity_energy_guard(&mut self, dt: Real, ws: &mut EnergyGuardWorkspace) {
         let eff_dim = self.augmented_mass_indices.dim_after_removal(self.ndofs);
         if eff_dim == 0 {
             return;
         }
 
         // Move all quantities to the kinematic-reduced ordering of the
-        // factorized matrices (no-op when there is no kinematic dof).
-        let mut v = self.velocities.clone();
-        let mut f = gen_forces.clone();
-        let mut f_pos = pos_forces.clone();
-        self.augmented_mass_indices.rearrange_rows(&mut v, true);
-        self.augmented_mass_indices.rearrange_rows(&mut f, true);
-        self.augmented_mass_indices.rearrange_rows(&mut f_pos, true);
+        // factorized matrices (no-op when there is no kinematic dof). The vectors are
+        // the workspace's, so that the guard allocates nothing once they are sized.
+        sized(&mut ws.v, self.ndofs);
+        sized(&mut ws.f, self.ndofs);
+        sized(&mut ws.f_pos, self.ndofs);
+        sized(&mut ws.a_full, self.ndofs);
+        sized(&mut ws.a, eff_dim);
+        sized(&mut ws.m_a, eff_dim);
+        sized(&mut ws.m_v, eff_dim);
+        ws.v.copy_from(&self.velocities);
+        ws.f.copy_from(&ws.gen_forces);
+        ws.f_pos.copy_from(&ws.pos_forces);
+        self.augmented_mass_indices.rearrange_rows(&mut ws.v, true);
+        self.augmented_mass_indices.rearrange_rows(&mut ws.f, true);
+        self.augmented_mass_indices.rearrange_rows(&mut ws.f_pos, true);
 
-        let m = self.augmented_mass.view((0, 0), (eff_dim, eff_dim));
-        let v = v.rows(0, eff_dim);
-        let f = f.rows(0, eff_dim);
-        let f_pos = f_pos.rows(0, eff_dim);
+        let excess = {
+            let m = self.augmented_mass.view((0, 0), (eff_dim, eff_dim));
+            let v = ws.v.rows(0, eff_dim);
+            let f = ws.f.rows(0, eff_dim);
+            let f_pos = ws.f_pos.rows(0, eff_dim);
 
-        let energy_delta_minus_work = |accelerations: &DVector| -> Option<Real> {
-            let mut a = accelerations.clone();
-            self.augmented_mass_indices.rearrange_rows(&mut a, true);
-            let a = a.rows(0, eff_dim).into_owned();
-            if !a.iter().all(|x| x.is_finite()) {
-                return None;
+            ws.a_full.copy_from(&self.accelerations);
+            self.augmented_mass_indices
+                .rearrange_rows(&mut ws.a_full, true);
+            ws.a.copy_from(&ws.a_full.rows(0, eff_dim));
+            if !ws.a.iter().all(|x| x.is_finite()) {
+                None
+            } else {
+                // `m * a` and `m * v` as `Mul` computes them (`gemm` with a zero `beta`).
+                m.mul_to(&ws.a, &mut ws.m_a);
+                let a = &ws.a;
+                let m_a = &ws.m_a;
+                let energy_delta = dt * v.dot(m_a) + 0.5 * dt * dt * a.dot(m_a);
+                let work = dt * v.dot(&f) + 0.5 * dt * dt * a.dot(&f_pos);
+                // Margin: a small fraction of the current kinetic energy to absorb
+                // discretization error on healthy steps.
+                m.mul_to(&v, &mut ws.m_v);
+                let kinetic_energy = 0.5 * v.dot(&ws.m_v);
+                let energy_margin = 1.0e-2 * kinetic_energy + 1.0e-8;
+                Some(energy_delta - work - energy_margin)
             }
-            let m_a = m * &a;
-            let energy_delta = dt * v.dot(&m_a) + 0.5 * dt * dt * a.dot(&m_a);
-            let work = dt * v.dot(&f) + 0.5 * dt * dt * a.dot(&f_pos);
-            // Margin: a small fraction of the current kinetic energy to absorb
-            // discretization error on healthy steps.
-            let kinetic_energy = 0.5 * v.dot(&(m * v));
-            let energy_margin = 1.0e-2 * kinetic_energy + 1.0e-8;
-            Some(energy_delta - work - energy_margin)
         };
 
-        match energy_delta_minus_work(&self.accelerations) {
+        match excess {
             Some(excess) if excess <= 0.0 => (), // Implicit update didn’t introduce too much extra energy.
             _ => {
                 // The implicit solve injected energy (or produced non-finite
                 // values): fall back to the plain mass matrix.
-                self.accelerations.copy_from(gen_forces);
+                self.accelerations.copy_from(&ws.gen_forces);
                 self.augmented_mass_indices.with_rearranged_rows_mut(
                     &mut self.accelerations,
                     |accs| {
@@ -2124,6 +2141,56 @@ mod test {
             DVector::from(vec![0.0, 10.0, 0.0, 0.0, 0.0, 50.0, 60.0, 0.0, 80.0, 0.0])
         );
     }
+}
+
+/// The energy guard's vectors (`Multibody::free_velocity_energy_guard`), kept from one step to
+/// the next so that the guard allocates nothing once they are sized.
+#[cfg_attr(feature = "serde-serialize", derive(Serialize, Deserialize))]
+#[derive(Clone, Debug)]
+struct EnergyGuardWorkspace {
+    /// Generalized forces from positions and external inputs.
+    pos_forces: DVector,
+    /// The full generalized forces, before the solve.
+    gen_forces: DVector,
+    /// `velocities`, `gen_forces`, `pos_forces` and the accelerations, rearranged.
+    v: DVector,
+    f: DVector,
+    f_pos: DVector,
+    a_full: DVector,
+    /// The accelerations' leading (non-kinematic) rows, and `M a`, `M v`.
+    a: DVector,
+    m_a: DVector,
+    m_v: DVector,
+}
+
+impl EnergyGuardWorkspace {
+    /// Empty vectors: no allocation.
+    fn new() -> Self {
+        Self {
+            pos_forces: DVector::zeros(0),
+            gen_forces: DVector::zeros(0),
+            v: DVector::zeros(0),
+            f: DVector::zeros(0),
+            f_pos: DVector::zeros(0),
+            a_full: DVector::zeros(0),
+            a: DVector::zeros(0),
+            m_a: DVector::zeros(0),
+            m_v: DVector::zeros(0),
+        }
+    }
+}
+
+/// Makes `v` of length `n` (zeros if it had another length), allocating only then.
+fn sized(v: &mut DVector, n: usize) {
+    if v.len() != n {
+        *v = DVector::zeros(n);
+    }
+}
+
+/// Makes `v` the zero vector of length `n`, allocating only if it had another length.
+fn zeroed(v: &mut DVector, n: usize) {
+    sized(v, n);
+    v.fill(0.0);
 }
 
 /// The LU factorisation, with partial (row) pivoting, of a multibody's augmented mass matrix,
