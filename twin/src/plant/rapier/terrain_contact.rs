@@ -21,6 +21,8 @@
 //! `z - r`); `tests/rapier_twin.rs` checks the trajectory against flat ground to 1e-6 m and
 //! `tests/terrain_contact.rs` checks the contacts against parry's own closest-point query.
 
+use std::cell::RefCell;
+
 use rapier3d_f64::parry::math::{Pose, Real, Vector};
 use rapier3d_f64::parry::query::{
     ClosestPoints, Contact, ContactManifold, ContactManifoldsWorkspace, NonlinearRigidMotion,
@@ -31,6 +33,36 @@ use rapier3d_f64::parry::query::{
 use rapier3d_f64::parry::shape::{
     HeightField, PackedFeatureId, Shape, Triangle, TrianglePointLocation,
 };
+
+/// A candidate contact: the contact, its distance from the centre, whether the closest point
+/// is inside the face, and the triangle.
+type Candidate = (SphereContact, Real, bool, Triangle);
+
+thread_local! {
+    /// [`sphere_heightfield_contacts`]' candidates, kept from one call to the next so that a
+    /// step allocates nothing once it has grown (the narrow phase may run on several threads:
+    /// one list per thread).
+    static CANDIDATES: RefCell<Vec<Candidate>> = const { RefCell::new(Vec::new()) };
+    /// [`sphere_heightfield_manifolds`]' lists, kept the same way.
+    static MANIFOLD_SCRATCH: RefCell<ManifoldScratch> = RefCell::new(ManifoldScratch::default());
+}
+
+/// The working lists of [`sphere_heightfield_manifolds`]: the contacts, and the matching of
+/// this step's contacts to the last step's manifolds, done on indices so that the manifolds
+/// themselves are moved within Rapier's own list.
+#[derive(Default)]
+struct ManifoldScratch {
+    contacts: Vec<SphereContact>,
+    /// The last step's manifolds' surface points, by their index in `manifolds`.
+    old_points: Vec<Option<Vector>>,
+    /// The last step's manifolds not matched yet, in the order `Vec::swap_remove` leaves them.
+    pool: Vec<usize>,
+    /// For each contact, the last step's manifold it continues, if any.
+    matched: Vec<Option<usize>>,
+    /// Where each of the last step's manifolds is now in `manifolds`, and which one is where.
+    position_of: Vec<usize>,
+    at: Vec<usize>,
+}
 
 /// Two contact points closer than this are one contact, m.
 const MERGE_DISTANCE_M: Real = 1e-6;
@@ -62,8 +94,21 @@ pub fn sphere_heightfield_contacts(
 ) {
     out.clear();
     let reach = radius + prediction;
-    // (contact, distance from the centre, closest point is inside the face, triangle)
-    let mut candidates: Vec<(SphereContact, Real, bool, Triangle)> = Vec::new();
+    CANDIDATES.with_borrow_mut(|candidates| {
+        candidates.clear();
+        collect_contacts(heightfield, centre, radius, reach, candidates, out);
+    });
+}
+
+/// [`sphere_heightfield_contacts`] with its candidate list given.
+fn collect_contacts(
+    heightfield: &HeightField,
+    centre: Vector,
+    radius: Real,
+    reach: Real,
+    candidates: &mut Vec<Candidate>,
+    out: &mut Vec<SphereContact>,
+) {
     let mut visit = |id: u32, tri: &Triangle| {
         let (proj, location) = tri.project_local_point_and_get_location(centre, false);
         let offset = centre - proj.point;
@@ -299,38 +344,120 @@ fn sphere_heightfield_manifolds<ManifoldData, ContactData>(
     ManifoldData: Default + Clone,
     ContactData: Default + Copy,
 {
-    let mut contacts = Vec::new();
+    MANIFOLD_SCRATCH.with_borrow_mut(|scratch| {
+        rebuild_manifolds(
+            heightfield,
+            radius,
+            heightfield_from_ball,
+            prediction,
+            manifolds,
+            flipped,
+            scratch,
+        )
+    });
+}
+
+/// [`sphere_heightfield_manifolds`] with its working lists given.
+///
+/// Each contact continues the nearest of the last step's manifolds (within
+/// [`WARMSTART_MATCH_DISTANCE_M`]) that no earlier contact took: its allocation and its
+/// warm-start impulse. The matching runs on indices, with the pool of unmatched manifolds in
+/// the order `Vec::swap_remove` would leave a separate list of them (ties go to the same
+/// manifold as with such a list); then the manifolds are moved into the contacts' order
+/// within `manifolds` itself, so that a step allocates nothing once the lists have grown.
+fn rebuild_manifolds<ManifoldData, ContactData>(
+    heightfield: &HeightField,
+    radius: Real,
+    heightfield_from_ball: &Pose,
+    prediction: Real,
+    manifolds: &mut Vec<ContactManifold<ManifoldData, ContactData>>,
+    flipped: bool,
+    scratch: &mut ManifoldScratch,
+) where
+    ManifoldData: Default + Clone,
+    ContactData: Default + Copy,
+{
+    let ManifoldScratch {
+        contacts,
+        old_points,
+        pool,
+        matched,
+        position_of,
+        at,
+    } = scratch;
     sphere_heightfield_contacts(
         heightfield,
         heightfield_from_ball.translation,
         radius,
         prediction,
-        &mut contacts,
+        contacts,
     );
-    let mut old = std::mem::take(manifolds);
-    let surface_point = |m: &ContactManifold<ManifoldData, ContactData>| {
+    old_points.clear();
+    old_points.extend(manifolds.iter().map(|m| {
         m.points
             .first()
             .map(|p| if flipped { p.local_p2 } else { p.local_p1 })
-    };
-    for c in &contacts {
-        let normal_in_ball = heightfield_from_ball.rotation.inverse() * -c.normal;
-        // Reuse the nearest manifold of the last step: its allocation and its warm start.
-        let nearest = old
+    }));
+    pool.clear();
+    pool.extend(0..manifolds.len());
+    matched.clear();
+    for c in contacts.iter() {
+        let nearest = pool
             .iter()
             .enumerate()
-            .filter_map(|(i, m)| surface_point(m).map(|p| (i, (p - c.point).length())))
+            .filter_map(|(k, &i)| old_points[i].map(|p| (k, (p - c.point).length())))
             .filter(|(_, d)| *d < WARMSTART_MATCH_DISTANCE_M)
             .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(i, _)| i);
-        let (mut manifold, data) = match nearest {
+            .map(|(k, _)| k);
+        matched.push(nearest.map(|k| pool.swap_remove(k)));
+    }
+
+    // Move each matched manifold to its contact's place, a new one where none matched.
+    position_of.clear();
+    position_of.extend(0..manifolds.len());
+    at.clear();
+    at.extend(0..manifolds.len());
+    for (k, m) in matched.iter().enumerate() {
+        match *m {
             Some(i) => {
-                let mut m = old.swap_remove(i);
-                let data = m.points.first().map(|p| p.data).unwrap_or_default();
-                m.points.clear();
-                (m, data)
+                let from = position_of[i];
+                swap_tracked(manifolds, position_of, at, k, from);
             }
-            None => (ContactManifold::new(), ContactData::default()),
+            None => {
+                // The manifold at `k` (if any) is either unmatched (dropped) or matched by a
+                // later contact (moved to the end).
+                if k < manifolds.len() {
+                    if matched[k + 1..].contains(&Some(at[k])) {
+                        manifolds.push(ContactManifold::new());
+                        at.push(usize::MAX);
+                        let last = manifolds.len() - 1;
+                        swap_tracked(manifolds, position_of, at, k, last);
+                    } else {
+                        manifolds[k] = ContactManifold::new();
+                        at[k] = usize::MAX;
+                    }
+                } else {
+                    manifolds.push(ContactManifold::new());
+                    at.push(usize::MAX);
+                }
+            }
+        }
+    }
+    manifolds.truncate(contacts.len());
+
+    for ((c, manifold), m) in contacts
+        .iter()
+        .zip(manifolds.iter_mut())
+        .zip(matched.iter())
+    {
+        let normal_in_ball = heightfield_from_ball.rotation.inverse() * -c.normal;
+        let data = match m {
+            Some(_) => {
+                let data = manifold.points.first().map(|p| p.data).unwrap_or_default();
+                manifold.points.clear();
+                data
+            }
+            None => ContactData::default(),
         };
         let mut point = TrackedContact::flipped(
             c.point,
@@ -354,6 +481,23 @@ fn sphere_heightfield_manifolds<ManifoldData, ContactData>(
             manifold.subshape2 = 0;
         }
         manifold.subshape_poses = None;
-        manifolds.push(manifold);
+    }
+}
+
+/// Swaps the manifolds at positions `a` and `b`, keeping `position_of` (where each of the last
+/// step's manifolds is) and `at` (which one is where; `usize::MAX`: a new one) in step.
+fn swap_tracked<T>(
+    manifolds: &mut [T],
+    position_of: &mut [usize],
+    at: &mut [usize],
+    a: usize,
+    b: usize,
+) {
+    manifolds.swap(a, b);
+    at.swap(a, b);
+    for p in [a, b] {
+        if at[p] != usize::MAX {
+            position_of[at[p]] = p;
+        }
     }
 }

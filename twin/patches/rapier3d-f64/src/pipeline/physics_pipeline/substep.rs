@@ -464,6 +464,11 @@ impl PhysicsPipeline {
         self.counters.stages.user_changes.resume();
         self.clear_modified_colliders(colliders, &mut modified_colliders);
         self.clear_modified_bodies(bodies, &mut modified_bodies);
+        // Give the cleared list's storage back, so that next step's changes (a body whose
+        // velocity the user sets every step) are pushed without an allocation.
+        if bodies.modified_bodies.is_empty() {
+            bodies.modified_bodies = modified_bodies;
+        }
         removed_colliders.clear();
         self.counters.stages.user_changes.pause();
 
