@@ -1,7 +1,7 @@
 """The twin's step against MuJoCo's on the same robot, side by side in one run (by hand; the
 README reports the figures).
 
-    python python/bench/mujoco_speed.py [--seconds 5] [--repeats 5] [--twin target/release/twin]
+    python python/bench/mujoco_speed.py [--seconds 5] [--repeats 5] [--twin target/release/twin]...
 
 From the repository's root, with ``pip install mujoco numpy`` (MuJoCo 4.x). Repetitions are
 interleaved (this machine is noisy) and each figure is the median, in steps per second of
@@ -15,6 +15,11 @@ simulated 1 ms steps:
   0.2 N m pulse within 1 % of the twin's planar model), on its plane and on a 10 m
   128 x 128 heightfield (``terrains/uneven.csv``: the twin's 10 m bench field is another
   realisation of the same statistics), with the same torque sine on the pitch motor.
+
+``--twin`` may be given more than once (two builds side by side, each repetition running
+every one of them); each twin row is then labelled with its binary's path. Besides the
+median, the best repetition is printed: on a machine whose speed comes and goes, the
+fastest repetition is the least disturbed one.
 """
 
 from __future__ import annotations
@@ -90,20 +95,24 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--twin", default=str(ROOT / "target/release/twin"))
+    p.add_argument("--twin", action="append",
+                   help="a twin binary (default target/release/twin); may be repeated")
     a = p.parse_args()
+    twins = a.twin or [str(ROOT / "target/release/twin")]
     samples: dict[str, list[float]] = {}
     for _ in range(a.repeats):
-        for name, rate in twin_rates(a.twin, a.seconds).items():
-            samples.setdefault(name, []).append(rate)
+        for twin in twins:
+            for name, rate in twin_rates(twin, a.seconds).items():
+                label = name if len(twins) == 1 else f"{name} [{twin}]"
+                samples.setdefault(label, []).append(rate)
         for name, hf in [("MuJoCo flat, mj_step nstep=1000", False),
                          ("MuJoCo heightfield 128x128 10m, mj_step nstep=1000", True)]:
             samples.setdefault(name, []).append(mujoco_rate(hf, a.seconds))
     print(f"MuJoCo {mujoco.__version__}; {a.repeats} interleaved repetitions of {a.seconds} s; "
           "median (range), steps/s")
-    print("| what | steps/s | range |\n|---|---|---|")
+    print("| what | median steps/s | best | range |\n|---|---|---|---|")
     for name, v in samples.items():
-        print(f"| {name} | {statistics.median(v) / 1e3:.1f}k | "
+        print(f"| {name} | {statistics.median(v) / 1e3:.1f}k | {max(v) / 1e3:.1f}k | "
               f"{min(v) / 1e3:.1f}k-{max(v) / 1e3:.1f}k |")
 
 

@@ -3,6 +3,11 @@
 //! in one binary. A benchmark run by hand: `cargo run --release -p sphere-twin-tests --bin
 //! alloc-count`. Prints, per case, the allocations and bytes per step over 2000 steps after
 //! 2000 steps of warm-up (0 is the aim).
+//!
+//! With `--check` (part of `bash .ci/run`) it also fails, exit 1, when a case allocates more
+//! than its bound: nothing at all on flat ground and in the loop's parts, and at most
+//! [`HEIGHTFIELD_MAX_PER_STEP`] on the heightfield (a contact that appears there gets a new
+//! manifold and its point list; measured 0.03 a step).
 
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
 use std::alloc::System;
@@ -18,8 +23,15 @@ static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
 const WARM: usize = 2000;
 const COUNT: usize = 2000;
+/// The bound on the heightfield's allocations per step for `--check`.
+const HEIGHTFIELD_MAX_PER_STEP: f64 = 0.05;
 
-fn per_step(name: &str, mut step: impl FnMut(usize)) {
+/// The cases over their bound: (name, allocations per step, bound).
+static OVER: std::sync::Mutex<Vec<(String, f64, f64)>> = std::sync::Mutex::new(Vec::new());
+
+/// Prints the allocations and bytes per step of `step` in the steady state, and notes the
+/// case when it allocates more than `bound` a step.
+fn per_step(name: &str, bound: f64, mut step: impl FnMut(usize)) {
     for k in 0..WARM {
         step(k);
     }
@@ -28,11 +40,16 @@ fn per_step(name: &str, mut step: impl FnMut(usize)) {
         step(k);
     }
     let c = region.change();
+    let allocations = c.allocations as f64 / COUNT as f64;
     println!(
-        "| {name} | {:.2} | {:.0} |",
-        c.allocations as f64 / COUNT as f64,
+        "| {name} | {allocations:.2} | {:.0} |",
         c.bytes_allocated as f64 / COUNT as f64
     );
+    if allocations > bound {
+        OVER.lock()
+            .expect("the list of cases over their bound")
+            .push((name.to_string(), allocations, bound));
+    }
 }
 
 fn bare(plant: &mut RapierPlant, k: usize) {
@@ -45,6 +62,14 @@ fn bare(plant: &mut RapierPlant, k: usize) {
 }
 
 fn main() {
+    let check = match std::env::args().nth(1).as_deref() {
+        None => false,
+        Some("--check") => true,
+        Some(other) => {
+            eprintln!("alloc-count: unknown argument '{other}' (the only one is --check)");
+            std::process::exit(2);
+        }
+    };
     let p = RobotParams::xk1();
     let flat = Terrain::Flat(Surface::default());
     let field = Terrain::Heightfield(
@@ -62,16 +87,27 @@ fn main() {
         ..Default::default()
     };
     println!("| per step, steady state | allocations | bytes |\n|---|---|---|");
-    for (name, terrain) in [("flat", &flat), ("128x128 heightfield, 10 m", &field)] {
+    for (name, terrain, bound) in [
+        ("flat", &flat, 0.0),
+        (
+            "128x128 heightfield, 10 m",
+            &field,
+            HEIGHTFIELD_MAX_PER_STEP,
+        ),
+    ] {
         let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
-        per_step(&format!("Rapier {name}: apply + step"), |k| {
+        per_step(&format!("Rapier {name}: apply + step"), bound, |k| {
             bare(&mut plant, k)
         });
         let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
-        per_step(&format!("Rapier {name}: apply + step + true_state"), |k| {
-            bare(&mut plant, k);
-            std::hint::black_box(plant.true_state());
-        });
+        per_step(
+            &format!("Rapier {name}: apply + step + true_state"),
+            bound,
+            |k| {
+                bare(&mut plant, k);
+                std::hint::black_box(plant.true_state());
+            },
+        );
     }
     // The loop's parts, each alone, on the default scenario (MRAC on flat ground).
     let path = sphere_twin_tests::repo_path("assets/scenarios/default.toml");
@@ -79,7 +115,7 @@ fn main() {
     let mut plant = RapierPlant::new(&p, &flat, init, 1e-3);
     let state = plant.true_state();
     let mut sensors = twin::run::build::build_sensors(&prep);
-    per_step("the sensors' measure", |_| {
+    per_step("the sensors' measure", 0.0, |_| {
         std::hint::black_box(sensors.measure(&state));
     });
     let mut controller = twin::run::build::build_controller(Path::new(&path), &prep)
@@ -90,26 +126,33 @@ fn main() {
         shell_rate_rad_per_sec: [3.0, 0.0],
         ..Default::default()
     };
-    per_step("the controller's update (MRAC, the idle roll axis)", |k| {
-        std::hint::black_box(controller.update(k as f64 * 1e-3, 1e-3, &m, &r));
-    });
+    per_step(
+        "the controller's update (MRAC, the idle roll axis)",
+        0.0,
+        |k| {
+            std::hint::black_box(controller.update(k as f64 * 1e-3, 1e-3, &m, &r));
+        },
+    );
     let mut monitor =
         twin::run::loss_of_control::Monitor::new(twin::run::build::loss_of_control_limits(&prep));
     per_step(
         "Rapier flat: apply + step + the loss-of-control monitor",
+        0.0,
         |k| {
             bare(&mut plant, k);
             std::hint::black_box(monitor.check(k as f64 * 1e-3, &plant.true_state()));
         },
     );
-    for (scenario, what) in [
+    for (scenario, what, bound) in [
         (
             "assets/scenarios/default.toml",
             "the loop, MRAC + sensors, flat",
+            0.0,
         ),
         (
             "assets/scenarios/uneven_mrac.toml",
             "the loop, MRAC + sensors, uneven field",
+            HEIGHTFIELD_MAX_PER_STEP,
         ),
     ] {
         let path = sphere_twin_tests::repo_path(scenario);
@@ -121,8 +164,23 @@ fn main() {
             false,
         )
         .expect("session");
-        per_step(&format!("{what} (a session, nothing recorded)"), |_| {
-            s.step(1).expect("step");
-        });
+        per_step(
+            &format!("{what} (a session, nothing recorded)"),
+            bound,
+            |_| {
+                s.step(1).expect("step");
+            },
+        );
+    }
+    let over = OVER.lock().expect("the list of cases over their bound");
+    if check && !over.is_empty() {
+        for (name, allocations, bound) in over.iter() {
+            eprintln!(
+                "alloc-count: '{name}' allocates {allocations:.2} times a step, over its bound \
+                 {bound}: find the new allocation with `valgrind --tool=dhat` (README, \
+                 \"Speed against MuJoCo\")"
+            );
+        }
+        std::process::exit(1);
     }
 }
