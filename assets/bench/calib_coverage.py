@@ -1,0 +1,147 @@
+"""Are `twin fit`'s intervals honest? Its 95 % intervals' coverage over noise seeds (issue 20's
+"honest uncertainty" benchmark; run by hand, the README reports the figures).
+
+    python3 assets/bench/calib_coverage.py [--seeds 20] [--seconds 3] [--fit-dt-secs 0.00025]
+        [--plant planar] [--twin target/release/twin] [--out out/coverage]
+
+From the repository's root, after `cargo build --release -p twin`; Python 3.11+, standard
+library only. For each seed 1..N: `twin synth-log` makes a log of the bundled PRBS
+(`assets/scenarios/sysid_prbs.toml`, cut to `--seconds`, on `--plant`, rolling resistance
+0.03) on the true robot `assets/logs/xk1_truth.toml` at dt = 0.25 ms with that seed's sensor
+noise and jitter; `twin fit` fits six fields to it from the bundled robot at `--fit-dt-secs`
+with 0.5 s windows. Per parameter it prints how many of the N intervals hold the truth (with a
+95 % Wilson interval on that fraction), the estimates' mean error, their spread (sample
+standard deviation), the mean predicted standard error, and the ratio of the two (with an
+approximate 95 % interval from the spread's own sampling error, 1.96 / sqrt(2 (N - 1))). The
+issue's aims: coverage 85-99 %, ratio 0.7-1.4. Writes `coverage.json` into `--out`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+PARAMS = [
+    "pendulum.mass_kg",
+    "motor.coulomb_friction_nm",
+    "motor.viscous_friction_nm_per_rad_per_sec",
+    "terrain.rolling_resistance",
+    "sensors.gyro_bias_rad_per_sec",
+    "motor.command_delay_secs",
+]
+ROLLING_RESISTANCE = 0.03
+
+
+def truth_values() -> dict[str, float]:
+    """The true robot's values of PARAMS, read from its file (the ground's from the scenario)."""
+    robot = tomllib.loads((ROOT / "assets/logs/xk1_truth.toml").read_text())
+    out = {}
+    for name in PARAMS:
+        if name == "terrain.rolling_resistance":
+            out[name] = ROLLING_RESISTANCE
+            continue
+        section, key = name.split(".", 1)
+        out[name] = float(robot[section][key])
+    return out
+
+
+def scenario_text(seconds: float, plant: str) -> str:
+    """The bundled PRBS scenario, cut to `seconds`, on `plant`, with the ground's C_rr."""
+    text = (ROOT / "assets/scenarios/sysid_prbs.toml").read_text()
+    for old, new in [('plant = "rapier"', f'plant = "{plant}"'),
+                     ("duration_secs = 20.0", f"duration_secs = {seconds}"),
+                     ("rolling_resistance = 0.0", f"rolling_resistance = {ROLLING_RESISTANCE}")]:
+        if old not in text:
+            raise SystemExit(f"calib_coverage: sysid_prbs.toml no longer holds `{old}`")
+        text = text.replace(old, new, 1)
+    return text
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k / n."""
+    z = 1.96
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--fit-dt-secs", type=float, default=0.00025)
+    ap.add_argument("--plant", default="planar")
+    ap.add_argument("--twin", default=str(ROOT / "target/release/twin"))
+    ap.add_argument("--out", default=str(ROOT / "out/coverage"))
+    a = ap.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = out / "prbs.toml"
+    scenario.write_text(scenario_text(a.seconds, a.plant))
+    truth = truth_values()
+    runs = []
+    for seed in range(1, a.seeds + 1):
+        log_dir = out / f"seed{seed}"
+        subprocess.run([a.twin, "synth-log", str(scenario), "--truth",
+                        str(ROOT / "assets/logs/xk1_truth.toml"), "--seed", str(seed),
+                        "--out", str(log_dir), "--name", "log"],
+                       check=True, capture_output=True)
+        fit = subprocess.run([a.twin, "fit", str(log_dir / "log.toml"), "--plant", a.plant,
+                              "--dt-secs", str(a.fit_dt_secs), "--window-secs", "0.5",
+                              "--max-iterations", "400", "--params", ",".join(PARAMS),
+                              "--start", "terrain.rolling_resistance=0",
+                              "--out", str(log_dir / "fit")], capture_output=True, text=True)
+        report_path = log_dir / "fit/report.json"
+        if not report_path.exists():
+            raise SystemExit(f"calib_coverage: seed {seed}: no report ({fit.stderr.strip()})")
+        report = json.loads(report_path.read_text())
+        runs.append(report)
+        print(f"seed {seed}: {report['status']}, {report['iterations']} steps, "
+              f"residual variance {report['residual_variance']:.3f}, "
+              f"{report['wall_secs']:.1f} s", flush=True)
+
+    n = len(runs)
+    rows = []
+    print(f"\n{n} seeds, {a.seconds} s logs on `{a.plant}`, truth at dt = 0.25 ms, fitted at "
+          f"dt = {a.fit_dt_secs * 1e3:g} ms; not converged: "
+          f"{sum(r['status'] != 'converged' for r in runs)}")
+    print("| parameter | truth | covered | coverage (95 % interval) | mean error | spread | "
+          "mean std error | std error / spread (95 % interval) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in PARAMS:
+        ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
+        t = truth[name]
+        covered = sum(p["ci95"][0] <= t <= p["ci95"][1] for p in ps)
+        lo, hi = wilson(covered, n)
+        values = [p["value"] for p in ps]
+        spread = statistics.stdev(values)
+        predicted = statistics.fmean(p["std_error"] for p in ps)
+        ratio = predicted / spread
+        half = 1.96 / math.sqrt(2 * (n - 1))
+        mean_error = statistics.fmean(values) - t
+        rows.append({"name": name, "truth": t, "covered": covered, "n": n,
+                     "coverage_ci95": [lo, hi], "mean_error": mean_error, "spread": spread,
+                     "mean_std_error": predicted, "ratio": ratio,
+                     "ratio_ci95": [ratio / (1 + half), ratio / max(1 - half, 1e-9)]})
+        print(f"| `{name}` | {t:.6g} | {covered}/{n} | {100 * covered / n:.0f} % "
+              f"({100 * lo:.0f}-{100 * hi:.0f} %) | {mean_error:+.3g} | {spread:.3g} | "
+              f"{predicted:.3g} | {ratio:.2f} ({rows[-1]['ratio_ci95'][0]:.2f}-"
+              f"{rows[-1]['ratio_ci95'][1]:.2f}) |")
+    summary = {"seeds": n, "seconds": a.seconds, "plant": a.plant,
+               "fit_dt_secs": a.fit_dt_secs, "truth_dt_secs": 0.00025,
+               "residual_variance": [r["residual_variance"] for r in runs],
+               "status": [r["status"] for r in runs], "params": rows}
+    tmp = out / "coverage.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    tmp.replace(out / "coverage.json")
+
+
+if __name__ == "__main__":
+    main()
