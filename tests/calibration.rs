@@ -173,6 +173,16 @@ fn planar_log(d: &Path) -> std::path::PathBuf {
 
 /// [`planar_log`] of `duration_secs` of the PRBS.
 fn planar_log_of(d: &Path, duration_secs: f64) -> std::path::PathBuf {
+    planar_log_with(d, duration_secs, &truth_robot(), 0.03)
+}
+
+/// [`planar_log_of`] on the true robot `truth` and a ground of rolling resistance `c_rr`.
+fn planar_log_with(
+    d: &Path,
+    duration_secs: f64,
+    truth_robot: &twin::RobotParams,
+    c_rr: f64,
+) -> std::path::PathBuf {
     let text =
         std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
     let text = text
@@ -181,11 +191,14 @@ fn planar_log_of(d: &Path, duration_secs: f64) -> std::path::PathBuf {
             "duration_secs = 20.0",
             &format!("duration_secs = {duration_secs:?}"),
         )
-        .replace("rolling_resistance = 0.0", "rolling_resistance = 0.03");
+        .replace(
+            "rolling_resistance = 0.0",
+            &format!("rolling_resistance = {c_rr:?}"),
+        );
     let scenario = d.join("prbs_planar.toml");
     std::fs::write(&scenario, text).expect("write");
     let truth = d.join("truth.toml");
-    std::fs::write(&truth, toml::to_string(&truth_robot()).expect("toml")).expect("write");
+    std::fs::write(&truth, toml::to_string(truth_robot).expect("toml")).expect("write");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
     let made = twin(&[
         "synth-log",
@@ -419,5 +432,104 @@ fn bad_logs_and_arguments_are_refused() {
         let r = twin(&a);
         assert_eq!(r.code, 2, "{a:?}: {}", r.stderr);
         assert!(r.stderr.contains(needle), "{a:?}: {}", r.stderr);
+    }
+}
+
+/// Identifiability: on a straight line (the planar plant) the shell's mass and inertia enter
+/// the dynamics only as `m1 r² + I1`, and through the rolling resistance's normal force
+/// `(m1 + m2) g C_rr`. On ground without rolling resistance a log cannot tell them apart: the
+/// fit of the two from a wrong start must flag the pair (measured: correlation -1.0000) with
+/// no tight interval (measured: ±1.3e5 kg and ±2.9e3 kg m², 10^5 times the values), and still
+/// find the one combination the log determines (measured: -0.007 % off the truth; asserted
+/// 0.01 %). With C_rr = 0.03 the weight separates them: the same fit is not flagged
+/// (correlation -0.855) and both come back within 0.1 % (measured +0.02 % and -0.006 %) with
+/// intervals under 1 % (measured ±0.06 % and ±0.43 %). The true shell is inside the
+/// thin-shell bound (I1 = 0.008 < 2/3 m1 r² = 0.009 kg m², where the bundled robot sits), so the
+/// fit is not held on that bound.
+#[test]
+fn a_straight_line_log_cannot_tell_shell_mass_from_shell_inertia() {
+    let mut truth = truth_robot();
+    truth.shell.inertia_kg_m2 = 0.008;
+    let r2 = truth.shell.radius_m * truth.shell.radius_m;
+    let combination = |m1: f64, i1: f64| m1 * r2 + i1;
+    for c_rr in [0.0, 0.03] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let d = dir.path();
+        let truth_file = planar_log_with(d, 3.0, &truth, c_rr);
+        let s = |p: &Path| p.to_str().expect("utf8").to_string();
+        let r = twin(&[
+            "fit",
+            &s(&d.join("log.toml")),
+            "--robot",
+            &s(&truth_file),
+            "--plant",
+            "planar",
+            "--dt-secs",
+            "0.00025",
+            "--window-secs",
+            "0.5",
+            "--params",
+            "shell.mass_kg,shell.inertia_kg_m2",
+            "--start",
+            "shell.mass_kg=0.55,shell.inertia_kg_m2=0.0075",
+            "--out",
+            &s(&d.join("fit")),
+        ]);
+        assert_eq!(r.code, 0, "C_rr {c_rr}: {}\n{}", r.stdout, r.stderr);
+        let report: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join("fit/report.json")).expect("report"),
+        )
+        .expect("json");
+        let params = report["params"].as_array().expect("params");
+        let field = |i: usize, key: &str| params[i][key].as_f64().expect(key);
+        let half_width = |i: usize| {
+            let ci = params[i]["ci95"].as_array().expect("ci");
+            (ci[1].as_f64().expect("hi") - ci[0].as_f64().expect("lo")) / 2.0
+        };
+        let (m1, i1) = (field(0, "value"), field(1, "value"));
+        let flagged = report["confounded"].as_array().expect("confounded");
+        let md = std::fs::read_to_string(d.join("fit/report.md")).expect("report.md");
+        if c_rr == 0.0 {
+            assert_eq!(flagged.len(), 1, "the pair flagged: {flagged:?}");
+            let pair = &flagged[0];
+            assert_eq!(pair[0], "shell.mass_kg");
+            assert_eq!(pair[1], "shell.inertia_kg_m2");
+            assert!(pair[2].as_f64().expect("corr") < -0.999, "{pair:?}");
+            assert!(
+                md.contains("the logs cannot tell these apart"),
+                "the markdown report warns:\n{md}"
+            );
+            for i in 0..2 {
+                assert!(
+                    half_width(i) > 10.0 * field(i, "value").abs(),
+                    "no tight interval for {}: ±{} around {}",
+                    params[i]["name"],
+                    half_width(i),
+                    field(i, "value")
+                );
+            }
+            let want = combination(truth.shell.mass_kg, truth.shell.inertia_kg_m2);
+            let got = combination(m1, i1);
+            assert!(
+                ((got - want) / want).abs() < 1e-4,
+                "m1 r² + I1 = {got}, truth {want}"
+            );
+        } else {
+            assert!(flagged.is_empty(), "C_rr 0.03 separates them: {flagged:?}");
+            for (i, want) in [(0, truth.shell.mass_kg), (1, truth.shell.inertia_kg_m2)] {
+                let v = field(i, "value");
+                assert!(
+                    ((v - want) / want).abs() < 1e-3,
+                    "{} = {v}, truth {want}",
+                    params[i]["name"]
+                );
+                assert!(
+                    half_width(i) < 0.01 * v,
+                    "{}: ±{}",
+                    params[i]["name"],
+                    half_width(i)
+                );
+            }
+        }
     }
 }
