@@ -533,3 +533,135 @@ fn a_straight_line_log_cannot_tell_shell_mass_from_shell_inertia() {
         }
     }
 }
+
+/// The pitch gyro's RMS residual of each log in `fits` (a report's `after` or `validation`).
+fn pitch_gyro_rms(fits: &serde_json::Value) -> Vec<(String, f64)> {
+    fits.as_array()
+        .expect("logs")
+        .iter()
+        .map(|l| {
+            let rms = l["channels"]
+                .as_array()
+                .expect("channels")
+                .iter()
+                .find(|c| c["channel"] == "pitch_gyro_rad_per_sec")
+                .and_then(|c| c["rms"].as_f64())
+                .expect("pitch gyro");
+            (l["log"].as_str().expect("log").to_string(), rms)
+        })
+        .collect()
+}
+
+/// Validation logs: the six-field fit of a 3 s PRBS log (planar plant, truth at 0.25 ms,
+/// fitted at the same step) predicts logs it was not fitted on.
+/// - **Other set-points**: the PRBS at half its torques, other noise: the pitch gyro's RMS
+///   residual within 1.5x the training one (the issue's figure; measured 1.00x: both at the
+///   gyro's 0.002 rad/s noise).
+/// - **Other ground**: the same straight-line schedule (no roll torque) on the contact twin,
+///   once on flat ground and once on the bundled 10 m uneven field (its heights, with the flat
+///   log's friction and rolling resistance), each replayed on flat ground as the fit knows it
+///   (the uneven log's sidecar without its `[terrain]`): the uneven log's residual at least
+///   3x the flat one's (the issue's figure; measured 22.2x: 0.131 against 0.0059 rad/s, the
+///   flat one's being the planar model against the contact twin).
+#[test]
+fn validation_logs_tell_other_set_points_from_other_ground() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let s = |p: &Path| p.to_str().expect("utf8").to_string();
+    planar_log(d);
+    let base = std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml"))
+        .expect("scenario")
+        .replace("duration_secs = 20.0", "duration_secs = 3.0")
+        .replace("rolling_resistance = 0.0", "rolling_resistance = 0.03");
+    let roll_start = base.find("roll_torque_nm = [").expect("roll schedule");
+    let roll_end = roll_start + base[roll_start..].find("\n]\n").expect("its end") + 3;
+    let straight = format!(
+        "{}roll_torque_nm = [[0.0, 0.0]]\n{}",
+        &base[..roll_start],
+        &base[roll_end..]
+    );
+    let field = std::fs::read_to_string(repo_path("terrains/uneven.toml"))
+        .expect("field")
+        .replace(
+            "heights_file = \"uneven.csv\"",
+            &format!(
+                "heights_file = {:?}",
+                repo_path("terrains/uneven.csv").to_str().expect("utf8")
+            ),
+        )
+        .replace("friction = 0.8", "friction = 1.0")
+        .replace("rolling_resistance = 0.02", "rolling_resistance = 0.03");
+    assert!(field.contains("friction = 1.0") && field.contains("rolling_resistance = 0.03"));
+    std::fs::write(d.join("field.toml"), field).expect("write");
+    let uneven = straight.replace(
+        "kind = \"flat\"\nfriction = 1.0\nrolling_resistance = 0.03",
+        "kind = \"heightfield\"\nfile = \"field.toml\"",
+    );
+    assert!(
+        uneven.contains("heightfield"),
+        "the uneven scenario's ground"
+    );
+    let half = base
+        .replace("plant = \"rapier\"", "plant = \"planar\"")
+        .replace(", 0.2]", ", 0.1]")
+        .replace(", -0.2]", ", -0.1]");
+    for (name, text, seed) in [
+        ("half", half, "2"),
+        ("flat", straight, "3"),
+        ("uneven", uneven, "3"),
+    ] {
+        let scenario = d.join(format!("{name}.toml"));
+        std::fs::write(&scenario, text).expect("write");
+        let made = twin(&[
+            "synth-log",
+            &s(&scenario),
+            "--truth",
+            &s(&d.join("truth.toml")),
+            "--seed",
+            seed,
+            "--out",
+            &s(&d.join("logs")),
+            "--name",
+            name,
+        ]);
+        assert_eq!(made.code, 0, "{name}: {}", made.stderr);
+    }
+    // The fit knows flat ground only: the uneven log's sidecar without its `[terrain]`.
+    let sidecar = std::fs::read_to_string(d.join("logs/uneven.toml")).expect("sidecar");
+    let cut = sidecar.find("[terrain]").expect("the log names its ground");
+    std::fs::write(d.join("logs/uneven_as_flat.toml"), &sidecar[..cut]).expect("write");
+    let report = fit_planar(
+        &d.join("log.toml"),
+        &d.join("fit"),
+        "0.00025",
+        &[
+            "--validate",
+            &s(&d.join("logs/half.toml")),
+            &s(&d.join("logs/flat.toml")),
+            &s(&d.join("logs/uneven_as_flat.toml")),
+        ],
+    );
+    let training = pitch_gyro_rms(&report["after"]);
+    let validation = pitch_gyro_rms(&report["validation"]);
+    assert_eq!((training.len(), validation.len()), (1, 3), "{validation:?}");
+    let (train, half, flat, uneven) = (
+        training[0].1,
+        validation[0].1,
+        validation[1].1,
+        validation[2].1,
+    );
+    eprintln!(
+        "pitch gyro RMS: training {train:.4e}, half torques {half:.4e} ({:.2}x), flat {flat:.4e}, \
+         uneven {uneven:.4e} ({:.1}x flat)",
+        half / train,
+        uneven / flat
+    );
+    assert!(
+        half <= 1.5 * train,
+        "other set-points: {half} against the training {train}"
+    );
+    assert!(
+        uneven >= 3.0 * flat,
+        "uneven ground: {uneven} against flat ground's {flat}"
+    );
+}
