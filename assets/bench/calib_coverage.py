@@ -13,7 +13,9 @@ with 0.5 s windows. Per parameter it prints how many of the N intervals hold the
 95 % Wilson interval on that fraction), the estimates' mean error, their spread (sample
 standard deviation), the mean predicted standard error, and the ratio of the two (with an
 approximate 95 % interval from the spread's own sampling error, 1.96 / sqrt(2 (N - 1))). The
-issue's aims: coverage 85-99 %, ratio 0.7-1.4. Writes `coverage.json` into `--out`.
+issue's aims: coverage 85-99 %, ratio 0.7-1.4. The same for the cluster-robust intervals
+(`robust_ci95`, the windows as clusters) in a second table. Writes `coverage.json` into
+`--out`.
 """
 
 from __future__ import annotations
@@ -109,6 +111,7 @@ def main() -> None:
 
     n = len(runs)
     rows = []
+    robust_rows = []
     print(f"\n{n} seeds, {a.seconds} s logs on `{a.plant}`, truth at dt = 0.25 ms, fitted at "
           f"dt = {a.fit_dt_secs * 1e3:g} ms; not converged: "
           f"{sum(r['status'] != 'converged' for r in runs)}")
@@ -134,10 +137,31 @@ def main() -> None:
               f"({100 * lo:.0f}-{100 * hi:.0f} %) | {mean_error:+.3g} | {spread:.3g} | "
               f"{predicted:.3g} | {ratio:.2f} ({rows[-1]['ratio_ci95'][0]:.2f}-"
               f"{rows[-1]['ratio_ci95'][1]:.2f}) |")
+    print("\ncluster-robust intervals (windows as clusters)")
+    print("| parameter | covered | coverage (95 % interval) | mean robust std error | "
+          "robust std error / spread (95 % interval) |")
+    print("|---|---|---|---|---|")
+    for name in PARAMS:
+        ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
+        t = truth[name]
+        covered = sum(p["robust_ci95"][0] <= t <= p["robust_ci95"][1] for p in ps)
+        lo, hi = wilson(covered, n)
+        spread = statistics.stdev(p["value"] for p in ps)
+        predicted = statistics.fmean(p["robust_std_error"] for p in ps)
+        ratio = predicted / spread
+        half = 1.96 / math.sqrt(2 * (n - 1))
+        robust_rows.append({"name": name, "covered": covered, "n": n,
+                            "coverage_ci95": [lo, hi], "mean_std_error": predicted,
+                            "ratio": ratio,
+                            "ratio_ci95": [ratio / (1 + half), ratio / max(1 - half, 1e-9)]})
+        print(f"| `{name}` | {covered}/{n} | {100 * covered / n:.0f} % "
+              f"({100 * lo:.0f}-{100 * hi:.0f} %) | {predicted:.3g} | {ratio:.2f} "
+              f"({robust_rows[-1]['ratio_ci95'][0]:.2f}-{robust_rows[-1]['ratio_ci95'][1]:.2f}) |")
     summary = {"seeds": n, "seconds": a.seconds, "plant": a.plant,
                "fit_dt_secs": a.fit_dt_secs, "truth_dt_secs": 0.00025,
                "residual_variance": [r["residual_variance"] for r in runs],
-               "status": [r["status"] for r in runs], "params": rows}
+               "status": [r["status"] for r in runs], "params": rows,
+               "robust": robust_rows}
     tmp = out / "coverage.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
     tmp.replace(out / "coverage.json")

@@ -8,6 +8,7 @@ use super::lm::{self, Fit, Jacobian, Options, Status};
 use super::log::{Log, Prior};
 use super::params::{ParamSet, with_surface};
 use super::replay::{self, Prepared, STATE_TYPICAL, Setup};
+use super::stats;
 use crate::plant::{PlantKind, PlantState};
 use crate::robot::RobotParams;
 use crate::terrain::Terrain;
@@ -299,11 +300,25 @@ impl Problem {
             &typical,
             options,
         );
+        // The windows are the clusters of the robust covariance (each starts from its own
+        // fitted state), and each prior row is one.
+        let mut clusters: Vec<std::ops::Range<usize>> = self
+            .blocks()
+            .iter()
+            .map(|b| b.row_offset..b.row_offset + b.rows)
+            .collect();
+        let windows_end = clusters.last().map_or(0, |c| c.end);
+        clusters.extend((0..self.priors.len()).map(|k| windows_end + k..windows_end + k + 1));
+        let robust_covariance = fit.stats.as_ref().and_then(|st| {
+            stats::clustered_covariance(&fit.jacobian, &fit.residuals, st, &clusters, np)
+        });
         Some(Solution {
             np,
             start_residuals,
             start_states,
             fit,
+            robust_covariance,
+            clusters: clusters.len(),
         })
     }
 }
@@ -319,6 +334,11 @@ pub struct Solution {
     pub start_states: Vec<f64>,
     /// The solver's result over parameters and window states.
     pub fit: Fit,
+    /// The parameters' cluster-robust covariance, the windows as clusters
+    /// ([`stats::clustered_covariance`]).
+    pub robust_covariance: Option<DMatrix<f64>>,
+    /// The number of clusters (windows and priors).
+    pub clusters: usize,
 }
 
 impl Solution {
@@ -346,6 +366,21 @@ impl Solution {
             Some(s) => s.ci95_half_width[..self.np].to_vec(),
             None => vec![f64::NAN; self.np],
         }
+    }
+
+    /// Cluster-robust standard errors of the parameters (NaN without them).
+    pub fn robust_std_errors(&self) -> Vec<f64> {
+        match &self.robust_covariance {
+            Some(c) => (0..self.np).map(|i| c[(i, i)].sqrt()).collect(),
+            None => vec![f64::NAN; self.np],
+        }
+    }
+
+    /// 95 % half-widths from the cluster-robust standard errors: Student's t with one
+    /// degree of freedom fewer than the clusters.
+    pub fn robust_ci95(&self) -> Vec<f64> {
+        let t = stats::student_t_quantile(0.975, self.clusters.saturating_sub(1).max(1) as f64);
+        self.robust_std_errors().iter().map(|s| t * s).collect()
     }
 
     /// The parameters' correlation matrix.

@@ -232,9 +232,113 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
     })
 }
 
+/// The cluster-robust ("sandwich") covariance of the first `np` unknowns, the residuals
+/// grouped into `clusters` of rows (a fit's windows, each prior row alone): `A⁻¹ S A⁻¹` with
+/// `A = JᵀJ` over the free columns and `S = G/(G-1) Σ_w (J_wᵀ r_w)(J_wᵀ r_w)ᵀ`, `G` the number
+/// of clusters (Liang and Zeger; the CR1 small-sample factor).
+///
+/// The classical `s² A⁻¹` assumes residuals independent from row to row. A model's own
+/// error (a step coarser than the log's) is smooth in time, so the residuals within a window
+/// are correlated and the classical standard errors are too small; this one assumes only
+/// that different clusters are independent (each window starts from its own fitted state).
+/// With iid residuals both agree to within the sampling error of `S`. Its intervals use
+/// Student's t with `G - 1` degrees of freedom. Returns the covariance (NaN rows and columns
+/// for parameters on a bound), or `None` with fewer than two clusters.
+pub fn clustered_covariance(
+    j: &DMatrix<f64>,
+    r: &[f64],
+    stats: &Statistics,
+    clusters: &[std::ops::Range<usize>],
+    np: usize,
+) -> Option<DMatrix<f64>> {
+    let g = clusters.len();
+    if g < 2 || stats.residual_variance <= 0.0 {
+        return None;
+    }
+    let n = j.ncols();
+    let free: Vec<usize> = (0..n)
+        .filter(|&i| stats.covariance[(i, i)].is_finite())
+        .collect();
+    // B = A⁻¹ restricted to the first np rows and the free columns (A⁻¹ = covariance / s²).
+    let rows: Vec<usize> = (0..np).filter(|i| free.contains(i)).collect();
+    let mut b = DMatrix::zeros(rows.len(), free.len());
+    for (a, &i) in rows.iter().enumerate() {
+        for (c, &k) in free.iter().enumerate() {
+            b[(a, c)] = stats.covariance[(i, k)] / stats.residual_variance;
+        }
+    }
+    let mut meat = DMatrix::zeros(rows.len(), rows.len());
+    let mut score = DVector::zeros(free.len());
+    for cluster in clusters {
+        for (c, &k) in free.iter().enumerate() {
+            let col = j.column(k);
+            score[c] = cluster.clone().map(|t| col[t] * r[t]).sum();
+        }
+        let s = &b * &score;
+        meat += &s * s.transpose();
+    }
+    meat *= g as f64 / (g - 1) as f64;
+    let mut out = DMatrix::from_element(np, np, f64::NAN);
+    for (a, &i) in rows.iter().enumerate() {
+        for (c, &k) in rows.iter().enumerate() {
+            out[(i, k)] = meat[(a, c)];
+        }
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The cluster-robust covariance against its closed form, computed directly: a straight
+    /// line `a + b x` fitted to 60 points in 6 clusters, `(XᵀX)⁻¹ [G/(G-1) Σ_w X_wᵀ e_w e_wᵀ
+    /// X_w] (XᵀX)⁻¹` by plain matrix products (not the SVD route of [`statistics`]), to 1e-10;
+    /// and a mean in clusters, `G/(G-1) Σ_w (Σ_{t∈w} e_t)² / m²`.
+    #[test]
+    fn clustered_covariance_matches_its_closed_form() {
+        let m = 60;
+        let x: Vec<f64> = (0..m).map(|t| t as f64 / 10.0).collect();
+        // Residuals with a shared offset per cluster (correlated within it) plus a pattern.
+        let e: Vec<f64> = (0..m)
+            .map(|t| 0.3 * ((t / 10) as f64 - 2.5) + 0.1 * ((t * 7) % 5) as f64 - 0.2)
+            .collect();
+        let clusters: Vec<std::ops::Range<usize>> = (0..6).map(|w| 10 * w..10 * w + 10).collect();
+        let j = DMatrix::from_fn(m, 2, |t, c| if c == 0 { 1.0 } else { x[t] });
+        let r = DVector::from_vec(e.clone());
+        let st = statistics(&j, &r, &[false, false]).expect("statistics");
+        let got = clustered_covariance(&j, &e, &st, &clusters, 2).expect("covariance");
+        let xtx_inv = (j.transpose() * &j).try_inverse().expect("invertible");
+        let mut meat = DMatrix::<f64>::zeros(2, 2);
+        for c in &clusters {
+            let xw = j.rows(c.start, c.len());
+            let ew = DVector::from_iterator(c.len(), c.clone().map(|t| e[t]));
+            let s = xw.transpose() * ew;
+            meat += &s * s.transpose();
+        }
+        let want = &xtx_inv * (meat * (6.0 / 5.0)) * &xtx_inv;
+        for a in 0..2 {
+            for b in 0..2 {
+                let tol = 1e-10 * want[(a, a)].abs().max(want[(b, b)].abs());
+                assert!(
+                    (got[(a, b)] - want[(a, b)]).abs() < tol,
+                    "{a},{b}: {got} vs {want}"
+                );
+            }
+        }
+        // A mean: J a column of ones.
+        let ones = DMatrix::from_element(m, 1, 1.0);
+        let st = statistics(&ones, &r, &[false]).expect("statistics");
+        let got = clustered_covariance(&ones, &e, &st, &clusters, 1).expect("covariance")[(0, 0)];
+        let sums: f64 = clusters
+            .iter()
+            .map(|c| c.clone().map(|t| e[t]).sum::<f64>().powi(2))
+            .sum();
+        let want = 6.0 / 5.0 * sums / (m * m) as f64;
+        assert!((got - want).abs() < 1e-12 * want, "{got} vs {want}");
+        // The within-cluster offsets make it larger than the classical variance.
+        assert!(got > st.covariance[(0, 0)]);
+    }
 
     /// Printed tables (Abramowitz & Stegun 26.10, to their digits) and the closed forms of
     /// one and two degrees of freedom.

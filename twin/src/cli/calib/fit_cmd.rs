@@ -16,6 +16,11 @@ pub struct ParamReport {
     pub std_error: f64,
     /// 95 % interval.
     pub ci95: [f64; 2],
+    /// Cluster-robust standard error, the windows as clusters (residuals correlated within a
+    /// window, as a model's own error makes them, widen it; README).
+    pub robust_std_error: f64,
+    /// Its 95 % interval (Student's t, one degree of freedom fewer than the windows).
+    pub robust_ci95: [f64; 2],
     /// Whether it ended on its box's edge.
     pub at_bound: bool,
     /// The box.
@@ -283,6 +288,8 @@ pub(super) fn build_report(
     let fitted = solution.params();
     let se = solution.std_errors();
     let ci = solution.ci95();
+    let robust_se = solution.robust_std_errors();
+    let robust_ci = solution.robust_ci95();
     let corr = solution.correlation();
     let names = &problem.params.names;
     let params = (0..np)
@@ -292,6 +299,8 @@ pub(super) fn build_report(
             value: fitted[i],
             std_error: se[i],
             ci95: [fitted[i] - ci[i], fitted[i] + ci[i]],
+            robust_std_error: robust_se[i],
+            robust_ci95: [fitted[i] - robust_ci[i], fitted[i] + robust_ci[i]],
             at_bound: solution.fit.at_bound[i],
             bounds: [bounds[i].0, bounds[i].1],
         })
@@ -379,16 +388,17 @@ pub(super) fn markdown(r: &FitReport) -> String {
         r.residual_variance,
         r.dof
     );
-    s += "| parameter | start | fitted | std error | 95 % interval | box |\n|---|---|---|---|---|---|\n";
+    s += "| parameter | start | fitted | std error | 95 % interval | robust std error (windows as clusters) | box |\n|---|---|---|---|---|---|---|\n";
     for p in &r.params {
         s += &format!(
-            "| `{}` | {:.6e} | {:.6e} | {:.3e} | [{:.6e}, {:.6e}] | [{:.3e}, {:.3e}]{} |\n",
+            "| `{}` | {:.6e} | {:.6e} | {:.3e} | [{:.6e}, {:.6e}] | {:.3e} | [{:.3e}, {:.3e}]{} |\n",
             p.name,
             p.start,
             p.value,
             p.std_error,
             p.ci95[0],
             p.ci95[1],
+            p.robust_std_error,
             p.bounds[0],
             p.bounds[1],
             if p.at_bound { " **on its edge**" } else { "" }
