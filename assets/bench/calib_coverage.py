@@ -74,6 +74,37 @@ def wilson(k: int, n: int) -> tuple[float, float]:
     return centre - half, centre + half
 
 
+def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std_error: str,
+                   title: str) -> list[dict]:
+    """Prints and returns, per parameter, the coverage of the reports' `interval` and their
+    `std_error` against the estimates' spread."""
+    n = len(runs)
+    half = 1.96 / math.sqrt(2 * (n - 1))
+    print(f"\n{title}")
+    print("| parameter | truth | covered | coverage (95 % interval) | mean error | spread | "
+          "mean std error | std error / spread (95 % interval) |")
+    print("|---|---|---|---|---|---|---|---|")
+    rows = []
+    for name in PARAMS:
+        ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
+        t = truth[name]
+        covered = sum(p[interval][0] <= t <= p[interval][1] for p in ps)
+        lo, hi = wilson(covered, n)
+        values = [p["value"] for p in ps]
+        spread = statistics.stdev(values)
+        predicted = statistics.fmean(p[std_error] for p in ps)
+        ratio = predicted / spread
+        ratio_ci = [ratio / (1 + half), ratio / max(1 - half, 1e-9)]
+        mean_error = statistics.fmean(values) - t
+        rows.append({"name": name, "truth": t, "covered": covered, "n": n,
+                     "coverage_ci95": [lo, hi], "mean_error": mean_error, "spread": spread,
+                     "mean_std_error": predicted, "ratio": ratio, "ratio_ci95": ratio_ci})
+        print(f"| `{name}` | {t:.6g} | {covered}/{n} | {100 * covered / n:.0f} % "
+              f"({100 * lo:.0f}-{100 * hi:.0f} %) | {mean_error:+.3g} | {spread:.3g} | "
+              f"{predicted:.3g} | {ratio:.2f} ({ratio_ci[0]:.2f}-{ratio_ci[1]:.2f}) |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
@@ -110,53 +141,12 @@ def main() -> None:
               f"{report['wall_secs']:.1f} s", flush=True)
 
     n = len(runs)
-    rows = []
-    robust_rows = []
     print(f"\n{n} seeds, {a.seconds} s logs on `{a.plant}`, truth at dt = 0.25 ms, fitted at "
           f"dt = {a.fit_dt_secs * 1e3:g} ms; not converged: "
           f"{sum(r['status'] != 'converged' for r in runs)}")
-    print("| parameter | truth | covered | coverage (95 % interval) | mean error | spread | "
-          "mean std error | std error / spread (95 % interval) |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name in PARAMS:
-        ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
-        t = truth[name]
-        covered = sum(p["ci95"][0] <= t <= p["ci95"][1] for p in ps)
-        lo, hi = wilson(covered, n)
-        values = [p["value"] for p in ps]
-        spread = statistics.stdev(values)
-        predicted = statistics.fmean(p["std_error"] for p in ps)
-        ratio = predicted / spread
-        half = 1.96 / math.sqrt(2 * (n - 1))
-        mean_error = statistics.fmean(values) - t
-        rows.append({"name": name, "truth": t, "covered": covered, "n": n,
-                     "coverage_ci95": [lo, hi], "mean_error": mean_error, "spread": spread,
-                     "mean_std_error": predicted, "ratio": ratio,
-                     "ratio_ci95": [ratio / (1 + half), ratio / max(1 - half, 1e-9)]})
-        print(f"| `{name}` | {t:.6g} | {covered}/{n} | {100 * covered / n:.0f} % "
-              f"({100 * lo:.0f}-{100 * hi:.0f} %) | {mean_error:+.3g} | {spread:.3g} | "
-              f"{predicted:.3g} | {ratio:.2f} ({rows[-1]['ratio_ci95'][0]:.2f}-"
-              f"{rows[-1]['ratio_ci95'][1]:.2f}) |")
-    print("\ncluster-robust intervals (windows as clusters)")
-    print("| parameter | covered | coverage (95 % interval) | mean robust std error | "
-          "robust std error / spread (95 % interval) |")
-    print("|---|---|---|---|---|")
-    for name in PARAMS:
-        ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
-        t = truth[name]
-        covered = sum(p["robust_ci95"][0] <= t <= p["robust_ci95"][1] for p in ps)
-        lo, hi = wilson(covered, n)
-        spread = statistics.stdev(p["value"] for p in ps)
-        predicted = statistics.fmean(p["robust_std_error"] for p in ps)
-        ratio = predicted / spread
-        half = 1.96 / math.sqrt(2 * (n - 1))
-        robust_rows.append({"name": name, "covered": covered, "n": n,
-                            "coverage_ci95": [lo, hi], "mean_std_error": predicted,
-                            "ratio": ratio,
-                            "ratio_ci95": [ratio / (1 + half), ratio / max(1 - half, 1e-9)]})
-        print(f"| `{name}` | {covered}/{n} | {100 * covered / n:.0f} % "
-              f"({100 * lo:.0f}-{100 * hi:.0f} %) | {predicted:.3g} | {ratio:.2f} "
-              f"({robust_rows[-1]['ratio_ci95'][0]:.2f}-{robust_rows[-1]['ratio_ci95'][1]:.2f}) |")
+    rows = coverage_table(runs, truth, "ci95", "std_error", "classical intervals, s² (JᵀJ)⁻¹")
+    robust_rows = coverage_table(runs, truth, "robust_ci95", "robust_std_error",
+                                 "cluster-robust intervals, the windows as clusters")
     summary = {"seeds": n, "seconds": a.seconds, "plant": a.plant,
                "fit_dt_secs": a.fit_dt_secs, "truth_dt_secs": 0.00025,
                "residual_variance": [r["residual_variance"] for r in runs],
