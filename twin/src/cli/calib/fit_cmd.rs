@@ -431,8 +431,11 @@ pub(super) fn markdown(r: &FitReport) -> String {
         for l in logs {
             for c in &l.channels {
                 t += &format!(
-                    "| {} | {} | {:.4e} | {:.4} |\n",
-                    l.log, c.channel, c.rms, c.normalised_rms
+                    "| {} | {} | {:.4e} | {} |\n",
+                    l.log,
+                    c.channel,
+                    c.rms,
+                    normalised_text(c.normalised_rms)
                 );
             }
         }

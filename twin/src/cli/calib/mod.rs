@@ -125,6 +125,16 @@ pub struct SynthArgs {
     pub dt_secs: f64,
 }
 
+/// A normalised RMS as text: undefined (NaN) where the measured signal is constant, as a
+/// channel an excitation leaves still (the roll encoder of a straight-line log).
+fn normalised_text(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        "n/a (the measured signal is constant)".to_string()
+    }
+}
+
 fn cli_error(field: &str, problem: impl Into<String>, fix: &str) -> CliError {
     CliError::Input(InputError::field("<command line>", field, problem, fix))
 }

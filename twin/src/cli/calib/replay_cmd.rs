@@ -173,8 +173,10 @@ pub fn run_replay(a: &ReplayArgs, out: &mut dyn Write) -> Result<(), CliError> {
     for c in &fit.channels {
         writeln!(
             out,
-            "  {:<30} RMS {:.4e}  normalised {:.4}",
-            c.channel, c.rms, c.normalised_rms
+            "  {:<30} RMS {:.4e}  normalised {}",
+            c.channel,
+            c.rms,
+            normalised_text(c.normalised_rms)
         )
         .context("writing")?;
     }
