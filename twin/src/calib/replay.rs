@@ -242,7 +242,7 @@ pub struct WindowRun {
 
 /// The channel values a plant's true state gives (before noise): encoder, gyro (with the
 /// robot's bias), motor speed.
-fn channel_value(kind: ChannelKind, axis: usize, s: &crate::state::TrueState, bias: f64) -> f64 {
+fn channel_value(kind: ChannelKind, axis: usize, s: &crate::plant::SensedState, bias: f64) -> f64 {
     match (kind, axis) {
         (ChannelKind::Encoder, 0) => s.shell_angle_rad[0] - s.pendulum_rad[0],
         (ChannelKind::Encoder, _) => s.steering_joint_rad,
@@ -266,16 +266,17 @@ pub fn run_window(
     let dt = setup.dt_secs;
     let n_ch = log.channels.len();
     let mut out = vec![Vec::with_capacity(range.len()); n_ch];
-    let values = |s: &crate::state::TrueState| -> Vec<f64> {
-        log.channels
-            .iter()
-            .map(|c| channel_value(c.kind, c.axis, s, bias))
-            .collect()
+    // The channels' simulated values, written into kept buffers (no allocation per step).
+    let values = |s: &crate::plant::SensedState, out: &mut [f64]| {
+        for (o, c) in out.iter_mut().zip(&log.channels) {
+            *o = channel_value(c.kind, c.axis, s, bias);
+        }
     };
     let t_start = log.t_secs[range.start];
     // The two simulated instants that bracket the sample being read.
     let (mut ta, mut tb) = (t_start, t_start);
-    let mut va = values(&plant.true_state());
+    let mut va = vec![0.0; n_ch];
+    values(&plant.sensed_state(), &mut va);
     let mut vb = va.clone();
     let mut steps = 0u64;
     for k in range.clone() {
@@ -288,7 +289,7 @@ pub fn run_window(
             plant.step(dt).ok()?;
             steps += 1;
             tb = t_start + steps as f64 * dt;
-            vb = values(&plant.true_state());
+            values(&plant.sensed_state(), &mut vb);
         }
         let w = if tb > ta {
             ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)

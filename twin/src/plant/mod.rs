@@ -99,6 +99,35 @@ pub struct Diverged {
     pub t_secs: f64,
 }
 
+/// The part of a [`TrueState`] that the robot's sensors read (the replay of a log reads it at
+/// every step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensedState {
+    /// `[θ, φ]`, rad.
+    pub shell_angle_rad: [f64; 2],
+    /// `[θ̇, φ̇]`, rad/s.
+    pub shell_rate_rad_per_sec: [f64; 2],
+    /// `[α, β]`, rad.
+    pub pendulum_rad: [f64; 2],
+    /// The steering joint's angle, rad.
+    pub steering_joint_rad: f64,
+    /// `[pitch, roll]` motor speeds, rev/s.
+    pub motor_speed_rps: [f64; 2],
+}
+
+impl SensedState {
+    /// The sensed part of `s`.
+    pub fn of(s: &TrueState) -> Self {
+        Self {
+            shell_angle_rad: s.shell_angle_rad,
+            shell_rate_rad_per_sec: s.shell_rate_rad_per_sec,
+            pendulum_rad: s.pendulum_rad,
+            steering_joint_rad: s.steering_joint_rad,
+            motor_speed_rps: s.motor_speed_rps,
+        }
+    }
+}
+
 /// The interface the simulation loop drives: apply, step, true state. Sensing is the loop's
 /// stage, not the plant's.
 pub trait Plant {
@@ -111,6 +140,12 @@ pub trait Plant {
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged>;
     /// The true state, for evaluation and recording.
     fn true_state(&self) -> TrueState;
+    /// What the robot's sensors read of the true state (encoders, gyro, motor speed): the same
+    /// numbers as in [`Self::true_state`], which a plant may give without the rest (poses,
+    /// energy, contact). The replay of a log reads it at every step.
+    fn sensed_state(&self) -> SensedState {
+        SensedState::of(&self.true_state())
+    }
     /// Applies an impulse at the shell centre, N s, world frame (a push).
     fn push(&mut self, impulse_n_s: [f64; 3]);
     /// Puts the plant in state `s` (at rest on the ground, touching it; the commands given so

@@ -265,6 +265,19 @@ impl Plant for OdePlant {
         Ok(())
     }
 
+    /// The sensed fields alone, by the same expressions as [`Plant::true_state`] (no poses,
+    /// no energy): what a log's replay reads at every step.
+    fn sensed_state(&self) -> crate::plant::SensedState {
+        let x = &self.x;
+        crate::plant::SensedState {
+            shell_angle_rad: [x[0], x[4]],
+            shell_rate_rad_per_sec: [x[1], x[5]],
+            pendulum_rad: [x[2], x[6]],
+            steering_joint_rad: x[4] - x[6],
+            motor_speed_rps: self.motor_speed_rps(),
+        }
+    }
+
     fn true_state(&self) -> TrueState {
         let x = &self.x;
         let r = self.radius_m;
