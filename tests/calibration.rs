@@ -199,19 +199,28 @@ fn planar_log_with(
     std::fs::write(&scenario, text).expect("write");
     let truth = d.join("truth.toml");
     std::fs::write(&truth, toml::to_string(truth_robot).expect("toml")).expect("write");
+    synth_log(&scenario, &truth, 1, d, "log");
+    truth
+}
+
+/// `twin synth-log SCENARIO --truth TRUTH --seed SEED --out OUT --name NAME`, which must
+/// succeed: `OUT/NAME.toml` and `OUT/NAME.csv`.
+fn synth_log(scenario: &Path, truth: &Path, seed: u64, out: &Path, name: &str) {
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
+    let seed = seed.to_string();
     let made = twin(&[
         "synth-log",
-        &s(&scenario),
+        &s(scenario),
         "--truth",
-        &s(&truth),
+        &s(truth),
+        "--seed",
+        &seed,
         "--out",
-        &s(d),
+        &s(out),
         "--name",
-        "log",
+        name,
     ]);
-    assert_eq!(made.code, 0, "{}", made.stderr);
-    truth
+    assert_eq!(made.code, 0, "{name}: {}", made.stderr);
 }
 
 #[test]
@@ -606,25 +615,19 @@ fn validation_logs_tell_other_set_points_from_other_ground() {
         .replace(", 0.2]", ", 0.1]")
         .replace(", -0.2]", ", -0.1]");
     for (name, text, seed) in [
-        ("half", half, "2"),
-        ("flat", straight, "3"),
-        ("uneven", uneven, "3"),
+        ("half", half, 2),
+        ("flat", straight, 3),
+        ("uneven", uneven, 3),
     ] {
         let scenario = d.join(format!("{name}.toml"));
         std::fs::write(&scenario, text).expect("write");
-        let made = twin(&[
-            "synth-log",
-            &s(&scenario),
-            "--truth",
-            &s(&d.join("truth.toml")),
-            "--seed",
+        synth_log(
+            &scenario,
+            &d.join("truth.toml"),
             seed,
-            "--out",
-            &s(&d.join("logs")),
-            "--name",
+            &d.join("logs"),
             name,
-        ]);
-        assert_eq!(made.code, 0, "{name}: {}", made.stderr);
+        );
     }
     // The fit knows flat ground only: the uneven log's sidecar without its `[terrain]`.
     let sidecar = std::fs::read_to_string(d.join("logs/uneven.toml")).expect("sidecar");

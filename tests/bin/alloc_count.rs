@@ -26,12 +26,14 @@ const COUNT: usize = 2000;
 /// The bound on the heightfield's allocations per step for `--check`.
 const HEIGHTFIELD_MAX_PER_STEP: f64 = 0.05;
 
-/// The cases over their bound: (name, allocations per step, bound).
-static OVER: std::sync::Mutex<Vec<(String, f64, f64)>> = std::sync::Mutex::new(Vec::new());
+/// The cases measured so far that allocate more than their bound: (name, allocations per
+/// step, bound).
+#[derive(Default)]
+struct Over(Vec<(String, f64, f64)>);
 
 /// Prints the allocations and bytes per step of `step` in the steady state, and notes the
-/// case when it allocates more than `bound` a step.
-fn per_step(name: &str, bound: f64, mut step: impl FnMut(usize)) {
+/// case in `over` when it allocates more than `bound` a step.
+fn per_step(over: &mut Over, name: &str, bound: f64, mut step: impl FnMut(usize)) {
     for k in 0..WARM {
         step(k);
     }
@@ -46,9 +48,7 @@ fn per_step(name: &str, bound: f64, mut step: impl FnMut(usize)) {
         c.bytes_allocated as f64 / COUNT as f64
     );
     if allocations > bound {
-        OVER.lock()
-            .expect("the list of cases over their bound")
-            .push((name.to_string(), allocations, bound));
+        over.0.push((name.to_string(), allocations, bound));
     }
 }
 
@@ -70,6 +70,7 @@ fn main() {
             std::process::exit(2);
         }
     };
+    let mut over = Over::default();
     let p = RobotParams::xk1();
     let flat = Terrain::Flat(Surface::default());
     let field = Terrain::Heightfield(
@@ -96,11 +97,15 @@ fn main() {
         ),
     ] {
         let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
-        per_step(&format!("Rapier {name}: apply + step"), bound, |k| {
-            bare(&mut plant, k)
-        });
+        per_step(
+            &mut over,
+            &format!("Rapier {name}: apply + step"),
+            bound,
+            |k| bare(&mut plant, k),
+        );
         let mut plant = RapierPlant::new(&p, terrain, init, 1e-3);
         per_step(
+            &mut over,
             &format!("Rapier {name}: apply + step + true_state"),
             bound,
             |k| {
@@ -115,7 +120,7 @@ fn main() {
     let mut plant = RapierPlant::new(&p, &flat, init, 1e-3);
     let state = plant.true_state();
     let mut sensors = twin::run::build::build_sensors(&prep);
-    per_step("the sensors' measure", 0.0, |_| {
+    per_step(&mut over, "the sensors' measure", 0.0, |_| {
         std::hint::black_box(sensors.measure(&state));
     });
     let mut controller = twin::run::build::build_controller(Path::new(&path), &prep)
@@ -127,6 +132,7 @@ fn main() {
         ..Default::default()
     };
     per_step(
+        &mut over,
         "the controller's update (MRAC, the idle roll axis)",
         0.0,
         |k| {
@@ -136,6 +142,7 @@ fn main() {
     let mut monitor =
         twin::run::loss_of_control::Monitor::new(twin::run::build::loss_of_control_limits(&prep));
     per_step(
+        &mut over,
         "Rapier flat: apply + step + the loss-of-control monitor",
         0.0,
         |k| {
@@ -165,6 +172,7 @@ fn main() {
         )
         .expect("session");
         per_step(
+            &mut over,
             &format!("{what} (a session, nothing recorded)"),
             bound,
             |_| {
@@ -172,9 +180,8 @@ fn main() {
             },
         );
     }
-    let over = OVER.lock().expect("the list of cases over their bound");
-    if check && !over.is_empty() {
-        for (name, allocations, bound) in over.iter() {
+    if check && !over.0.is_empty() {
+        for (name, allocations, bound) in &over.0 {
             eprintln!(
                 "alloc-count: '{name}' allocates {allocations:.2} times a step, over its bound \
                  {bound}: find the new allocation with `valgrind --tool=dhat` (README, \

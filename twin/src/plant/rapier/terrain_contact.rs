@@ -59,9 +59,8 @@ struct ManifoldScratch {
     pool: Vec<usize>,
     /// For each contact, the last step's manifold it continues, if any.
     matched: Vec<Option<usize>>,
-    /// Where each of the last step's manifolds is now in `manifolds`, and which one is where.
-    position_of: Vec<usize>,
-    at: Vec<usize>,
+    /// Where each manifold in `manifolds` goes (`usize::MAX`: dropped).
+    target: Vec<usize>,
 }
 
 /// Two contact points closer than this are one contact, m.
@@ -382,8 +381,7 @@ fn rebuild_manifolds<ManifoldData, ContactData>(
         old_points,
         pool,
         matched,
-        position_of,
-        at,
+        target,
     } = scratch;
     sphere_heightfield_contacts(
         heightfield,
@@ -412,35 +410,25 @@ fn rebuild_manifolds<ManifoldData, ContactData>(
         matched.push(nearest.map(|k| pool.swap_remove(k)));
     }
 
-    // Move each matched manifold to its contact's place, a new one where none matched.
-    position_of.clear();
-    position_of.extend(0..manifolds.len());
-    at.clear();
-    at.extend(0..manifolds.len());
+    // Where each manifold goes: a matched one to its contact's place, a new one (pushed at the
+    // end) where no manifold matched, an unmatched one nowhere (the truncation drops it).
+    target.clear();
+    target.resize(manifolds.len(), usize::MAX);
     for (k, m) in matched.iter().enumerate() {
         match *m {
-            Some(i) => {
-                let from = position_of[i];
-                swap_tracked(manifolds, position_of, at, k, from);
-            }
+            Some(i) => target[i] = k,
             None => {
-                // The manifold at `k` (if any) is either unmatched (dropped) or matched by a
-                // later contact (moved to the end).
-                if k < manifolds.len() {
-                    if matched[k + 1..].contains(&Some(at[k])) {
-                        manifolds.push(ContactManifold::new());
-                        at.push(usize::MAX);
-                        let last = manifolds.len() - 1;
-                        swap_tracked(manifolds, position_of, at, k, last);
-                    } else {
-                        manifolds[k] = ContactManifold::new();
-                        at[k] = usize::MAX;
-                    }
-                } else {
-                    manifolds.push(ContactManifold::new());
-                    at.push(usize::MAX);
-                }
+                manifolds.push(ContactManifold::new());
+                target.push(k);
             }
+        }
+    }
+    // Each into its place, following the permutation's cycles.
+    for p in 0..manifolds.len() {
+        while target[p] != usize::MAX && target[p] != p {
+            let q = target[p];
+            manifolds.swap(p, q);
+            target.swap(p, q);
         }
     }
     manifolds.truncate(contacts.len());
@@ -481,23 +469,5 @@ fn rebuild_manifolds<ManifoldData, ContactData>(
             manifold.subshape2 = 0;
         }
         manifold.subshape_poses = None;
-    }
-}
-
-/// Swaps the manifolds at positions `a` and `b`, keeping `position_of` (where each of the last
-/// step's manifolds is) and `at` (which one is where; `usize::MAX`: a new one) in step.
-fn swap_tracked<T>(
-    manifolds: &mut [T],
-    position_of: &mut [usize],
-    at: &mut [usize],
-    a: usize,
-    b: usize,
-) {
-    manifolds.swap(a, b);
-    at.swap(a, b);
-    for p in [a, b] {
-        if at[p] != usize::MAX {
-            position_of[at[p]] = p;
-        }
     }
 }
