@@ -59,6 +59,82 @@ fn rapier_set_state_continues_the_run() {
     assert!(worst < 0.02, "pitch rates parted by {worst} rad/s");
 }
 
+/// The replay reads the Rapier twin at its own half step. Its symplectic Euler kicks the
+/// velocities with the forces at a step's start, so after a step they are about those of
+/// half a step back (`Plant::velocity_lag_steps`); the replay reads the rate channels there
+/// and averages each step's commands over its kick's interval (`calib::replay::sample`). A
+/// run driven by torque steps off the step grid (a fractional delay, samples between
+/// steps), against the same run at dt = 1/16 ms:
+/// - at dt = 1 ms the encoder's RMS error is 41x smaller than read the naive way (every
+///   channel at the step's end, the commands averaged over the step; asserted: 20x), and
+///   the rates' error is the same (asserted: within 10 %);
+/// - both stay first order: halving the step halves the error (ratios 2.1-2.2; asserted
+///   1.8-2.6), as symplectic Euler is with a mass matrix that depends on the configuration.
+///
+/// The gearbox's Coulomb friction is off here (its stick or slip is decided once a step).
+#[test]
+fn replay_reads_the_rapier_twin_at_its_own_half_step() {
+    use twin::calib::replay::{Sampling, sample};
+    use twin::plant::delay::CommandHistory;
+    let mut robot = twin::RobotParams::xk1();
+    robot.motor.coulomb_friction_nm = 0.0;
+    let mut commands = CommandHistory::new();
+    for (t, c) in [
+        (0.0, [0.15, 0.02]),
+        (0.1237, [-0.15, -0.02]),
+        (0.2911, [0.1, 0.03]),
+        (0.4503, [-0.2, -0.01]),
+        (0.6032, [0.15, 0.0]),
+    ] {
+        commands.push(t, c);
+    }
+    let times: Vec<f64> = (1..=800).map(|k| k as f64 * 1e-3 + 3e-4).collect();
+    let run = |dt: f64, lag_steps: f64| -> Vec<Vec<f64>> {
+        let mut p = RapierPlant::new_at(&robot, &flat(), &PlantState::default(), dt);
+        let how = Sampling {
+            commands: &commands,
+            delay_secs: 3.7e-3,
+            dt_secs: dt,
+            lag_steps,
+        };
+        let read = |s: &twin::plant::SensedState, out: &mut [f64]| {
+            out[0] = s.shell_angle_rad[0] - s.pendulum_rad[0];
+            out[1] = s.shell_rate_rad_per_sec[0];
+            out[2] = s.shell_rate_rad_per_sec[1];
+        };
+        sample(&mut p, &how, 0.0, &times, &[false, true, true], &read).expect("finite")
+    };
+    let reference = run(1.0 / 16000.0, 0.5);
+    let rms_error = |x: &[Vec<f64>]| -> Vec<f64> {
+        (0..3)
+            .map(|c| {
+                let sq: f64 = x[c]
+                    .iter()
+                    .zip(&reference[c])
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum();
+                (sq / times.len() as f64).sqrt()
+            })
+            .collect()
+    };
+    let (e1, e2) = (rms_error(&run(1e-3, 0.5)), rms_error(&run(5e-4, 0.5)));
+    let (n1, n2) = (rms_error(&run(1e-3, 0.0)), rms_error(&run(5e-4, 0.0)));
+    eprintln!("lag read: 1 ms {e1:?}, 0.5 ms {e2:?}; naive: 1 ms {n1:?}, 0.5 ms {n2:?}");
+    assert!(n1[0] > 20.0 * e1[0], "encoder: {} against {}", e1[0], n1[0]);
+    for c in 0..3 {
+        if c > 0 {
+            assert!(e1[c] < 1.1 * n1[c], "rate {c}: {} against {}", e1[c], n1[c]);
+        }
+        for (one, half) in [(e1[c], e2[c]), (n1[c], n2[c])] {
+            let order = one / half;
+            assert!(
+                (1.8..2.6).contains(&order),
+                "channel {c}: {one} then {half}"
+            );
+        }
+    }
+}
+
 /// The analytic plants take a state exactly.
 #[test]
 fn ode_set_state_is_exact() {

@@ -4,7 +4,7 @@
 //! unknowns ([`super::replay`]). The parameters' covariance is the block of the full one
 //! (window states included), so their intervals account for the unknown starts.
 
-use super::lm::{self, Fit, Jacobian, Options, Status};
+use super::lm::{self, Arrow, ArrowBlock, Fit, Jacobian, JacobianMatrix, Options, Status};
 use super::log::{Log, Prior};
 use super::params::{ParamSet, with_surface};
 use super::replay::{self, Prepared, STATE_TYPICAL, Setup};
@@ -132,7 +132,7 @@ impl Problem {
     /// The Jacobian by finite differences, using its block structure: a parameter's column
     /// by central differences over every window, a window state's by forward differences
     /// over its own window only (all in parallel).
-    pub fn jacobian(&self, x: &[f64], typical: &[f64]) -> Option<DMatrix<f64>> {
+    pub fn jacobian(&self, x: &[f64], typical: &[f64]) -> Option<JacobianMatrix> {
         let np = self.params.names.len();
         let blocks = self.blocks();
         let rows: usize = blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len();
@@ -169,11 +169,12 @@ impl Problem {
                 Some(ru.iter().zip(&rd).map(|(a, b)| (a - b) / span).collect())
             })
             .collect();
-        let mut j = DMatrix::zeros(rows, n);
+        // The Jacobian as a block arrow: the parameters' columns over every row, each
+        // window's state columns over its own rows only.
+        let mut shared = DMatrix::zeros(rows, np);
         for (i, col) in param_cols.into_iter().enumerate() {
-            let col = col?;
-            for (k, v) in col.into_iter().enumerate() {
-                j[(k, i)] = v;
+            for (k, v) in col?.into_iter().enumerate() {
+                shared[(k, i)] = v;
             }
         }
         // Window-state columns.
@@ -194,17 +195,32 @@ impl Problem {
                 Some(r.iter().zip(&base[bi]).map(|(a, c)| (a - c) / h).collect())
             })
             .collect();
+        let mut arrow_blocks: Vec<ArrowBlock> = blocks
+            .iter()
+            .map(|b| ArrowBlock {
+                first_row: b.row_offset,
+                first_col: b.offset,
+                values: DMatrix::zeros(b.rows, b.len),
+            })
+            .collect();
         for ((bi, k), col) in tasks.into_iter().zip(cols) {
-            let b = &blocks[bi];
+            let values = &mut arrow_blocks[bi].values;
             for (row, v) in col?.into_iter().enumerate() {
-                j[(b.row_offset + row, b.offset + k)] = v;
+                values[(row, k)] = v;
             }
         }
         let prior_row = rows - self.priors.len();
         for (k, (i, prior)) in self.priors.iter().enumerate() {
-            j[(prior_row + k, *i)] = 1.0 / prior.sd;
+            shared[(prior_row + k, *i)] = 1.0 / prior.sd;
         }
-        Some(j)
+        debug_assert_eq!(
+            np + arrow_blocks.iter().map(|b| b.values.ncols()).sum::<usize>(),
+            n
+        );
+        Some(JacobianMatrix::Arrow(Arrow {
+            shared,
+            blocks: arrow_blocks,
+        }))
     }
 
     /// Every window's start state fitted with the parameters `p` held: each log's windows

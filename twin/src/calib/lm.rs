@@ -25,8 +25,8 @@ pub use super::stats::{Statistics, statistics};
 
 /// How the Jacobian is obtained.
 pub enum Jacobian<'a> {
-    /// An analytic Jacobian, `m x n`.
-    Analytic(&'a (dyn Fn(&[f64]) -> Option<DMatrix<f64>> + Sync)),
+    /// An analytic (or otherwise computed) Jacobian, `m x n`, dense or block-arrow.
+    Analytic(&'a (dyn Fn(&[f64]) -> Option<JacobianMatrix> + Sync)),
     /// Central differences with step `rel_step * max(|x_i|, typical_i)` (one-sided where a
     /// bound is nearer than the step).
     Central {
@@ -107,7 +107,7 @@ pub struct Fit {
     /// Residual evaluations (Jacobian columns by differences included).
     pub evaluations: usize,
     /// The Jacobian at `x`.
-    pub jacobian: DMatrix<f64>,
+    pub jacobian: JacobianMatrix,
     /// Which parameters sit on a bound at the end (they are excluded from the statistics).
     pub at_bound: Vec<bool>,
     /// The statistics (None with fewer residuals than free parameters).
@@ -118,6 +118,167 @@ pub struct Fit {
 /// normal equations instead of a QR of the stacked matrix, and the statistics come from the
 /// eigenvalues of the scaled JᵀJ instead of an SVD of J (the NIST problems stay below it).
 pub const NORMAL_EQUATIONS_ABOVE: usize = 1_000_000;
+
+/// A Jacobian as the solver holds it: dense, or block-arrow (a fit's window states).
+#[derive(Debug, Clone)]
+pub enum JacobianMatrix {
+    /// Every entry stored.
+    Dense(DMatrix<f64>),
+    /// Shared columns over every row and diagonal blocks ([`Arrow`]).
+    Arrow(Arrow),
+}
+
+/// A block-arrow matrix: dense shared columns first (a fit's parameters, which every
+/// residual depends on), then blocks of columns each non-zero only in its own rows (a
+/// window's start state, which only that window's residuals depend on). A fit's Jacobian
+/// stored this way takes `m (n_shared + n_block)` numbers instead of `m n`, and its `JᵀJ`
+/// and products cost as much: linear in the log's length, where the dense matrix grows with
+/// its square.
+#[derive(Debug, Clone)]
+pub struct Arrow {
+    /// The shared columns, `m x n_shared`.
+    pub shared: DMatrix<f64>,
+    /// The blocks, in the order of their columns (after the shared ones, contiguous), their
+    /// rows disjoint.
+    pub blocks: Vec<ArrowBlock>,
+}
+
+/// One diagonal block of an [`Arrow`].
+#[derive(Debug, Clone)]
+pub struct ArrowBlock {
+    /// Its first row.
+    pub first_row: usize,
+    /// Its first column (counting the shared ones).
+    pub first_col: usize,
+    /// Its entries, `rows x cols`.
+    pub values: DMatrix<f64>,
+}
+
+impl Arrow {
+    /// The block holding column `c` (at or after the shared columns).
+    fn block_of(&self, c: usize) -> &ArrowBlock {
+        let k = self.blocks.partition_point(|b| b.first_col <= c) - 1;
+        &self.blocks[k]
+    }
+
+    /// `JᵀJ` over all columns: the shared part, each block's coupling to it and the block
+    /// itself (blocks in parallel); zero between different blocks.
+    fn gram(&self) -> DMatrix<f64> {
+        let np = self.shared.ncols();
+        let n = np + self.blocks.iter().map(|b| b.values.ncols()).sum::<usize>();
+        let mut g = DMatrix::zeros(n, n);
+        g.view_mut((0, 0), (np, np))
+            .copy_from(&self.shared.tr_mul(&self.shared));
+        let parts: Vec<(DMatrix<f64>, DMatrix<f64>)> = self
+            .blocks
+            .par_iter()
+            .map(|b| {
+                let rows = self.shared.rows(b.first_row, b.values.nrows());
+                (rows.tr_mul(&b.values), b.values.tr_mul(&b.values))
+            })
+            .collect();
+        for (b, (coupling, own)) in self.blocks.iter().zip(parts) {
+            let (c, k) = (b.first_col, b.values.ncols());
+            g.view_mut((0, c), (np, k)).copy_from(&coupling);
+            g.view_mut((c, 0), (k, np)).copy_from(&coupling.transpose());
+            g.view_mut((c, c), (k, k)).copy_from(&own);
+        }
+        g
+    }
+}
+
+impl JacobianMatrix {
+    /// Rows.
+    pub fn nrows(&self) -> usize {
+        match self {
+            Self::Dense(j) => j.nrows(),
+            Self::Arrow(a) => a.shared.nrows(),
+        }
+    }
+
+    /// Columns.
+    pub fn ncols(&self) -> usize {
+        match self {
+            Self::Dense(j) => j.ncols(),
+            Self::Arrow(a) => {
+                a.shared.ncols() + a.blocks.iter().map(|b| b.values.ncols()).sum::<usize>()
+            }
+        }
+    }
+
+    /// The Euclidean norm of column `c`.
+    pub fn column_norm(&self, c: usize) -> f64 {
+        match self {
+            Self::Dense(j) => j.column(c).norm(),
+            Self::Arrow(a) if c < a.shared.ncols() => a.shared.column(c).norm(),
+            Self::Arrow(a) => {
+                let b = a.block_of(c);
+                b.values.column(c - b.first_col).norm()
+            }
+        }
+    }
+
+    /// `Jᵀ r`.
+    pub fn tr_mul(&self, r: &DVector<f64>) -> DVector<f64> {
+        match self {
+            Self::Dense(j) => j.tr_mul(r),
+            Self::Arrow(a) => {
+                let np = a.shared.ncols();
+                let mut g = DVector::zeros(self.ncols());
+                g.rows_mut(0, np).copy_from(&a.shared.tr_mul(r));
+                for b in &a.blocks {
+                    let (rows, cols) = b.values.shape();
+                    g.rows_mut(b.first_col, cols)
+                        .copy_from(&b.values.tr_mul(&r.rows(b.first_row, rows)));
+                }
+                g
+            }
+        }
+    }
+
+    /// `J x`.
+    pub fn mul(&self, x: &DVector<f64>) -> DVector<f64> {
+        match self {
+            Self::Dense(j) => j * x,
+            Self::Arrow(a) => {
+                let np = a.shared.ncols();
+                let mut y = &a.shared * x.rows(0, np);
+                for b in &a.blocks {
+                    let (rows, cols) = b.values.shape();
+                    let part = &b.values * x.rows(b.first_col, cols);
+                    let mut target = y.rows_mut(b.first_row, rows);
+                    target += part;
+                }
+                y
+            }
+        }
+    }
+
+    /// `JᵀJ` of the columns `cols` (dense: [`gram`]; block-arrow: from its blocks).
+    pub fn gram(&self, cols: &[usize]) -> DMatrix<f64> {
+        match self {
+            Self::Dense(j) => gram(j, cols),
+            Self::Arrow(a) => a.gram().select_rows(cols).select_columns(cols),
+        }
+    }
+
+    /// `Σ_{t in rows} J[t, c] r[t]`: column `c`'s part of the gradient from the rows `rows`.
+    pub fn column_dot(&self, c: usize, rows: std::ops::Range<usize>, r: &[f64]) -> f64 {
+        let dot = |col: nalgebra::DVectorView<'_, f64>, first: usize| -> f64 {
+            let lo = rows.start.max(first);
+            let hi = rows.end.min(first + col.len());
+            (lo..hi).map(|t| col[t - first] * r[t]).sum()
+        };
+        match self {
+            Self::Dense(j) => dot(j.column(c), 0),
+            Self::Arrow(a) if c < a.shared.ncols() => dot(a.shared.column(c), 0),
+            Self::Arrow(a) => {
+                let b = a.block_of(c);
+                dot(b.values.column(c - b.first_col), b.first_row)
+            }
+        }
+    }
+}
 
 /// `JᵀJ` of the columns `cols` of `j`, each dot product taken over the rows where both
 /// columns can be non-zero (from each column's first to its last non-zero row): a fit's
@@ -249,14 +410,16 @@ pub fn minimize(
 ) -> Fit {
     let n = x0.len();
     let mut x: Vec<f64> = (0..n).map(|i| x0[i].clamp(lo[i], hi[i])).collect();
-    let jac = |x: &[f64], r: &DVector<f64>| -> Option<(DMatrix<f64>, usize)> {
+    let jac = |x: &[f64], r: &DVector<f64>| -> Option<(JacobianMatrix, usize)> {
         match &jacobian {
             Jacobian::Analytic(j) => j(x).map(|m| (m, 0)),
             Jacobian::Central { rel_step } => {
                 difference_jacobian(f, x, r, lo, hi, typical, true, *rel_step)
+                    .map(|(m, e)| (JacobianMatrix::Dense(m), e))
             }
             Jacobian::Forward { rel_step } => {
                 difference_jacobian(f, x, r, lo, hi, typical, false, *rel_step)
+                    .map(|(m, e)| (JacobianMatrix::Dense(m), e))
             }
         }
     };
@@ -267,7 +430,7 @@ pub fn minimize(
         status: Status::BadStart,
         iterations: 0,
         evaluations,
-        jacobian: DMatrix::zeros(0, n),
+        jacobian: JacobianMatrix::Dense(DMatrix::zeros(0, n)),
         at_bound: vec![false; n],
         stats: None,
     };
@@ -280,7 +443,7 @@ pub fn minimize(
         return bad_start(x, evaluations);
     };
     evaluations += e;
-    let mut diag: Vec<f64> = (0..n).map(|i| j.column(i).norm()).collect();
+    let mut diag: Vec<f64> = (0..n).map(|i| j.column_norm(i)).collect();
     let scale_floor = |d: f64| if d > 0.0 { d } else { 1.0 };
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
@@ -290,7 +453,7 @@ pub fn minimize(
     let mut met = false;
     while iterations < options.max_iterations {
         iterations += 1;
-        let g = j.transpose() * &r;
+        let g = j.tr_mul(&r);
         let cost = sq(&r);
         // Free variables: not held against a bound by the gradient.
         let free: Vec<usize> = (0..n)
@@ -301,7 +464,7 @@ pub fn minimize(
         let gmax = free
             .iter()
             .map(|&i| {
-                let c = j.column(i).norm();
+                let c = j.column_norm(i);
                 if c > 0.0 && rnorm > 0.0 {
                     (g[i] / (c * rnorm)).abs()
                 } else {
@@ -314,7 +477,7 @@ pub fn minimize(
             break;
         }
         for i in 0..n {
-            diag[i] = diag[i].max(j.column(i).norm());
+            diag[i] = diag[i].max(j.column_norm(i));
         }
         let nf = free.len();
         if nf == 0 {
@@ -322,21 +485,11 @@ pub fn minimize(
             break;
         }
         let m = r.len();
-        let solved = if m * nf > NORMAL_EQUATIONS_ABOVE {
-            // Large problems: the normal equations by Cholesky (JᵀJ formed once per
-            // Jacobian); the QR of a tall J costs 2 m n² per trial and dominates a fit.
-            let jtj = jtj_cache.get_or_insert_with(|| gram(&j, &(0..n).collect::<Vec<_>>()));
-            let mut a = DMatrix::zeros(nf, nf);
-            let mut b = DVector::zeros(nf);
-            for (p, &i) in free.iter().enumerate() {
-                for (q, &k) in free.iter().enumerate() {
-                    a[(p, q)] = jtj[(i, k)];
-                }
-                a[(p, p)] += lambda * scale_floor(diag[i]).powi(2);
-                b[p] = -g[i];
-            }
-            a.cholesky().map(|c| c.solve(&b))
-        } else {
+        let small_dense = match &j {
+            JacobianMatrix::Dense(d) if m * nf <= NORMAL_EQUATIONS_ABOVE => Some(d),
+            _ => None,
+        };
+        let solved = if let Some(j) = small_dense {
             let mut a = DMatrix::zeros(m + nf, nf);
             let mut b = DVector::zeros(m + nf);
             for (k, &i) in free.iter().enumerate() {
@@ -347,6 +500,21 @@ pub fn minimize(
             let qr = a.qr();
             let qtb = qr.q().transpose() * &b;
             qr.r().solve_upper_triangular(&qtb)
+        } else {
+            // Large problems and block-arrow Jacobians: the normal equations by Cholesky
+            // (JᵀJ formed once per Jacobian); the QR of a tall J costs 2 m n² per trial and
+            // dominates a fit.
+            let jtj = jtj_cache.get_or_insert_with(|| j.gram(&(0..n).collect::<Vec<_>>()));
+            let mut a = DMatrix::zeros(nf, nf);
+            let mut b = DVector::zeros(nf);
+            for (p, &i) in free.iter().enumerate() {
+                for (q, &k) in free.iter().enumerate() {
+                    a[(p, q)] = jtj[(i, k)];
+                }
+                a[(p, p)] += lambda * scale_floor(diag[i]).powi(2);
+                b[p] = -g[i];
+            }
+            a.cholesky().map(|c| c.solve(&b))
         };
         let Some(delta_free) = solved else {
             lambda *= nu;
@@ -370,7 +538,7 @@ pub fn minimize(
             .map(|i| (scale_floor(diag[i]) * x[i]).powi(2))
             .sum::<f64>()
             .sqrt();
-        let predicted = cost - sq(&(&r + &j * &step));
+        let predicted = cost - sq(&(&r + j.mul(&step)));
         let trial = f(&x_new).filter(|v| v.len() == r.len() && v.iter().all(|e| e.is_finite()));
         evaluations += 1;
         let accepted = match trial {
@@ -484,6 +652,135 @@ mod tests {
                     dense[(a, b)]
                 );
             }
+        }
+    }
+
+    /// A block-arrow matrix and the dense matrix it stands for: two shared columns over 32
+    /// rows (the last two rows shared-only, like a fit's prior rows), three blocks of 10 rows
+    /// with 2, 3 and 1 columns.
+    fn arrow_and_dense() -> (JacobianMatrix, DMatrix<f64>) {
+        let m = 32;
+        let shared = DMatrix::from_fn(m, 2, |i, c| ((i * (c + 2)) as f64 * 0.31).sin() + c as f64);
+        let widths = [2, 3, 1];
+        let mut dense = DMatrix::zeros(m, 2 + widths.iter().sum::<usize>());
+        dense.view_mut((0, 0), (m, 2)).copy_from(&shared);
+        let mut blocks = Vec::new();
+        let mut col = 2;
+        for (w, &k) in widths.iter().enumerate() {
+            let values = DMatrix::from_fn(10, k, |i, c| {
+                (i as f64 * (0.5 + 0.37 * c as f64 + 0.11 * w as f64) + c as f64).cos()
+            });
+            dense.view_mut((10 * w, col), (10, k)).copy_from(&values);
+            blocks.push(ArrowBlock {
+                first_row: 10 * w,
+                first_col: col,
+                values,
+            });
+            col += k;
+        }
+        (JacobianMatrix::Arrow(Arrow { shared, blocks }), dense)
+    }
+
+    /// Every operation of the block-arrow matrix equals the dense product it stands for.
+    #[test]
+    fn arrow_operations_equal_the_dense_ones() {
+        let (arrow, dense) = arrow_and_dense();
+        let (m, n) = dense.shape();
+        assert_eq!((arrow.nrows(), arrow.ncols()), (m, n));
+        let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-13 * scale.max(1.0);
+        let r = DVector::from_fn(m, |i, _| (i as f64 * 1.3).sin());
+        let x = DVector::from_fn(n, |i, _| 1.0 / (1.0 + i as f64));
+        let (g, gd) = (arrow.tr_mul(&r), dense.tr_mul(&r));
+        let (y, yd) = (arrow.mul(&x), &dense * &x);
+        for c in 0..n {
+            assert!(
+                close(arrow.column_norm(c), dense.column(c).norm(), 1.0),
+                "norm {c}"
+            );
+            assert!(close(g[c], gd[c], gd.amax()), "Jᵀr {c}");
+            // A row range across a block's edge and one inside the shared-only rows.
+            for rows in [5..17, 25..32, 0..m] {
+                let want: f64 = rows.clone().map(|t| dense[(t, c)] * r[t]).sum();
+                assert!(close(
+                    arrow.column_dot(c, rows.clone(), r.as_slice()),
+                    want,
+                    1.0
+                ));
+            }
+        }
+        for i in 0..m {
+            assert!(close(y[i], yd[i], yd.amax()), "Jx {i}");
+        }
+        let cols = [0, 2, 3, 5, 7];
+        for set in [(0..n).collect::<Vec<_>>(), cols.to_vec()] {
+            let (a, want) = (arrow.gram(&set), gram(&dense, &set));
+            let want_plain = dense
+                .select_columns(&set)
+                .tr_mul(&dense.select_columns(&set));
+            for p in 0..set.len() {
+                for q in 0..set.len() {
+                    assert!(close(a[(p, q)], want_plain[(p, q)], want_plain.amax()));
+                    assert!(close(want[(p, q)], want_plain[(p, q)], want_plain.amax()));
+                }
+            }
+        }
+    }
+
+    /// A linear least-squares problem with a block-arrow Jacobian (two shared unknowns, a
+    /// line, and an offset per block): the solver on the block-arrow matrix reaches the
+    /// dense QR least-squares solution, and its standard errors are the dense ones.
+    #[test]
+    fn arrow_fit_equals_the_dense_least_squares_solution() {
+        let (arrow, dense) = arrow_and_dense();
+        let (m, n) = dense.shape();
+        let y = DVector::from_fn(m, |i, _| 0.5 + (i as f64 * 0.9).sin() + 0.01 * i as f64);
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(
+                (&dense * DVector::from_column_slice(p) - &y)
+                    .as_slice()
+                    .to_vec(),
+            )
+        };
+        let jac = |_: &[f64]| -> Option<JacobianMatrix> { Some(arrow.clone()) };
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        let fit = minimize(
+            &f,
+            Jacobian::Analytic(&jac),
+            &vec![0.0; n],
+            &lo,
+            &hi,
+            &vec![1.0; n],
+            // Almost no damping: the first step is the Gauss-Newton one, exact on a linear
+            // problem.
+            &Options {
+                initial_lambda: 1e-12,
+                ..Options::default()
+            },
+        );
+        assert!(fit.status.converged(), "{:?}", fit.status);
+        let want = dense
+            .clone()
+            .svd(true, true)
+            .solve(&y, 1e-14)
+            .expect("solve");
+        let dense_stats = statistics(
+            &JacobianMatrix::Dense(dense.clone()),
+            &DVector::from_vec(fit.residuals.clone()),
+            &vec![false; n],
+        )
+        .expect("stats");
+        let s = fit.stats.expect("stats");
+        for i in 0..n {
+            assert!(
+                (fit.x[i] - want[i]).abs() < 1e-9 * want.amax(),
+                "{i}: {} vs {}",
+                fit.x[i],
+                want[i]
+            );
+            assert!(
+                (s.std_error[i] - dense_stats.std_error[i]).abs() < 1e-9 * dense_stats.std_error[i],
+                "{i}"
+            );
         }
     }
 

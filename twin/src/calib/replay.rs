@@ -251,7 +251,87 @@ fn channel_value(kind: ChannelKind, axis: usize, s: &crate::plant::SensedState, 
     }
 }
 
-/// Simulates window `w` of `prep` from `start`; `None` if the plant diverged.
+/// How a plant is driven and read: the commands (a zero-order hold on the log's clock), their
+/// delay, the step, and where the plant's velocities lie in time.
+#[derive(Debug, Clone, Copy)]
+pub struct Sampling<'a> {
+    /// The commands.
+    pub commands: &'a CommandHistory,
+    /// The command delay, s.
+    pub delay_secs: f64,
+    /// The step, s.
+    pub dt_secs: f64,
+    /// How far back the velocities read after a step belong, in steps
+    /// ([`Plant::velocity_lag_steps`]). With a lag, the rate channels are read at their own
+    /// time and each step's commands are averaged over its kick's interval, shifted back by
+    /// the lag; 0 reads every channel at the step's end and averages the commands over the
+    /// step.
+    pub lag_steps: f64,
+}
+
+/// Runs `plant` from `t_start` and reads `n_channels` channels at each of `times` (at or
+/// after `t_start`, increasing): `read` writes the channels' values of a sensed state,
+/// `rate[c]` says whether channel `c` is a velocity (read `lag_steps` back). Values between
+/// steps are interpolated linearly on each channel's own clock. `None` if the plant diverged.
+pub fn sample(
+    plant: &mut dyn Plant,
+    how: &Sampling<'_>,
+    t_start: f64,
+    times: &[f64],
+    rate: &[bool],
+    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
+) -> Option<Vec<Vec<f64>>> {
+    let n_ch = rate.len();
+    let dt = how.dt_secs;
+    let lag_secs = how.lag_steps * dt;
+    let delay = how.delay_secs;
+    let mut out = vec![Vec::with_capacity(times.len()); n_ch];
+    // The last three simulated instants and their values (oldest first), in kept buffers (no
+    // allocation per step).
+    let mut at = [t_start; 3];
+    let mut vals = [vec![0.0; n_ch], vec![0.0; n_ch], vec![0.0; n_ch]];
+    read(&plant.sensed_state(), &mut vals[2]);
+    let [v0, v1, v2] = &mut vals;
+    v0.copy_from_slice(v2);
+    v1.copy_from_slice(v2);
+    let mut steps = 0u64;
+    for &tk in times {
+        while at[2] < tk + lag_secs - 1e-12 {
+            let tb = at[2];
+            let c = how
+                .commands
+                .average(tb - delay - lag_secs, tb + dt - delay - lag_secs);
+            plant.apply(MotorTorques::from_array(c));
+            plant.step(dt).ok()?;
+            steps += 1;
+            at.rotate_left(1);
+            vals.rotate_left(1);
+            at[2] = t_start + steps as f64 * dt;
+            read(&plant.sensed_state(), &mut vals[2]);
+        }
+        for (c, o) in out.iter_mut().enumerate() {
+            let lag = if rate[c] { lag_secs } else { 0.0 };
+            // The first instant at or after the sample (on the channel's own clock).
+            let j = (1..3).find(|&j| at[j] - lag >= tk - 1e-12).unwrap_or(2);
+            let (ta, tb) = (at[j - 1] - lag, at[j] - lag);
+            let w = if tb > ta {
+                ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            o.push(vals[j - 1][c] * (1.0 - w) + vals[j][c] * w);
+        }
+    }
+    Some(out)
+}
+
+/// Simulates window `w` of `prep` from `start`; `None` if the plant diverged. A kick-drift
+/// plant's velocities after a step belong half a step back, and its kick to the interval
+/// around the step's start ([`Plant::velocity_lag_steps`]): the rate channels are read at
+/// their own time and the commands averaged over the kick's interval ([`sample`]). On the
+/// Rapier twin that removes the half-step offset between the log's clock and the plant's:
+/// driven by torque steps at dt = 1 ms, its encoder's error falls 41x
+/// (`tests/calibration.rs`, `replay_reads_the_rapier_twin_at_its_own_half_step`).
 pub fn run_window(
     setup: &Setup,
     prep: &Prepared,
@@ -262,46 +342,32 @@ pub fn run_window(
     let range = prep.windows[w].clone();
     let mut plant = build(setup, log.through_drivetrain, start);
     let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
-    let delay = setup.robot.motor.command_delay_secs;
-    let dt = setup.dt_secs;
-    let n_ch = log.channels.len();
-    let mut out = vec![Vec::with_capacity(range.len()); n_ch];
-    // The channels' simulated values, written into kept buffers (no allocation per step).
-    let values = |s: &crate::plant::SensedState, out: &mut [f64]| {
+    let read = |s: &crate::plant::SensedState, out: &mut [f64]| {
         for (o, c) in out.iter_mut().zip(&log.channels) {
             *o = channel_value(c.kind, c.axis, s, bias);
         }
     };
-    let t_start = log.t_secs[range.start];
-    // The two simulated instants that bracket the sample being read.
-    let (mut ta, mut tb) = (t_start, t_start);
-    let mut va = vec![0.0; n_ch];
-    values(&plant.sensed_state(), &mut va);
-    let mut vb = va.clone();
-    let mut steps = 0u64;
-    for k in range.clone() {
-        let tk = log.t_secs[k];
-        while tb < tk - 1e-12 {
-            ta = tb;
-            std::mem::swap(&mut va, &mut vb);
-            let c = prep.commands.average(tb - delay, tb + dt - delay);
-            plant.apply(MotorTorques::from_array(c));
-            plant.step(dt).ok()?;
-            steps += 1;
-            tb = t_start + steps as f64 * dt;
-            values(&plant.sensed_state(), &mut vb);
-        }
-        let w = if tb > ta {
-            ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        for c in 0..n_ch {
-            out[c].push(va[c] * (1.0 - w) + vb[c] * w);
-        }
-    }
+    let rate: Vec<bool> = log
+        .channels
+        .iter()
+        .map(|c| c.kind != ChannelKind::Encoder)
+        .collect();
+    let how = Sampling {
+        commands: &prep.commands,
+        delay_secs: setup.robot.motor.command_delay_secs,
+        dt_secs: setup.dt_secs,
+        lag_steps: plant.velocity_lag_steps(),
+    };
+    let channels = sample(
+        plant.as_mut(),
+        &how,
+        log.t_secs[range.start],
+        &log.t_secs[range],
+        &rate,
+        &read,
+    )?;
     Some(WindowRun {
-        channels: out,
+        channels,
         end: plant.state(),
     })
 }

@@ -148,7 +148,12 @@ pub struct Statistics {
 
 /// Covariance, standard errors, intervals and correlations of the parameters not on a bound,
 /// from the SVD of the column-scaled Jacobian (a singular J gives infinite variances).
-pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Option<Statistics> {
+pub fn statistics(
+    j: &super::lm::JacobianMatrix,
+    r: &DVector<f64>,
+    at_bound: &[bool],
+) -> Option<Statistics> {
+    use super::lm::JacobianMatrix;
     let n = j.ncols();
     let free: Vec<usize> = (0..n).filter(|&i| !at_bound[i]).collect();
     let m = j.nrows();
@@ -163,14 +168,25 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
     let scales: Vec<f64> = free
         .iter()
         .map(|&i| {
-            let c = j.column(i).norm();
+            let c = j.column_norm(i);
             if c > 0.0 { c } else { 1.0 }
         })
         .collect();
     // The scaled J's singular values and right singular vectors: by its SVD, or for large
     // problems by the eigen-decomposition of jsᵀ js (from JᵀJ, scaled).
-    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if m * nf > super::lm::NORMAL_EQUATIONS_ABOVE {
-        let mut g = super::lm::gram(j, &free);
+    let small_dense = match j {
+        JacobianMatrix::Dense(d) if m * nf <= super::lm::NORMAL_EQUATIONS_ABOVE => Some(d),
+        _ => None,
+    };
+    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if let Some(j) = small_dense {
+        let mut js = DMatrix::zeros(m, nf);
+        for (k, &i) in free.iter().enumerate() {
+            js.set_column(k, &(j.column(i) / scales[k]));
+        }
+        let svd = js.svd(false, true);
+        (svd.singular_values.iter().copied().collect(), svd.v_t?)
+    } else {
+        let mut g = j.gram(&free);
         for a in 0..nf {
             for b in 0..nf {
                 g[(a, b)] /= scales[a] * scales[b];
@@ -181,13 +197,6 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
             eig.eigenvalues.iter().map(|e| e.max(0.0).sqrt()).collect(),
             eig.eigenvectors.transpose(),
         )
-    } else {
-        let mut js = DMatrix::zeros(m, nf);
-        for (k, &i) in free.iter().enumerate() {
-            js.set_column(k, &(j.column(i) / scales[k]));
-        }
-        let svd = js.svd(false, true);
-        (svd.singular_values.iter().copied().collect(), svd.v_t?)
     };
     let smax = sv.iter().copied().fold(0.0, f64::max);
     let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
@@ -245,7 +254,7 @@ pub fn statistics(j: &DMatrix<f64>, r: &DVector<f64>, at_bound: &[bool]) -> Opti
 /// Student's t with `G - 1` degrees of freedom. Returns the covariance (NaN rows and columns
 /// for parameters on a bound), or `None` with fewer than two clusters.
 pub fn clustered_covariance(
-    j: &DMatrix<f64>,
+    j: &super::lm::JacobianMatrix,
     r: &[f64],
     stats: &Statistics,
     clusters: &[std::ops::Range<usize>],
@@ -271,8 +280,7 @@ pub fn clustered_covariance(
     let mut score = DVector::zeros(free.len());
     for cluster in clusters {
         for (c, &k) in free.iter().enumerate() {
-            let col = j.column(k);
-            score[c] = cluster.clone().map(|t| col[t] * r[t]).sum();
+            score[c] = j.column_dot(k, cluster.clone(), r);
         }
         let s = &b * &score;
         meat += &s * s.transpose();
@@ -289,6 +297,7 @@ pub fn clustered_covariance(
 
 #[cfg(test)]
 mod tests {
+    use super::super::lm::JacobianMatrix;
     use super::*;
 
     /// The cluster-robust covariance against its closed form, computed directly: a straight
@@ -306,8 +315,9 @@ mod tests {
         let clusters: Vec<std::ops::Range<usize>> = (0..6).map(|w| 10 * w..10 * w + 10).collect();
         let j = DMatrix::from_fn(m, 2, |t, c| if c == 0 { 1.0 } else { x[t] });
         let r = DVector::from_vec(e.clone());
-        let st = statistics(&j, &r, &[false, false]).expect("statistics");
-        let got = clustered_covariance(&j, &e, &st, &clusters, 2).expect("covariance");
+        let jm = JacobianMatrix::Dense(j.clone());
+        let st = statistics(&jm, &r, &[false, false]).expect("statistics");
+        let got = clustered_covariance(&jm, &e, &st, &clusters, 2).expect("covariance");
         let xtx_inv = (j.transpose() * &j).try_inverse().expect("invertible");
         let mut meat = DMatrix::<f64>::zeros(2, 2);
         for c in &clusters {
@@ -327,7 +337,7 @@ mod tests {
             }
         }
         // A mean: J a column of ones.
-        let ones = DMatrix::from_element(m, 1, 1.0);
+        let ones = JacobianMatrix::Dense(DMatrix::from_element(m, 1, 1.0));
         let st = statistics(&ones, &r, &[false]).expect("statistics");
         let got = clustered_covariance(&ones, &e, &st, &clusters, 1).expect("covariance")[(0, 0)];
         let sums: f64 = clusters
