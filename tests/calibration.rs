@@ -59,54 +59,58 @@ fn rapier_set_state_continues_the_run() {
     assert!(worst < 0.02, "pitch rates parted by {worst} rad/s");
 }
 
-/// The replay reads the Rapier twin at its own half step. Its symplectic Euler kicks the
-/// velocities with the forces at a step's start, so after a step they are about those of
-/// half a step back (`Plant::velocity_lag_steps`); the replay reads the rate channels there
-/// and averages each step's commands over its kick's interval (`calib::replay::sample`). A
-/// run driven by torque steps off the step grid (a fractional delay, samples between
-/// steps), against the same run at dt = 1/16 ms:
-/// - at dt = 1 ms the encoder's RMS error is 41x smaller than read the naive way (every
-///   channel at the step's end, the commands averaged over the step; asserted: 20x), and
-///   the rates' error is the same (asserted: within 10 %);
-/// - both stay first order: halving the step halves the error (ratios 2.1-2.2; asserted
-///   1.8-2.6), as symplectic Euler is with a mass matrix that depends on the configuration.
-///
-/// The gearbox's Coulomb friction is off here (its stick or slip is decided once a step).
+/// The replay integrates an analytic plant from sample to sample in pieces of at most the
+/// step, split where the delayed command changes (`calib::replay::sample`). Driven by torque
+/// steps off every grid (a fractional delay, jittered sample times) and read at dt = 1 ms,
+/// against dt = 1/64 ms:
+/// - without gearbox Coulomb friction the pieces' RMS error is at rounding level (1e-12;
+///   asserted under 1e-10 rad and rad/s), while fixed steps with the commands averaged over
+///   each step and the samples interpolated between steps (the Rapier twin's way) leave
+///   3.4e-6 rad and 2.2e-5 rad/s (asserted: 1e4 times more);
+/// - with the log's true Coulomb friction (0.06 N m), whose smoothing has a kink at
+///   0.02 rad/s that RK4 steps across, the pieces leave 2.1e-6 rad and 4.5e-6 rad/s, fixed
+///   steps 5x and 9x that (asserted: 3x).
 #[test]
-fn replay_reads_the_rapier_twin_at_its_own_half_step() {
+fn replay_integrates_an_analytic_plant_between_samples_and_command_steps() {
     use twin::calib::replay::{Sampling, sample};
     use twin::plant::delay::CommandHistory;
-    let mut robot = twin::RobotParams::xk1();
-    robot.motor.coulomb_friction_nm = 0.0;
+    let robot_with = |coulomb_nm: f64| {
+        let mut r = twin::RobotParams::xk1();
+        r.motor.coulomb_friction_nm = coulomb_nm;
+        r
+    };
     let mut commands = CommandHistory::new();
-    for (t, c) in [
-        (0.0, [0.15, 0.02]),
-        (0.1237, [-0.15, -0.02]),
-        (0.2911, [0.1, 0.03]),
-        (0.4503, [-0.2, -0.01]),
-        (0.6032, [0.15, 0.0]),
-    ] {
+    let mut times = Vec::new();
+    for k in 0..800 {
+        // Samples at 1 kHz with a jitter of up to 0.3 ms, the commands switching at some.
+        let t = k as f64 * 1e-3 + 3e-4 * ((k * 7919 % 13) as f64 / 6.0 - 1.0);
+        times.push(t);
+        let c = match (k / 37) % 4 {
+            0 => [0.15, 0.02],
+            1 => [-0.1, -0.02],
+            2 => [0.2, 0.03],
+            _ => [-0.15, 0.0],
+        };
         commands.push(t, c);
     }
-    let times: Vec<f64> = (1..=800).map(|k| k as f64 * 1e-3 + 3e-4).collect();
-    let run = |dt: f64, lag_steps: f64| -> Vec<Vec<f64>> {
-        let mut p = RapierPlant::new_at(&robot, &flat(), &PlantState::default(), dt);
+    let run = |robot: &twin::RobotParams, dt: f64, fixed_steps: bool| -> Vec<Vec<f64>> {
+        let model = twin::plant::AnalyticModel::of_kind(twin::plant::PlantKind::Planar, robot)
+            .expect("analytic");
+        let mut p = twin::plant::OdePlant::new(model, robot);
         let how = Sampling {
             commands: &commands,
             delay_secs: 3.7e-3,
             dt_secs: dt,
-            lag_steps,
+            fixed_steps,
         };
         let read = |s: &twin::plant::SensedState, out: &mut [f64]| {
             out[0] = s.shell_angle_rad[0] - s.pendulum_rad[0];
             out[1] = s.shell_rate_rad_per_sec[0];
-            out[2] = s.shell_rate_rad_per_sec[1];
         };
-        sample(&mut p, &how, 0.0, &times, &[false, true, true], &read).expect("finite")
+        sample(&mut p, &how, times[0], &times, 2, &read).expect("finite")
     };
-    let reference = run(1.0 / 16000.0, 0.5);
-    let rms_error = |x: &[Vec<f64>]| -> Vec<f64> {
-        (0..3)
+    let rms_error = |x: &[Vec<f64>], reference: &[Vec<f64>]| -> Vec<f64> {
+        (0..2)
             .map(|c| {
                 let sq: f64 = x[c]
                     .iter()
@@ -117,19 +121,22 @@ fn replay_reads_the_rapier_twin_at_its_own_half_step() {
             })
             .collect()
     };
-    let (e1, e2) = (rms_error(&run(1e-3, 0.5)), rms_error(&run(5e-4, 0.5)));
-    let (n1, n2) = (rms_error(&run(1e-3, 0.0)), rms_error(&run(5e-4, 0.0)));
-    eprintln!("lag read: 1 ms {e1:?}, 0.5 ms {e2:?}; naive: 1 ms {n1:?}, 0.5 ms {n2:?}");
-    assert!(n1[0] > 20.0 * e1[0], "encoder: {} against {}", e1[0], n1[0]);
-    for c in 0..3 {
-        if c > 0 {
-            assert!(e1[c] < 1.1 * n1[c], "rate {c}: {} against {}", e1[c], n1[c]);
-        }
-        for (one, half) in [(e1[c], e2[c]), (n1[c], n2[c])] {
-            let order = one / half;
+    for coulomb_nm in [0.0, 0.06] {
+        let robot = robot_with(coulomb_nm);
+        let reference = run(&robot, 1.0 / 64000.0, false);
+        let pieces = rms_error(&run(&robot, 1e-3, false), &reference);
+        let fixed = rms_error(&run(&robot, 1e-3, true), &reference);
+        eprintln!("Coulomb {coulomb_nm} N m at 1 ms: pieces {pieces:?}, fixed steps {fixed:?}");
+        for c in 0..2 {
+            if coulomb_nm == 0.0 {
+                assert!(pieces[c] < 1e-10, "channel {c}: {}", pieces[c]);
+            }
+            let gain = if coulomb_nm == 0.0 { 1e4 } else { 3.0 };
             assert!(
-                (1.8..2.6).contains(&order),
-                "channel {c}: {one} then {half}"
+                fixed[c] > gain * pieces[c],
+                "channel {c}: {} against {}",
+                fixed[c],
+                pieces[c]
             );
         }
     }

@@ -3,9 +3,13 @@
 //! `s² (JᵀJ)⁻¹` (s² the residual variance), standard errors, Student-t intervals and the
 //! correlation matrix.
 //!
-//! - Steps solve `min |J δ + r|² + λ |D δ|²` by a QR factorisation of the stacked matrix
-//!   `[J; √λ D]` (never the normal equations, whose condition number is the square of J's),
-//!   with Moré's scaling `D = diag(max over iterations of |J_i|)` and Nielsen's update of λ.
+//! - Steps solve `min |J δ + r|² + λ |D δ|²` with Moré's scaling
+//!   `D = diag(max over iterations of |J_i|)` and Nielsen's update of λ: by a QR
+//!   factorisation of the stacked matrix `[J; √λ D]` for small dense problems (the NIST
+//!   ones: the normal equations' condition number is the square of J's), by the normal
+//!   equations (Cholesky of `JᵀJ + λ D²`, `JᵀJ` formed once per Jacobian) above
+//!   [`NORMAL_EQUATIONS_ABOVE`] entries and for a block-arrow Jacobian ([`Arrow`]: a twin
+//!   fit's, whose QR would cost `2 m n²` per trial).
 //! - Bounds: a variable at a bound whose gradient points out of the box is held for the
 //!   step; the trial point is projected onto the box and judged by the gain ratio of the
 //!   step actually taken.
@@ -13,8 +17,8 @@
 //!   vanishing scaled gradient, at a point where J has full rank. A run that ends any other
 //!   way (iteration limit, λ past 1e16, a rank-deficient J) says so in [`Status`]: a wrong
 //!   answer is never called converged.
-//! - The Jacobian is analytic or by finite differences ([`Jacobian`]), the columns computed
-//!   in parallel (rayon), one-sided at a bound.
+//! - The Jacobian is given ([`Jacobian::Analytic`], dense or block-arrow) or by finite
+//!   differences, the columns computed in parallel (rayon), one-sided at a bound.
 //!
 //! The solver is checked against the NIST StRD certified values (`tests/nist_strd.rs`).
 

@@ -252,86 +252,137 @@ fn channel_value(kind: ChannelKind, axis: usize, s: &crate::plant::SensedState, 
 }
 
 /// How a plant is driven and read: the commands (a zero-order hold on the log's clock), their
-/// delay, the step, and where the plant's velocities lie in time.
+/// delay, the step, and whether the plant takes fixed steps.
 #[derive(Debug, Clone, Copy)]
 pub struct Sampling<'a> {
     /// The commands.
     pub commands: &'a CommandHistory,
     /// The command delay, s.
     pub delay_secs: f64,
-    /// The step, s.
+    /// The step (the longest step with `fixed_steps` false), s.
     pub dt_secs: f64,
-    /// How far back the velocities read after a step belong, in steps
-    /// ([`Plant::velocity_lag_steps`]). With a lag, the rate channels are read at their own
-    /// time and each step's commands are averaged over its kick's interval, shifted back by
-    /// the lag; 0 reads every channel at the step's end and averages the commands over the
-    /// step.
-    pub lag_steps: f64,
+    /// Whether the plant takes steps of exactly `dt_secs` (the Rapier twin: its momentum
+    /// correction carries the step before's bookkeeping) or any length (the RK4 models).
+    pub fixed_steps: bool,
 }
 
-/// Runs `plant` from `t_start` and reads `n_channels` channels at each of `times` (at or
-/// after `t_start`, increasing): `read` writes the channels' values of a sensed state,
-/// `rate[c]` says whether channel `c` is a velocity (read `lag_steps` back). Values between
-/// steps are interpolated linearly on each channel's own clock. `None` if the plant diverged.
+/// Runs `plant` from `t_start` and reads its channels at each of `times` (at or after
+/// `t_start`, increasing) through `read`, which writes `n_channels` values of a sensed state.
+/// `None` if the plant diverged.
+///
+/// - A plant that takes steps of any length (the RK4 models) is integrated from sample to
+///   sample in equal pieces of at most `dt_secs`, each piece split where the delayed command
+///   changes and driven by the command that holds over it, and read at each sample's own
+///   time: the integration never crosses a command's step and nothing is interpolated (the
+///   truth's own switches lie on its step grid), and each piece's end moves smoothly with the
+///   delay. On the planar plant at 1 ms this took a 20 s fit's largest error from 1.2 % to
+///   0.11 % (README).
+/// - The Rapier twin takes steps of `dt_secs`, each with the delayed commands averaged over
+///   it (so a fractional delay acts continuously), read at the steps' ends and interpolated
+///   linearly between them.
 pub fn sample(
     plant: &mut dyn Plant,
     how: &Sampling<'_>,
     t_start: f64,
     times: &[f64],
-    rate: &[bool],
+    n_channels: usize,
     read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
 ) -> Option<Vec<Vec<f64>>> {
-    let n_ch = rate.len();
-    let dt = how.dt_secs;
-    let lag_secs = how.lag_steps * dt;
-    let delay = how.delay_secs;
+    if how.fixed_steps {
+        sample_on_steps(plant, how, t_start, times, n_channels, read)
+    } else {
+        sample_at_samples(plant, how, t_start, times, n_channels, read)
+    }
+}
+
+/// [`sample`] of a plant that takes any step: pieces between samples, split at the
+/// command's changes.
+fn sample_at_samples(
+    plant: &mut dyn Plant,
+    how: &Sampling<'_>,
+    t_start: f64,
+    times: &[f64],
+    n_ch: usize,
+    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
+) -> Option<Vec<Vec<f64>>> {
+    let (dt, delay) = (how.dt_secs, how.delay_secs);
     let mut out = vec![Vec::with_capacity(times.len()); n_ch];
-    // The last three simulated instants and their values (oldest first), in kept buffers (no
-    // allocation per step).
-    let mut at = [t_start; 3];
-    let mut vals = [vec![0.0; n_ch], vec![0.0; n_ch], vec![0.0; n_ch]];
-    read(&plant.sensed_state(), &mut vals[2]);
-    let [v0, v1, v2] = &mut vals;
-    v0.copy_from_slice(v2);
-    v1.copy_from_slice(v2);
-    let mut steps = 0u64;
+    let mut values = vec![0.0; n_ch];
+    let mut t = t_start;
     for &tk in times {
-        while at[2] < tk + lag_secs - 1e-12 {
-            let tb = at[2];
-            let c = how
-                .commands
-                .average(tb - delay - lag_secs, tb + dt - delay - lag_secs);
-            plant.apply(MotorTorques::from_array(c));
-            plant.step(dt).ok()?;
-            steps += 1;
-            at.rotate_left(1);
-            vals.rotate_left(1);
-            at[2] = t_start + steps as f64 * dt;
-            read(&plant.sensed_state(), &mut vals[2]);
+        let span = tk - t;
+        if span > 1e-12 * dt {
+            let pieces = (span / dt - 1e-9).ceil().max(1.0) as usize;
+            let h = span / pieces as f64;
+            for k in 0..pieces {
+                let end = if k + 1 == pieces { tk } else { t + h };
+                // The command's clock runs `delay` behind the plant's.
+                let (mut a, b) = (t - delay, end - delay);
+                while let Some(s) = how.commands.next_change_in(a, b) {
+                    if s - a > 1e-12 * dt {
+                        plant.apply(MotorTorques::from_array(how.commands.at(a)));
+                        plant.step(s - a).ok()?;
+                    }
+                    a = s;
+                }
+                if b - a > 1e-12 * dt {
+                    plant.apply(MotorTorques::from_array(how.commands.at(a)));
+                    plant.step(b - a).ok()?;
+                }
+                t = end;
+            }
         }
-        for (c, o) in out.iter_mut().enumerate() {
-            let lag = if rate[c] { lag_secs } else { 0.0 };
-            // The first instant at or after the sample (on the channel's own clock).
-            let j = (1..3).find(|&j| at[j] - lag >= tk - 1e-12).unwrap_or(2);
-            let (ta, tb) = (at[j - 1] - lag, at[j] - lag);
-            let w = if tb > ta {
-                ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            o.push(vals[j - 1][c] * (1.0 - w) + vals[j][c] * w);
+        read(&plant.sensed_state(), &mut values);
+        for (o, v) in out.iter_mut().zip(&values) {
+            o.push(*v);
         }
     }
     Some(out)
 }
 
-/// Simulates window `w` of `prep` from `start`; `None` if the plant diverged. A kick-drift
-/// plant's velocities after a step belong half a step back, and its kick to the interval
-/// around the step's start ([`Plant::velocity_lag_steps`]): the rate channels are read at
-/// their own time and the commands averaged over the kick's interval ([`sample`]). On the
-/// Rapier twin that removes the half-step offset between the log's clock and the plant's:
-/// driven by torque steps at dt = 1 ms, its encoder's error falls 41x
-/// (`tests/calibration.rs`, `replay_reads_the_rapier_twin_at_its_own_half_step`).
+/// [`sample`] of a plant on fixed steps: the commands averaged over each step, the channels
+/// interpolated between steps.
+fn sample_on_steps(
+    plant: &mut dyn Plant,
+    how: &Sampling<'_>,
+    t_start: f64,
+    times: &[f64],
+    n_ch: usize,
+    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
+) -> Option<Vec<Vec<f64>>> {
+    let (dt, delay) = (how.dt_secs, how.delay_secs);
+    let mut out = vec![Vec::with_capacity(times.len()); n_ch];
+    // The two simulated instants that bracket the sample being read, in kept buffers (no
+    // allocation per step).
+    let (mut ta, mut tb) = (t_start, t_start);
+    let mut va = vec![0.0; n_ch];
+    read(&plant.sensed_state(), &mut va);
+    let mut vb = va.clone();
+    let mut steps = 0u64;
+    for &tk in times {
+        while tb < tk - 1e-12 {
+            ta = tb;
+            std::mem::swap(&mut va, &mut vb);
+            let c = how.commands.average(tb - delay, tb + dt - delay);
+            plant.apply(MotorTorques::from_array(c));
+            plant.step(dt).ok()?;
+            steps += 1;
+            tb = t_start + steps as f64 * dt;
+            read(&plant.sensed_state(), &mut vb);
+        }
+        let w = if tb > ta {
+            ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        for (c, o) in out.iter_mut().enumerate() {
+            o.push(va[c] * (1.0 - w) + vb[c] * w);
+        }
+    }
+    Some(out)
+}
+
+/// Simulates window `w` of `prep` from `start` ([`sample`]); `None` if the plant diverged.
 pub fn run_window(
     setup: &Setup,
     prep: &Prepared,
@@ -347,23 +398,18 @@ pub fn run_window(
             *o = channel_value(c.kind, c.axis, s, bias);
         }
     };
-    let rate: Vec<bool> = log
-        .channels
-        .iter()
-        .map(|c| c.kind != ChannelKind::Encoder)
-        .collect();
     let how = Sampling {
         commands: &prep.commands,
         delay_secs: setup.robot.motor.command_delay_secs,
         dt_secs: setup.dt_secs,
-        lag_steps: plant.velocity_lag_steps(),
+        fixed_steps: setup.plant == PlantKind::Rapier,
     };
     let channels = sample(
         plant.as_mut(),
         &how,
         log.t_secs[range.start],
         &log.t_secs[range],
-        &rate,
+        log.channels.len(),
         &read,
     )?;
     Some(WindowRun {

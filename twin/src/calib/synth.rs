@@ -11,10 +11,10 @@ use crate::robot::RobotParams;
 use crate::run::build::{Prepared, build_plant};
 use crate::run::scenario::{ControllerSpec, TerrainSpec, schedule_at};
 use crate::sensors::{SensorConfig, SensorModel};
-use crate::state::TrueState;
 use ctrl::MotorTorques;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::fmt::Write as _;
 use std::path::Path;
 
 /// How the log is made.
@@ -123,17 +123,6 @@ pub fn synthesize(
     run.scenario.dt_secs = opts.dt_secs;
     run.scenario.disturbances = Default::default();
     let mut built = build_plant(&run);
-    // A kick-drift plant (the Rapier twin) kicks with the forces at a step's start, over the
-    // interval around it, and its velocities after a step are those of half a step back
-    // ([`crate::plant::Plant::velocity_lag_steps`]). The truth is read as the replay reads
-    // the twin, without the half-step offset: its commands are averaged over the kick's interval (the delay line half a step
-    // longer) and its velocities read at their own time (the mean of the two steps around
-    // the sample).
-    let lag = built.as_plant_ref().velocity_lag_steps();
-    if lag > 0.0 {
-        run.robot.motor.command_delay_secs += lag * opts.dt_secs;
-        built = build_plant(&run);
-    }
     let plant = built.as_plant();
     let mut config = SensorConfig::from_robot(truth, opts.seed);
     config.sample_period_secs = 0.0;
@@ -165,42 +154,15 @@ pub fn synthesize(
     let mut csv = String::from(
         "t_ms,cmd_pitch_a,cmd_roll_a,enc_pitch,enc_roll,gyro_pitch_dps,gyro_roll_dps,mocap_x_mm,mocap_y_mm\n",
     );
-    let row = |t: f64, m: &ctrl::Measurement, mocap: [f64; 2], command: &[f64; 2]| {
-        let counts = m
-            .encoder_rad
-            .map(|e| ((e / q).round() as i64).rem_euclid(range));
-        let deg = m.shell_rate_rad_per_sec.map(f64::to_degrees);
-        format!(
-            "{},{},{},{},{},{},{},{},{}\n",
-            t * 1e3,
-            command[0] / kt,
-            command[1] / kt,
-            counts[0],
-            counts[1],
-            deg[0],
-            deg[1],
-            mocap[0] * 1e3,
-            mocap[1] * 1e3
-        )
-    };
     let mut command = [0.0; 2];
     let mut next = 0;
-    // A sample whose velocities are read one step later (a kick-drift plant): its time,
-    // its state and the step of its mocap sample.
-    let mut pending: Option<(f64, TrueState, usize)> = None;
-    let last_step = if lag > 0.0 { steps + 1 } else { steps };
-    for step in 0..=last_step {
+    for step in 0..=steps {
         let t = step as f64 * opts.dt_secs;
         let s = plant.true_state();
-        if let Some((ts, at, taken)) = pending.take() {
-            let m = sensors.measure(&with_rates_between(&at, &s, lag));
-            csv.push_str(&row(ts, &m, positions[taken], &command));
-        }
-        if step <= steps {
-            positions.push([s.position_m[0], s.position_m[1]]);
-        }
-        if step <= steps && next < samples.len() && samples[next] == step {
+        positions.push([s.position_m[0], s.position_m[1]]);
+        if next < samples.len() && samples[next] == step {
             next += 1;
+            let m = sensors.measure(&s);
             command = [
                 schedule_at(&schedules.pitch_torque_nm, t),
                 schedule_at(&schedules.roll_torque_nm, t),
@@ -209,15 +171,27 @@ pub fn synthesize(
             // The mocap sample stamped now was taken `offset` earlier on the robot's clock.
             let taken = (step - offset_steps).max(0) as usize;
             if logged {
-                if lag > 0.0 {
-                    pending = Some((t, s, taken));
-                } else {
-                    let m = sensors.measure(&s);
-                    csv.push_str(&row(t, &m, positions[taken], &command));
-                }
+                let counts = m
+                    .encoder_rad
+                    .map(|e| ((e / q).round() as i64).rem_euclid(range));
+                let deg = m.shell_rate_rad_per_sec.map(f64::to_degrees);
+                let [mx, my] = positions[taken];
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{},{},{},{},{}",
+                    t * 1e3,
+                    command[0] / kt,
+                    command[1] / kt,
+                    counts[0],
+                    counts[1],
+                    deg[0],
+                    deg[1],
+                    mx * 1e3,
+                    my * 1e3
+                );
             }
         }
-        if step == last_step {
+        if step == steps {
             break;
         }
         plant.apply(MotorTorques::from_array(command));
@@ -269,30 +243,4 @@ pub fn synthesize(
         offset = opts.mocap_clock_offset_secs,
     );
     Ok(SynthLog { csv, sidecar })
-}
-
-/// The state `at` with its rates moved to its own time: `at` and `next` are the states after
-/// two consecutive steps of a plant whose velocities lag `lag` steps
-/// ([`crate::plant::Plant::velocity_lag_steps`]), so the rates of `at`'s instant lie `lag`
-/// of the way from `at`'s to `next`'s.
-fn with_rates_between(at: &TrueState, next: &TrueState, lag: f64) -> TrueState {
-    let mix = |a: f64, b: f64| a + lag * (b - a);
-    let mut s = *at;
-    for i in 0..2 {
-        s.shell_rate_rad_per_sec[i] =
-            mix(at.shell_rate_rad_per_sec[i], next.shell_rate_rad_per_sec[i]);
-        s.pendulum_rate_rad_per_sec[i] = mix(
-            at.pendulum_rate_rad_per_sec[i],
-            next.pendulum_rate_rad_per_sec[i],
-        );
-        s.motor_speed_rps[i] = mix(at.motor_speed_rps[i], next.motor_speed_rps[i]);
-    }
-    for i in 0..3 {
-        s.velocity_m_per_sec[i] = mix(at.velocity_m_per_sec[i], next.velocity_m_per_sec[i]);
-    }
-    s.shell_yaw_rate_rad_per_sec = mix(
-        at.shell_yaw_rate_rad_per_sec,
-        next.shell_yaw_rate_rad_per_sec,
-    );
-    s
 }

@@ -49,6 +49,23 @@ impl CommandHistory {
         }
     }
 
+    /// The first instant in `(a, b)` where the signal changes value, if any.
+    pub fn next_change_in(&self, a: f64, b: f64) -> Option<f64> {
+        let mut k = self.entries.partition_point(|e| e.0 <= a);
+        let mut value = self.at(a);
+        while let Some(e) = self.entries.get(k) {
+            if e.0 >= b {
+                return None;
+            }
+            if e.1 != value {
+                return Some(e.0);
+            }
+            value = e.1;
+            k += 1;
+        }
+        None
+    }
+
     /// The mean of the signal over `[a, b]` (its value at `a` when `b <= a`).
     pub fn average(&self, a: f64, b: f64) -> [f64; 2] {
         if b <= a {
@@ -138,6 +155,12 @@ mod tests {
         assert_eq!(h.average(0.75, 1.25), [2.0, -0.5]);
         // Before the first command the signal is zero.
         assert_eq!(h.average(-1.0, 1.0), [0.5, -0.5]);
+        // Where it changes: at 0 from zero, at 1; a repeated value is no change.
+        h.push(2.0, [3.0, 0.0]);
+        assert_eq!(h.next_change_in(-1.0, 5.0), Some(0.0));
+        assert_eq!(h.next_change_in(0.0, 5.0), Some(1.0));
+        assert_eq!(h.next_change_in(0.0, 1.0), None);
+        assert_eq!(h.next_change_in(1.0, 5.0), None);
         assert_eq!(h.at(0.999), [1.0, -1.0]);
         assert_eq!(h.at(1.0), [3.0, 0.0]);
     }

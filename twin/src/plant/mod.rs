@@ -146,19 +146,6 @@ pub trait Plant {
     fn sensed_state(&self) -> SensedState {
         SensedState::of(&self.true_state())
     }
-    /// How far back in time, in steps, the velocities read after a step belong. `0` for a
-    /// plant whose whole state after `step(dt)` is that of `t + dt` (the RK4 models). `0.5`
-    /// for a kick-drift scheme (Rapier's symplectic Euler): its step kicks the velocities
-    /// with the forces at the step's start, then drifts the positions with the new
-    /// velocities, so those are the step's mean velocities, about those of `t + dt/2`, and
-    /// the kick belongs to the interval `[t - dt/2, t + dt/2]` around the step's start. A
-    /// replay that reads the velocities there and averages the commands over that interval
-    /// removes the half-step offset between the log's clock and the plant's
-    /// (`calib::replay::sample`; the scheme itself stays first order, its mass matrix
-    /// depending on the configuration).
-    fn velocity_lag_steps(&self) -> f64 {
-        0.0
-    }
     /// Applies an impulse at the shell centre, N s, world frame (a push).
     fn push(&mut self, impulse_n_s: [f64; 3]);
     /// Puts the plant in state `s` (at rest on the ground, touching it; the commands given so

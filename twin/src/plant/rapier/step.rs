@@ -9,11 +9,6 @@ impl Plant for RapierPlant {
         PlantKind::Rapier
     }
 
-    /// Symplectic Euler (kick, then drift), in velocity or momentum form: half a step.
-    fn velocity_lag_steps(&self) -> f64 {
-        0.5
-    }
-
     /// Sets the pendulum body's mass (its inertia stays), the shell's and the ground's
     /// friction (combined by the minimum, so the pair's is `friction`) and C_rr. The
     /// momentum-form correction restarts, since its memory of the last step holds the old
