@@ -288,92 +288,58 @@ pub fn sample(
     n_channels: usize,
     read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
 ) -> Option<Vec<Vec<f64>>> {
-    if how.fixed_steps {
-        sample_on_steps(plant, how, t_start, times, n_channels, read)
-    } else {
-        sample_at_samples(plant, how, t_start, times, n_channels, read)
-    }
-}
-
-/// [`sample`] of a plant that takes any step: pieces between samples, split at the
-/// command's changes.
-fn sample_at_samples(
-    plant: &mut dyn Plant,
-    how: &Sampling<'_>,
-    t_start: f64,
-    times: &[f64],
-    n_ch: usize,
-    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
-) -> Option<Vec<Vec<f64>>> {
     let (dt, delay) = (how.dt_secs, how.delay_secs);
-    let mut out = vec![Vec::with_capacity(times.len()); n_ch];
-    let mut values = vec![0.0; n_ch];
-    let mut t = t_start;
-    for &tk in times {
-        let span = tk - t;
-        if span > 1e-12 * dt {
-            let pieces = (span / dt - 1e-9).ceil().max(1.0) as usize;
-            let h = span / pieces as f64;
-            for k in 0..pieces {
-                let end = if k + 1 == pieces { tk } else { t + h };
-                // The command's clock runs `delay` behind the plant's.
-                let (mut a, b) = (t - delay, end - delay);
-                while let Some(s) = how.commands.next_change_in(a, b) {
-                    if s - a > 1e-12 * dt {
-                        plant.apply(MotorTorques::from_array(how.commands.at(a)));
-                        plant.step(s - a).ok()?;
-                    }
-                    a = s;
-                }
-                if b - a > 1e-12 * dt {
-                    plant.apply(MotorTorques::from_array(how.commands.at(a)));
-                    plant.step(b - a).ok()?;
-                }
-                t = end;
-            }
-        }
-        read(&plant.sensed_state(), &mut values);
-        for (o, v) in out.iter_mut().zip(&values) {
-            o.push(*v);
-        }
-    }
-    Some(out)
-}
-
-/// [`sample`] of a plant on fixed steps: the commands averaged over each step, the channels
-/// interpolated between steps.
-fn sample_on_steps(
-    plant: &mut dyn Plant,
-    how: &Sampling<'_>,
-    t_start: f64,
-    times: &[f64],
-    n_ch: usize,
-    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
-) -> Option<Vec<Vec<f64>>> {
-    let (dt, delay) = (how.dt_secs, how.delay_secs);
-    let mut out = vec![Vec::with_capacity(times.len()); n_ch];
-    // The two simulated instants that bracket the sample being read, in kept buffers (no
-    // allocation per step).
+    let mut out = vec![Vec::with_capacity(times.len()); n_channels];
+    // The plant's values at the two instants that bracket the sample being read, in kept
+    // buffers (no allocation per step): `a` at `ta`, `b` at `tb` (on fixed steps), or `b`
+    // at the sample itself.
     let (mut ta, mut tb) = (t_start, t_start);
-    let mut va = vec![0.0; n_ch];
+    let mut va = vec![0.0; n_channels];
     read(&plant.sensed_state(), &mut va);
     let mut vb = va.clone();
     let mut steps = 0u64;
     for &tk in times {
-        while tb < tk - 1e-12 {
+        if how.fixed_steps {
+            while tb < tk - 1e-12 {
+                ta = tb;
+                std::mem::swap(&mut va, &mut vb);
+                let c = how.commands.average(tb - delay, tb + dt - delay);
+                plant.apply(MotorTorques::from_array(c));
+                plant.step(dt).ok()?;
+                steps += 1;
+                tb = t_start + steps as f64 * dt;
+                read(&plant.sensed_state(), &mut vb);
+            }
+        } else {
+            let span = tk - tb;
+            if span > 1e-12 * dt {
+                let pieces = (span / dt - 1e-9).ceil().max(1.0) as usize;
+                let h = span / pieces as f64;
+                for k in 0..pieces {
+                    let end = if k + 1 == pieces { tk } else { tb + h };
+                    // The command's clock runs `delay` behind the plant's.
+                    let (mut a, b) = (tb - delay, end - delay);
+                    while let Some(s) = how.commands.next_change_in(a, b) {
+                        if s - a > 1e-12 * dt {
+                            plant.apply(MotorTorques::from_array(how.commands.at(a)));
+                            plant.step(s - a).ok()?;
+                        }
+                        a = s;
+                    }
+                    if b - a > 1e-12 * dt {
+                        plant.apply(MotorTorques::from_array(how.commands.at(a)));
+                        plant.step(b - a).ok()?;
+                    }
+                    tb = end;
+                }
+            }
             ta = tb;
-            std::mem::swap(&mut va, &mut vb);
-            let c = how.commands.average(tb - delay, tb + dt - delay);
-            plant.apply(MotorTorques::from_array(c));
-            plant.step(dt).ok()?;
-            steps += 1;
-            tb = t_start + steps as f64 * dt;
             read(&plant.sensed_state(), &mut vb);
         }
         let w = if tb > ta {
             ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
         } else {
-            0.0
+            1.0
         };
         for (c, o) in out.iter_mut().enumerate() {
             o.push(va[c] * (1.0 - w) + vb[c] * w);
