@@ -192,6 +192,16 @@ impl Arrow {
 }
 
 impl JacobianMatrix {
+    /// The dense matrix, where it is dense and small enough (`nf` free columns, at most
+    /// [`NORMAL_EQUATIONS_ABOVE`] entries) for a QR step and an SVD; `None` where the normal
+    /// equations and `JᵀJ`'s eigen-decomposition are used instead.
+    pub fn small_dense(&self, nf: usize) -> Option<&DMatrix<f64>> {
+        match self {
+            Self::Dense(d) if d.nrows() * nf <= NORMAL_EQUATIONS_ABOVE => Some(d),
+            _ => None,
+        }
+    }
+
     /// Rows.
     pub fn nrows(&self) -> usize {
         match self {
@@ -489,11 +499,7 @@ pub fn minimize(
             break;
         }
         let m = r.len();
-        let small_dense = match &j {
-            JacobianMatrix::Dense(d) if m * nf <= NORMAL_EQUATIONS_ABOVE => Some(d),
-            _ => None,
-        };
-        let solved = if let Some(j) = small_dense {
+        let solved = if let Some(j) = j.small_dense(nf) {
             let mut a = DMatrix::zeros(m + nf, nf);
             let mut b = DVector::zeros(m + nf);
             for (k, &i) in free.iter().enumerate() {

@@ -319,16 +319,13 @@ pub fn sample(
                     let end = if k + 1 == pieces { tk } else { tb + h };
                     // The command's clock runs `delay` behind the plant's.
                     let (mut a, b) = (tb - delay, end - delay);
-                    while let Some(s) = how.commands.next_change_in(a, b) {
+                    while a < b {
+                        let s = how.commands.next_change_in(a, b).unwrap_or(b);
                         if s - a > 1e-12 * dt {
                             plant.apply(MotorTorques::from_array(how.commands.at(a)));
                             plant.step(s - a).ok()?;
                         }
                         a = s;
-                    }
-                    if b - a > 1e-12 * dt {
-                        plant.apply(MotorTorques::from_array(how.commands.at(a)));
-                        plant.step(b - a).ok()?;
                     }
                     tb = end;
                 }

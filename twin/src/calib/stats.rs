@@ -153,7 +153,6 @@ pub fn statistics(
     r: &DVector<f64>,
     at_bound: &[bool],
 ) -> Option<Statistics> {
-    use super::lm::JacobianMatrix;
     let n = j.ncols();
     let free: Vec<usize> = (0..n).filter(|&i| !at_bound[i]).collect();
     let m = j.nrows();
@@ -174,11 +173,7 @@ pub fn statistics(
         .collect();
     // The scaled J's singular values and right singular vectors: by its SVD, or for large
     // problems by the eigen-decomposition of jsᵀ js (from JᵀJ, scaled).
-    let small_dense = match j {
-        JacobianMatrix::Dense(d) if m * nf <= super::lm::NORMAL_EQUATIONS_ABOVE => Some(d),
-        _ => None,
-    };
-    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if let Some(j) = small_dense {
+    let (sv, v_t): (Vec<f64>, DMatrix<f64>) = if let Some(j) = j.small_dense(nf) {
         let mut js = DMatrix::zeros(m, nf);
         for (k, &i) in free.iter().enumerate() {
             js.set_column(k, &(j.column(i) / scales[k]));
