@@ -258,3 +258,69 @@ fn friction_only_removes_energy() {
         e[e.len() - 1]
     );
 }
+
+/// RK4 keeps its fourth order across the friction laws' smoothing bands: the ODE plants cut
+/// a step where a joint rate crosses `±ε` of the Coulomb friction or the shell's rate norm
+/// crosses the rolling resistance's `ε` (where each law's slope jumps). Halving the step
+/// must cut the error against a 1/64 ms run by at least 10x (fourth order: 16x; a step
+/// across a slope's jump is second order: 4x), on a run whose rates cross the bands dozens
+/// of times.
+#[test]
+fn rk4_keeps_its_order_across_the_friction_bands() {
+    use twin::plant::drivetrain::COULOMB_SMOOTHING_RAD_PER_SEC;
+    let mut robot = RobotParams::xk1();
+    robot.motor.coulomb_friction_nm = 0.06;
+    let weight = (robot.shell.mass_kg + robot.pendulum.mass_kg) * robot.environment.gravity_m_s2;
+    // Torque steps on the 8 ms grid that every step below divides.
+    let command = |t: f64| {
+        let k = (t / 0.008 + 1e-9).floor() as i64;
+        let pitch = if (k / 5) % 2 == 0 { 0.12 } else { -0.12 };
+        let roll = if (k / 7) % 2 == 0 { 0.03 } else { -0.03 };
+        [pitch, roll]
+    };
+    // Encoder angles and shell rates every 8 ms over 0.8 s, and the joint rates' band-edge
+    // crossings counted on the steps.
+    let run = |dt: f64| -> (Vec<f64>, usize) {
+        let model = AnalyticModel::of_kind(PlantKind::Planar, &robot).expect("analytic");
+        let mut p = OdePlant::new(model, &robot).with_rolling_resistance(0.03, weight);
+        let per = (0.008 / dt).round() as usize;
+        let (mut out, mut crossings) = (Vec::new(), 0);
+        let side = |w: f64| (w.abs() > COULOMB_SMOOTHING_RAD_PER_SEC) as i8 * w.signum() as i8;
+        let mut last = [0i8; 2];
+        for k in 0..100 * per {
+            if k % per == 0 {
+                let s = p.true_state();
+                out.extend([
+                    s.shell_angle_rad[0] - s.pendulum_rad[0],
+                    s.steering_joint_rad,
+                    s.shell_rate_rad_per_sec[0],
+                    s.shell_rate_rad_per_sec[1],
+                ]);
+            }
+            p.apply(MotorTorques::from_array(command(k as f64 * dt)));
+            p.step(dt).expect("finite");
+            let x = p.state();
+            for (i, w) in [x[1] - x[3], x[5] - x[7]].into_iter().enumerate() {
+                crossings += usize::from(side(w) != last[i]);
+                last[i] = side(w);
+            }
+        }
+        (out, crossings)
+    };
+    let (reference, crossings) = run(1.0 / 64_000.0);
+    assert!(crossings >= 30, "only {crossings} band-edge crossings");
+    let error = |dt: f64| {
+        let (x, _) = run(dt);
+        x.iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let (coarse, fine) = (error(1e-3), error(0.5e-3));
+    eprintln!("{crossings} crossings; largest error at 1 ms {coarse:.3e}, at 0.5 ms {fine:.3e}");
+    assert!(
+        coarse > 10.0 * fine,
+        "halving the step cut the error only {:.1}x ({coarse:.3e} to {fine:.3e})",
+        coarse / fine
+    );
+}

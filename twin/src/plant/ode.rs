@@ -2,11 +2,13 @@
 //! fixed-step scheme.
 
 use super::delay::DelayLine;
+use super::drivetrain::COULOMB_SMOOTHING_RAD_PER_SEC;
 use super::drivetrain::Drivetrain;
 use super::integrate::Integrator;
 use super::{
-    Diverged, LivePerturbation, PerturbUnsupported, Plant, PlantKind, PlantState, TrueState,
-    quat_axis_angle, quat_mul, rolling_resistance_nm,
+    Diverged, LivePerturbation, PerturbUnsupported, Plant, PlantKind, PlantState,
+    ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC, TrueState, quat_axis_angle, quat_mul,
+    rolling_resistance_nm,
 };
 use crate::models::coupled::CoupledModel;
 use crate::models::linear::LinearModel;
@@ -96,6 +98,66 @@ impl AnalyticModel {
             Self::Coupled(_) => PlantKind::Coupled,
         }
     }
+}
+
+/// At most this many friction-band edges are located in one step (a rate grazing an edge
+/// could otherwise cut a step without end); past them the step ends as plain RK4.
+pub const MAX_EDGES_PER_STEP: usize = 8;
+
+/// A rate whose friction law has a smoothing band.
+#[derive(Debug, Clone, Copy)]
+enum Edge {
+    /// A joint's rate (the gearbox's Coulomb friction), pitch 0 or roll 1.
+    Joint(usize),
+    /// The norm of the shell's rates (the rolling resistance).
+    ShellRateNorm,
+}
+
+/// Which side of a band `[-eps, eps]` a rate `v` is on: -1, 0 (inside) or 1.
+fn band(v: f64, eps: f64) -> i8 {
+    if v > eps {
+        1
+    } else if v < -eps {
+        -1
+    } else {
+        0
+    }
+}
+
+/// A root of `g` between `a = (t, g(t))` and `b` of opposite signs (or one zero) by the
+/// Illinois variant of regula falsi: the end of the last bracket on `b`'s side once the
+/// bracket is narrower than `tol` (or after 60 tries).
+fn illinois(g: impl Fn(f64) -> f64, mut a: (f64, f64), mut b: (f64, f64), tol: f64) -> f64 {
+    let mut side = 0i8;
+    for _ in 0..60 {
+        if (b.0 - a.0).abs() <= tol || b.1 == 0.0 {
+            break;
+        }
+        let t = (a.0 * b.1 - b.0 * a.1) / (b.1 - a.1);
+        let t = if t > a.0.min(b.0) && t < a.0.max(b.0) {
+            t
+        } else {
+            0.5 * (a.0 + b.0)
+        };
+        let gt = g(t);
+        if gt == 0.0 {
+            return t;
+        }
+        if (gt > 0.0) == (a.1 > 0.0) {
+            a = (t, gt);
+            if side == -1 {
+                b.1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = (t, gt);
+            if side == 1 {
+                a.1 *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    b.0
 }
 
 /// A plant that integrates one of the analytic models with a fixed-step scheme.
@@ -195,6 +257,95 @@ impl OdePlant {
         let torques = [0, 1].map(|i| self.torques_nm[i] + self.drivetrain.coulomb_nm(rates[i]));
         self.model.derivative(x, torques, resistance)
     }
+
+    /// The state `dt_secs` on from the current one. With RK4, a step that crosses an edge of
+    /// a friction law's smoothing band (a joint rate at `±ε` of the Coulomb friction, the
+    /// shell's rate norm at the rolling resistance's `ε`) is cut there: the friction's
+    /// slope jumps at an edge, and an RK4 step across it is only second-order accurate (on
+    /// the planar plant at 1 ms the crossings left a log's fit four times the spread its
+    /// intervals predicted, README). The step goes on from just past the crossing
+    /// ([`Self::first_edge`]), at most [`MAX_EDGES_PER_STEP`] times.
+    fn advance(&self, dt_secs: f64) -> FullState {
+        let f = |x: &FullState| self.derivative(x);
+        if self.integrator != Integrator::Rk4 || self.edges().next().is_none() {
+            return self.integrator.step(f, &self.x, dt_secs);
+        }
+        let (mut x, mut left) = (self.x, dt_secs);
+        for _ in 0..MAX_EDGES_PER_STEP {
+            let end = self.integrator.step(f, &x, left);
+            match self.first_edge(&x, &end, left) {
+                Some(tau) if tau < left * (1.0 - 1e-12) => {
+                    x = self.integrator.step(f, &x, tau);
+                    left -= tau;
+                }
+                _ => return end,
+            }
+        }
+        self.integrator.step(f, &x, left)
+    }
+
+    /// The smoothing bands this plant's friction has: `(which rate, ε)`.
+    fn edges(&self) -> impl Iterator<Item = (Edge, f64)> {
+        let joints = self.drivetrain.coulomb_friction_nm != 0.0;
+        let rolling = self.rolling_resistance_nm > 0.0;
+        [
+            (Edge::Joint(0), COULOMB_SMOOTHING_RAD_PER_SEC, joints),
+            (Edge::Joint(1), COULOMB_SMOOTHING_RAD_PER_SEC, joints),
+            (
+                Edge::ShellRateNorm,
+                ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC,
+                rolling,
+            ),
+        ]
+        .into_iter()
+        .filter(|e| e.2)
+        .map(|(e, eps, _)| (e, eps))
+    }
+
+    /// Where on a step of `h` from `x0` (ending at `x1`) a rate first crosses one of its
+    /// band's edges: a step length just past the crossing, or None. The crossing is found on
+    /// the step's cubic Hermite interpolant (the states and their derivatives at both ends,
+    /// fourth-order accurate), by regula falsi (Illinois) to `1e-12` of the step.
+    fn first_edge(&self, x0: &FullState, x1: &FullState, h: f64) -> Option<f64> {
+        let mut first: Option<f64> = None;
+        let mut slopes: Option<(FullState, FullState)> = None;
+        for (edge, eps) in self.edges() {
+            let (v0, v1) = (self.edge_rate(edge, x0), self.edge_rate(edge, x1));
+            let (r0, r1) = (band(v0, eps), band(v1, eps));
+            if r0 == r1 {
+                continue;
+            }
+            // The edge crossed first: the one on the side the rate starts on, or from inside
+            // the band the one it leaves by.
+            let b = match (r0, r1) {
+                (1, _) | (0, 1) => eps,
+                _ => -eps,
+            };
+            let (f0, f1) =
+                *slopes.get_or_insert_with(|| (self.derivative(x0), self.derivative(x1)));
+            let g = |tau: f64| {
+                let s = tau / h;
+                let (s2, s3) = (s * s, s * s * s);
+                let y = x0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+                    + f0 * (h * (s3 - 2.0 * s2 + s))
+                    + x1 * (3.0 * s2 - 2.0 * s3)
+                    + f1 * (h * (s3 - s2));
+                self.edge_rate(edge, &y) - b
+            };
+            let tau = illinois(g, (0.0, v0 - b), (h, v1 - b), 1e-12 * h);
+            first = Some(first.map_or(tau, |t| t.min(tau)));
+        }
+        // Just past the crossing, so that the rest of the step starts on the far side.
+        first.map(|t| (t + 1e-6 * h).min(h))
+    }
+
+    /// The rate an edge watches.
+    fn edge_rate(&self, edge: Edge, x: &FullState) -> f64 {
+        match edge {
+            Edge::Joint(i) => self.model.joint_rates(x)[i],
+            Edge::ShellRateNorm => x[1].hypot(x[5]),
+        }
+    }
 }
 
 impl Plant for OdePlant {
@@ -252,9 +403,7 @@ impl Plant for OdePlant {
             let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
             self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
         }
-        let next = self
-            .integrator
-            .step(|x| self.derivative(x), &self.x, dt_secs);
+        let next = self.advance(dt_secs);
         self.t_secs += dt_secs;
         if next.iter().any(|v| !v.is_finite()) {
             return Err(Diverged {
