@@ -20,6 +20,7 @@ mod no_tunnelling;
 mod resting_start;
 mod rolling_resistance;
 mod rough_ground_energy;
+mod step_order;
 mod zero_heightfield;
 
 use ctrl::MotorLimits;
