@@ -67,9 +67,9 @@ fn rapier_set_state_continues_the_run() {
 ///   asserted under 1e-10 rad and rad/s), while fixed steps with the commands averaged over
 ///   each step and the samples interpolated between steps (the Rapier twin's way) leave
 ///   3.4e-6 rad and 2.2e-5 rad/s (asserted: 1e4 times more);
-/// - with the log's true Coulomb friction (0.06 N m), whose smoothing has a kink at
-///   0.02 rad/s that RK4 steps across, the pieces leave 2.1e-6 rad and 4.5e-6 rad/s, fixed
-///   steps 5x and 9x that (asserted: 3x).
+/// - with the log's true Coulomb friction (0.06 N m), whose smoothing has kinks at
+///   ±0.02 rad/s (where the ODE plants cut their steps), the pieces leave 3.3e-8 rad and
+///   1.1e-7 rad/s, fixed steps 740x and 660x that (asserted: 200x).
 #[test]
 fn replay_integrates_an_analytic_plant_between_samples_and_command_steps() {
     use twin::calib::replay::{Sampling, sample};
@@ -131,7 +131,7 @@ fn replay_integrates_an_analytic_plant_between_samples_and_command_steps() {
             if coulomb_nm == 0.0 {
                 assert!(pieces[c] < 1e-10, "channel {c}: {}", pieces[c]);
             }
-            let gain = if coulomb_nm == 0.0 { 1e4 } else { 3.0 };
+            let gain = if coulomb_nm == 0.0 { 1e4 } else { 200.0 };
             assert!(
                 fixed[c] > gain * pieces[c],
                 "channel {c}: {} against {}",
@@ -380,11 +380,14 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
 /// The recovery case at the fit's own step: the whole 20 s PRBS log of the true
 /// robot (made at dt = 0.25 ms, sampled at the sensor rate with jitter and gaps, noise and
 /// quantisation on) fitted at dt = 1 ms from the nominal robot with 0.5 s windows, on the
-/// planar plant. Measured (release, 2 cores, 50 s): converged in 128 steps, residual variance
-/// 1.89 (the 1 ms step's own error beside the noise), every value within 1.2 % of the truth
-/// (viscous friction +1.2 %, the others within 0.04 %), each 95 % interval under 0.6 % of
-/// its value. Asserted: converged, within 3 %, intervals under 10 % (the figures).
-/// The intervals do not cover the truth here (the step's bias is not noise): README.
+/// planar plant. Measured (release, 2 cores, 33 s): converged in 137 steps, residual variance
+/// 0.999, every value within 0.05 % of the truth (gyro bias +0.045 %, the others within
+/// 0.02 %), each 95 % interval under 0.21 % of its value, every truth within 1.0 of its
+/// classical standard errors. Asserted: within 3 %, intervals under 10 % (the issue's
+/// figures), each truth within 3 standard errors (the intervals are honest at this step:
+/// README's coverage benchmark), and the residual variance within 5 % of 1: the 1 ms model
+/// is exact to the noise. (It was 1.42 with RK4 stepping across the friction's kinks, and
+/// 1.31 with the window after the log's first gap driven by the commands of the gap.)
 #[test]
 fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -396,12 +399,21 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
         "0.001",
         &["--max-iterations", "400"],
     );
-    for (name, value, want, _, width) in fitted_against_truth(&report) {
+    let variance = report["residual_variance"].as_f64().expect("variance");
+    assert!(
+        (variance - 1.0).abs() < 0.05,
+        "residual variance {variance}"
+    );
+    for (name, value, want, se, width) in fitted_against_truth(&report) {
         assert!(
             (value - want).abs() <= 0.03 * want,
             "{name}: {value} against {want}"
         );
         assert!(width <= 0.10 * value, "{name}: interval {width} wide");
+        assert!(
+            (value - want).abs() < 3.0 * se,
+            "{name}: {value} against {want}, std error {se}"
+        );
     }
 }
 
@@ -491,7 +503,8 @@ fn bad_logs_and_arguments_are_refused() {
         }
         assert!(!out_dir.join("robot_fit.toml").exists());
     }
-    // Arguments: a parameter that does not exist or is not numeric, inverted bounds.
+    // Arguments: a parameter that does not exist or is not numeric, inverted bounds, a
+    // delay's box longer than what a stretch after a gap leaves out.
     std::fs::write(d.join("ok.csv"), rows(3000)).expect("write");
     let log = sidecar("ok.csv", "");
     let l = log.to_str().expect("utf8");
@@ -517,6 +530,15 @@ fn bad_logs_and_arguments_are_refused() {
                 "shell.mass_kg=0:1",
             ],
             "is not one of --params",
+        ),
+        (
+            vec![
+                "--params",
+                "motor.command_delay_secs",
+                "--bounds",
+                "motor.command_delay_secs=0:0.2",
+            ],
+            "leaves out only its first 0.1 s",
         ),
     ] {
         let mut a = vec!["fit", l];

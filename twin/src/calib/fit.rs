@@ -437,7 +437,7 @@ pub fn load_log(
     let log = Log::load(sidecar, robot)?;
     let terrain = crate::run::build::terrain_of(sidecar, &log.terrain)?;
     Ok(FitLog {
-        prep: Prepared::new(log, window_secs, plant)?,
+        prep: Prepared::new(log, window_secs, plant, super::replay::settle_secs(robot))?,
         terrain,
     })
 }

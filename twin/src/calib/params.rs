@@ -139,7 +139,7 @@ impl ParamSet {
             .zip(values)
             .map(|(n, &x)| match n.as_str() {
                 "sensors.gyro_bias_rad_per_sec" => (-0.5, 0.5),
-                "motor.command_delay_secs" => (0.0, 0.1),
+                "motor.command_delay_secs" => (0.0, super::replay::MAX_COMMAND_DELAY_SECS),
                 "terrain.rolling_resistance" => (0.0, 0.5),
                 "terrain.friction" => (0.05, 5.0),
                 "motor.rotor_inertia_kg_m2"

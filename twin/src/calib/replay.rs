@@ -68,8 +68,17 @@ pub const STATE_TYPICAL: [f64; 9] = [0.1, 1.0, 0.1, 1.0, 0.1, 1.0, 0.1, 1.0, 1.0
 
 impl Prepared {
     /// Cuts `log` into windows of about `window_secs` (none spanning a gap; a stretch
-    /// shorter than half a window is left out), for `plant`.
-    pub fn new(log: Log, window_secs: f64, plant: PlantKind) -> Result<Self, InputError> {
+    /// shorter than half a window is left out), for `plant`. A stretch after a gap starts
+    /// `settle_secs` after the gap's end (at least the longest command delay the replay may
+    /// use, [`settle_secs`]): the plant receives the commands issued up to one delay before,
+    /// and those issued in the gap are not in the log. (Before the log's first sample the
+    /// commands are taken as zero: a log starts with the robot idle.)
+    pub fn new(
+        log: Log,
+        window_secs: f64,
+        plant: PlantKind,
+        settle_secs: f64,
+    ) -> Result<Self, InputError> {
         if !(window_secs.is_finite() && window_secs > 0.0) {
             return Err(InputError::field(
                 "<command line>",
@@ -79,7 +88,15 @@ impl Prepared {
             ));
         }
         let mut windows = Vec::new();
-        for seg in &log.segments {
+        for (i, seg) in log.segments.iter().enumerate() {
+            let mut seg = seg.clone();
+            if i > 0 {
+                let settled = log.t_secs[seg.start] + settle_secs;
+                seg.start += log.t_secs[seg.clone()].partition_point(|t| *t < settled);
+                if seg.end < seg.start + 2 {
+                    continue;
+                }
+            }
             let (t0, t1) = (log.t_secs[seg.start], log.t_secs[seg.end - 1]);
             let span = t1 - t0;
             if span < 0.5 * window_secs {
@@ -200,6 +217,17 @@ impl Prepared {
         }
         s
     }
+}
+
+/// The longest command delay a fit may try unless its box says otherwise, s (the default
+/// upper bound of `motor.command_delay_secs`), and so the least a stretch after a gap is
+/// cut at its start.
+pub const MAX_COMMAND_DELAY_SECS: f64 = 0.1;
+
+/// How much of a stretch after a gap a replay of `robot` leaves out ([`Prepared::new`]):
+/// [`MAX_COMMAND_DELAY_SECS`], or the robot's own delay where that is longer.
+pub fn settle_secs(robot: &RobotParams) -> f64 {
+    MAX_COMMAND_DELAY_SECS.max(robot.motor.command_delay_secs)
 }
 
 /// Builds the plant of a replay in state `s` (the delay is the replay's, so the plant's own

@@ -76,6 +76,8 @@ pub(super) fn param_index(ps: &ParamSet, name: &str, field: &str) -> Result<usiz
 pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     let started = std::time::Instant::now();
     let mut robot = load_robot(a.sim.robot.as_ref())?;
+    // What a stretch after a gap leaves out, as the logs are cut with it.
+    let settle = crate::calib::replay::settle_secs(&robot);
     // Fixed fields are set in the robot (or ground) and not fitted.
     let fixes = parse_assignments("--fix", &a.fix)?;
     let logs: Vec<FitLog> = a
@@ -142,6 +144,26 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             ));
         }
         bounds[i] = (lo, hi);
+    }
+    let longest_delay = match params
+        .names
+        .iter()
+        .position(|n| n == "motor.command_delay_secs")
+    {
+        Some(i) => bounds[i].1,
+        None => robot.motor.command_delay_secs,
+    };
+    if longest_delay > settle {
+        return Err(cli_error(
+            "--bounds",
+            format!(
+                "the command delay may reach {longest_delay} s, but a stretch of a log after a \
+                 gap leaves out only its first {settle} s (the commands issued in the gap reach \
+                 the robot after it, and they are not in the log)"
+            ),
+            "keep motor.command_delay_secs at or under that (its box or --fix), or give a \
+             start robot (--robot) whose own delay is as long",
+        ));
     }
     for (i, n) in params.names.iter().enumerate() {
         let (lo, hi) = bounds[i];
