@@ -273,6 +273,10 @@ impl OdePlant {
         let (mut x, mut left) = (self.x, dt_secs);
         for _ in 0..MAX_EDGES_PER_STEP {
             let end = self.integrator.step(f, &x, left);
+            // Most steps cross no edge: a cheap test first.
+            if self.sides(&x) == self.sides(&end) {
+                return end;
+            }
             match self.first_edge(&x, &end, left) {
                 Some(tau) if tau < left * (1.0 - 1e-12) => {
                     x = self.integrator.step(f, &x, tau);
@@ -300,6 +304,22 @@ impl OdePlant {
         .into_iter()
         .filter(|e| e.2)
         .map(|(e, eps, _)| (e, eps))
+    }
+
+    /// Which side of its band's edges each watched rate is on ([`band`]; 0 where the law is
+    /// off): the joint rates, then the shell's rate norm (0 inside, 1 outside).
+    fn sides(&self, x: &FullState) -> [i8; 3] {
+        let mut s = [0; 3];
+        if self.drivetrain.coulomb_friction_nm != 0.0 {
+            let w = self.model.joint_rates(x);
+            s[0] = band(w[0], COULOMB_SMOOTHING_RAD_PER_SEC);
+            s[1] = band(w[1], COULOMB_SMOOTHING_RAD_PER_SEC);
+        }
+        if self.rolling_resistance_nm > 0.0 {
+            let eps = ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC;
+            s[2] = i8::from(x[1] * x[1] + x[5] * x[5] > eps * eps);
+        }
+        s
     }
 
     /// Where on a step of `h` from `x0` (ending at `x1`) a rate first crosses one of its
