@@ -104,15 +104,6 @@ impl AnalyticModel {
 /// could otherwise cut a step without end); past them the step ends as plain RK4.
 pub const MAX_EDGES_PER_STEP: usize = 8;
 
-/// A rate whose friction law has a smoothing band.
-#[derive(Debug, Clone, Copy)]
-enum Edge {
-    /// A joint's rate (the gearbox's Coulomb friction), pitch 0 or roll 1.
-    Joint(usize),
-    /// The norm of the shell's rates (the rolling resistance).
-    ShellRateNorm,
-}
-
 /// Which side of a band `[-eps, eps]` a rate `v` is on: -1, 0 (inside) or 1.
 fn band(v: f64, eps: f64) -> i8 {
     if v > eps {
@@ -267,13 +258,14 @@ impl OdePlant {
     /// ([`Self::first_edge`]), at most [`MAX_EDGES_PER_STEP`] times.
     fn advance(&self, dt_secs: f64) -> FullState {
         let f = |x: &FullState| self.derivative(x);
-        if self.integrator != Integrator::Rk4 || self.edges().next().is_none() {
+        if self.integrator != Integrator::Rk4 {
             return self.integrator.step(f, &self.x, dt_secs);
         }
         let (mut x, mut left) = (self.x, dt_secs);
         for _ in 0..MAX_EDGES_PER_STEP {
             let end = self.integrator.step(f, &x, left);
-            // Most steps cross no edge: a cheap test first.
+            // Most steps cross no edge (and a plant without the laws has none): a cheap
+            // test first.
             if self.sides(&x) == self.sides(&end) {
                 return end;
             }
@@ -288,38 +280,28 @@ impl OdePlant {
         self.integrator.step(f, &x, left)
     }
 
-    /// The smoothing bands this plant's friction has: `(which rate, ε)`.
-    fn edges(&self) -> impl Iterator<Item = (Edge, f64)> {
-        let joints = self.drivetrain.coulomb_friction_nm != 0.0;
-        let rolling = self.rolling_resistance_nm > 0.0;
-        [
-            (Edge::Joint(0), COULOMB_SMOOTHING_RAD_PER_SEC, joints),
-            (Edge::Joint(1), COULOMB_SMOOTHING_RAD_PER_SEC, joints),
-            (
-                Edge::ShellRateNorm,
-                ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC,
-                rolling,
-            ),
-        ]
-        .into_iter()
-        .filter(|e| e.2)
-        .map(|(e, eps, _)| (e, eps))
-    }
-
-    /// Which side of its band's edges each watched rate is on ([`band`]; 0 where the law is
-    /// off): the joint rates, then the shell's rate norm (0 inside, 1 outside).
-    fn sides(&self, x: &FullState) -> [i8; 3] {
-        let mut s = [0; 3];
+    /// The rates whose friction laws have a smoothing band, at `x`, each with its band's
+    /// half-width ε (None where the law is off): the pitch and roll joint rates (the
+    /// gearbox's Coulomb friction), then the norm of the shell's rates (the rolling
+    /// resistance).
+    fn banded_rates(&self, x: &FullState) -> [Option<(f64, f64)>; 3] {
+        let mut out = [None; 3];
         if self.drivetrain.coulomb_friction_nm != 0.0 {
             let w = self.model.joint_rates(x);
-            s[0] = band(w[0], COULOMB_SMOOTHING_RAD_PER_SEC);
-            s[1] = band(w[1], COULOMB_SMOOTHING_RAD_PER_SEC);
+            out[0] = Some((w[0], COULOMB_SMOOTHING_RAD_PER_SEC));
+            out[1] = Some((w[1], COULOMB_SMOOTHING_RAD_PER_SEC));
         }
         if self.rolling_resistance_nm > 0.0 {
-            let eps = ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC;
-            s[2] = i8::from(x[1] * x[1] + x[5] * x[5] > eps * eps);
+            out[2] = Some((x[1].hypot(x[5]), ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
         }
-        s
+        out
+    }
+
+    /// Which side of its band's edges each banded rate is on ([`band`]; 0 where the law is
+    /// off).
+    fn sides(&self, x: &FullState) -> [i8; 3] {
+        self.banded_rates(x)
+            .map(|r| r.map_or(0, |(v, eps)| band(v, eps)))
     }
 
     /// Where on a step of `h` from `x0` (ending at `x1`) a rate first crosses one of its
@@ -329,8 +311,11 @@ impl OdePlant {
     fn first_edge(&self, x0: &FullState, x1: &FullState, h: f64) -> Option<f64> {
         let mut first: Option<f64> = None;
         let mut slopes: Option<(FullState, FullState)> = None;
-        for (edge, eps) in self.edges() {
-            let (v0, v1) = (self.edge_rate(edge, x0), self.edge_rate(edge, x1));
+        let (at0, at1) = (self.banded_rates(x0), self.banded_rates(x1));
+        for k in 0..3 {
+            let (Some((v0, eps)), Some((v1, _))) = (at0[k], at1[k]) else {
+                continue;
+            };
             let (r0, r1) = (band(v0, eps), band(v1, eps));
             if r0 == r1 {
                 continue;
@@ -350,21 +335,13 @@ impl OdePlant {
                     + f0 * (h * (s3 - 2.0 * s2 + s))
                     + x1 * (3.0 * s2 - 2.0 * s3)
                     + f1 * (h * (s3 - s2));
-                self.edge_rate(edge, &y) - b
+                self.banded_rates(&y)[k].map_or(0.0, |(v, _)| v) - b
             };
             let tau = illinois(g, (0.0, v0 - b), (h, v1 - b), 1e-12 * h);
             first = Some(first.map_or(tau, |t| t.min(tau)));
         }
         // Just past the crossing, so that the rest of the step starts on the far side.
         first.map(|t| (t + 1e-6 * h).min(h))
-    }
-
-    /// The rate an edge watches.
-    fn edge_rate(&self, edge: Edge, x: &FullState) -> f64 {
-        match edge {
-            Edge::Joint(i) => self.model.joint_rates(x)[i],
-            Edge::ShellRateNorm => x[1].hypot(x[5]),
-        }
     }
 }
 
