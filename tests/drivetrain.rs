@@ -89,11 +89,13 @@ fn armature_sets_the_free_swing_frequency_and_not_the_locked_one() {
         (measured_free / free - 1.0).abs() < 5e-3,
         "Rapier, motor free: {measured_free} rad/s vs closed form {free}"
     );
-    // Motor locked: a stiff joint (500 rad/s against the swing's 4.4) holding θ - α = 0.
+    // Motor locked: a stiff joint (500 rad/s against the swing's 4.4) holding θ - α = 0,
+    // critically damped (2 √(K I) = 8 N m s with the joint's I = K / 500² = 8e-3 kg m²), so
+    // its own ringing puts no extra zero crossings into the count.
     let lock = |s: &twin::TrueState| {
         let joint = s.shell_angle_rad[0] - s.pendulum_rad[0];
         let rate = s.shell_rate_rad_per_sec[0] - s.pendulum_rate_rad_per_sec[0];
-        -2000.0 * joint - 2.0 * rate
+        -2000.0 * joint - 8.0 * rate
     };
     let measured_locked = swing_frequency(&mut rapier_swing(&p, 0.02), 1e-3, 6, lock);
     assert!(

@@ -1,12 +1,20 @@
-//! The contact twin's step is first order: why a fit on it needs the log's own step
-//! (README, "Calibrating the twin"). A torque-driven replay of 2 s (PRBS-like ±0.2 N m on
-//! the pitch motor, the calibration's true robot, a 5 ms delay, C_rr 0.03) at 1, 0.5 and
-//! 0.25 ms against 1/32 ms: the pitch encoder's and gyro's RMS errors halve with the step
-//! (measured 1.42e-4, 6.9e-5, 3.2e-5 rad and 2.4e-4, 1.2e-4, 5.4e-5 rad/s; ratios 2.05-2.18,
-//! asserted 1.8-2.5). At 1 ms the encoder's error is 30 times its quantisation (4.4e-6 rad),
-//! so a 1 ms fit of a 0.25 ms log is biased. Read half a step later (the velocities of a
-//! leapfrog scheme), the gyro's error grows threefold (7.1e-4 rad/s at 1 ms): the twin's
-//! rates are not half a step behind, which is why that read was taken back (round 12).
+//! The contact twin's step order (README, "Calibrating the twin"): a torque-driven replay of
+//! 2 s (PRBS-like ±0.2 N m on the pitch motor, ±0.05 N m on the roll motor, the
+//! calibration's true robot with a 5 ms delay and C_rr 0.03) at 1, 0.5 and 0.25 ms against
+//! 1/32 ms, the pitch encoder's and gyro's RMS errors.
+//! - Without the gearbox's Coulomb friction the step is second order: each halving cuts the
+//!   encoder's error 3.5x and 3.2x (measured 1.05e-5, 3.0e-6, 9.1e-7 rad) and the gyro's
+//!   3.9x and 3.3x (2.1e-5, 5.4e-6, 1.6e-6 rad/s); asserted 3.0-4.6 (first order gives 2).
+//!   Before the trapezoidal viscous friction and rolling resistance and the positions read
+//!   half a step back (round 14) the same case was first order: its gyro 2.6e-4, 1.2e-4,
+//!   5.2e-5 rad/s (against 1/16 ms), 13x the error at 1 ms.
+//! - With it (the calibration's 3x Coulomb) the step stays first order (ratios 2.0-2.6,
+//!   asserted 1.6-2.8): the joints' velocity motors that stand for it switch sign within a
+//!   step where a joint rate crosses zero, and Rapier's one solve per step does not place
+//!   the switch (measured: the friction impulse of such a step is off by about 0.1 F dt).
+//!   At 1 ms: 4.1e-5 rad and 3.2e-5 rad/s (before: 1.4e-4 and 2.4e-4); the encoder's
+//!   error is 9 times its quantisation (4.4e-6 rad), which is why a 1 ms fit of a 0.25 ms
+//!   log is still biased (README).
 
 use twin::calib::replay::{Sampling, sample};
 use twin::plant::PlantState;
@@ -14,11 +22,11 @@ use twin::plant::delay::CommandHistory;
 use twin::plant::rapier::RapierPlant;
 use twin::terrain::{Surface, Terrain};
 
-#[test]
-fn contact_twin_replay_is_first_order_in_its_step() {
+/// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms.
+fn errors(coulomb_factor: f64) -> Vec<[f64; 2]> {
     let mut robot = twin::RobotParams::xk1();
     robot.pendulum.mass_kg *= 1.2;
-    robot.motor.coulomb_friction_nm *= 3.0;
+    robot.motor.coulomb_friction_nm *= coulomb_factor;
     robot.motor.viscous_friction_nm_per_rad_per_sec *= 2.0;
     robot.motor.command_delay_secs = 0.0;
     let terrain = Terrain::Flat(Surface {
@@ -34,8 +42,7 @@ fn contact_twin_replay_is_first_order_in_its_step() {
         let roll = if (k / 61) % 2 == 0 { 0.05 } else { -0.05 };
         commands.push(t, [pitch, roll]);
     }
-    // Pitch encoder and gyro at the samples, the plant read `shift` after each.
-    let run = |dt: f64, shift: f64| -> Vec<Vec<f64>> {
+    let run = |dt: f64| -> Vec<Vec<f64>> {
         let mut p = RapierPlant::new_at(&robot, &terrain, &PlantState::default(), dt)
             .with_rolling_resistance(0.03);
         let how = Sampling {
@@ -48,10 +55,9 @@ fn contact_twin_replay_is_first_order_in_its_step() {
             out[0] = s.shell_angle_rad[0] - s.pendulum_rad[0];
             out[1] = s.shell_rate_rad_per_sec[0];
         };
-        let at: Vec<f64> = times.iter().map(|t| t + shift).collect();
-        sample(&mut p, &how, 0.0, &at, 2, &read).expect("finite")
+        sample(&mut p, &how, 0.0, &times, 2, &read).expect("finite")
     };
-    let reference = run(1.0 / 32_000.0, 0.0);
+    let reference = run(1.0 / 32_000.0);
     let rms = |x: &[Vec<f64>]| -> [f64; 2] {
         [0, 1].map(|c| {
             let n = x[c].len() - 100;
@@ -64,31 +70,49 @@ fn contact_twin_replay_is_first_order_in_its_step() {
             (sq / n as f64).sqrt()
         })
     };
-    let errors: Vec<[f64; 2]> = [1e-3, 0.5e-3, 0.25e-3]
+    [1e-3, 0.5e-3, 0.25e-3]
         .iter()
-        .map(|&dt| rms(&run(dt, 0.0)))
-        .collect();
-    let half_step_late = rms(&run(1e-3, 0.5e-3));
+        .map(|&dt| rms(&run(dt)))
+        .collect()
+}
+
+/// Each halving's error ratio per channel.
+fn ratios(e: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    e.windows(2)
+        .map(|p| [p[0][0] / p[1][0], p[0][1] / p[1][1]])
+        .collect()
+}
+
+#[test]
+fn contact_twin_step_is_second_order_but_at_the_coulomb_friction() {
+    let smooth = errors(0.0);
+    let coulomb = errors(3.0);
     eprintln!(
-        "RMS errors at 1, 0.5, 0.25 ms: {errors:?}; read half a step late: {half_step_late:?}"
+        "RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s): without Coulomb {smooth:?} \
+         (ratios {:?}); with 3x Coulomb {coulomb:?} (ratios {:?})",
+        ratios(&smooth),
+        ratios(&coulomb)
     );
-    for pair in errors.windows(2) {
-        for c in 0..2 {
-            let ratio = pair[0][c] / pair[1][c];
-            assert!(
-                (1.8..2.5).contains(&ratio),
-                "channel {c}: halving the step cut the error {ratio:.2}x ({errors:?})"
-            );
-        }
+    for r in ratios(&smooth) {
+        assert!(
+            r.iter().all(|x| (3.0..4.6).contains(x)),
+            "without Coulomb friction halving the step cut the errors {r:?}: {smooth:?}"
+        );
     }
     assert!(
-        errors[0][0] > 20.0 * 4.4e-6,
-        "encoder error {:e}",
-        errors[0][0]
+        smooth[0][0] < 3.0 * 4.4e-6 && smooth[0][1] < 3e-5,
+        "without Coulomb friction at 1 ms: {:?}",
+        smooth[0]
     );
+    for r in ratios(&coulomb) {
+        assert!(
+            r.iter().all(|x| (1.6..2.8).contains(x)),
+            "with Coulomb friction halving the step cut the errors {r:?}: {coulomb:?}"
+        );
+    }
     assert!(
-        half_step_late[1] > 2.0 * errors[0][1],
-        "the half-step-late read: {half_step_late:?} against {:?}",
-        errors[0]
+        coulomb[0][0] > 5.0 * 4.4e-6,
+        "the Coulomb friction's first-order error at 1 ms: {:?}",
+        coulomb[0]
     );
 }

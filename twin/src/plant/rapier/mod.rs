@@ -6,14 +6,19 @@
 //! - Motors: each motor torque acts as an equal and opposite pair of torques (shell/yoke
 //!   about the axle; yoke/pendulum about the roll axis), as the drivetrain delivers it
 //!   ([`super::drivetrain`]: driver limit, torque-speed line). The rotors' reflected inertia
-//!   is Rapier's per-DoF joint `armature`, the viscous friction its (implicit) joint damping,
-//!   the Coulomb friction a velocity motor per joint capped at the friction torque.
+//!   is Rapier's per-DoF joint `armature`, the viscous friction half Rapier's (implicit)
+//!   joint damping and half an explicit torque at the step's start rate (the trapezoidal
+//!   rule: second order where all implicit is first), the Coulomb friction a velocity motor
+//!   per joint capped at the friction torque.
 //! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
 //!   collider's own inertia would be a solid sphere's); the yoke's small mass is taken out of
 //!   the shell's, so the total mass and the centre of mass are the robot's.
 //! - Rolling resistance (Rapier has none): a torque `-C_rr N r ω̂` on the shell, `N` the
 //!   normal contact impulse of the previous step over dt, `ω̂ = ω / max(|ω|, ε)`; it only
-//!   ever removes energy.
+//!   ever removes energy. Over a step it is the mean of the law at the step's start rate and
+//!   at the rate extrapolated to its end from the last step (the trapezoidal rule; taken at
+//!   the start alone it is first order in dt, 13x the error at 1 ms, `tests/rapier_twin/
+//!   step_order.rs`).
 //! - Integration (measured choices, see the constants): one Rapier solver iteration per
 //!   step (its iterations are substeps that reuse a stale contact point and inject energy on
 //!   a rolling ball: +10 % in a 5 s free swing at 2), a stiff contact
@@ -25,7 +30,13 @@
 //!   term), which keeps the swing's energy to 0.001 %.
 //! - Rapier leaves a multibody's rigid bodies with the velocities of the step's start; the
 //!   plant sets them from the new generalised velocity after each step, so every reading is
-//!   of one instant. The energy is read half a step back, where the velocities belong.
+//!   of one instant. Symplectic Euler moves the positions with the step's end velocities, so
+//!   its positions lead the velocities by half a step: the plant reads every position (the
+//!   shell's centre and angles, the pendulum's angles, the steering joint) half a step back
+//!   along its rate, and [`Plant::set_state`] puts the given positions half a step ahead, so
+//!   a state reads back as set. Read at the step's end instead, the encoders' error is first
+//!   order in dt (5x larger at 1 ms on the calibration's log). The energy is read at the same
+//!   instant.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z. The shell-terrain contact itself comes from [`terrain_contact`]
 //!   (exact for a sphere, one manifold per contact), with contact recycling off, so an
@@ -120,6 +131,9 @@ pub struct RapierPlant {
     /// else changed the world): read once a step, not by each of `apply`, `step` and
     /// `true_state` again.
     gimbal_now: Option<(GimbalPose, GimbalVelocity)>,
+    /// The shell's horizontal angular velocity at the last step's start (None after a
+    /// rebuild, a push or a perturbation), for the rolling resistance's trapezoidal rule.
+    shell_rate_before: Option<Vector>,
 }
 
 /// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,
@@ -170,8 +184,15 @@ impl Clone for RapierPlant {
             terrain: self.terrain.clone(),
             delay: self.delay.clone(),
             gimbal_now: self.gimbal_now,
+            shell_rate_before: self.shell_rate_before,
         }
     }
+}
+
+/// The implicit half of the gearbox's viscous friction, N m per rad/s: Rapier's joint
+/// damping (the step adds the explicit half at the step's start rate).
+fn implicit_joint_damping(p: &RobotParams) -> f64 {
+    0.5 * p.motor.viscous_friction_nm_per_rad_per_sec
 }
 
 fn dvec(x: f64, y: f64, z: f64) -> Vector {
@@ -196,6 +217,19 @@ impl RapierPlant {
     /// about x and the yaw rate about z, rolling without slip, the joints at `α̇ - θ̇` and
     /// `β̇ - φ̇`.
     pub fn new_at(p: &RobotParams, terrain: &Terrain, s: &PlantState, dt_secs: f64) -> Self {
+        // The positions go in half a step ahead along their rates, where symplectic Euler
+        // keeps them (module docs); the readings take them back.
+        let mut ahead = *s;
+        let half = 0.5 * dt_secs;
+        for k in [0, 2, 4, 6] {
+            ahead.generalised[k] += half * s.generalised[k + 1];
+        }
+        let v = GimbalStart::solve(s)
+            .shell_rad_per_sec
+            .cross(dvec(0.0, 0.0, p.shell.radius_m));
+        ahead.position_xy_m[0] += half * v.x;
+        ahead.position_xy_m[1] += half * v.y;
+        let s = &ahead;
         let init = RapierInit {
             position_xy_m: s.position_xy_m,
             pendulum_rad: [s.generalised[2], s.generalised[6]],
@@ -309,12 +343,13 @@ impl RapierPlant {
             .and_then(|_| world.insert_multibody_joint(yoke, pendulum, roll));
         if let Some((mb, _)) = h2.and_then(|h| world.multibody_joints.get_mut(h)) {
             // Rapier gives each joint DOF a default damping of 0.1: zero it (and the root's);
-            // the joints' own damping is the gearbox's viscous friction, and their armature
-            // the rotors' reflected inertia.
+            // the joints' own damping is the implicit half of the gearbox's viscous friction
+            // (the step applies the other half explicitly), and their armature the rotors'
+            // reflected inertia.
             mb.damping_mut().fill(0.0);
             if mb.ndofs() >= 8 {
                 for dof in [6, 7] {
-                    mb.damping_mut()[dof] = p.motor.viscous_friction_nm_per_rad_per_sec;
+                    mb.damping_mut()[dof] = implicit_joint_damping(p);
                     mb.armature_mut()[dof] = p.motor.armature_kg_m2();
                 }
             }
@@ -361,6 +396,7 @@ impl RapierPlant {
             terrain: terrain.clone(),
             delay: DelayLine::new(p.motor.command_delay_secs),
             gimbal_now: None,
+            shell_rate_before: None,
         };
         plant.shell_angle_rad = [theta, phi];
         plant.t_secs = s.t_secs;

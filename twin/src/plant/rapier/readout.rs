@@ -70,10 +70,10 @@ impl RapierPlant {
         let a = nalgebra::SVector::<f64, 8>::from_iterator(acc.iter().copied());
         let mut m_a = mass_matrix(&mi, pose) * a;
         let mut rhs = (*applied - coriolis(&mi, pose, u)).to_array();
-        // Rapier's implicit joint damping (the viscous friction): `+ dt D a` on the left,
+        // Rapier's implicit joint damping (the viscous friction's implicit half): `+ dt D a` on the left,
         // `- D u` on the right.
         let (d, dt) = (
-            self.params.motor.viscous_friction_nm_per_rad_per_sec,
+            implicit_joint_damping(&self.params),
             self.world.integration_parameters.dt,
         );
         for (k, rate) in [(6, u.pitch_rad_per_sec), (7, u.roll_rad_per_sec)] {

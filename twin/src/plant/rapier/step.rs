@@ -1,7 +1,7 @@
 //! The contact twin as a [`Plant`]: apply torques through the drivetrain, step Rapier with
 //! the momentum correction, read the true state, take pushes and live perturbations.
 
-use super::readout::quat_of;
+use super::readout::{joint_rates, quat_of};
 use super::*;
 
 impl Plant for RapierPlant {
@@ -43,6 +43,7 @@ impl Plant for RapierPlant {
             ),
         };
         self.correction.reset();
+        self.shell_rate_before = None;
         Ok(())
     }
 
@@ -63,6 +64,7 @@ impl Plant for RapierPlant {
         self.sync_body_velocities();
         // The push is an impulse at this configuration: restart the momentum bookkeeping.
         self.correction.reset();
+        self.shell_rate_before = None;
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
@@ -88,7 +90,9 @@ impl Plant for RapierPlant {
     fn state(&self) -> PlantState {
         let mut s = PlantState::of(&self.true_state());
         let axle = *self.world.bodies[self.shell].rotation() * Vector::Y;
-        s.generalised[4] = axle.z.clamp(-1.0, 1.0).asin();
+        // The tilt half a step back, as every position (module docs).
+        s.generalised[4] = axle.z.clamp(-1.0, 1.0).asin()
+            - 0.5 * self.world.integration_parameters.dt * s.generalised[5];
         s
     }
 
@@ -104,13 +108,28 @@ impl Plant for RapierPlant {
         let [pitch, roll] = self.torques_nm;
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut resistance = Vector::ZERO;
+        let w = dvec(u.angular_rad_per_sec.x, u.angular_rad_per_sec.y, 0.0);
         if self.rolling_resistance_coefficient > 0.0 {
-            let w = dvec(u.angular_rad_per_sec.x, u.angular_rad_per_sec.y, 0.0);
             let mag = self.rolling_resistance_coefficient
                 * self.normal_force_n
                 * self.params.shell.radius_m;
-            resistance = -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
+            let law =
+                |w: Vector| -w * (mag / w.length().max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
+            // The trapezoidal rule: the mean of the law at the step's start and at its end,
+            // the end rate extrapolated from the last step (module docs).
+            resistance = match self.shell_rate_before {
+                Some(before) => 0.5 * (law(w) + law(2.0 * w - before)),
+                None => law(w),
+            };
         }
+        self.shell_rate_before = Some(w);
+        // The explicit half of the viscous friction, at the joints' start rates (its implicit
+        // half is Rapier's joint damping): the trapezoidal rule.
+        let half_viscous = 0.5 * self.params.motor.viscous_friction_nm_per_rad_per_sec;
+        let viscous = [
+            -half_viscous * u.pitch_rad_per_sec,
+            -half_viscous * u.roll_rad_per_sec,
+        ];
         // The momentum-form correction as a generalised force over this step.
         let mut g = Generalised::default();
         let mut applied = Generalised::default();
@@ -125,15 +144,15 @@ impl Plant for RapierPlant {
             let base = Generalised {
                 linear: gravity * (mi.shell_kg + mi.yoke_kg) + pendulum_weight,
                 angular: weight_moment + resistance,
-                pitch: a_p.dot(weight_moment) - pitch,
-                roll: a_r.dot(weight_moment) - roll,
+                pitch: a_p.dot(weight_moment) - pitch + viscous[0],
+                roll: a_r.dot(weight_moment) - roll + viscous[1],
             };
             let compensation = implicit_coriolis_compensation(
                 &mi,
                 &pose,
                 &u,
                 &(base + g),
-                self.params.motor.viscous_friction_nm_per_rad_per_sec,
+                implicit_joint_damping(&self.params),
                 dt_secs,
             );
             g = g + compensation;
@@ -143,8 +162,8 @@ impl Plant for RapierPlant {
         // Each joint's effort (the correction's minus the motor's torque on the child) as an
         // equal and opposite pair across that joint: shell/yoke about the axle, yoke/pendulum
         // about the roll axis.
-        let pitch_effort = g.pitch - pitch;
-        let roll_effort = g.roll - roll;
+        let pitch_effort = g.pitch - pitch + viscous[0];
+        let roll_effort = g.roll - roll + viscous[1];
         {
             let b = &mut self.world.bodies[self.shell];
             b.reset_torques(false);
@@ -209,15 +228,20 @@ impl Plant for RapierPlant {
         // energy.
         let (pose, u) = self.gimbal();
         let shell_rate = Self::shell_axis_rates(&pose, &u);
+        // The positions half a step back along their rates (module docs).
+        let back = 0.5 * self.world.integration_parameters.dt;
         TrueState {
             t_secs: self.t_secs,
-            position_m: [c.x, c.y, c.z],
+            position_m: [c.x - back * v.x, c.y - back * v.y, c.z - back * v.z],
             velocity_m_per_sec: [v.x, v.y, v.z],
-            shell_angle_rad: self.shell_angle_rad,
+            shell_angle_rad: [
+                self.shell_angle_rad[0] - back * shell_rate[0],
+                self.shell_angle_rad[1] - back * shell_rate[1],
+            ],
             shell_rate_rad_per_sec: shell_rate,
             shell_yaw_rate_rad_per_sec: w.z,
-            pendulum_rad: pend,
-            steering_joint_rad: self.steering_joint_angle(),
+            pendulum_rad: [pend[0] - back * pend_rate[0], pend[1] - back * pend_rate[1]],
+            steering_joint_rad: self.steering_joint_angle() - back * joint_rates(&u)[1],
             axle_heading_rad: {
                 let (f, _) = self.heading_frame();
                 f.y.atan2(f.x)
