@@ -131,9 +131,10 @@ pub struct RapierPlant {
     /// else changed the world): read once a step, not by each of `apply`, `step` and
     /// `true_state` again.
     gimbal_now: Option<(GimbalPose, GimbalVelocity)>,
-    /// The shell's horizontal angular velocity at the last step's start (None after a
-    /// rebuild, a push or a perturbation), for the rolling resistance's trapezoidal rule.
-    shell_rate_before: Option<Vector>,
+    /// The shell's horizontal angular velocity at the last step's start and that step's
+    /// length (None after a rebuild, a push or a perturbation), for the rolling resistance's
+    /// trapezoidal rule.
+    shell_rate_before: Option<(Vector, f64)>,
 }
 
 /// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,

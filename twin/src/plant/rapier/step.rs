@@ -118,11 +118,13 @@ impl Plant for RapierPlant {
             // The trapezoidal rule: the mean of the law at the step's start and at its end,
             // the end rate extrapolated from the last step (module docs).
             resistance = match self.shell_rate_before {
-                Some(before) => 0.5 * (law(w) + law(2.0 * w - before)),
+                Some((before, h_before)) => {
+                    0.5 * (law(w) + law(w + (w - before) * (dt_secs / h_before)))
+                }
                 None => law(w),
             };
         }
-        self.shell_rate_before = Some(w);
+        self.shell_rate_before = Some((w, dt_secs));
         // The explicit half of the viscous friction, at the joints' start rates (its implicit
         // half is Rapier's joint damping): the trapezoidal rule.
         let half_viscous = 0.5 * self.params.motor.viscous_friction_nm_per_rad_per_sec;
