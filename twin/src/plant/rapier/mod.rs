@@ -35,7 +35,7 @@
 //!   shell's centre and angles, the pendulum's angles, the steering joint) half a step back
 //!   along its rate, and [`Plant::set_state`] puts the given positions half a step ahead, so
 //!   a state reads back as set. Read at the step's end instead, the encoders' error is first
-//!   order in dt (5x larger at 1 ms on the calibration's log). The energy is read at the same
+//!   order in dt (3-5x larger at 1 ms on the calibration's logs). The energy is read at the same
 //!   instant.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z. The shell-terrain contact itself comes from [`terrain_contact`]

@@ -70,8 +70,8 @@ impl RapierPlant {
         let a = nalgebra::SVector::<f64, 8>::from_iterator(acc.iter().copied());
         let mut m_a = mass_matrix(&mi, pose) * a;
         let mut rhs = (*applied - coriolis(&mi, pose, u)).to_array();
-        // Rapier's implicit joint damping (the viscous friction's implicit half): `+ dt D a` on the left,
-        // `- D u` on the right.
+        // Rapier's implicit joint damping (the viscous friction's implicit half): `+ dt D a`
+        // on the left, `- D u` on the right.
         let (d, dt) = (
             implicit_joint_damping(&self.params),
             self.world.integration_parameters.dt,

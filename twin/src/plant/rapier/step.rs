@@ -118,10 +118,10 @@ impl Plant for RapierPlant {
             // The trapezoidal rule: the mean of the law at the step's start and at its end,
             // the end rate extrapolated from the last step (module docs).
             resistance = match self.shell_rate_before {
-                Some((before, h_before)) => {
+                Some((before, h_before)) if h_before > 0.0 => {
                     0.5 * (law(w) + law(w + (w - before) * (dt_secs / h_before)))
                 }
-                None => law(w),
+                _ => law(w),
             };
         }
         self.shell_rate_before = Some((w, dt_secs));
