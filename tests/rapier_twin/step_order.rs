@@ -4,17 +4,19 @@
 //! 1/32 ms, the pitch encoder's and gyro's RMS errors.
 //! - Without the gearbox's Coulomb friction the step is second order: each halving cuts the
 //!   encoder's error 3.5x and 3.2x (measured 1.05e-5, 3.0e-6, 9.1e-7 rad) and the gyro's
-//!   3.9x and 3.3x (2.1e-5, 5.4e-6, 1.6e-6 rad/s); asserted 3.0-4.6 (first order gives 2).
-//!   Before the trapezoidal viscous friction and rolling resistance and the positions read
-//!   half a step back (round 14) the same case was first order: its gyro 2.6e-4, 1.2e-4,
-//!   5.2e-5 rad/s (against 1/16 ms), 13x the error at 1 ms.
-//! - With it (the calibration's 3x Coulomb) the step stays first order (ratios 2.0-2.6,
-//!   asserted 1.6-2.8): the joints' velocity motors that stand for it switch sign within a
-//!   step where a joint rate crosses zero, and Rapier's one solve per step does not place
-//!   the switch (measured: the friction impulse of such a step is off by about 0.1 F dt).
-//!   At 1 ms: 4.1e-5 rad and 3.2e-5 rad/s (before: 1.4e-4 and 2.4e-4); the encoder's
-//!   error is 9 times its quantisation (4.4e-6 rad), which is why a 1 ms fit of a 0.25 ms
-//!   log is still biased (README).
+//!   3.9x and 3.3x (2.1e-5, 5.4e-6, 1.6e-6 rad/s). Before the trapezoidal viscous friction
+//!   and rolling resistance and the positions read half a step back (round 14) the same
+//!   case was first order: its gyro 2.6e-4, 1.2e-4, 5.2e-5 rad/s (against 1/16 ms), 13x the
+//!   error at 1 ms.
+//! - With it (the calibration's 3x Coulomb) it is second order too: 4.0x and 3.2x on the
+//!   encoder (7.9e-6, 2.0e-6, 6.3e-7 rad), 4.2x and 4.2x on the gyro (2.0e-5, 4.9e-6,
+//!   1.2e-6 rad/s), since a slipping joint's friction is a torque whose reversal within a
+//!   step is placed (`RapierPlant::step_across_reversal`). With the joints' capped motors
+//!   across the reversals, as before, it was first order (ratios 2.0-2.6; 4.1e-5 rad and
+//!   3.2e-5 rad/s at 1 ms; round 13 with the rest first order too: 1.4e-4 and 2.4e-4).
+//! - Asserted: every ratio 3.0-4.6 (first order gives 2), and at 1 ms the encoder's error
+//!   under 3 times its quantisation (4.4e-6 rad) with and without Coulomb friction: what a
+//!   1 ms fit of a 0.25 ms log needs (README).
 
 use twin::calib::replay::{Sampling, sample};
 use twin::plant::PlantState;
@@ -22,8 +24,9 @@ use twin::plant::delay::CommandHistory;
 use twin::plant::rapier::RapierPlant;
 use twin::terrain::{Surface, Terrain};
 
-/// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms.
-fn errors(coulomb_factor: f64) -> Vec<[f64; 2]> {
+/// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms, and the
+/// reversals of the Coulomb friction that the steps did not place, over all four runs.
+fn errors(coulomb_factor: f64) -> (Vec<[f64; 2]>, u64) {
     let mut robot = twin::RobotParams::xk1();
     robot.pendulum.mass_kg *= 1.2;
     robot.motor.coulomb_friction_nm *= coulomb_factor;
@@ -42,6 +45,7 @@ fn errors(coulomb_factor: f64) -> Vec<[f64; 2]> {
         let roll = if (k / 61) % 2 == 0 { 0.05 } else { -0.05 };
         commands.push(t, [pitch, roll]);
     }
+    let missed = std::cell::Cell::new(0);
     let run = |dt: f64| -> Vec<Vec<f64>> {
         let mut p = RapierPlant::new_at(&robot, &terrain, &PlantState::default(), dt)
             .with_rolling_resistance(0.03);
@@ -55,7 +59,9 @@ fn errors(coulomb_factor: f64) -> Vec<[f64; 2]> {
             out[0] = s.shell_angle_rad[0] - s.pendulum_rad[0];
             out[1] = s.shell_rate_rad_per_sec[0];
         };
-        sample(&mut p, &how, 0.0, &times, 2, &read).expect("finite")
+        let out = sample(&mut p, &how, 0.0, &times, 2, &read).expect("finite");
+        missed.set(missed.get() + p.missed_reversals());
+        out
     };
     let reference = run(1.0 / 32_000.0);
     let rms = |x: &[Vec<f64>]| -> [f64; 2] {
@@ -70,10 +76,11 @@ fn errors(coulomb_factor: f64) -> Vec<[f64; 2]> {
             (sq / n as f64).sqrt()
         })
     };
-    [1e-3, 0.5e-3, 0.25e-3]
+    let e = [1e-3, 0.5e-3, 0.25e-3]
         .iter()
         .map(|&dt| rms(&run(dt)))
-        .collect()
+        .collect();
+    (e, missed.get())
 }
 
 /// Each halving's error ratio per channel.
@@ -84,35 +91,25 @@ fn ratios(e: &[[f64; 2]]) -> Vec<[f64; 2]> {
 }
 
 #[test]
-fn contact_twin_step_is_second_order_but_at_the_coulomb_friction() {
-    let smooth = errors(0.0);
-    let coulomb = errors(3.0);
-    eprintln!(
-        "RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s): without Coulomb {smooth:?} \
-         (ratios {:?}); with 3x Coulomb {coulomb:?} (ratios {:?})",
-        ratios(&smooth),
-        ratios(&coulomb)
-    );
-    for r in ratios(&smooth) {
+fn contact_twin_step_is_second_order() {
+    for (label, coulomb_factor) in [("without Coulomb friction", 0.0), ("with 3x Coulomb", 3.0)] {
+        let (e, missed) = errors(coulomb_factor);
+        eprintln!(
+            "{label}: RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s) {e:?}, ratios {:?}, \
+             reversals not placed {missed}",
+            ratios(&e)
+        );
+        assert_eq!(missed, 0, "{label}: reversals outside the step's bound");
+        for r in ratios(&e) {
+            assert!(
+                r.iter().all(|x| (3.0..4.6).contains(x)),
+                "{label}: halving the step cut the errors {r:?}: {e:?}"
+            );
+        }
         assert!(
-            r.iter().all(|x| (3.0..4.6).contains(x)),
-            "without Coulomb friction halving the step cut the errors {r:?}: {smooth:?}"
+            e[0][0] < 3.0 * 4.4e-6,
+            "{label}: the encoder's error at 1 ms {:e}",
+            e[0][0]
         );
     }
-    assert!(
-        smooth[0][0] < 3.0 * 4.4e-6 && smooth[0][1] < 3e-5,
-        "without Coulomb friction at 1 ms: {:?}",
-        smooth[0]
-    );
-    for r in ratios(&coulomb) {
-        assert!(
-            r.iter().all(|x| (1.6..2.8).contains(x)),
-            "with Coulomb friction halving the step cut the errors {r:?}: {coulomb:?}"
-        );
-    }
-    assert!(
-        coulomb[0][0] > 5.0 * 4.4e-6,
-        "the Coulomb friction's first-order error at 1 ms: {:?}",
-        coulomb[0]
-    );
 }

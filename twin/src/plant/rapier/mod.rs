@@ -9,7 +9,11 @@
 //!   is Rapier's per-DoF joint `armature`, the viscous friction half Rapier's (implicit)
 //!   joint damping and half an explicit torque at the step's start rate (the trapezoidal
 //!   rule: second order where all implicit is first), the Coulomb friction a velocity motor
-//!   per joint capped at the friction torque.
+//!   per joint capped at the friction torque while the joint is at rest (it sticks below the
+//!   cap, breaks away at it); a slipping joint has its motor off and the friction as a joint
+//!   torque against its motion, over a step in which its rate reverses the friction's exact
+//!   mean (`step_across_reversal`; with the motor across a reversal the step is first order,
+//!   `tests/rapier_twin/step_order.rs`).
 //! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
 //!   collider's own inertia would be a solid sphere's); the yoke's small mass is taken out of
 //!   the shell's, so the total mass and the centre of mass are the robot's.
@@ -77,6 +81,11 @@ use terrain_contact::SphereTerrainDispatcher;
 /// binds.
 pub const COULOMB_MOTOR_DAMPING: f64 = 1e6;
 
+/// A stuck joint faster than this (rad/s) has broken away from the gearbox's Coulomb friction
+/// (its capped motor holds a stuck one, creeping at about 1e-5 rad/s under load), and a joint
+/// this slow at a start (a rebuild, a push) is taken as stuck (`RapierPlant::step`).
+pub const STICK_RATE_RAD_PER_SEC: f64 = 1e-4;
+
 /// Natural frequency of the contact constraint's softness, Hz.
 pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
 /// Fraction of the shell's mass m1 given to the light yoke between the two gimbal axes (it
@@ -135,6 +144,16 @@ pub struct RapierPlant {
     /// length (None after a rebuild, a push or a perturbation), for the rolling resistance's
     /// trapezoidal rule.
     shell_rate_before: Option<(Vector, f64)>,
+    /// The joints' rates (pitch, roll) at the last step's start, that step's length and its
+    /// motor torques (None after a rebuild or a push), to predict a reversal of the Coulomb
+    /// friction.
+    joint_rates_before: Option<([f64; 2], f64, [f64; 2])>,
+    /// Whether each joint (pitch, roll) is stuck by the gearbox's Coulomb friction: its
+    /// capped motor holds it until it breaks away (`RapierPlant::step`).
+    joint_stuck: [bool; 2],
+    /// Steps in which a slipping joint reversed outside the bound that `step` places
+    /// reversals within (zero is the design).
+    missed_reversals: u64,
 }
 
 /// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,
@@ -186,6 +205,9 @@ impl Clone for RapierPlant {
             delay: self.delay.clone(),
             gimbal_now: self.gimbal_now,
             shell_rate_before: self.shell_rate_before,
+            joint_rates_before: self.joint_rates_before,
+            joint_stuck: self.joint_stuck,
+            missed_reversals: self.missed_reversals,
         }
     }
 }
@@ -398,6 +420,9 @@ impl RapierPlant {
             delay: DelayLine::new(p.motor.command_delay_secs),
             gimbal_now: None,
             shell_rate_before: None,
+            joint_rates_before: None,
+            joint_stuck: [false; 2],
+            missed_reversals: 0,
         };
         plant.shell_angle_rad = [theta, phi];
         plant.t_secs = s.t_secs;
@@ -459,6 +484,12 @@ impl RapierPlant {
     /// [`Self::with_implicit_coriolis_check`]).
     pub fn implicit_coriolis_mismatch(&self) -> f64 {
         self.implicit_mismatch
+    }
+
+    /// Steps so far in which a slipping joint's rate reversed without the step placing the
+    /// reversal of its Coulomb friction (`Plant::step`'s bound missed it; zero by design).
+    pub fn missed_reversals(&self) -> u64 {
+        self.missed_reversals
     }
 
     /// With a rolling-resistance coefficient (overrides the terrain's).

@@ -65,6 +65,7 @@ impl Plant for RapierPlant {
         // The push is an impulse at this configuration: restart the momentum bookkeeping.
         self.correction.reset();
         self.shell_rate_before = None;
+        self.joint_rates_before = None;
     }
 
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2] {
@@ -96,12 +97,213 @@ impl Plant for RapierPlant {
         s
     }
 
+    /// A step. With gearbox Coulomb friction, a stuck joint keeps its capped motor, which
+    /// holds it or lets it break away (above [`STICK_RATE_RAD_PER_SEC`]); a slipping one has
+    /// the friction as a joint torque against its motion instead, and where its rate could
+    /// reach zero within the step, the friction's exact mean over the step, or the torque
+    /// that sticks it ([`Self::step_across_reversal`]).
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
+        // The motor torques over this step (the delay line's mean), once for all the copies
+        // that a step across a reversal takes.
         if let Some(d) = &mut self.delay {
             let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
             self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
         }
+        let (_, u) = self.gimbal();
+        let v = [u.pitch_rad_per_sec, u.roll_rad_per_sec];
+        let before = self
+            .joint_rates_before
+            .replace((v, dt_secs, self.torques_nm));
+        let f = self.params.motor.coulomb_friction_nm;
+        if f <= 0.0 {
+            return self.step_with(dt_secs, [0.0; 2]);
+        }
+        // A joint sticks where a step ended it at rest (below) or where it starts at rest, and
+        // stays stuck, its motor holding it, until it breaks away. Where the rate is slow
+        // without the joint being stuck it slips, its reversal placed: a switch on the rate
+        // alone would hand some reversals to the motor, whose impulse there is off by about
+        // 0.1 F dt, and a fit's finite differences would see the jumps.
+        for k in 0..2 {
+            let slow = v[k].abs() < STICK_RATE_RAD_PER_SEC;
+            self.joint_stuck[k] = if before.is_none() {
+                slow
+            } else {
+                self.joint_stuck[k] && slow
+            };
+        }
+        let slipping = self.joint_stuck.map(|s| !s);
+        let caps = slipping.map(|s| if s { 0.0 } else { f });
+        let against: [f64; 2] =
+            std::array::from_fn(|k| if slipping[k] { -f * v[k].signum() } else { 0.0 });
+        // A reversal is possible where the rate, moved on by up to three times the last
+        // step's change and by the most that the change of the torques (the motors' and the
+        // friction's, on both joints) can add, reaches zero, and always where it is slow or
+        // nothing is known of the last step. The bound is what makes the step continuous in
+        // the robot's fields: where no reversal comes the two ways give the same step, and a
+        // reversal outside it is counted (`missed_reversals`, asserted zero in
+        // `tests/rapier_twin/step_order.rs`).
+        let rho_max = dt_secs
+            * (1.0 / self.params.pendulum.inertia_kg_m2 + 1.0 / self.params.shell.inertia_kg_m2);
+        let near: [bool; 2] = std::array::from_fn(|k| {
+            slipping[k]
+                && (v[k].abs() < STICK_RATE_RAD_PER_SEC
+                    || match before.filter(|b| b.1 > 0.0) {
+                        Some((v_prev, h_prev, tau_prev)) => {
+                            let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
+                            let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
+                                + (self.torques_nm[1] - tau_prev[1]).abs()
+                                + 4.0 * f;
+                            v[k].abs() <= 3.0 * change.abs() + rho_max * torque_change
+                        }
+                        None => true,
+                    })
+        });
+        self.set_coulomb_caps(caps);
+        if near.iter().any(|n| *n) {
+            self.step_across_reversal(dt_secs, v, near, against)
+        } else {
+            self.step_with(dt_secs, against)?;
+            let (_, u) = self.gimbal();
+            let end = [u.pitch_rad_per_sec, u.roll_rad_per_sec];
+            for k in 0..2 {
+                if slipping[k] && end[k] * v[k] < 0.0 {
+                    self.missed_reversals += 1;
+                }
+            }
+            Ok(())
+        }
+    }
+
+    fn true_state(&self) -> TrueState {
+        let b = &self.world.bodies[self.shell];
+        let c = b.translation();
+        let v = b.linvel();
+        let w = b.angvel();
+        let (pend, pend_rate) = self.pendulum_angles();
+        // The gimbal's pose and velocity (the step's own), for the rates, motor speeds and
+        // energy.
+        let (pose, u) = self.gimbal();
+        let shell_rate = Self::shell_axis_rates(&pose, &u);
+        // The positions half a step back along their rates (module docs).
+        let back = 0.5 * self.world.integration_parameters.dt;
+        TrueState {
+            t_secs: self.t_secs,
+            position_m: [c.x - back * v.x, c.y - back * v.y, c.z - back * v.z],
+            velocity_m_per_sec: [v.x, v.y, v.z],
+            shell_angle_rad: [
+                self.shell_angle_rad[0] - back * shell_rate[0],
+                self.shell_angle_rad[1] - back * shell_rate[1],
+            ],
+            shell_rate_rad_per_sec: shell_rate,
+            shell_yaw_rate_rad_per_sec: w.z,
+            pendulum_rad: [pend[0] - back * pend_rate[0], pend[1] - back * pend_rate[1]],
+            steering_joint_rad: self.steering_joint_angle() - back * joint_rates(&u)[1],
+            axle_heading_rad: {
+                let (f, _) = self.heading_frame();
+                f.y.atan2(f.x)
+            },
+            pendulum_rate_rad_per_sec: pend_rate,
+            applied_torque_nm: self.torques_nm,
+            motor_speed_rps: self.motor_speed_of(&u),
+            world_from_shell_xyzw: quat_of(self.world.bodies[self.shell].rotation()),
+            world_from_pendulum_xyzw: quat_of(self.world.bodies[self.pendulum].rotation()),
+            contact_normal: [
+                self.contact_normal.x,
+                self.contact_normal.y,
+                self.contact_normal.z,
+            ],
+            contact_normal_force_n: self.normal_force_n,
+            slip_m_per_sec: {
+                let [vx, vy, vz] = self.contact_point_velocity();
+                (vx * vx + vy * vy + vz * vz).sqrt()
+            },
+            energy_j: self.kinetic_potential_energy(&pose, &u),
+        }
+    }
+}
+
+impl RapierPlant {
+    /// Sets the force caps of the joints' Coulomb-friction motors (pitch, roll), N m.
+    fn set_coulomb_caps(&mut self, caps: [f64; 2]) {
+        let handles = [self.yoke, self.pendulum];
+        if let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.robot) {
+            for link in mb.links_mut() {
+                for k in 0..2 {
+                    if link.rigid_body_handle() == handles[k] {
+                        link.joint
+                            .data
+                            .set_motor_max_force(JointAxis::AngX, caps[k]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// A step in which the slipping joints marked `near` (rates `v` at its start) may
+    /// reverse. Rapier's one solve per step would hold a Coulomb motor at one sign for the
+    /// whole step (measured: 0.63 F dt against the final motion where the exact impulse was
+    /// 0.5 F dt), a first-order error at every reversal, so slipping joints have their
+    /// motors off and the friction as a torque. Two copies take the step: one with the
+    /// `near` joints free, one with `against` (the friction against the start's motion) on
+    /// them. Their end rates give, per joint, the free change of its rate over the step and
+    /// the change per N m (the contacts and the coupling included, as Rapier solves them).
+    /// The rate's path over the step is then piecewise linear: if it reaches zero at a
+    /// fraction `t` of the step, it either slips on (the free change beats the friction's),
+    /// with the friction reversed for the rest, a mean torque `-F s (2t - 1)`, or sticks,
+    /// with the torque that ends the step at rest (within ±F); otherwise the friction stays
+    /// against its motion. The step is taken with those torques. Both are continuous in the
+    /// robot's fields, so a fit's finite differences stay smooth. Cost: two more steps and
+    /// two copies per such step.
+    fn step_across_reversal(
+        &mut self,
+        dt_secs: f64,
+        v: [f64; 2],
+        near: [bool; 2],
+        against: [f64; 2],
+    ) -> Result<(), Diverged> {
+        let f = self.params.motor.coulomb_friction_nm;
+        let rates = |p: &RapierPlant| {
+            let (_, u) = p.gimbal();
+            [u.pitch_rad_per_sec, u.roll_rad_per_sec]
+        };
+        let free_torques: [f64; 2] =
+            std::array::from_fn(|k| if near[k] { 0.0 } else { against[k] });
+        let mut free = self.clone();
+        free.step_with(dt_secs, free_torques)?;
+        let va = rates(&free);
+        let mut pushed = self.clone();
+        pushed.step_with(dt_secs, against)?;
+        let vb = rates(&pushed);
+        let mut torques = against;
+        for k in (0..2).filter(|k| near[*k]) {
+            let s = v[k].signum();
+            let free_change = va[k] - v[k];
+            // Rate change per N m on this joint (positive).
+            let rho = (vb[k] - va[k]) / against[k];
+            let friction_change = f * rho;
+            let slope = free_change - s * friction_change;
+            if rho <= 0.0 || slope * s >= 0.0 {
+                continue;
+            }
+            let t = -v[k] / slope;
+            if t >= 1.0 {
+                continue;
+            }
+            torques[k] = if free_change.abs() > friction_change {
+                -f * s * (2.0 * t - 1.0)
+            } else {
+                // It sticks: its motor holds it from the next step on.
+                self.joint_stuck[k] = true;
+                ((-v[k] - free_change) / rho).clamp(-f, f)
+            };
+        }
+        self.step_with(dt_secs, torques)
+    }
+
+    /// One Rapier step of `dt_secs` with `extra` (pitch, roll) added to the joints' torques,
+    /// N m.
+    fn step_with(&mut self, dt_secs: f64, extra: [f64; 2]) -> Result<(), Diverged> {
         let (pose, u) = self.gimbal();
         // The motor torques, each on the shell with its reaction on the child (the gearbox's
         // friction is Rapier's: joint damping and the joints' capped velocity motors).
@@ -128,9 +330,10 @@ impl Plant for RapierPlant {
         // The explicit half of the viscous friction, at the joints' start rates (its implicit
         // half is Rapier's joint damping): the trapezoidal rule.
         let half_viscous = 0.5 * self.params.motor.viscous_friction_nm_per_rad_per_sec;
+        // (And `extra`, the Coulomb friction of a step across its reversal.)
         let viscous = [
-            -half_viscous * u.pitch_rad_per_sec,
-            -half_viscous * u.roll_rad_per_sec,
+            -half_viscous * u.pitch_rad_per_sec + extra[0],
+            -half_viscous * u.roll_rad_per_sec + extra[1],
         ];
         // The momentum-form correction as a generalised force over this step.
         let mut g = Generalised::default();
@@ -217,53 +420,6 @@ impl Plant for RapierPlant {
             Err(Diverged {
                 t_secs: self.t_secs,
             })
-        }
-    }
-
-    fn true_state(&self) -> TrueState {
-        let b = &self.world.bodies[self.shell];
-        let c = b.translation();
-        let v = b.linvel();
-        let w = b.angvel();
-        let (pend, pend_rate) = self.pendulum_angles();
-        // The gimbal's pose and velocity (the step's own), for the rates, motor speeds and
-        // energy.
-        let (pose, u) = self.gimbal();
-        let shell_rate = Self::shell_axis_rates(&pose, &u);
-        // The positions half a step back along their rates (module docs).
-        let back = 0.5 * self.world.integration_parameters.dt;
-        TrueState {
-            t_secs: self.t_secs,
-            position_m: [c.x - back * v.x, c.y - back * v.y, c.z - back * v.z],
-            velocity_m_per_sec: [v.x, v.y, v.z],
-            shell_angle_rad: [
-                self.shell_angle_rad[0] - back * shell_rate[0],
-                self.shell_angle_rad[1] - back * shell_rate[1],
-            ],
-            shell_rate_rad_per_sec: shell_rate,
-            shell_yaw_rate_rad_per_sec: w.z,
-            pendulum_rad: [pend[0] - back * pend_rate[0], pend[1] - back * pend_rate[1]],
-            steering_joint_rad: self.steering_joint_angle() - back * joint_rates(&u)[1],
-            axle_heading_rad: {
-                let (f, _) = self.heading_frame();
-                f.y.atan2(f.x)
-            },
-            pendulum_rate_rad_per_sec: pend_rate,
-            applied_torque_nm: self.torques_nm,
-            motor_speed_rps: self.motor_speed_of(&u),
-            world_from_shell_xyzw: quat_of(self.world.bodies[self.shell].rotation()),
-            world_from_pendulum_xyzw: quat_of(self.world.bodies[self.pendulum].rotation()),
-            contact_normal: [
-                self.contact_normal.x,
-                self.contact_normal.y,
-                self.contact_normal.z,
-            ],
-            contact_normal_force_n: self.normal_force_n,
-            slip_m_per_sec: {
-                let [vx, vy, vz] = self.contact_point_velocity();
-                (vx * vx + vy * vy + vz * vz).sqrt()
-            },
-            energy_j: self.kinetic_potential_energy(&pose, &u),
         }
     }
 }
