@@ -101,7 +101,7 @@ impl Plant for RapierPlant {
     /// holds it or lets it break away (above [`STICK_RATE_RAD_PER_SEC`]); a slipping one has
     /// the friction as a joint torque against its motion instead, and where its rate could
     /// reach zero within the step, the friction's exact mean over the step, or the torque
-    /// that sticks it ([`Self::step_across_reversal`]).
+    /// that sticks it (`step_across_reversal`).
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
         // The motor torques over this step (the delay line's mean), once for all the copies
