@@ -33,32 +33,53 @@ struct Over(Vec<(String, f64, f64)>);
 
 /// Prints the allocations and bytes per step of `step` in the steady state, and notes the
 /// case in `over` when it allocates more than `bound` a step.
-fn per_step(over: &mut Over, name: &str, bound: f64, mut step: impl FnMut(usize)) {
+fn per_step(over: &mut Over, name: &str, bound: f64, mut step: impl FnMut(usize) -> u64) {
+    let mut last = 0;
     for k in 0..WARM {
-        step(k);
+        last = step(k);
     }
-    let region = Region::new(GLOBAL);
+    // Steps across a possible reversal of the gearbox's Coulomb friction copy the Rapier
+    // world twice (`RapierPlant::placed_reversals`): counted apart, the bound is on the rest.
+    let (mut plain, mut plain_bytes, mut placed, mut placed_allocations) = (0, 0, 0, 0);
     for k in WARM..WARM + COUNT {
-        step(k);
+        let region = Region::new(GLOBAL);
+        let now = step(k);
+        let c = region.change();
+        if now > std::mem::replace(&mut last, now) {
+            placed += 1;
+            placed_allocations += c.allocations;
+        } else {
+            plain += c.allocations;
+            plain_bytes += c.bytes_allocated;
+        }
     }
-    let c = region.change();
-    let allocations = c.allocations as f64 / COUNT as f64;
+    let plain_steps = (COUNT - placed).max(1) as f64;
+    let allocations = plain as f64 / plain_steps;
+    let placed_text = if placed > 0 {
+        format!(
+            "{placed} ({:.0} allocations each)",
+            placed_allocations as f64 / placed as f64
+        )
+    } else {
+        "0".to_string()
+    };
     println!(
-        "| {name} | {allocations:.2} | {:.0} |",
-        c.bytes_allocated as f64 / COUNT as f64
+        "| {name} | {allocations:.2} | {:.0} | {placed_text} |",
+        plain_bytes as f64 / plain_steps
     );
     if allocations > bound {
         over.0.push((name.to_string(), allocations, bound));
     }
 }
 
-fn bare(plant: &mut RapierPlant, k: usize) {
+fn bare(plant: &mut RapierPlant, k: usize) -> u64 {
     let t = k as f64 * 1e-3;
     plant.apply(ctrl::MotorTorques {
         pitch_nm: 0.2 * (std::f64::consts::TAU * 0.5 * t).sin(),
         roll_nm: 0.0,
     });
     plant.step(1e-3).expect("step");
+    plant.placed_reversals()
 }
 
 fn main() {
@@ -87,7 +108,10 @@ fn main() {
         position_xy_m: [-3.0, 0.0],
         ..Default::default()
     };
-    println!("| per step, steady state | allocations | bytes |\n|---|---|---|");
+    println!(
+        "| per step, steady state | allocations | bytes | steps across a Coulomb reversal |\n\
+         |---|---|---|---|"
+    );
     for (name, terrain, bound) in [
         ("flat", &flat, 0.0),
         (
@@ -109,8 +133,9 @@ fn main() {
             &format!("Rapier {name}: apply + step + true_state"),
             bound,
             |k| {
-                bare(&mut plant, k);
+                let placed = bare(&mut plant, k);
                 std::hint::black_box(plant.true_state());
+                placed
             },
         );
     }
@@ -122,6 +147,7 @@ fn main() {
     let mut sensors = twin::run::build::build_sensors(&prep);
     per_step(&mut over, "the sensors' measure", 0.0, |_| {
         std::hint::black_box(sensors.measure(&state));
+        0
     });
     let mut controller = twin::run::build::build_controller(Path::new(&path), &prep)
         .expect("controller")
@@ -137,6 +163,7 @@ fn main() {
         0.0,
         |k| {
             std::hint::black_box(controller.update(k as f64 * 1e-3, 1e-3, &m, &r));
+            0
         },
     );
     let mut monitor =
@@ -146,8 +173,9 @@ fn main() {
         "Rapier flat: apply + step + the loss-of-control monitor",
         0.0,
         |k| {
-            bare(&mut plant, k);
+            let placed = bare(&mut plant, k);
             std::hint::black_box(monitor.check(k as f64 * 1e-3, &plant.true_state()));
+            placed
         },
     );
     for (scenario, what, bound) in [
@@ -177,6 +205,7 @@ fn main() {
             bound,
             |_| {
                 s.step(1).expect("step");
+                s.placed_reversals().unwrap_or(0)
             },
         );
     }

@@ -308,6 +308,15 @@ impl Session {
         Ok(self.now.loop_state.reference)
     }
 
+    /// The contact twin's steps so far across a possible reversal of its Coulomb friction
+    /// ([`crate::plant::rapier::RapierPlant::placed_reversals`]; None on the other plants).
+    pub fn placed_reversals(&self) -> Option<u64> {
+        match &self.now.plant {
+            crate::run::build::BuiltPlant::Rapier(p) => Some(p.placed_reversals()),
+            crate::run::build::BuiltPlant::Ode(_) => None,
+        }
+    }
+
     /// The true state at the current step (before its push, if one is due, has been
     /// applied: the state a step starts from is the one [`Self::measure`] reads).
     pub fn true_state(&mut self) -> TrueState {

@@ -154,6 +154,9 @@ pub struct RapierPlant {
     /// Steps in which a slipping joint reversed outside the bound that `step` places
     /// reversals within (zero is the design).
     missed_reversals: u64,
+    /// Steps taken across a possible reversal (`step_across_reversal`: two copies of the
+    /// world, and their allocations).
+    placed_reversals: u64,
 }
 
 /// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,
@@ -208,6 +211,7 @@ impl Clone for RapierPlant {
             joint_rates_before: self.joint_rates_before,
             joint_stuck: self.joint_stuck,
             missed_reversals: self.missed_reversals,
+            placed_reversals: self.placed_reversals,
         }
     }
 }
@@ -423,6 +427,7 @@ impl RapierPlant {
             joint_rates_before: None,
             joint_stuck: [false; 2],
             missed_reversals: 0,
+            placed_reversals: 0,
         };
         plant.shell_angle_rad = [theta, phi];
         plant.t_secs = s.t_secs;
@@ -490,6 +495,12 @@ impl RapierPlant {
     /// reversal of its Coulomb friction (`Plant::step`'s bound missed it; zero by design).
     pub fn missed_reversals(&self) -> u64 {
         self.missed_reversals
+    }
+
+    /// Steps so far taken across a possible reversal of the Coulomb friction: each copies the
+    /// world twice (the only steps of the flat steady state that allocate).
+    pub fn placed_reversals(&self) -> u64 {
+        self.placed_reversals
     }
 
     /// With a rolling-resistance coefficient (overrides the terrain's).

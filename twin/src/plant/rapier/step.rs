@@ -262,6 +262,7 @@ impl RapierPlant {
         near: [bool; 2],
         against: [f64; 2],
     ) -> Result<(), Diverged> {
+        self.placed_reversals += 1;
         let f = self.params.motor.coulomb_friction_nm;
         let rates = |p: &RapierPlant| {
             let (_, u) = p.gimbal();
