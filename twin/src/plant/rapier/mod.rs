@@ -133,7 +133,7 @@ pub struct RapierPlant {
     check_implicit_term: bool,
     implicit_mismatch: f64,
     /// The terrain (with the current friction and C_rr), for [`Plant::set_state`].
-    terrain: Terrain,
+    terrain: std::sync::Arc<Terrain>,
     /// The robot's command delay (None: none).
     delay: Option<DelayLine>,
     /// The gimbal's pose and velocity at the end of the last step (`None` after anything
@@ -420,7 +420,7 @@ impl RapierPlant {
             last_compensation: Generalised::default(),
             check_implicit_term: false,
             implicit_mismatch: 0.0,
-            terrain: terrain.clone(),
+            terrain: std::sync::Arc::new(terrain.clone()),
             delay: DelayLine::new(p.motor.command_delay_secs),
             gimbal_now: None,
             shell_rate_before: None,

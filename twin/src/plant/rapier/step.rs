@@ -29,7 +29,7 @@ impl Plant for RapierPlant {
             self.world.colliders[c].set_friction(p.friction);
         }
         self.rolling_resistance_coefficient = p.rolling_resistance;
-        self.terrain = match &self.terrain {
+        self.terrain = std::sync::Arc::new(match self.terrain.as_ref() {
             Terrain::Flat(_) => Terrain::Flat(crate::terrain::Surface {
                 friction: p.friction,
                 rolling_resistance: p.rolling_resistance,
@@ -41,7 +41,7 @@ impl Plant for RapierPlant {
                     rolling_resistance: p.rolling_resistance,
                 },
             ),
-        };
+        });
         self.correction.reset();
         self.shell_rate_before = None;
         Ok(())
