@@ -110,8 +110,7 @@ impl Plant for RapierPlant {
             let c = MotorTorques::from_array(d.over_step(self.t_secs, dt_secs));
             self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
         }
-        let (_, u) = self.gimbal();
-        let v = [u.pitch_rad_per_sec, u.roll_rad_per_sec];
+        let v = self.gimbal_joint_rates();
         let before = self
             .joint_rates_before
             .replace((v, dt_secs, self.torques_nm));
@@ -164,8 +163,7 @@ impl Plant for RapierPlant {
             self.step_across_reversal(dt_secs, v, near, against)
         } else {
             self.step_with(dt_secs, against)?;
-            let (_, u) = self.gimbal();
-            let end = [u.pitch_rad_per_sec, u.roll_rad_per_sec];
+            let end = self.gimbal_joint_rates();
             for k in 0..2 {
                 if slipping[k] && end[k] * v[k] < 0.0 {
                     self.missed_reversals += 1;
@@ -224,6 +222,12 @@ impl Plant for RapierPlant {
 }
 
 impl RapierPlant {
+    /// The joints' rates (pitch, roll) in the gimbal's sign, the one of the joint torques.
+    fn gimbal_joint_rates(&self) -> [f64; 2] {
+        let (_, u) = self.gimbal();
+        [u.pitch_rad_per_sec, u.roll_rad_per_sec]
+    }
+
     /// Sets the force caps of the joints' Coulomb-friction motors (pitch, roll), N m.
     fn set_coulomb_caps(&mut self, caps: [f64; 2]) {
         let handles = [self.yoke, self.pendulum];
@@ -264,18 +268,14 @@ impl RapierPlant {
     ) -> Result<(), Diverged> {
         self.placed_reversals += 1;
         let f = self.params.motor.coulomb_friction_nm;
-        let rates = |p: &RapierPlant| {
-            let (_, u) = p.gimbal();
-            [u.pitch_rad_per_sec, u.roll_rad_per_sec]
-        };
         let free_torques: [f64; 2] =
             std::array::from_fn(|k| if near[k] { 0.0 } else { against[k] });
         let mut free = self.clone();
         free.step_with(dt_secs, free_torques)?;
-        let va = rates(&free);
+        let va = free.gimbal_joint_rates();
         let mut pushed = self.clone();
         pushed.step_with(dt_secs, against)?;
-        let vb = rates(&pushed);
+        let vb = pushed.gimbal_joint_rates();
         let mut torques = against;
         for k in (0..2).filter(|k| near[*k]) {
             let s = v[k].signum();
@@ -307,7 +307,8 @@ impl RapierPlant {
     fn step_with(&mut self, dt_secs: f64, extra: [f64; 2]) -> Result<(), Diverged> {
         let (pose, u) = self.gimbal();
         // The motor torques, each on the shell with its reaction on the child (the gearbox's
-        // friction is Rapier's: joint damping and the joints' capped velocity motors).
+        // friction: Rapier's joint damping, the capped velocity motors of stuck joints, and
+        // `extra` below).
         let [pitch, roll] = self.torques_nm;
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut resistance = Vector::ZERO;
