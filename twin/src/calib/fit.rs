@@ -235,41 +235,11 @@ impl Problem {
                 let fl = &self.logs[l];
                 let setup = self.setup(l, p)?;
                 let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
-                let typical: Vec<f64> =
-                    fl.prep.unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
-                let inf = vec![f64::INFINITY; typical.len()];
-                let neg: Vec<f64> = inf.iter().map(|v| -v).collect();
                 let mut end = PlantState::default();
                 let mut out = Vec::new();
                 for w in 0..fl.prep.windows.len() {
-                    let f = |u: &[f64]| replay::window_residuals(&setup, &fl.prep, w, u);
-                    // The chained guess, or (if the twin cannot run from it) the
-                    // measurements alone from a hanging pendulum.
-                    let mut guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
-                    if f(&guess).is_none() {
-                        guess =
-                            fl.prep
-                                .unknowns_of(&fl.prep.guess(w, &PlantState::default(), bias));
-                    }
-                    let fit = lm::minimize(
-                        &f,
-                        Jacobian::Forward { rel_step: 1e-6 },
-                        &guess,
-                        &neg,
-                        &inf,
-                        &typical,
-                        &Options {
-                            max_iterations: 100,
-                            ftol: 1e-10,
-                            xtol: 1e-10,
-                            ..Options::default()
-                        },
-                    );
-                    let u = if fit.residuals.is_empty() {
-                        guess
-                    } else {
-                        fit.x
-                    };
+                    let guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
+                    let u = self.fit_window(&setup, l, w, guess);
                     end = replay::run_window(&setup, &fl.prep, w, &fl.prep.state_of(w, &u))
                         .map_or(fl.prep.state_of(w, &u), |r| r.end);
                     out.extend(u);
@@ -283,11 +253,159 @@ impl Problem {
             .map(|v| v.concat())
     }
 
+    /// Window `w` of log `l`'s start state fitted alone from `guess` (or, where the twin
+    /// cannot run from it, from the measurements alone and a hanging pendulum); the guess
+    /// itself where the twin cannot run from either.
+    fn fit_window(&self, setup: &Setup, l: usize, w: usize, guess: Vec<f64>) -> Vec<f64> {
+        let prep = &self.logs[l].prep;
+        let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
+        let typical: Vec<f64> = prep.unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
+        let inf = vec![f64::INFINITY; typical.len()];
+        let neg: Vec<f64> = inf.iter().map(|v| -v).collect();
+        let f = |u: &[f64]| replay::window_residuals(setup, prep, w, u);
+        let mut guess = guess;
+        if f(&guess).is_none() {
+            guess = prep.unknowns_of(&prep.guess(w, &PlantState::default(), bias));
+        }
+        let fit = lm::minimize(
+            &f,
+            Jacobian::Forward { rel_step: 1e-6 },
+            &guess,
+            &neg,
+            &inf,
+            &typical,
+            &Options {
+                max_iterations: 100,
+                ftol: 1e-10,
+                xtol: 1e-10,
+                ..Options::default()
+            },
+        );
+        if fit.residuals.is_empty() {
+            guess
+        } else {
+            fit.x
+        }
+    }
+
+    /// The same problem (logs, windows, parameters, boxes, priors, plant) at another step.
+    pub fn at_step(&self, dt_secs: f64) -> Problem {
+        Problem {
+            dt_secs,
+            ..self.on_plant(self.plant)
+        }
+    }
+
+    /// The fit's own step error, estimated by the same fit at half the step started from
+    /// `solution` (its values and window states). The plants' steps are second order (the
+    /// contact twin's: `cargo test contact_twin_step_is_second_order`; the analytic ones'
+    /// RK4 where the friction's kinks are cut), so the bias of a value fitted at the step h
+    /// is `b(h) = c h²` to leading order, and the two fits give `b(h) = 4/3 (p_h - p_h/2)`
+    /// and the extrapolated value `p_h/2 - (p_h - p_h/2)/3` (Richardson). `None` where the
+    /// plant cannot run at half the step.
+    pub fn step_check(&self, solution: &Solution, options: &Options) -> Option<StepCheck> {
+        let started = std::time::Instant::now();
+        let np = solution.np;
+        let half = self.at_step(0.5 * self.dt_secs);
+        let fine = half.solve_from(solution.params(), solution.fit.x[np..].to_vec(), options)?;
+        let (coarse, finer) = (solution.params(), fine.params());
+        Some(StepCheck {
+            dt_secs: half.dt_secs,
+            status: fine.fit.status,
+            iterations: fine.fit.iterations,
+            wall_secs: started.elapsed().as_secs_f64(),
+            values: finer.to_vec(),
+            step_error: coarse
+                .iter()
+                .zip(finer)
+                .map(|(c, f)| 4.0 / 3.0 * (c - f))
+                .collect(),
+            extrapolated: coarse
+                .iter()
+                .zip(finer)
+                .map(|(c, f)| f - (c - f) / 3.0)
+                .collect(),
+        })
+    }
+
+    /// The same problem (logs, windows, parameters, boxes, priors, step) on another plant.
+    pub fn on_plant(&self, plant: PlantKind) -> Problem {
+        Problem {
+            logs: self
+                .logs
+                .iter()
+                .map(|fl| FitLog {
+                    prep: fl.prep.on_plant(plant),
+                    terrain: fl.terrain.clone(),
+                })
+                .collect(),
+            params: self.params.clone(),
+            bounds: self.bounds.clone(),
+            priors: self.priors.clone(),
+            plant,
+            dt_secs: self.dt_secs,
+        }
+    }
+
+    /// The fit from `p0` in two stages: first the same problem on the cheaper plant `warm`
+    /// (an analytic model: each of its steps costs a small part of the contact twin's), to
+    /// tolerances loose enough for a start; then the fit on this plant from the first
+    /// stage's values (where they make a robot, else from `p0`), its window states fitted
+    /// on this plant as [`Self::solve`] does. Only the start of the second stage changes:
+    /// its answer, convergence test and intervals are this plant's own. (Starting each
+    /// window from the first stage's own window states instead, all windows in parallel,
+    /// was tried: on a 3 s contact log some windows then start in another basin, and the
+    /// joint fit ended at a residual variance of 11.8 where the truth gives 3.8.) The
+    /// analytic plants know flat ground only (a heightfield log's heights are left out of
+    /// the first stage, which then gives a poorer start, never a different answer).
+    pub fn solve_staged(
+        &self,
+        p0: &[f64],
+        warm: PlantKind,
+        options: &Options,
+    ) -> Option<(WarmStart, Solution)> {
+        let started = std::time::Instant::now();
+        let first = self.on_plant(warm).solve(
+            p0,
+            &Options {
+                ftol: options.ftol.max(1e-8),
+                xtol: options.xtol.max(1e-6),
+                ..*options
+            },
+        );
+        let wall_secs = started.elapsed().as_secs_f64();
+        let start: Vec<f64> = match &first {
+            Some(s) if self.params.apply(s.params()).is_some() => s.params().to_vec(),
+            _ => p0.to_vec(),
+        };
+        let solution = self.solve(&start, options)?;
+        Some((
+            WarmStart {
+                plant: warm,
+                status: first.as_ref().map(|s| s.fit.status),
+                iterations: first.as_ref().map_or(0, |s| s.fit.iterations),
+                wall_secs,
+                values: start,
+            },
+            solution,
+        ))
+    }
+
     /// The joint fit from parameter values `p0` (window states first fitted alone by
     /// [`Self::fit_states`]).
     pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
-        let np = p0.len();
         let start_states = self.fit_states(p0)?;
+        self.solve_from(p0, start_states, options)
+    }
+
+    /// The joint fit from parameter values `p0` and window states `start_states`.
+    pub fn solve_from(
+        &self,
+        p0: &[f64],
+        start_states: Vec<f64>,
+        options: &Options,
+    ) -> Option<Solution> {
+        let np = p0.len();
         let x0: Vec<f64> = p0
             .iter()
             .copied()
@@ -339,6 +457,40 @@ impl Problem {
     }
 }
 
+/// The first stage of a two-stage fit ([`Problem::solve_staged`]).
+#[derive(Debug, Clone)]
+pub struct WarmStart {
+    /// Its plant.
+    pub plant: PlantKind,
+    /// How its solver ended (`None`: the plant could not run from the start).
+    pub status: Option<Status>,
+    /// Its solver steps.
+    pub iterations: usize,
+    /// Its wall time, s.
+    pub wall_secs: f64,
+    /// The values the second stage started from.
+    pub values: Vec<f64>,
+}
+
+/// A fit's step error, from the same fit at half its step ([`Problem::step_check`]).
+#[derive(Debug, Clone)]
+pub struct StepCheck {
+    /// The half step, s.
+    pub dt_secs: f64,
+    /// How the fit at the half step ended.
+    pub status: Status,
+    /// Its solver steps.
+    pub iterations: usize,
+    /// Its wall time, s.
+    pub wall_secs: f64,
+    /// Its values.
+    pub values: Vec<f64>,
+    /// The estimated bias of each value fitted at the full step, `4/3 (p_h - p_h/2)`.
+    pub step_error: Vec<f64>,
+    /// The values extrapolated to a vanishing step, `p_h/2 - (p_h - p_h/2)/3`.
+    pub extrapolated: Vec<f64>,
+}
+
 /// A fit's answer.
 #[derive(Debug, Clone)]
 pub struct Solution {
@@ -346,7 +498,8 @@ pub struct Solution {
     pub np: usize,
     /// The residuals at the start (window states fitted for the starting parameters).
     pub start_residuals: Vec<f64>,
-    /// The window states fitted alone for the starting parameters (the "before" replay).
+    /// The window states the joint fit started from (fitted alone for its starting
+    /// parameters: the "before" replay where those are the fit's own start).
     pub start_states: Vec<f64>,
     /// The solver's result over parameters and window states.
     pub fit: Fit,

@@ -57,6 +57,9 @@ pub struct Options {
     pub gtol: f64,
     /// Starting damping, relative to the largest scaled diagonal.
     pub initial_lambda: f64,
+    /// Print each step (its cost, gain ratio, damping and scaled step) and why the fit
+    /// stopped to stderr: for long fits, and to see how one ended.
+    pub progress: bool,
 }
 
 impl Default for Options {
@@ -67,6 +70,7 @@ impl Default for Options {
             xtol: 1e-11,
             gtol: 1e-12,
             initial_lambda: 1e-3,
+            progress: false,
         }
     }
 }
@@ -487,6 +491,9 @@ pub fn minimize(
             })
             .fold(0.0, f64::max);
         if gmax <= options.gtol || cost == 0.0 {
+            if options.progress {
+                eprintln!("lm: stopped: the scaled gradient is under gtol");
+            }
             met = true;
             break;
         }
@@ -560,10 +567,29 @@ pub fn minimize(
                 } else {
                     -1.0
                 };
+                if options.progress {
+                    eprintln!(
+                        "lm: step {iterations}: cost {cost:.6e} -> {:.6e} (gain ratio {rho:.3}), \
+                         damping {lambda:.2e}, scaled step {:.2e} of {:.2e}",
+                        sq(&rn),
+                        scaled_step,
+                        scaled_x
+                    );
+                }
                 if rho > 1e-4 {
                     let small_f = actual.abs() <= options.ftol * cost
                         && predicted.abs() <= options.ftol * cost;
                     let small_x = scaled_step <= options.xtol * (scaled_x + options.xtol);
+                    if options.progress && (small_f || small_x) {
+                        eprintln!(
+                            "lm: stopped: {}",
+                            if small_f {
+                                "the cost's relative change is under ftol"
+                            } else {
+                                "the scaled step is under xtol of the scaled x"
+                            }
+                        );
+                    }
                     x = x_new;
                     r = rn;
                     match jac(&x, &r) {

@@ -137,20 +137,22 @@ impl Prepared {
         for (t, c) in log.t_secs.iter().zip(&log.command_nm) {
             commands.push(*t, *c);
         }
-        let has_roll = log.channels.iter().any(|c| c.axis == 1);
-        let mut unknowns: Vec<usize> = vec![0, 1, 2, 3];
-        if has_roll {
-            unknowns.extend([4, 5, 6, 7]);
-        }
-        if plant == PlantKind::Rapier && has_roll {
-            unknowns.push(8);
-        }
+        let unknowns = unknowns_for(&log, plant);
         Ok(Self {
             log,
             windows,
             commands,
             unknowns,
         })
+    }
+
+    /// The same log and windows for another plant (whose window states may have other
+    /// unknowns: the Rapier twin's yaw rate).
+    pub fn on_plant(&self, plant: PlantKind) -> Self {
+        Self {
+            unknowns: unknowns_for(&self.log, plant),
+            ..self.clone()
+        }
     }
 
     /// The start state of window `w` from its unknowns `u`.
@@ -217,6 +219,21 @@ impl Prepared {
         }
         s
     }
+}
+
+/// Which of [`STATE_NAMES`] a window of `log` on `plant` has as unknowns: the pitch half,
+/// the roll half where the log measures a roll channel, and then on the Rapier twin the yaw
+/// rate.
+fn unknowns_for(log: &Log, plant: PlantKind) -> Vec<usize> {
+    let has_roll = log.channels.iter().any(|c| c.axis == 1);
+    let mut unknowns: Vec<usize> = vec![0, 1, 2, 3];
+    if has_roll {
+        unknowns.extend([4, 5, 6, 7]);
+    }
+    if plant == PlantKind::Rapier && has_roll {
+        unknowns.push(8);
+    }
+    unknowns
 }
 
 /// The longest command delay a fit may try unless its box says otherwise, s (the default

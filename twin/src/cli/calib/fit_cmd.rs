@@ -21,6 +21,15 @@ pub struct ParamReport {
     pub robust_std_error: f64,
     /// Its 95 % interval (Student's t, one degree of freedom fewer than the windows).
     pub robust_ci95: [f64; 2],
+    /// With `--step-check`: the value fitted at half the step.
+    pub value_half_step: Option<f64>,
+    /// With `--step-check`: the estimated bias of `value` from the step, `4/3 (value -
+    /// value_half_step)`.
+    pub step_error: Option<f64>,
+    /// With `--step-check`: the value extrapolated to a vanishing step.
+    pub extrapolated: Option<f64>,
+    /// With `--step-check`: `ci95` widened on both sides by `|step_error|`.
+    pub ci95_with_step_error: Option<[f64; 2]>,
     /// Whether it ended on its box's edge.
     pub at_bound: bool,
     /// The box.
@@ -60,6 +69,38 @@ pub struct FitReport {
     pub after: Vec<LogFit>,
     /// Validation logs with the fitted robot.
     pub validation: Vec<LogFit>,
+    /// The first stage of a two-stage fit (`--warm-start`).
+    pub warm_start: Option<WarmReport>,
+    /// The fit at half the step (`--step-check`).
+    pub step_check: Option<StepReport>,
+}
+
+/// The fit at half the step in the report (each parameter's figures are in `params`).
+#[derive(Debug, Clone, Serialize)]
+pub struct StepReport {
+    /// The half step, s.
+    pub dt_secs: f64,
+    /// How its solver ended.
+    pub status: Status,
+    /// Its solver steps.
+    pub iterations: usize,
+    /// Its wall time, s.
+    pub wall_secs: f64,
+}
+
+/// The first stage of a two-stage fit in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct WarmReport {
+    /// Its plant.
+    pub plant: String,
+    /// How its solver ended (`null`: its plant could not run from the start).
+    pub status: Option<Status>,
+    /// Its solver steps.
+    pub iterations: usize,
+    /// Its wall time, s.
+    pub wall_secs: f64,
+    /// The values the fit on `plant` started from, in `params` order.
+    pub values: Vec<f64>,
 }
 
 pub(super) fn param_index(ps: &ParamSet, name: &str, field: &str) -> Result<usize, CliError> {
@@ -209,16 +250,68 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         ftol: 1e-10,
         xtol: 1e-8,
         gtol: 1e-10,
+        progress: a.progress,
         ..Options::default()
     };
     let diverged = || CliError::Diverged(crate::plant::Diverged { t_secs: f64::NAN });
-    let solution = problem.solve(&p0, &options).ok_or_else(diverged)?;
-    let report = build_report(a, &problem, &p0, &bounds, &solution, &robot, started)?;
+    let (warm, solution) = match a.warm_start.filter(|w| *w != a.sim.plant) {
+        Some(w) => {
+            let (warm, solution) = problem
+                .solve_staged(&p0, w, &options)
+                .ok_or_else(diverged)?;
+            (Some(warm), solution)
+        }
+        None => (None, problem.solve(&p0, &options).ok_or_else(diverged)?),
+    };
+    // "Before" is the starting robot's replay: its own window states where a first stage
+    // moved the fit's start.
+    let states_start = match &warm {
+        Some(_) => problem.fit_states(&p0),
+        None => Some(solution.start_states.clone()),
+    };
+    let mut report = build_report(
+        a,
+        &problem,
+        &p0,
+        &bounds,
+        &solution,
+        states_start.as_deref(),
+        &robot,
+        started,
+    )?;
+    report.warm_start = warm.map(|w| WarmReport {
+        plant: w.plant.name().to_string(),
+        status: w.status,
+        iterations: w.iterations,
+        wall_secs: w.wall_secs,
+        values: w.values,
+    });
+    if a.step_check && solution.converged() {
+        let check = problem
+            .step_check(&solution, &options)
+            .ok_or_else(diverged)?;
+        for (i, p) in report.params.iter_mut().enumerate() {
+            let (e, half_width) = (check.step_error[i], 0.5 * (p.ci95[1] - p.ci95[0]));
+            p.value_half_step = Some(check.values[i]);
+            p.step_error = Some(e);
+            p.extrapolated = Some(check.extrapolated[i]);
+            p.ci95_with_step_error = Some([
+                p.value - half_width - e.abs(),
+                p.value + half_width + e.abs(),
+            ]);
+        }
+        report.step_check = Some(StepReport {
+            dt_secs: check.dt_secs,
+            status: check.status,
+            iterations: check.iterations,
+            wall_secs: check.wall_secs,
+        });
+        report.wall_secs = started.elapsed().as_secs_f64();
+    }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     write_json_atomic(&a.out.join("report.json"), &report)?;
     write_atomic(&a.out.join("report.md"), markdown(&report).as_bytes())?;
     let np = p0.len();
-    let states_start = Some(&solution.start_states);
     for (l, fl) in problem.logs.iter().enumerate() {
         let before = states_start.as_ref().and_then(|s| {
             let off = offset_of(&problem, l);
@@ -303,6 +396,7 @@ pub(super) fn build_report(
     p0: &[f64],
     bounds: &[(f64, f64)],
     solution: &Solution,
+    states_start: Option<&[f64]>,
     robot: &RobotParams,
     started: std::time::Instant,
 ) -> Result<FitReport, CliError> {
@@ -323,11 +417,15 @@ pub(super) fn build_report(
             ci95: [fitted[i] - ci[i], fitted[i] + ci[i]],
             robust_std_error: robust_se[i],
             robust_ci95: [fitted[i] - robust_ci[i], fitted[i] + robust_ci[i]],
+            value_half_step: None,
+            step_error: None,
+            extrapolated: None,
+            ci95_with_step_error: None,
             at_bound: solution.fit.at_bound[i],
             bounds: [bounds[i].0, bounds[i].1],
         })
         .collect();
-    let states0 = Some(&solution.start_states);
+    let states0 = states_start;
     let mut before = Vec::new();
     let mut after = Vec::new();
     for (l, fl) in problem.logs.iter().enumerate() {
@@ -394,6 +492,8 @@ pub(super) fn build_report(
         before,
         after,
         validation,
+        warm_start: None,
+        step_check: None,
     })
 }
 
@@ -410,6 +510,16 @@ pub(super) fn markdown(r: &FitReport) -> String {
         r.residual_variance,
         r.dof
     );
+    if let Some(w) = &r.warm_start {
+        s += &format!(
+            "first stage on the {} plant: {} after {} steps ({:.1} s); the fit above started from its values\n\n",
+            w.plant,
+            w.status
+                .map_or("could not run".to_string(), |st| format!("{st:?}")),
+            w.iterations,
+            w.wall_secs
+        );
+    }
     s += "| parameter | start | fitted | std error | 95 % interval | robust std error (windows as clusters) | box |\n|---|---|---|---|---|---|---|\n";
     for p in &r.params {
         s += &format!(
@@ -425,6 +535,25 @@ pub(super) fn markdown(r: &FitReport) -> String {
             p.bounds[1],
             if p.at_bound { " **on its edge**" } else { "" }
         );
+    }
+    if let Some(c) = &r.step_check {
+        s += &format!(
+            "\n## The step's error\n\nThe same fit at half the step ({} s): {:?} after {} steps ({:.1} s). The step error is 4/3 of the change (the step is second order), the extrapolated value the fit at a vanishing step; the last interval is the 95 % one widened by the step error. The robot file holds the values fitted at {} s.\n\n| parameter | fitted | at half the step | step error | extrapolated | 95 % interval with the step error |\n|---|---|---|---|---|---|\n",
+            c.dt_secs, c.status, c.iterations, c.wall_secs, r.dt_secs
+        );
+        for p in &r.params {
+            if let (Some(h), Some(e), Some(x), Some(ci)) = (
+                p.value_half_step,
+                p.step_error,
+                p.extrapolated,
+                p.ci95_with_step_error,
+            ) {
+                s += &format!(
+                    "| `{}` | {:.6e} | {:.6e} | {:.3e} | {:.6e} | [{:.6e}, {:.6e}] |\n",
+                    p.name, p.value, h, e, x, ci[0], ci[1]
+                );
+            }
+        }
     }
     if !r.confounded.is_empty() {
         s += "\n**Warning: the logs cannot tell these apart** (fix one with `--fix`, give it a prior in the sidecar, or record a log that excites them differently):\n\n";

@@ -95,9 +95,22 @@ pub struct FitArgs {
     /// Simulation settings.
     #[command(flatten)]
     pub sim: SimArgs,
-    /// Largest number of solver steps.
+    /// Fit first on this cheaper plant (coupled or planar), then on `--plant` from its
+    /// values: the same answer, far fewer contact-twin steps (README).
+    #[arg(long, value_parser = parse_plant)]
+    pub warm_start: Option<PlantKind>,
+    /// Fit again at half the step from the answer, and report each value's step error
+    /// (Richardson: 4/3 of the change), the values extrapolated to a vanishing step and
+    /// the 95 % intervals widened by the step error (README). The robot file keeps the
+    /// values fitted at `--dt-secs`.
+    #[arg(long)]
+    pub step_check: bool,
+    /// Largest number of solver steps (of each stage).
     #[arg(long, default_value_t = 100)]
     pub max_iterations: usize,
+    /// Print each solver step and why the fit stopped to stderr.
+    #[arg(long)]
+    pub progress: bool,
     /// Output folder.
     #[arg(long, default_value = "out/fit")]
     pub out: PathBuf,
