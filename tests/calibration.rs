@@ -354,8 +354,8 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
 /// [`planar_log`]. Measured: converged in 44 steps, residual variance 0.999 (the noise
 /// weights are right), every value within 0.25 % of the truth (the gyro bias; the others
 /// within 0.002 %), every truth within 2.6 standard errors. Asserted: within 1 %, each 95 %
-/// interval narrower than 2 % of its value, each error under 4 standard errors. (On the
-/// contact twin at dt = 1 ms the fit is not there yet: README.)
+/// interval narrower than 2 % of its value, each error under 4 standard errors. (The
+/// contact twin at dt = 1 ms: `contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log`.)
 #[test]
 fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
     let dir = tempfile::tempdir().expect("tempdir");
