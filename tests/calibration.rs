@@ -421,14 +421,16 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
 /// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
 /// planar plant (`--warm-start planar`) and then on the contact twin from its values.
-/// Measured (release, 2 cores, 12.4 min, 60 MB; from the nominal robot without the first
-/// stage: 38.7 min): the planar stage converged in 85 steps (23 s), the contact twin's in
-/// 54 more, residual variance 3.15; mass -0.12 %, Coulomb +0.02 %, viscous +1.5 %, C_rr
-/// +0.03 %, gyro bias -0.28 %, delay +0.11 %; every 95 % interval under 0.8 % of its value.
-/// Asserted: converged, every value within 3 % of the truth and each 95 % interval under
-/// 10 % of its value (the figures), and the report names its first stage. The
-/// intervals are not asserted to hold the truth: at 1 ms the contact twin's residual
-/// variance is about 3, its own step's error, which no noise interval covers (README).
+/// Measured (release, 2 cores, 15.7 min, 79 MB; from the nominal robot without the first
+/// stage: 38.7 min): the planar stage converged in 85 steps (19 s), the contact twin's in 54
+/// more, stopping a little short of its minimum (a Gauss-Newton step of up to a few tenths
+/// of a standard error), and 17 more after a restart from the Gauss-Newton point: residual
+/// variance 3.149; mass -0.12 %, Coulomb +0.02 %, viscous +1.5 %, C_rr +0.03 %, gyro bias
+/// -0.28 %, delay +0.11 %; every 95 % interval under 0.74 % of its value. Asserted:
+/// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
+/// value (the figures), and the report names its first stage. The intervals are not
+/// asserted to hold the truth: at 1 ms the contact twin's residual variance is about 3, its
+/// own step's error, which no noise interval covers (README).
 #[test]
 fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -478,6 +480,68 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
         assert!(width <= 0.10 * value, "{name}: interval {width} wide");
     }
     twin::RobotParams::load(&out.join("robot_fit.toml")).expect("the fitted robot file loads");
+}
+
+/// The 3 s PRBS log of the contact twin (the bundled scenario cut to 3 s, C_rr 0.03) fitted
+/// at dt = 1 ms from the nominal robot after a planar first stage, where the contact twin's
+/// residuals jump near the way: its first fit stops (every longer step raising the cost) at
+/// a residual variance of 31.8 with the viscous friction 84 % low, where a full Gauss-Newton
+/// step would still move the fields by up to 77 standard errors; `twin fit` then restarts
+/// from the Gauss-Newton point. Measured (release, 2 cores, 113 s): converged after one
+/// restart, residual variance 3.09 (a replay with the true robot at this step: about 3.8),
+/// every value within 1.2 % of the truth (viscous +1.2 %, gyro bias +0.32 %, the rest within
+/// 0.15 %), no warning left. Asserted: converged, residual variance under 4, every value
+/// within 3 % and each interval under 10 %, and no "stopped short" warning in the report.
+#[test]
+fn contact_twin_fit_of_a_3_s_log_gets_past_a_jump_in_its_residuals() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let text =
+        std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
+    let scenario = d.join("prbs_rapier_3s.toml");
+    std::fs::write(
+        &scenario,
+        text.replace("rolling_resistance = 0.0", "rolling_resistance = 0.03")
+            .replace("duration_secs = 20.0", "duration_secs = 3.0"),
+    )
+    .expect("write");
+    let truth = d.join("truth.toml");
+    std::fs::write(&truth, toml::to_string(&truth_robot()).expect("toml")).expect("write");
+    synth_log(&scenario, &truth, 1, d, "log");
+    let out = d.join("fit");
+    let s = |p: &Path| p.to_str().expect("utf8").to_string();
+    let r = twin(&[
+        "fit",
+        &s(&d.join("log.toml")),
+        "--warm-start",
+        "planar",
+        "--dt-secs",
+        "0.001",
+        "--window-secs",
+        "0.5",
+        "--max-iterations",
+        "150",
+        "--params",
+        RECOVERY_PARAMS,
+        "--start",
+        "terrain.rolling_resistance=0",
+        "--out",
+        &s(&out),
+    ]);
+    assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let variance = report["residual_variance"].as_f64().expect("variance");
+    assert!(variance < 4.0, "residual variance {variance}: {report}");
+    for (name, value, want, _se, width) in fitted_against_truth(&report) {
+        assert!(
+            (value - want).abs() <= 0.03 * want,
+            "{name}: {value} against {want}"
+        );
+        assert!(width <= 0.10 * value, "{name}: interval {width} wide");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(!md.contains("stopped short of a minimum**"), "{md}");
 }
 
 /// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no

@@ -365,14 +365,18 @@ impl Problem {
         options: &Options,
     ) -> Option<(WarmStart, Solution)> {
         let started = std::time::Instant::now();
-        let first = self.on_plant(warm).solve(
-            p0,
-            &Options {
-                ftol: options.ftol.max(1e-8),
-                xtol: options.xtol.max(1e-6),
-                ..*options
-            },
-        );
+        let cheap = self.on_plant(warm);
+        let first = cheap.fit_states(p0).and_then(|states| {
+            cheap.solve_from(
+                p0,
+                states,
+                &Options {
+                    ftol: options.ftol.max(1e-8),
+                    xtol: options.xtol.max(1e-6),
+                    ..*options
+                },
+            )
+        });
         let wall_secs = started.elapsed().as_secs_f64();
         let start: Vec<f64> = match &first {
             Some(s) if self.params.apply(s.params()).is_some() => s.params().to_vec(),
@@ -393,9 +397,47 @@ impl Problem {
 
     /// The joint fit from parameter values `p0` (window states first fitted alone by
     /// [`Self::fit_states`]).
+    ///
+    /// Where the solver stops short of a minimum ([`Solution::stopped_short`]: the
+    /// residuals jump near the answer, as the contact twin's can), the fit restarts from
+    /// the Gauss-Newton point: the parameters moved by [`Solution::gauss_newton_step`]
+    /// (kept in their boxes), the window states fitted again for them, the joint fit
+    /// again; a restart is kept where it ends at a lower cost, at most [`RESTARTS`] times.
     pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
         let start_states = self.fit_states(p0)?;
-        self.solve_from(p0, start_states, options)
+        let mut best = self.solve_from(p0, start_states, options)?;
+        for _ in 0..RESTARTS {
+            if !best.stopped_short() {
+                break;
+            }
+            let p: Vec<f64> = best
+                .params()
+                .iter()
+                .zip(best.gauss_newton_step())
+                .zip(&self.bounds)
+                .map(|((v, d), (lo, hi))| (v + d).clamp(*lo, *hi))
+                .collect();
+            if self.params.apply(&p).is_none() {
+                break;
+            }
+            let Some(next) = self
+                .fit_states(&p)
+                .and_then(|states| self.solve_from(&p, states, options))
+            else {
+                break;
+            };
+            if next.fit.rss.is_nan() || next.fit.rss >= best.fit.rss {
+                break;
+            }
+            best = Solution {
+                start_residuals: std::mem::take(&mut best.start_residuals),
+                start_states: std::mem::take(&mut best.start_states),
+                restarts: best.restarts + 1,
+                iterations_before: best.iterations_before + best.fit.iterations,
+                ..next
+            };
+        }
+        Some(best)
     }
 
     /// The joint fit from parameter values `p0` and window states `start_states`.
@@ -453,9 +495,18 @@ impl Problem {
             fit,
             robust_covariance,
             clusters: clusters.len(),
+            restarts: 0,
+            iterations_before: 0,
         })
     }
 }
+
+/// The most restarts of [`Problem::solve`] from the Gauss-Newton point.
+pub const RESTARTS: usize = 2;
+
+/// How far short of a minimum a fit may stop, in standard errors of any parameter: the
+/// size of [`Solution::gauss_newton_step`] above which [`Solution::stopped_short`].
+pub const SHORT_OF_MINIMUM_STD_ERRORS: f64 = 0.1;
 
 /// The first stage of a two-stage fit ([`Problem::solve_staged`]).
 #[derive(Debug, Clone)]
@@ -508,6 +559,10 @@ pub struct Solution {
     pub robust_covariance: Option<DMatrix<f64>>,
     /// The number of clusters (windows and priors).
     pub clusters: usize,
+    /// How often [`Problem::solve`] restarted from the Gauss-Newton point.
+    pub restarts: usize,
+    /// The solver steps of the fits before the last restart.
+    pub iterations_before: usize,
 }
 
 impl Solution {
@@ -519,6 +574,47 @@ impl Solution {
     /// Whether the solver converged.
     pub fn converged(&self) -> bool {
         self.fit.status == Status::Converged
+    }
+
+    /// The Gauss-Newton step from the answer over the named parameters,
+    /// `-(JᵀJ)⁻¹ Jᵀ r` on the free unknowns (window states included, a bound's held at
+    /// zero), in the parameters' units; NaN without statistics. At a minimum of smooth
+    /// residuals it vanishes (the gradient `Jᵀ r` does); a step of a sizable part of a
+    /// standard error means the solver stopped short of one: where the residuals jump or
+    /// kink, every long step raised the cost and the damped step grew small enough to pass
+    /// the step tolerance.
+    pub fn gauss_newton_step(&self) -> Vec<f64> {
+        let Some(st) = &self.fit.stats else {
+            return vec![f64::NAN; self.np];
+        };
+        if st.residual_variance <= 0.0 {
+            return vec![0.0; self.np];
+        }
+        let r = nalgebra::DVector::from_column_slice(&self.fit.residuals);
+        let g = self.fit.jacobian.tr_mul(&r);
+        let n = g.len();
+        (0..self.np)
+            .map(|i| {
+                if !st.covariance[(i, i)].is_finite() {
+                    return 0.0;
+                }
+                -(0..n)
+                    .filter(|&k| st.covariance[(i, k)].is_finite())
+                    .map(|k| st.covariance[(i, k)] * g[k])
+                    .sum::<f64>()
+                    / st.residual_variance
+            })
+            .collect()
+    }
+
+    /// Whether the solver stopped short of a minimum: a Gauss-Newton step from the answer
+    /// of more than [`SHORT_OF_MINIMUM_STD_ERRORS`] standard errors on some parameter.
+    pub fn stopped_short(&self) -> bool {
+        let se = self.std_errors();
+        self.gauss_newton_step()
+            .iter()
+            .zip(&se)
+            .any(|(d, s)| d.abs() > SHORT_OF_MINIMUM_STD_ERRORS * s)
     }
 
     /// Standard errors of the parameters (NaN without statistics).
@@ -593,4 +689,70 @@ pub fn load_log(
         prep: Prepared::new(log, window_secs, plant, super::replay::settle_secs(robot))?,
         terrain,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    /// The answer of a fit of `r = A x - b` stopped after `max_iterations` steps, its
+    /// first two unknowns as the named parameters (the third as a window state).
+    fn linear_solution(a: &DMatrix<f64>, b: &DVector<f64>, max_iterations: usize) -> Solution {
+        let f = |x: &[f64]| Some((a * DVector::from_column_slice(x) - b).as_slice().to_vec());
+        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
+        let inf = [f64::INFINITY; 3];
+        let fit = lm::minimize(
+            &f,
+            Jacobian::Analytic(&jac),
+            &[2.0, -1.0, 0.5],
+            &inf.map(|v| -v),
+            &inf,
+            &[1.0; 3],
+            &Options {
+                max_iterations,
+                ..Options::default()
+            },
+        );
+        Solution {
+            np: 2,
+            start_residuals: vec![],
+            start_states: vec![],
+            fit,
+            robust_covariance: None,
+            clusters: 0,
+            restarts: 0,
+            iterations_before: 0,
+        }
+    }
+
+    /// On linear least squares the Gauss-Newton step from any point lands on the solution,
+    /// which nalgebra's SVD gives independently: from the start (no solver step taken) it
+    /// is the whole way there and the fit "stopped short"; at the solver's answer it is
+    /// nothing and it did not.
+    #[test]
+    fn gauss_newton_step_lands_on_the_linear_least_squares_solution() {
+        let a = DMatrix::from_fn(8, 3, |i, j| {
+            ((i + 1) as f64 / 8.0).powi(j as i32) / (1.0 + j as f64)
+        });
+        let b = DVector::from_fn(8, |i, _| (0.3 * i as f64).sin() + 0.1 * i as f64);
+        let exact = a.clone().svd(true, true).solve(&b, 1e-14).expect("svd");
+        let start = linear_solution(&a, &b, 0);
+        let step = start.gauss_newton_step();
+        for (i, x0) in [2.0, -1.0].iter().enumerate() {
+            let want = exact[i] - x0;
+            assert!(
+                (step[i] - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                "{i}: {} against {want}",
+                step[i]
+            );
+        }
+        assert!(start.stopped_short());
+        let done = linear_solution(&a, &b, 100);
+        assert!(done.converged(), "{:?}", done.fit.status);
+        assert!(!done.stopped_short());
+        for (d, s) in done.gauss_newton_step().iter().zip(done.std_errors()) {
+            assert!(d.abs() < 1e-6 * s, "{d} against a std error of {s}");
+        }
+    }
 }

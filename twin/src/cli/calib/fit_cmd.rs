@@ -21,6 +21,9 @@ pub struct ParamReport {
     pub robust_std_error: f64,
     /// Its 95 % interval (Student's t, one degree of freedom fewer than the windows).
     pub robust_ci95: [f64; 2],
+    /// The Gauss-Newton step from `value` (`-(JᵀJ)⁻¹ Jᵀ r`): about zero at a minimum of
+    /// smooth residuals; `report.md` warns where it passes a tenth of `std_error`.
+    pub gauss_newton_step: f64,
     /// With `--step-check`: the value fitted at half the step.
     pub value_half_step: Option<f64>,
     /// With `--step-check`: the estimated bias of `value` from the step, `4/3 (value -
@@ -69,6 +72,11 @@ pub struct FitReport {
     pub after: Vec<LogFit>,
     /// Validation logs with the fitted robot.
     pub validation: Vec<LogFit>,
+    /// How often the fit restarted from the Gauss-Newton point, having stopped short of a
+    /// minimum (README); `iterations` counts the last fit's steps.
+    pub restarts: usize,
+    /// The solver steps of the fits before the last restart.
+    pub iterations_before_restart: usize,
     /// The first stage of a two-stage fit (`--warm-start`).
     pub warm_start: Option<WarmReport>,
     /// The fit at half the step (`--step-check`).
@@ -407,6 +415,7 @@ pub(super) fn build_report(
     let robust_se = solution.robust_std_errors();
     let robust_ci = solution.robust_ci95();
     let corr = solution.correlation();
+    let gn = solution.gauss_newton_step();
     let names = &problem.params.names;
     let params = (0..np)
         .map(|i| ParamReport {
@@ -417,6 +426,7 @@ pub(super) fn build_report(
             ci95: [fitted[i] - ci[i], fitted[i] + ci[i]],
             robust_std_error: robust_se[i],
             robust_ci95: [fitted[i] - robust_ci[i], fitted[i] + robust_ci[i]],
+            gauss_newton_step: gn[i],
             value_half_step: None,
             step_error: None,
             extrapolated: None,
@@ -492,6 +502,8 @@ pub(super) fn build_report(
         before,
         after,
         validation,
+        restarts: solution.restarts,
+        iterations_before_restart: solution.iterations_before,
         warm_start: None,
         step_check: None,
     })
@@ -510,6 +522,12 @@ pub(super) fn markdown(r: &FitReport) -> String {
         r.residual_variance,
         r.dof
     );
+    if r.restarts > 0 {
+        s += &format!(
+            "restarted {} times from the Gauss-Newton point, having stopped short of a minimum ({} steps before the last restart)\n\n",
+            r.restarts, r.iterations_before_restart
+        );
+    }
     if let Some(w) = &r.warm_start {
         s += &format!(
             "first stage on the {} plant: {} after {} steps ({:.1} s); the fit above started from its values\n\n",
@@ -553,6 +571,24 @@ pub(super) fn markdown(r: &FitReport) -> String {
                     p.name, p.value, h, e, x, ci[0], ci[1]
                 );
             }
+        }
+    }
+    let short: Vec<&ParamReport> = r
+        .params
+        .iter()
+        .filter(|p| {
+            p.gauss_newton_step.abs() > crate::calib::fit::SHORT_OF_MINIMUM_STD_ERRORS * p.std_error
+        })
+        .collect();
+    if !short.is_empty() {
+        s += "\n**Warning: the solver stopped short of a minimum**: a full Gauss-Newton step from the answer would still move these values by more than a tenth of their standard errors (the residuals jump or kink near the answer, as the contact twin's can; check with `--step-check`, a replay, or another start):\n\n";
+        for p in short {
+            s += &format!(
+                "- `{}`: by {:.3e} ({:.1} standard errors)\n",
+                p.name,
+                p.gauss_newton_step,
+                p.gauss_newton_step / p.std_error
+            );
         }
     }
     if !r.confounded.is_empty() {
