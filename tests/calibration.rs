@@ -423,8 +423,8 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// planar plant (`--warm-start planar`) and then on the contact twin from its values.
 /// Measured (release, 2 cores, 15.7 min, 79 MB; from the nominal robot without the first
 /// stage: 38.7 min): the planar stage converged in 85 steps (19 s), the contact twin's in 54
-/// more, stopping a little short of its minimum (a Gauss-Newton step of up to a few tenths
-/// of a standard error), and 17 more after a restart from the Gauss-Newton point: residual
+/// more, stopping short of its minimum (a Gauss-Newton step of over a tenth of a standard
+/// error on some field), and 17 more after a restart from the Gauss-Newton point: residual
 /// variance 3.149; mass -0.12 %, Coulomb +0.02 %, viscous +1.5 %, C_rr +0.03 %, gyro bias
 /// -0.28 %, delay +0.11 %; every 95 % interval under 0.74 % of its value. Asserted:
 /// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
