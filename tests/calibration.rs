@@ -417,37 +417,27 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     }
 }
 
-/// The recovery case on the contact twin: the bundled 20 s PRBS on the Rapier twin
-/// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
-/// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
-/// planar plant (`--warm-start planar`) and then on the contact twin from its values.
-/// Measured (release, 2 cores, 15.7 min, 79 MB; from the nominal robot without the first
-/// stage: 38.7 min): the planar stage converged in 85 steps (19 s), the contact twin's in 54
-/// more, stopping short of its minimum (a Gauss-Newton step of over a tenth of a standard
-/// error on some field), and 17 more after a restart from the Gauss-Newton point: residual
-/// variance 3.149; mass -0.12 %, Coulomb +0.02 %, viscous +1.5 %, C_rr +0.03 %, gyro bias
-/// -0.28 %, delay +0.11 %; every 95 % interval under 0.74 % of its value. Asserted:
-/// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
-/// value (the figures), and the report names its first stage. The intervals are not
-/// asserted to hold the truth: at 1 ms the contact twin's residual variance is about 3, its
-/// own step's error, which no noise interval covers (README).
-#[test]
-fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let d = dir.path();
+/// The bundled PRBS on the Rapier twin for `duration_secs` (flat ground, C_rr 0.03), made
+/// by `twin synth-log` on the true robot into `d`, then `twin fit` of the six fields at
+/// dt = 1 ms from the nominal robot with 0.5 s windows after a planar first stage
+/// (`--warm-start planar`) into `out`, which must converge; its report.
+fn contact_fit(d: &Path, duration_secs: f64, out: &Path) -> serde_json::Value {
     let text =
         std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
     assert!(text.contains("plant = \"rapier\"") && text.contains("duration_secs = 20.0"));
     let scenario = d.join("prbs_rapier.toml");
     std::fs::write(
         &scenario,
-        text.replace("rolling_resistance = 0.0", "rolling_resistance = 0.03"),
+        text.replace("rolling_resistance = 0.0", "rolling_resistance = 0.03")
+            .replace(
+                "duration_secs = 20.0",
+                &format!("duration_secs = {duration_secs:?}"),
+            ),
     )
     .expect("write");
     let truth = d.join("truth.toml");
     std::fs::write(&truth, toml::to_string(&truth_robot()).expect("toml")).expect("write");
     synth_log(&scenario, &truth, 1, d, "log");
-    let out = d.join("fit");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
     let r = twin(&[
         "fit",
@@ -465,11 +455,32 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
         "--start",
         "terrain.rolling_resistance=0",
         "--out",
-        &s(&out),
+        &s(out),
     ]);
     assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
     let text = std::fs::read_to_string(out.join("report.json")).expect("report");
-    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    serde_json::from_str(&text).expect("json")
+}
+
+/// The recovery case on the contact twin: the bundled 20 s PRBS on the Rapier twin
+/// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
+/// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
+/// planar plant (`--warm-start planar`) and then on the contact twin from its values.
+/// Measured (release, 2 cores, 15.7 min, 79 MB; from the nominal robot without the first
+/// stage: 38.7 min): the planar stage converged in 85 steps (19 s), the contact twin's in 54
+/// more, stopping short of its minimum (a Gauss-Newton step of over a tenth of a standard
+/// error on some field), and 17 more after a restart from the Gauss-Newton point: residual
+/// variance 3.149; mass -0.12 %, Coulomb +0.02 %, viscous +1.5 %, C_rr +0.03 %, gyro bias
+/// -0.28 %, delay +0.11 %; every 95 % interval under 0.74 % of its value. Asserted:
+/// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
+/// value (the figures), and the report names its first stage. The intervals are not
+/// asserted to hold the truth: at 1 ms the contact twin's residual variance is about 3, its
+/// own step's error, which no noise interval covers (README).
+#[test]
+fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fit");
+    let report = contact_fit(dir.path(), 20.0, &out);
     assert_eq!(report["plant"], "rapier", "{report}");
     assert_eq!(report["warm_start"]["plant"], "planar", "{report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
@@ -495,42 +506,8 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 #[test]
 fn contact_twin_fit_of_a_3_s_log_gets_past_a_jump_in_its_residuals() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let d = dir.path();
-    let text =
-        std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
-    let scenario = d.join("prbs_rapier_3s.toml");
-    std::fs::write(
-        &scenario,
-        text.replace("rolling_resistance = 0.0", "rolling_resistance = 0.03")
-            .replace("duration_secs = 20.0", "duration_secs = 3.0"),
-    )
-    .expect("write");
-    let truth = d.join("truth.toml");
-    std::fs::write(&truth, toml::to_string(&truth_robot()).expect("toml")).expect("write");
-    synth_log(&scenario, &truth, 1, d, "log");
-    let out = d.join("fit");
-    let s = |p: &Path| p.to_str().expect("utf8").to_string();
-    let r = twin(&[
-        "fit",
-        &s(&d.join("log.toml")),
-        "--warm-start",
-        "planar",
-        "--dt-secs",
-        "0.001",
-        "--window-secs",
-        "0.5",
-        "--max-iterations",
-        "150",
-        "--params",
-        RECOVERY_PARAMS,
-        "--start",
-        "terrain.rolling_resistance=0",
-        "--out",
-        &s(&out),
-    ]);
-    assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
-    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
-    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let out = dir.path().join("fit");
+    let report = contact_fit(dir.path(), 3.0, &out);
     let variance = report["residual_variance"].as_f64().expect("variance");
     assert!(variance < 4.0, "residual variance {variance}: {report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
