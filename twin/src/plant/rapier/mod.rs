@@ -8,12 +8,11 @@
 //!   ([`super::drivetrain`]: driver limit, torque-speed line). The rotors' reflected inertia
 //!   is Rapier's per-DoF joint `armature`, the viscous friction half Rapier's (implicit)
 //!   joint damping and half an explicit torque at the step's start rate (the trapezoidal
-//!   rule: second order where all implicit is first), the Coulomb friction a velocity motor
-//!   per joint capped at the friction torque while the joint is at rest (it sticks below the
-//!   cap, breaks away at it); a slipping joint has its motor off and the friction as a joint
-//!   torque against its motion, over a step in which its rate reverses the friction's exact
-//!   mean (`step_across_reversal`; with the motor across a reversal the step is first order,
-//!   `tests/rapier_twin/step_order.rs`).
+//!   rule: second order where all implicit is first), the Coulomb friction a joint torque
+//!   against the joint's motion, over a step in which its rate may reverse or stay at rest
+//!   the friction's exact mean or the torque that holds it at rest (`step_across_reversal`;
+//!   with a Rapier motor capped at the friction the step is first order across a reversal,
+//!   `tests/rapier_twin/step_order.rs`, and holds a joint at rest poorly, README).
 //! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
 //!   collider's own inertia would be a solid sphere's); the yoke's small mass is taken out of
 //!   the shell's, so the total mass and the centre of mass are the robot's.
@@ -76,14 +75,9 @@ use rapier3d_f64::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 use terrain_contact::SphereTerrainDispatcher;
 
-/// Damping factor of the joints' zero-speed velocity motors that stand for Coulomb friction:
-/// large, so the motor stops the joint within a step unless its force cap (the friction)
-/// binds.
-pub const COULOMB_MOTOR_DAMPING: f64 = 1e6;
-
-/// A stuck joint faster than this (rad/s) has broken away from the gearbox's Coulomb friction
-/// (its capped motor holds a stuck one, creeping at about 1e-5 rad/s under load), and a joint
-/// this slow at a start (a rebuild, a push) is taken as stuck (`RapierPlant::step`).
+/// A joint slower than this (rad/s) is at rest: its step is taken across a possible
+/// reversal of the gearbox's Coulomb friction, which holds it there or lets it break away
+/// (`RapierPlant::step`).
 pub const STICK_RATE_RAD_PER_SEC: f64 = 1e-4;
 
 /// Natural frequency of the contact constraint's softness, Hz.
@@ -148,9 +142,6 @@ pub struct RapierPlant {
     /// motor torques (None after a rebuild or a push), to predict a reversal of the Coulomb
     /// friction.
     joint_rates_before: Option<([f64; 2], f64, [f64; 2])>,
-    /// Whether each joint (pitch, roll) is stuck by the gearbox's Coulomb friction: its
-    /// capped motor holds it until it breaks away (`RapierPlant::step`).
-    joint_stuck: [bool; 2],
     /// Steps in which a slipping joint reversed outside the bound that `step` places
     /// reversals within (zero is the design).
     missed_reversals: u64,
@@ -209,7 +200,6 @@ impl Clone for RapierPlant {
             gimbal_now: self.gimbal_now,
             shell_rate_before: self.shell_rate_before,
             joint_rates_before: self.joint_rates_before,
-            joint_stuck: self.joint_stuck,
             missed_reversals: self.missed_reversals,
             placed_reversals: self.placed_reversals,
         }
@@ -342,27 +332,16 @@ impl RapierPlant {
         );
         // Pitch about the shell's axle (its local y) through its centre; roll about the
         // yoke's local x; the pendulum's centre of mass hangs l below the pivot.
-        let mut pitch = RevoluteJointBuilder::new(Vector::Y)
+        let pitch = RevoluteJointBuilder::new(Vector::Y)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(Vector::ZERO);
         // The steering joint's end stops (the robot file's range).
         let range = p.pendulum.steering_range_rad;
-        let mut roll = RevoluteJointBuilder::new(Vector::X)
+        let roll = RevoluteJointBuilder::new(Vector::X)
             .local_anchor1(Vector::ZERO)
             .local_anchor2(dvec(0.0, 0.0, l))
             .limits([-range, range]);
-        // The gearbox's Coulomb friction as each joint's velocity motor to zero speed whose
-        // force is capped at the friction (MuJoCo's `frictionloss`): solved with the contacts,
-        // it sticks below the cap and slips at it, and never adds energy.
-        if p.motor.coulomb_friction_nm > 0.0 {
-            let f = p.motor.coulomb_friction_nm;
-            pitch = pitch
-                .motor_velocity(0.0, COULOMB_MOTOR_DAMPING)
-                .motor_max_force(f);
-            roll = roll
-                .motor_velocity(0.0, COULOMB_MOTOR_DAMPING)
-                .motor_max_force(f);
-        }
+        // (The gearbox's Coulomb friction is a joint torque of the step's, `step.rs`.)
         // Both joints join the shell's multibody; building it cannot fail for this tree of
         // three fresh bodies, so the multibody's index is a hard invariant from here on.
         let h2 = world
@@ -425,7 +404,6 @@ impl RapierPlant {
             gimbal_now: None,
             shell_rate_before: None,
             joint_rates_before: None,
-            joint_stuck: [false; 2],
             missed_reversals: 0,
             placed_reversals: 0,
         };

@@ -97,11 +97,10 @@ impl Plant for RapierPlant {
         s
     }
 
-    /// A step. With gearbox Coulomb friction, a stuck joint keeps its capped motor, which
-    /// holds it or lets it break away (above [`STICK_RATE_RAD_PER_SEC`]); a slipping one has
-    /// the friction as a joint torque against its motion instead, and where its rate could
-    /// reach zero within the step, the friction's exact mean over the step, or the torque
-    /// that sticks it (`step_across_reversal`).
+    /// A step. With gearbox Coulomb friction, each joint has the friction as a joint torque:
+    /// against its motion, or, where its rate could reach zero within the step (a joint at
+    /// rest included), the friction's exact mean over the step or the torque that holds it
+    /// at rest (`step_across_reversal`).
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
         // The motor torques over this step (the delay line's mean), once for all the copies
@@ -118,23 +117,12 @@ impl Plant for RapierPlant {
         if f <= 0.0 {
             return self.step_with(dt_secs, [0.0; 2]);
         }
-        // A joint sticks where a step ended it at rest (below) or where it starts at rest, and
-        // stays stuck, its motor holding it, until it breaks away. Where the rate is slow
-        // without the joint being stuck it slips, its reversal placed: a switch on the rate
-        // alone would hand some reversals to the motor, whose impulse there is off by about
-        // 0.1 F dt, and a fit's finite differences would see the jumps.
-        for k in 0..2 {
-            let slow = v[k].abs() < STICK_RATE_RAD_PER_SEC;
-            self.joint_stuck[k] = if before.is_none() {
-                slow
-            } else {
-                self.joint_stuck[k] && slow
-            };
-        }
-        let slipping = self.joint_stuck.map(|s| !s);
-        let caps = slipping.map(|s| if s { 0.0 } else { f });
-        let against: [f64; 2] =
-            std::array::from_fn(|k| if slipping[k] { -f * v[k].signum() } else { 0.0 });
+        // No joint is ever held by a state of its own (a Rapier motor capped at the friction
+        // once held a stuck joint: it let a joint held at rest gain half the friction's
+        // impulse in a step, and a fit's finite differences saw the switch between it and the
+        // explicit torque as a jump in the residuals, README). A joint at rest is one whose
+        // rate may reverse.
+        let against: [f64; 2] = std::array::from_fn(|k| -f * v[k].signum());
         // A reversal is possible where the rate, moved on by up to three times the last
         // step's change and by the most that the change of the torques (the motors' and the
         // friction's, on both joints) can add, reaches zero, and always where it is slow or
@@ -145,27 +133,25 @@ impl Plant for RapierPlant {
         let rho_max = dt_secs
             * (1.0 / self.params.pendulum.inertia_kg_m2 + 1.0 / self.params.shell.inertia_kg_m2);
         let near: [bool; 2] = std::array::from_fn(|k| {
-            slipping[k]
-                && (v[k].abs() < STICK_RATE_RAD_PER_SEC
-                    || match before.filter(|b| b.1 > 0.0) {
-                        Some((v_prev, h_prev, tau_prev)) => {
-                            let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
-                            let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
-                                + (self.torques_nm[1] - tau_prev[1]).abs()
-                                + 4.0 * f;
-                            v[k].abs() <= 3.0 * change.abs() + rho_max * torque_change
-                        }
-                        None => true,
-                    })
+            v[k].abs() < STICK_RATE_RAD_PER_SEC
+                || match before.filter(|b| b.1 > 0.0) {
+                    Some((v_prev, h_prev, tau_prev)) => {
+                        let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
+                        let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
+                            + (self.torques_nm[1] - tau_prev[1]).abs()
+                            + 4.0 * f;
+                        v[k].abs() <= 3.0 * change.abs() + rho_max * torque_change
+                    }
+                    None => true,
+                }
         });
-        self.set_coulomb_caps(caps);
         if near.iter().any(|n| *n) {
             self.step_across_reversal(dt_secs, v, near, against)
         } else {
             self.step_with(dt_secs, against)?;
             let end = self.gimbal_joint_rates();
             for k in 0..2 {
-                if slipping[k] && end[k] * v[k] < 0.0 {
+                if end[k] * v[k] < 0.0 {
                     self.missed_reversals += 1;
                 }
             }
@@ -228,27 +214,10 @@ impl RapierPlant {
         [u.pitch_rad_per_sec, u.roll_rad_per_sec]
     }
 
-    /// Sets the force caps of the joints' Coulomb-friction motors (pitch, roll), N m.
-    fn set_coulomb_caps(&mut self, caps: [f64; 2]) {
-        let handles = [self.yoke, self.pendulum];
-        if let Some(mb) = self.world.multibody_joints.get_multibody_mut(self.robot) {
-            for link in mb.links_mut() {
-                for k in 0..2 {
-                    if link.rigid_body_handle() == handles[k] {
-                        link.joint
-                            .data
-                            .set_motor_max_force(JointAxis::AngX, caps[k]);
-                    }
-                }
-            }
-        }
-    }
-
-    /// A step in which the slipping joints marked `near` (rates `v` at its start) may
-    /// reverse. Rapier's one solve per step would hold a Coulomb motor at one sign for the
-    /// whole step (measured: 0.63 F dt against the final motion where the exact impulse was
-    /// 0.5 F dt), a first-order error at every reversal, so slipping joints have their
-    /// motors off and the friction as a torque. Two copies take the step: one with the
+    /// A step in which the joints marked `near` (rates `v` at its start) may reverse or
+    /// stay at rest. (Rapier's one solve per step would hold a Coulomb motor at one sign for
+    /// the whole step, measured: 0.63 F dt against the final motion where the exact impulse
+    /// was 0.5 F dt, a first-order error at every reversal, so the friction is a torque.) Two copies take the step: one with the
     /// `near` joints free, one with `against` (the friction against the start's motion) on
     /// them. Their end rates give, per joint, the free change of its rate over the step and
     /// the change per N m (the contacts and the coupling included, as Rapier solves them).
@@ -294,8 +263,7 @@ impl RapierPlant {
             torques[k] = if free_change.abs() > friction_change {
                 -f * s * (2.0 * t - 1.0)
             } else {
-                // It sticks: its motor holds it from the next step on.
-                self.joint_stuck[k] = true;
+                // It sticks (and is at rest, so near a reversal, at the next step).
                 ((-v[k] - free_change) / rho).clamp(-f, f)
             };
         }
@@ -307,8 +275,7 @@ impl RapierPlant {
     fn step_with(&mut self, dt_secs: f64, extra: [f64; 2]) -> Result<(), Diverged> {
         let (pose, u) = self.gimbal();
         // The motor torques, each on the shell with its reaction on the child (the gearbox's
-        // friction: Rapier's joint damping, the capped velocity motors of stuck joints, and
-        // `extra` below).
+        // friction: Rapier's joint damping and `extra` below).
         let [pitch, roll] = self.torques_nm;
         let (a_p, a_r) = (pose.pitch_axis, pose.roll_axis);
         let mut resistance = Vector::ZERO;
