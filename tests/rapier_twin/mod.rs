@@ -10,7 +10,9 @@
 //! - an all-zero heightfield gives the flat-ground trajectory to 1e-14 m over 3 s;
 //! - at 5 m/s across the roughest bundled terrain the ball never tunnels into it, and rolling
 //!   freely across it never gains energy;
-//! - the compensation of Rapier's implicit Coriolis term equals the term Rapier applied.
+//! - the compensation of Rapier's implicit Coriolis term equals the term Rapier applied;
+//! - where a joint comes to rest against the gearbox's Coulomb friction the state after it
+//!   is continuous in the start state (no jump for a fit's finite differences).
 
 mod agrees_with_planar;
 mod free_swing_energy;
@@ -21,6 +23,7 @@ mod resting_start;
 mod rolling_resistance;
 mod rough_ground_energy;
 mod step_order;
+mod stick_continuity;
 mod zero_heightfield;
 
 use ctrl::MotorLimits;
