@@ -75,10 +75,11 @@ use rapier3d_f64::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 use terrain_contact::SphereTerrainDispatcher;
 
-/// A joint slower than this (rad/s) is at rest: its step is taken across a possible
-/// reversal of the gearbox's Coulomb friction, which holds it there or lets it break away
+/// A joint slower than this (rad/s) is at rest: the gearbox's Coulomb friction holds it there
+/// or lets it break away, its torque predicted from the last step; from twice this the step
+/// is taken across a possible reversal, and in between the two torques are blended
 /// (`RapierPlant::step`).
-pub const STICK_RATE_RAD_PER_SEC: f64 = 1e-4;
+pub const STICK_RATE_RAD_PER_SEC: f64 = 1e-6;
 
 /// Natural frequency of the contact constraint's softness, Hz.
 pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
@@ -142,6 +143,13 @@ pub struct RapierPlant {
     /// motor torques (None after a rebuild or a push), to predict a reversal of the Coulomb
     /// friction.
     joint_rates_before: Option<([f64; 2], f64, [f64; 2])>,
+    /// The gearbox's Coulomb friction torques (pitch, roll) the last step applied, N m: the
+    /// start of the next step's hold of a joint at rest (`RapierPlant::step`).
+    coulomb_nm: [f64; 2],
+    /// Each joint's rate change per N m and second (pitch, roll), 1/(kg m²), as the last step
+    /// across a possible reversal measured it (contacts and coupling included); the bound
+    /// `1/I2 + 1/I1` until one has.
+    joint_inverse_inertia: [f64; 2],
     /// Steps in which a slipping joint reversed outside the bound that `step` places
     /// reversals within (zero is the design).
     missed_reversals: u64,
@@ -200,6 +208,8 @@ impl Clone for RapierPlant {
             gimbal_now: self.gimbal_now,
             shell_rate_before: self.shell_rate_before,
             joint_rates_before: self.joint_rates_before,
+            coulomb_nm: self.coulomb_nm,
+            joint_inverse_inertia: self.joint_inverse_inertia,
             missed_reversals: self.missed_reversals,
             placed_reversals: self.placed_reversals,
         }
@@ -404,6 +414,8 @@ impl RapierPlant {
             gimbal_now: None,
             shell_rate_before: None,
             joint_rates_before: None,
+            coulomb_nm: [0.0; 2],
+            joint_inverse_inertia: [1.0 / p.pendulum.inertia_kg_m2 + 1.0 / p.shell.inertia_kg_m2; 2],
             missed_reversals: 0,
             placed_reversals: 0,
         };

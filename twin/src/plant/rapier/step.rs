@@ -98,9 +98,10 @@ impl Plant for RapierPlant {
     }
 
     /// A step. With gearbox Coulomb friction, each joint has the friction as a joint torque:
-    /// against its motion, or, where its rate could reach zero within the step (a joint at
-    /// rest included), the friction's exact mean over the step or the torque that holds it
-    /// at rest (`step_across_reversal`).
+    /// against its motion, or, where its rate could reach zero within the step, the
+    /// friction's exact mean over the step or the torque that stops it
+    /// (`step_across_reversal`); a joint at rest is held by the torque that keeps it there,
+    /// predicted from the last step, up to the friction.
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
         // The motor torques over this step (the delay line's mean), once for all the copies
@@ -117,24 +118,45 @@ impl Plant for RapierPlant {
         if f <= 0.0 {
             return self.step_with(dt_secs, [0.0; 2]);
         }
-        // No joint is ever held by a state of its own (a Rapier motor capped at the friction
-        // once held a stuck joint: it let a joint held at rest gain half the friction's
-        // impulse in a step, and a fit's finite differences saw the switch between it and the
-        // explicit torque as a jump in the residuals, README). A joint at rest is one whose
-        // rate may reverse.
         let against: [f64; 2] = std::array::from_fn(|k| -f * v[k].signum());
+        let history = before.filter(|b| b.1 > 0.0);
+        // A joint at rest (slower than `STICK_RATE_RAD_PER_SEC`) is held by the friction: the
+        // torque that ends the step at rest where the last step's free change of its rate
+        // carries on, and its motor's change is taken up (Rapier's step is affine in the
+        // joint torques), within ±F. It needs no copy of the world, where the exact torque
+        // below needs two; its error is the change of the rest of the load from one step to
+        // the next, and the next step takes it up. From twice that rate the joint is treated
+        // as below, and in between the two torques are blended, so that the torque is
+        // continuous in the state. (A Rapier motor capped at the friction once held a joint
+        // at rest: it let the held joint gain up to half the friction's impulse in a step,
+        // and a joint that came to rest just before or just after a step's end was held by
+        // it one step apart, a jump in a fit's residuals, README.)
+        let rest = STICK_RATE_RAD_PER_SEC;
+        let weight: [f64; 2] = std::array::from_fn(|k| match history {
+            Some(_) => ((v[k].abs() - rest) / rest).clamp(0.0, 1.0),
+            None => 1.0,
+        });
+        let held: [f64; 2] = std::array::from_fn(|k| match history {
+            Some((v_prev, h_prev, tau_prev)) if weight[k] < 1.0 => {
+                let inertia = 1.0 / self.joint_inverse_inertia[k];
+                (self.coulomb_nm[k] + (self.torques_nm[k] - tau_prev[k])
+                    - inertia * (v[k] / dt_secs + (v[k] - v_prev[k]) / h_prev))
+                    .clamp(-f, f)
+            }
+            _ => against[k],
+        });
         // A reversal is possible where the rate, moved on by up to three times the last
         // step's change and by the most that the change of the torques (the motors' and the
-        // friction's, on both joints) can add, reaches zero, and always where it is slow or
-        // nothing is known of the last step. The bound is what makes the step continuous in
-        // the robot's fields: where no reversal comes the two ways give the same step, and a
-        // reversal outside it is counted (`missed_reversals`, asserted zero in
+        // friction's, on both joints) can add, reaches zero, and always where nothing is
+        // known of the last step. The bound is what makes the step continuous in the robot's
+        // fields: where no reversal comes the two ways give the same step, and a reversal
+        // outside it is counted (`missed_reversals`, asserted zero in
         // `tests/rapier_twin/step_order.rs`).
         let rho_max = dt_secs
             * (1.0 / self.params.pendulum.inertia_kg_m2 + 1.0 / self.params.shell.inertia_kg_m2);
         let near: [bool; 2] = std::array::from_fn(|k| {
-            v[k].abs() < STICK_RATE_RAD_PER_SEC
-                || match before.filter(|b| b.1 > 0.0) {
+            weight[k] > 0.0
+                && match history {
                     Some((v_prev, h_prev, tau_prev)) => {
                         let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
                         let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
@@ -145,18 +167,31 @@ impl Plant for RapierPlant {
                     None => true,
                 }
         });
-        if near.iter().any(|n| *n) {
-            self.step_across_reversal(dt_secs, v, near, against)
+        let base: [f64; 2] =
+            std::array::from_fn(|k| if weight[k] < 1.0 { held[k] } else { against[k] });
+        let torques = if near.iter().any(|n| *n) {
+            let placed = self.reversal_torques(dt_secs, v, near, base, against)?;
+            std::array::from_fn(|k| {
+                if near[k] {
+                    weight[k] * placed[k] + (1.0 - weight[k]) * held[k]
+                } else {
+                    base[k]
+                }
+            })
         } else {
-            self.step_with(dt_secs, against)?;
+            base
+        };
+        self.step_with(dt_secs, torques)?;
+        self.coulomb_nm = torques;
+        if !near.iter().any(|n| *n) {
             let end = self.gimbal_joint_rates();
             for k in 0..2 {
-                if end[k] * v[k] < 0.0 {
+                if weight[k] >= 1.0 && end[k] * v[k] < 0.0 {
                     self.missed_reversals += 1;
                 }
             }
-            Ok(())
         }
+        Ok(())
     }
 
     fn true_state(&self) -> TrueState {
@@ -214,43 +249,49 @@ impl RapierPlant {
         [u.pitch_rad_per_sec, u.roll_rad_per_sec]
     }
 
-    /// A step in which the joints marked `near` (rates `v` at its start) may reverse or
-    /// stay at rest. (Rapier's one solve per step would hold a Coulomb motor at one sign for
-    /// the whole step, measured: 0.63 F dt against the final motion where the exact impulse
-    /// was 0.5 F dt, a first-order error at every reversal, so the friction is a torque.) Two copies take the step: one with the
+    /// The friction torques of a step in which the joints marked `near` (rates `v` at its
+    /// start) may reverse or come to rest; the others have `base`. (Rapier's one solve per
+    /// step would hold a Coulomb motor at one sign for the whole step, measured: 0.63 F dt
+    /// against the final motion where the exact impulse was 0.5 F dt, a first-order error at
+    /// every reversal, so the friction is a torque.) Two copies take the step: one with the
     /// `near` joints free, one with `against` (the friction against the start's motion) on
     /// them. Their end rates give, per joint, the free change of its rate over the step and
-    /// the change per N m (the contacts and the coupling included, as Rapier solves them).
-    /// The rate's path over the step is then piecewise linear: if it reaches zero at a
-    /// fraction `t` of the step, it either slips on (the free change beats the friction's),
-    /// with the friction reversed for the rest, a mean torque `-F s (2t - 1)`, or sticks,
-    /// with the torque that ends the step at rest (within ±F); otherwise the friction stays
-    /// against its motion. The step is taken with those torques. Both are continuous in the
-    /// robot's fields, so a fit's finite differences stay smooth. Cost: two more steps and
-    /// two copies per such step.
-    fn step_across_reversal(
+    /// the change per N m (the contacts and the coupling included, as Rapier solves them;
+    /// kept for the hold of a joint at rest). The rate's path over the step is then
+    /// piecewise linear: if it reaches zero at a fraction `t` of the step, it either slips on
+    /// (the free change beats the friction's), with the friction reversed for the rest, a
+    /// mean torque `-F s (2t - 1)`, or sticks, with the torque that ends the step at rest
+    /// (within ±F); otherwise the friction stays against its motion. Both are continuous in
+    /// the robot's fields, so a fit's finite differences stay smooth. Cost: two more steps
+    /// and two copies per such step.
+    fn reversal_torques(
         &mut self,
         dt_secs: f64,
         v: [f64; 2],
         near: [bool; 2],
+        base: [f64; 2],
         against: [f64; 2],
-    ) -> Result<(), Diverged> {
+    ) -> Result<[f64; 2], Diverged> {
         self.placed_reversals += 1;
         let f = self.params.motor.coulomb_friction_nm;
-        let free_torques: [f64; 2] =
-            std::array::from_fn(|k| if near[k] { 0.0 } else { against[k] });
+        let free_torques: [f64; 2] = std::array::from_fn(|k| if near[k] { 0.0 } else { base[k] });
+        let pushed_torques: [f64; 2] =
+            std::array::from_fn(|k| if near[k] { against[k] } else { base[k] });
         let mut free = self.clone();
         free.step_with(dt_secs, free_torques)?;
         let va = free.gimbal_joint_rates();
         let mut pushed = self.clone();
-        pushed.step_with(dt_secs, against)?;
+        pushed.step_with(dt_secs, pushed_torques)?;
         let vb = pushed.gimbal_joint_rates();
-        let mut torques = against;
+        let mut torques = pushed_torques;
         for k in (0..2).filter(|k| near[*k]) {
             let s = v[k].signum();
             let free_change = va[k] - v[k];
             // Rate change per N m on this joint (positive).
             let rho = (vb[k] - va[k]) / against[k];
+            if rho > 0.0 {
+                self.joint_inverse_inertia[k] = rho / dt_secs;
+            }
             let friction_change = f * rho;
             let slope = free_change - s * friction_change;
             if rho <= 0.0 || slope * s >= 0.0 {
@@ -263,11 +304,11 @@ impl RapierPlant {
             torques[k] = if free_change.abs() > friction_change {
                 -f * s * (2.0 * t - 1.0)
             } else {
-                // It sticks (and is at rest, so near a reversal, at the next step).
+                // It sticks (and is at rest, so held, at the next step).
                 ((-v[k] - free_change) / rho).clamp(-f, f)
             };
         }
-        self.step_with(dt_secs, torques)
+        Ok(torques)
     }
 
     /// One Rapier step of `dt_secs` with `extra` (pitch, roll) added to the joints' torques,
