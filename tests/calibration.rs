@@ -239,14 +239,6 @@ fn fitted_against_truth(report: &serde_json::Value) -> Vec<(String, f64, f64, f6
         .collect()
 }
 
-/// `twin synth-log` then `twin replay` with the true robot and the true step: every stage
-/// of the log's path (milliseconds, motor currents through a torque constant, wrapping
-/// 16-bit encoder counters, degrees per second, jittered sample times, the fractional
-/// command delay of the plant against the replay's own, the windows' fitted start states)
-/// must give back the log to its noise: the gyro's RMS residual within 10 % of its
-/// 0.002 rad/s noise (measured: 0.99-1.02 of it), the encoder's within 20 % of its
-/// quantisation noise q/√12 = 4.4e-6 rad (measured: 4.39e-6, 4.43e-6). The planar plant keeps it
-/// quick; the Rapier twin's state setting has its own test above.
 /// The PRBS of the bundled identification scenario on the planar plant for 3 s, C_rr 0.03,
 /// run on the true robot at dt = 0.25 ms and written by `twin synth-log` into `d` as
 /// `log.toml` + `log.csv`; returns the true robot's file.
@@ -306,47 +298,111 @@ fn synth_log(scenario: &Path, truth: &Path, seed: u64, out: &Path, name: &str) {
     assert_eq!(made.code, 0, "{name}: {}", made.stderr);
 }
 
+/// `twin synth-log` then `twin replay` with the true robot and the true step: every stage
+/// of the log's path (milliseconds, motor currents through a torque constant, wrapping
+/// 16-bit encoder counters, degrees per second, jittered sample times, the fractional
+/// command delay of the plant against the replay's own, the windows' fitted start states)
+/// must give back the log to its noise: the gyro's RMS residual within 10 % of its
+/// 0.002 rad/s noise (measured: 0.99-1.02 of it), the encoder's within 20 % of its
+/// quantisation noise q/√12 = 4.4e-6 rad (measured: 4.39e-6, 4.43e-6). The planar plant keeps it
+/// quick; the Rapier twin's state setting has its own test above. With the sidecar's
+/// rolling resistance set wrong (0) the replay leaves the noise; `--terrain` with a terrain
+/// file of C_rr 0.03 (`twin fit`'s `terrain_fit.toml` form) brings it back, and a terrain file
+/// without its `[terrain]` table exits 2.
 #[test]
 fn replay_of_the_twins_own_log_is_at_noise_level() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     let truth = planar_log(d);
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
-    // `twin replay` of the log at the true step, with `robot` (None: the nominal one).
-    let replay = |robot: Option<&Path>, out: &Path| -> serde_json::Value {
-        let (log, out_s) = (s(&d.join("log.toml")), s(out));
+    // `twin replay` of the log `log` at the true step, with `robot` (None: the nominal one)
+    // and `extra` arguments.
+    let replay_of = |log: &str, robot: Option<&Path>, out: &Path, extra: &[&str]| {
+        let (log, out_s) = (s(&d.join(log)), s(out));
         let mut args = vec!["replay", &log, "--plant", "planar", "--dt-secs", "0.00025"];
         args.extend(["--window-secs", "1", "--out", &out_s]);
         let robot_s = robot.map(s);
         if let Some(r) = &robot_s {
             args.extend(["--robot", r.as_str()]);
         }
+        args.extend_from_slice(extra);
         let r = twin(&args);
         assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
         let text = std::fs::read_to_string(out.join("replay.json")).expect("json");
-        serde_json::from_str(&text).expect("json")
+        let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        v
     };
-    let fit = replay(Some(&truth), &d.join("replay"));
+    let replay = |robot: Option<&Path>, out: &Path| replay_of("log.toml", robot, out, &[]);
     let q = std::f64::consts::TAU / (4096.0 * 100.0);
-    for c in fit["channels"].as_array().expect("channels") {
-        let name = c["channel"].as_str().unwrap_or("?");
-        let rms = c["rms"].as_f64().expect("rms");
-        let limit = if name.contains("gyro") {
-            1.1 * 0.002
-        } else {
-            1.2 * q / 12f64.sqrt()
-        };
-        assert!(rms < limit, "{name}: RMS {rms} above {limit}: {fit}");
-    }
+    let at_noise = |fit: &serde_json::Value| {
+        for c in fit["channels"].as_array().expect("channels") {
+            let name = c["channel"].as_str().unwrap_or("?");
+            let rms = c["rms"].as_f64().expect("rms");
+            let limit = if name.contains("gyro") {
+                1.1 * 0.002
+            } else {
+                1.2 * q / 12f64.sqrt()
+            };
+            assert!(rms < limit, "{name}: RMS {rms} above {limit}: {fit}");
+        }
+    };
+    at_noise(&replay(Some(&truth), &d.join("replay")));
+    let pitch_gyro = |fit: &serde_json::Value| -> f64 {
+        fit["channels"]
+            .as_array()
+            .expect("channels")
+            .iter()
+            .find(|c| c["channel"] == "pitch_gyro_rad_per_sec")
+            .and_then(|c| c["rms"].as_f64())
+            .expect("gyro")
+    };
     // The same log replayed with the nominal robot is far from its noise: the check can fail.
     let fit = replay(None, &d.join("nominal"));
-    let gyro = fit["channels"]
-        .as_array()
-        .expect("channels")
-        .iter()
-        .find(|c| c["channel"] == "pitch_gyro_rad_per_sec")
-        .expect("gyro");
-    assert!(gyro["rms"].as_f64().unwrap_or(0.0) > 5.0 * 0.002, "{gyro}");
+    assert!(pitch_gyro(&fit) > 5.0 * 0.002, "{fit}");
+    // The log's sidecar with the ground's rolling resistance wrong (0), replayed with the
+    // true robot: off its noise; with `--terrain` giving the ground's fields of a terrain
+    // file in `twin fit`'s `terrain_fit.toml` form, at its noise again.
+    let sidecar = std::fs::read_to_string(d.join("log.toml")).expect("sidecar");
+    assert!(sidecar.contains("rolling_resistance = 0.03"), "{sidecar}");
+    std::fs::write(
+        d.join("log_crr0.toml"),
+        sidecar.replace("rolling_resistance = 0.03", "rolling_resistance = 0.0"),
+    )
+    .expect("write");
+    let fit = replay_of("log_crr0.toml", Some(&truth), &d.join("crr0"), &[]);
+    assert!(pitch_gyro(&fit) > 2.0 * 0.002, "{fit}");
+    let ground = d.join("terrain_fit.toml");
+    std::fs::write(
+        &ground,
+        "[terrain]\nkind = \"flat\"\nfriction = 1.0\nrolling_resistance = 0.03\n",
+    )
+    .expect("write");
+    let ground_s = s(&ground);
+    at_noise(&replay_of(
+        "log_crr0.toml",
+        Some(&truth),
+        &d.join("fitted_ground"),
+        &["--terrain", &ground_s],
+    ));
+    // A terrain file without a `[terrain]` table is refused with its name and the fix.
+    std::fs::write(&ground, "friction = 1.0\n").expect("write");
+    let (log, out_s) = (s(&d.join("log_crr0.toml")), s(&d.join("bad_ground")));
+    let r = twin(&[
+        "replay",
+        &log,
+        "--plant",
+        "planar",
+        "--terrain",
+        &ground_s,
+        "--out",
+        &out_s,
+    ]);
+    assert_eq!(r.code, 2, "{}\n{}", r.stdout, r.stderr);
+    assert!(
+        r.stderr.contains("terrain_fit.toml") && r.stderr.contains("terrain"),
+        "{}",
+        r.stderr
+    );
 }
 
 /// The recovery of issue 20 where the model is exact (the planar plant, fitted at the log's
@@ -420,8 +476,8 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// The bundled PRBS on the Rapier twin for `duration_secs` (flat ground, C_rr 0.03), made
 /// by `twin synth-log` on the true robot into `d`, then `twin fit` of the six fields at
 /// dt = 1 ms from the nominal robot with 0.5 s windows after a planar first stage
-/// (`--warm-start planar`) into `out`, which must converge; its report.
-fn contact_fit(d: &Path, duration_secs: f64, out: &Path) -> serde_json::Value {
+/// (`--warm-start planar`) and `extra` arguments into `out`, which must converge; its report.
+fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serde_json::Value {
     let text =
         std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
     assert!(text.contains("plant = \"rapier\"") && text.contains("duration_secs = 20.0"));
@@ -439,9 +495,11 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path) -> serde_json::Value {
     std::fs::write(&truth, toml::to_string(&truth_robot()).expect("toml")).expect("write");
     synth_log(&scenario, &truth, 1, d, "log");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
-    let r = twin(&[
+    let log = s(&d.join("log.toml"));
+    let out = s(out);
+    let mut args = vec![
         "fit",
-        &s(&d.join("log.toml")),
+        &log,
         "--warm-start",
         "planar",
         "--dt-secs",
@@ -455,10 +513,12 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path) -> serde_json::Value {
         "--start",
         "terrain.rolling_resistance=0",
         "--out",
-        &s(out),
-    ]);
+        &out,
+    ];
+    args.extend_from_slice(extra);
+    let r = twin(&args);
     assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
-    let text = std::fs::read_to_string(out.join("report.json")).expect("report");
+    let text = std::fs::read_to_string(Path::new(&out).join("report.json")).expect("report");
     serde_json::from_str(&text).expect("json")
 }
 
@@ -466,12 +526,12 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path) -> serde_json::Value {
 /// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
 /// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
 /// planar plant (`--warm-start planar`) and then on the contact twin from its values.
-/// Measured (release, 2 cores, 15.7 min, 79 MB; from the nominal robot without the first
-/// stage: 38.7 min): the planar stage converged in 85 steps (19 s), the contact twin's in 54
-/// more, stopping short of its minimum (a Gauss-Newton step of over a tenth of a standard
-/// error on some field), and 17 more after a restart from the Gauss-Newton point: residual
-/// variance 3.149; mass -0.12 %, Coulomb +0.02 %, viscous +1.5 %, C_rr +0.03 %, gyro bias
-/// -0.28 %, delay +0.11 %; every 95 % interval under 0.74 % of its value. Asserted:
+/// Measured (release, 2 cores, 8.1 min, 65 MB): the planar stage converged in 85 steps
+/// (19 s), the contact twin's in 25 more without a restart (round 16, before a joint at rest
+/// was held continuously: 15.7 min, 54 steps, then a restart from the Gauss-Newton point and
+/// 17 more): residual variance 3.153; mass -0.12 %, Coulomb +0.02 %, viscous +1.57 %, C_rr
+/// +0.03 %, gyro bias -0.30 %, delay +0.11 %; every 95 % interval under 0.37 % of its value,
+/// every Gauss-Newton step under 1e-10 of its field. Asserted:
 /// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
 /// value (the issue's figures), and the report names its first stage. The intervals are not
 /// asserted to hold the truth: at 1 ms the contact twin's residual variance is about 3, its
@@ -480,7 +540,7 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path) -> serde_json::Value {
 fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
-    let report = contact_fit(dir.path(), 20.0, &out);
+    let report = contact_fit(dir.path(), 20.0, &out, &[]);
     assert_eq!(report["plant"], "rapier", "{report}");
     assert_eq!(report["warm_start"]["plant"], "planar", "{report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
@@ -494,20 +554,26 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 }
 
 /// The 3 s PRBS log of the contact twin (the bundled scenario cut to 3 s, C_rr 0.03) fitted
-/// at dt = 1 ms from the nominal robot after a planar first stage, where the contact twin's
-/// residuals jump near the way: its first fit stops (every longer step raising the cost) at
-/// a residual variance of 31.8 with the viscous friction 84 % low, where a full Gauss-Newton
-/// step would still move the fields by up to 77 standard errors; `twin fit` then restarts
-/// from the Gauss-Newton point. Measured (release, 2 cores, 113 s): converged after one
-/// restart, residual variance 3.09 (a replay with the true robot at this step: about 3.8),
-/// every value within 1.2 % of the truth (viscous +1.2 %, gyro bias +0.32 %, the rest within
-/// 0.15 %), no warning left. Asserted: converged, residual variance under 4, every value
-/// within 3 % and each interval under 10 %, and no "stopped short" warning in the report.
+/// at dt = 1 ms from the nominal robot after a planar first stage, with `--step-check` (the
+/// fit again at 0.5 ms from the answer). Until round 17 its residuals jumped near the way (a
+/// joint coming to rest was held by a Rapier motor or not, `rapier_twin::stick_continuity`):
+/// the fit stopped at a residual variance of 31.8 with the viscous friction 84 % low and
+/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, 175 s,
+/// of which the step check 111 s): converged in 19 steps without a restart, residual variance
+/// 3.09 (a replay with the true robot at this step: about 3.8), every Gauss-Newton step under
+/// 1e-10 of a field, every value within 1.2 % of the truth (viscous +1.17 %, gyro bias
+/// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) hold two of
+/// the six truths; the step check's extrapolated values are within 0.14 % of the truth
+/// (viscous +0.13 %, the rest within 0.05 %) and its intervals widened by the step error hold
+/// all six. Asserted: converged, no restart, residual variance under 4, every value within
+/// 3 % and each interval under 10 %, every extrapolated value within 0.3 % of the truth and
+/// inside its widened interval.
 #[test]
-fn contact_twin_fit_of_a_3_s_log_gets_past_a_jump_in_its_residuals() {
+fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
-    let report = contact_fit(dir.path(), 3.0, &out);
+    let report = contact_fit(dir.path(), 3.0, &out, &["--step-check"]);
+    assert_eq!(report["restarts"], 0, "{report}");
     let variance = report["residual_variance"].as_f64().expect("variance");
     assert!(variance < 4.0, "residual variance {variance}: {report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
@@ -517,8 +583,25 @@ fn contact_twin_fit_of_a_3_s_log_gets_past_a_jump_in_its_residuals() {
         );
         assert!(width <= 0.10 * value, "{name}: interval {width} wide");
     }
-    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
-    assert!(!md.contains("stopped short of a minimum**"), "{md}");
+    assert_eq!(report["step_check"]["status"], "converged", "{report}");
+    let params = report["params"].as_array().expect("params");
+    for (p, want) in params.iter().zip(recovery_truth()) {
+        let x = p["extrapolated"].as_f64().expect("extrapolated");
+        let ci = p["ci95_with_step_error"]
+            .as_array()
+            .expect("widened interval");
+        let (lo, hi) = (ci[0].as_f64().expect("lo"), ci[1].as_f64().expect("hi"));
+        assert!(
+            (x - want).abs() <= 3e-3 * want,
+            "{}: extrapolated {x} against {want}",
+            p["name"]
+        );
+        assert!(
+            (lo..=hi).contains(&want),
+            "{}: the truth {want} outside [{lo}, {hi}]",
+            p["name"]
+        );
+    }
 }
 
 /// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no

@@ -2,7 +2,8 @@
 "honest uncertainty" benchmark; run by hand, the README reports the figures).
 
     python3 assets/bench/calib_coverage.py [--seeds 20] [--seconds 3] [--fit-dt-secs 0.00025]
-        [--plant planar] [--twin target/release/twin] [--out out/coverage]
+        [--plant planar] [--warm-start planar] [--step-check] [--twin target/release/twin]
+        [--out out/coverage]
 
 From the repository's root, after `cargo build --release -p twin`; Python 3.11+, standard
 library only. For each seed 1..N: `twin synth-log` makes a log of the bundled PRBS
@@ -14,8 +15,10 @@ with 0.5 s windows. Per parameter it prints how many of the N intervals hold the
 standard deviation), the mean predicted standard error, and the ratio of the two (with an
 approximate 95 % interval from the spread's own sampling error, 1.96 / sqrt(2 (N - 1))). The
 issue's aims: coverage 85-99 %, ratio 0.7-1.4. The same for the cluster-robust intervals
-(`robust_ci95`, the windows as clusters) in a second table. Writes `coverage.json` into
-`--out`.
+(`robust_ci95`, the windows as clusters) in a second table, and with `--step-check` (each fit
+again at half its step) a third for the intervals widened by the step error
+(`ci95_with_step_error`) and the mean error of the extrapolated values. `--warm-start` is passed
+to `twin fit` (for `--plant rapier`). Writes `coverage.json` into `--out`.
 """
 
 from __future__ import annotations
@@ -111,6 +114,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--fit-dt-secs", type=float, default=0.00025)
     ap.add_argument("--plant", default="planar")
+    ap.add_argument("--warm-start", default=None)
+    ap.add_argument("--step-check", action="store_true")
     ap.add_argument("--twin", default=str(ROOT / "target/release/twin"))
     ap.add_argument("--out", default=str(ROOT / "out/coverage"))
     a = ap.parse_args()
@@ -130,7 +135,10 @@ def main() -> None:
                               "--dt-secs", str(a.fit_dt_secs), "--window-secs", "0.5",
                               "--max-iterations", "400", "--params", ",".join(PARAMS),
                               "--start", "terrain.rolling_resistance=0",
-                              "--out", str(log_dir / "fit")], capture_output=True, text=True)
+                              "--out", str(log_dir / "fit")]
+                             + (["--warm-start", a.warm_start] if a.warm_start else [])
+                             + (["--step-check"] if a.step_check else []),
+                             capture_output=True, text=True)
         report_path = log_dir / "fit/report.json"
         if not report_path.exists():
             raise SystemExit(f"calib_coverage: seed {seed}: no report ({fit.stderr.strip()})")
@@ -147,11 +155,26 @@ def main() -> None:
     rows = coverage_table(runs, truth, "ci95", "std_error", "classical intervals, s² (JᵀJ)⁻¹")
     robust_rows = coverage_table(runs, truth, "robust_ci95", "robust_std_error",
                                  "cluster-robust intervals, the windows as clusters")
+    widened_rows = []
+    if a.step_check:
+        for r in runs:
+            for p in r["params"]:
+                w = p["ci95_with_step_error"]
+                p["widened_std_error"] = (w[1] - w[0]) / (2 * 1.96) if w else math.nan
+        widened_rows = coverage_table(runs, truth, "ci95_with_step_error", "widened_std_error",
+                                      "classical intervals widened by the step error "
+                                      "(--step-check)")
+        print("\nextrapolated to a vanishing step: mean error (relative), spread")
+        for name in PARAMS:
+            xs = [next(p for p in r["params"] if p["name"] == name)["extrapolated"] for r in runs]
+            t = truth[name]
+            print(f"  {name}: {(statistics.fmean(xs) - t) / t:+.3%}, "
+                  f"{statistics.stdev(xs) / t:.3%}")
     summary = {"seeds": n, "seconds": a.seconds, "plant": a.plant,
                "fit_dt_secs": a.fit_dt_secs, "truth_dt_secs": 0.00025,
                "residual_variance": [r["residual_variance"] for r in runs],
                "status": [r["status"] for r in runs], "params": rows,
-               "robust": robust_rows}
+               "robust": robust_rows, "widened": widened_rows}
     tmp = out / "coverage.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
     tmp.replace(out / "coverage.json")

@@ -8,10 +8,12 @@
 //!   and rolling resistance and the positions read half a step back (round 14) the same
 //!   case was first order: its gyro 2.6e-4, 1.2e-4, 5.2e-5 rad/s (against 1/16 ms), 13x the
 //!   error at 1 ms.
-//! - With it (the calibration's 3x Coulomb) it is second order too: 4.0x and 3.2x on the
-//!   encoder (7.9e-6, 2.0e-6, 6.3e-7 rad), 4.2x and 4.2x on the gyro (2.0e-5, 4.9e-6,
+//! - With it (the calibration's 3x Coulomb) it is second order too: 4.0x and 3.9x on the
+//!   encoder (7.9e-6, 2.0e-6, 5.0e-7 rad), 4.2x and 4.2x on the gyro (2.0e-5, 4.9e-6,
 //!   1.2e-6 rad/s), since a slipping joint's friction is a torque whose reversal within a
-//!   step is placed (`RapierPlant::step_across_reversal`). With the joints' capped motors
+//!   step is placed (`RapierPlant::reversal_torques`), and a joint at rest is held by the
+//!   torque predicted from its last step. (Held below 1e-4 rad/s instead of 1e-6 the
+//!   finest step's encoder error was 1.5e-6 rad, a ratio of 1.6.) With the joints' capped motors
 //!   across the reversals, as before, it was first order (ratios 2.0-2.6; 4.1e-5 rad and
 //!   3.2e-5 rad/s at 1 ms; round 13 with the rest first order too: 1.4e-4 and 2.4e-4).
 //! - Asserted: every ratio 3.0-4.6 (first order gives 2), and at 1 ms the encoder's error

@@ -508,18 +508,20 @@ pub const RESTARTS: usize = 2;
 /// size of [`Solution::gauss_newton_step`] above which [`Solution::stopped_short`].
 pub const SHORT_OF_MINIMUM_STD_ERRORS: f64 = 0.1;
 
-/// The first stage of a two-stage fit ([`Problem::solve_staged`]).
-#[derive(Debug, Clone)]
+/// The first stage of a two-stage fit ([`Problem::solve_staged`]), as `twin fit`'s report
+/// gives it.
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct WarmStart {
     /// Its plant.
     pub plant: PlantKind,
-    /// How its solver ended (`None`: the plant could not run from the start).
+    /// How its solver ended (`None`, `null` in JSON: the plant could not run from the
+    /// start).
     pub status: Option<Status>,
     /// Its solver steps.
     pub iterations: usize,
     /// Its wall time, s.
     pub wall_secs: f64,
-    /// The values the second stage started from.
+    /// The values the second stage started from, in the parameters' order.
     pub values: Vec<f64>,
 }
 

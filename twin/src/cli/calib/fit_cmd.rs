@@ -78,7 +78,7 @@ pub struct FitReport {
     /// The solver steps of the fits before the last restart.
     pub iterations_before_restart: usize,
     /// The first stage of a two-stage fit (`--warm-start`).
-    pub warm_start: Option<WarmReport>,
+    pub warm_start: Option<crate::calib::fit::WarmStart>,
     /// The fit at half the step (`--step-check`).
     pub step_check: Option<StepReport>,
 }
@@ -94,21 +94,6 @@ pub struct StepReport {
     pub iterations: usize,
     /// Its wall time, s.
     pub wall_secs: f64,
-}
-
-/// The first stage of a two-stage fit in the report.
-#[derive(Debug, Clone, Serialize)]
-pub struct WarmReport {
-    /// Its plant.
-    pub plant: String,
-    /// How its solver ended (`null`: its plant could not run from the start).
-    pub status: Option<Status>,
-    /// Its solver steps.
-    pub iterations: usize,
-    /// Its wall time, s.
-    pub wall_secs: f64,
-    /// The values the fit on `plant` started from, in `params` order.
-    pub values: Vec<f64>,
 }
 
 pub(super) fn param_index(ps: &ParamSet, name: &str, field: &str) -> Result<usize, CliError> {
@@ -287,13 +272,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         &robot,
         started,
     )?;
-    report.warm_start = warm.map(|w| WarmReport {
-        plant: w.plant.name().to_string(),
-        status: w.status,
-        iterations: w.iterations,
-        wall_secs: w.wall_secs,
-        values: w.values,
-    });
+    report.warm_start = warm;
     if a.step_check && solution.converged() {
         let check = problem
             .step_check(&solution, &options)

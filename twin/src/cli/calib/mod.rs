@@ -61,6 +61,11 @@ pub struct ReplayArgs {
     /// Simulation settings.
     #[command(flatten)]
     pub sim: SimArgs,
+    /// A terrain file (`[terrain]` in the scenario syntax, e.g. the `terrain_fit.toml` of
+    /// `twin fit`): its friction and rolling resistance replace those of the log's ground,
+    /// whose shape (flat or the heightfield) stays the log's.
+    #[arg(long)]
+    pub terrain: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "out/replay")]
     pub out: PathBuf,

@@ -109,11 +109,25 @@ pub(super) fn overlay_png(
     write_figure(path, title, &panels, 2, (1400, 900))
 }
 
+/// The ground's fields (friction, rolling resistance) of the `[terrain]` table in `file`.
+fn terrain_fields(file: &Path) -> Result<crate::terrain::Surface, CliError> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct TerrainFile {
+        terrain: crate::run::scenario::TerrainSpec,
+    }
+    let f: TerrainFile = crate::error::load_toml(file)?;
+    Ok(crate::run::build::terrain_of(file, &f.terrain)?.surface())
+}
+
 /// `twin replay`: every window's start state fitted with the robot held, then the
 /// residuals, an overlay plot, a CSV and (with `--rrd`) a Rerun recording.
 pub fn run_replay(a: &ReplayArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let robot = load_robot(a.sim.robot.as_ref())?;
-    let fl = load_log(&a.log, &robot, a.sim.window_secs, a.sim.plant)?;
+    let mut fl = load_log(&a.log, &robot, a.sim.window_secs, a.sim.plant)?;
+    if let Some(file) = &a.terrain {
+        fl.terrain = crate::calib::params::with_surface(&fl.terrain, terrain_fields(file)?);
+    }
     let params = ParamSet::new(&[], &robot, fl.terrain.surface())?;
     let problem = Problem {
         logs: vec![fl],

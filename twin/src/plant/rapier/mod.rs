@@ -8,11 +8,13 @@
 //!   ([`super::drivetrain`]: driver limit, torque-speed line). The rotors' reflected inertia
 //!   is Rapier's per-DoF joint `armature`, the viscous friction half Rapier's (implicit)
 //!   joint damping and half an explicit torque at the step's start rate (the trapezoidal
-//!   rule: second order where all implicit is first), the Coulomb friction a joint torque
-//!   against the joint's motion, over a step in which its rate may reverse or stay at rest
-//!   the friction's exact mean or the torque that holds it at rest (`step_across_reversal`;
-//!   with a Rapier motor capped at the friction the step is first order across a reversal,
-//!   `tests/rapier_twin/step_order.rs`, and holds a joint at rest poorly, README).
+//!   rule: second order where all implicit is first), the Coulomb friction a joint torque:
+//!   against the joint's motion; over a step in which its rate may reverse, the friction's
+//!   exact mean or the torque that stops it (`reversal_torques`, from two copies of the
+//!   world); on a joint at rest, the torque that holds it, predicted from the last step,
+//!   within ±F (`RapierPlant::step`). With a Rapier motor capped at the friction the step is
+//!   first order across a reversal (`tests/rapier_twin/step_order.rs`), and the switch to it
+//!   at rest was a jump in the state (`tests/rapier_twin/stick_continuity.rs`).
 //! - Mass: the shell's mass m1 and thin-shell inertia I1 are set explicitly (a ball
 //!   collider's own inertia would be a solid sphere's); the yoke's small mass is taken out of
 //!   the shell's, so the total mass and the centre of mass are the robot's.
@@ -153,7 +155,7 @@ pub struct RapierPlant {
     /// Steps in which a slipping joint reversed outside the bound that `step` places
     /// reversals within (zero is the design).
     missed_reversals: u64,
-    /// Steps taken across a possible reversal (`step_across_reversal`: two copies of the
+    /// Steps taken across a possible reversal (`reversal_torques`: two copies of the
     /// world, and their allocations).
     placed_reversals: u64,
 }
@@ -415,7 +417,8 @@ impl RapierPlant {
             shell_rate_before: None,
             joint_rates_before: None,
             coulomb_nm: [0.0; 2],
-            joint_inverse_inertia: [1.0 / p.pendulum.inertia_kg_m2 + 1.0 / p.shell.inertia_kg_m2; 2],
+            joint_inverse_inertia: [1.0 / p.pendulum.inertia_kg_m2 + 1.0 / p.shell.inertia_kg_m2;
+                2],
             missed_reversals: 0,
             placed_reversals: 0,
         };

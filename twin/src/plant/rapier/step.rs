@@ -100,7 +100,7 @@ impl Plant for RapierPlant {
     /// A step. With gearbox Coulomb friction, each joint has the friction as a joint torque:
     /// against its motion, or, where its rate could reach zero within the step, the
     /// friction's exact mean over the step or the torque that stops it
-    /// (`step_across_reversal`); a joint at rest is held by the torque that keeps it there,
+    /// (`reversal_torques`); a joint at rest is held by the torque that keeps it there,
     /// predicted from the last step, up to the friction.
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
         self.world.integration_parameters.dt = dt_secs;
