@@ -11,8 +11,9 @@ impl Plant for RapierPlant {
 
     /// Sets the pendulum body's mass (its inertia stays), the shell's and the ground's
     /// friction (combined by the minimum, so the pair's is `friction`) and C_rr. The
-    /// momentum-form correction restarts, since its memory of the last step holds the old
-    /// mass.
+    /// momentum-form correction and the hold of a joint at rest restart, since their memory
+    /// of the last step holds the old mass (the hold's joint inertia is measured again by
+    /// the next step's two copies).
     fn perturb(&mut self, p: &LivePerturbation) -> Result<(), PerturbUnsupported> {
         self.gimbal_now = None;
         let body = &mut self.world.bodies[self.pendulum];
@@ -44,6 +45,7 @@ impl Plant for RapierPlant {
         });
         self.correction.reset();
         self.shell_rate_before = None;
+        self.joint_rates_before = None;
         Ok(())
     }
 
