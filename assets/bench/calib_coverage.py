@@ -74,7 +74,8 @@ def wilson(k: int, n: int) -> tuple[float, float]:
     p = k / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
+    # At k = 0 or n one end is 0 or 1 exactly; rounding must not put it a hair outside.
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std_error: str,
