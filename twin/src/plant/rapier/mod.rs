@@ -142,8 +142,8 @@ pub struct RapierPlant {
     /// trapezoidal rule.
     shell_rate_before: Option<(Vector, f64)>,
     /// The joints' rates (pitch, roll) at the last step's start, that step's length and its
-    /// motor torques (None after a rebuild or a push), to predict a reversal of the Coulomb
-    /// friction.
+    /// motor torques (None after a rebuild, a push or a perturbation), to predict a reversal
+    /// of the Coulomb friction and the torque that holds a joint at rest.
     joint_rates_before: Option<([f64; 2], f64, [f64; 2])>,
     /// The gearbox's Coulomb friction torques (pitch, roll) the last step applied, N m: the
     /// start of the next step's hold of a joint at rest (`RapierPlant::step`).
