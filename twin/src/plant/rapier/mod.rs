@@ -83,6 +83,13 @@ use terrain_contact::SphereTerrainDispatcher;
 /// (`RapierPlant::step`).
 pub const STICK_RATE_RAD_PER_SEC: f64 = 1e-6;
 
+/// The bound `1/I2 + 1/I1` on a joint's rate change per N m and second, 1/(kg m²): what
+/// `RapierPlant::step` bounds a reversal within a step by, and the start value of the
+/// measured `joint_inverse_inertia`.
+pub(crate) fn joint_inverse_inertia_bound(p: &RobotParams) -> f64 {
+    1.0 / p.pendulum.inertia_kg_m2 + 1.0 / p.shell.inertia_kg_m2
+}
+
 /// Natural frequency of the contact constraint's softness, Hz.
 pub const CONTACT_FREQUENCY_HZ: f64 = 1000.0;
 /// Fraction of the shell's mass m1 given to the light yoke between the two gimbal axes (it
@@ -417,8 +424,7 @@ impl RapierPlant {
             shell_rate_before: None,
             joint_rates_before: None,
             coulomb_nm: [0.0; 2],
-            joint_inverse_inertia: [1.0 / p.pendulum.inertia_kg_m2 + 1.0 / p.shell.inertia_kg_m2;
-                2],
+            joint_inverse_inertia: [joint_inverse_inertia_bound(p); 2],
             missed_reversals: 0,
             placed_reversals: 0,
         };

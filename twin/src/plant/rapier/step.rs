@@ -154,8 +154,7 @@ impl Plant for RapierPlant {
         // fields: where no reversal comes the two ways give the same step, and a reversal
         // outside it is counted (`missed_reversals`, asserted zero in
         // `tests/rapier_twin/step_order.rs`).
-        let rho_max = dt_secs
-            * (1.0 / self.params.pendulum.inertia_kg_m2 + 1.0 / self.params.shell.inertia_kg_m2);
+        let rho_max = dt_secs * super::joint_inverse_inertia_bound(&self.params);
         let near: [bool; 2] = std::array::from_fn(|k| {
             weight[k] > 0.0
                 && match history {
