@@ -82,9 +82,13 @@ def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std
                    title: str) -> list[dict]:
     """Prints and returns, per parameter, the coverage of the reports' `interval` and their
     `std_error` against the estimates' spread."""
+    # A report can lack an interval: `--step-check` widens none where its half-step fit did
+    # not converge. Those runs are left out of this table, and the table says how many.
+    withheld = sum(any(p[interval] is None for p in r["params"]) for r in runs)
+    runs = [r for r in runs if all(p[interval] is not None for p in r["params"])]
     n = len(runs)
     half = 1.96 / math.sqrt(2 * (n - 1))
-    print(f"\n{title}")
+    print(f"\n{title}" + (f" ({withheld} runs without this interval left out)" if withheld else ""))
     print("| parameter | truth | covered | coverage (95 % interval) | mean error | spread | "
           "mean std error | std error / spread (95 % interval) |")
     print("|---|---|---|---|---|---|---|---|")
@@ -167,7 +171,9 @@ def main() -> None:
                                       "(--step-check)")
         print("\nextrapolated to a vanishing step: mean error (relative), spread")
         for name in PARAMS:
-            xs = [next(p for p in r["params"] if p["name"] == name)["extrapolated"] for r in runs]
+            xs = [x for r in runs
+                  if (x := next(p for p in r["params"] if p["name"] == name)["extrapolated"])
+                  is not None]
             t = truth[name]
             print(f"  {name}: {(statistics.fmean(xs) - t) / t:+.3%}, "
                   f"{statistics.stdev(xs) / t:.3%}")

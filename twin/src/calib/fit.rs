@@ -302,30 +302,21 @@ impl Problem {
     /// RK4 where the friction's kinks are cut), so the bias of a value fitted at the step h
     /// is `b(h) = c h²` to leading order, and the two fits give `b(h) = 4/3 (p_h - p_h/2)`
     /// and the extrapolated value `p_h/2 - (p_h - p_h/2)/3` (Richardson). `None` where the
-    /// plant cannot run at half the step.
+    /// plant cannot run at half the step; where the fit at half the step did not converge
+    /// (its iteration limit, a stall), the check reports its values and status but no step
+    /// error, as its values are not a minimum and their difference from the fit's would
+    /// be no bias estimate.
     pub fn step_check(&self, solution: &Solution, options: &Options) -> Option<StepCheck> {
         let started = std::time::Instant::now();
         let np = solution.np;
         let half = self.at_step(0.5 * self.dt_secs);
         let fine = half.solve_from(solution.params(), solution.fit.x[np..].to_vec(), options)?;
-        let (coarse, finer) = (solution.params(), fine.params());
-        Some(StepCheck {
-            dt_secs: half.dt_secs,
-            status: fine.fit.status,
-            iterations: fine.fit.iterations,
-            wall_secs: started.elapsed().as_secs_f64(),
-            values: finer.to_vec(),
-            step_error: coarse
-                .iter()
-                .zip(finer)
-                .map(|(c, f)| 4.0 / 3.0 * (c - f))
-                .collect(),
-            extrapolated: coarse
-                .iter()
-                .zip(finer)
-                .map(|(c, f)| f - (c - f) / 3.0)
-                .collect(),
-        })
+        Some(StepCheck::new(
+            half.dt_secs,
+            solution.params(),
+            &fine,
+            started.elapsed().as_secs_f64(),
+        ))
     }
 
     /// The same problem (logs, windows, parameters, boxes, priors, step) on another plant.
@@ -538,10 +529,42 @@ pub struct StepCheck {
     pub wall_secs: f64,
     /// Its values.
     pub values: Vec<f64>,
-    /// The estimated bias of each value fitted at the full step, `4/3 (p_h - p_h/2)`.
-    pub step_error: Vec<f64>,
-    /// The values extrapolated to a vanishing step, `p_h/2 - (p_h - p_h/2)/3`.
-    pub extrapolated: Vec<f64>,
+    /// The estimated bias of each value fitted at the full step, `4/3 (p_h - p_h/2)`;
+    /// `None` where the fit at the half step did not converge.
+    pub step_error: Option<Vec<f64>>,
+    /// The values extrapolated to a vanishing step, `p_h/2 - (p_h - p_h/2)/3`; `None`
+    /// where the fit at the half step did not converge.
+    pub extrapolated: Option<Vec<f64>>,
+}
+
+impl StepCheck {
+    /// The check from the values `coarse` fitted at the step h and the fit `fine` at h/2,
+    /// which took `wall_secs`.
+    pub fn new(dt_secs: f64, coarse: &[f64], fine: &Solution, wall_secs: f64) -> StepCheck {
+        let finer = fine.params();
+        let converged = fine.converged();
+        StepCheck {
+            dt_secs,
+            status: fine.fit.status,
+            iterations: fine.fit.iterations,
+            wall_secs,
+            values: finer.to_vec(),
+            step_error: converged.then(|| {
+                coarse
+                    .iter()
+                    .zip(finer)
+                    .map(|(c, f)| 4.0 / 3.0 * (c - f))
+                    .collect()
+            }),
+            extrapolated: converged.then(|| {
+                coarse
+                    .iter()
+                    .zip(finer)
+                    .map(|(c, f)| f - (c - f) / 3.0)
+                    .collect()
+            }),
+        }
+    }
 }
 
 /// A fit's answer.
@@ -726,6 +749,54 @@ mod tests {
             restarts: 0,
             iterations_before: 0,
         }
+    }
+
+    /// A value fitted at the step h carries the bias `c h²` of a second-order step, so with
+    /// `p(h) = p0 + c h²` the fits at h and h/2 differ by `3/4 c h²`: the check must give
+    /// the step error `c h²` and the extrapolated value `p0` exactly. A fit at h/2 that
+    /// stopped at its iteration limit gives neither (seed 19 of the contact-twin coverage
+    /// run widened its intervals from such a fit).
+    #[test]
+    fn step_check_extrapolates_a_quadratic_bias_and_withholds_an_unconverged_one() {
+        let a = DMatrix::from_fn(8, 3, |i, j| {
+            ((i + 1) as f64 / 8.0).powi(j as i32) / (1.0 + j as f64)
+        });
+        let b = DVector::from_fn(8, |i, _| (0.3 * i as f64).sin() + 0.1 * i as f64);
+        let fine = linear_solution(&a, &b, 100);
+        assert!(fine.converged(), "{:?}", fine.fit.status);
+        let f = fine.params().to_vec();
+        // The bias at h/2, c h²/4, chosen for each value.
+        let quarter = [0.03, -0.011];
+        let p0: Vec<f64> = f.iter().zip(quarter).map(|(f, d)| f - d).collect();
+        let coarse: Vec<f64> = p0.iter().zip(quarter).map(|(p, d)| p + 4.0 * d).collect();
+        let check = StepCheck::new(0.0005, &coarse, &fine, 1.0);
+        assert_eq!(check.values, f);
+        let (errors, extrapolated) = (
+            check
+                .step_error
+                .expect("a converged check has a step error"),
+            check.extrapolated.expect("and an extrapolated value"),
+        );
+        for i in 0..2 {
+            assert!(
+                (errors[i] - 4.0 * quarter[i]).abs() < 1e-14,
+                "{i}: step error {} against {}",
+                errors[i],
+                4.0 * quarter[i]
+            );
+            assert!(
+                (extrapolated[i] - p0[i]).abs() < 1e-14,
+                "{i}: extrapolated {} against {}",
+                extrapolated[i],
+                p0[i]
+            );
+        }
+        let stopped = linear_solution(&a, &b, 1);
+        assert_eq!(stopped.fit.status, lm::Status::IterationLimit);
+        let check = StepCheck::new(0.0005, &coarse, &stopped, 1.0);
+        assert_eq!(check.status, lm::Status::IterationLimit);
+        assert_eq!(check.values, stopped.params());
+        assert!(check.step_error.is_none() && check.extrapolated.is_none());
     }
 
     /// On linear least squares the Gauss-Newton step from any point lands on the solution,

@@ -94,6 +94,8 @@ pub struct StepReport {
     pub iterations: usize,
     /// Its wall time, s.
     pub wall_secs: f64,
+    /// The iteration limit it ran under (`--max-iterations`).
+    pub max_iterations: usize,
 }
 
 pub(super) fn param_index(ps: &ParamSet, name: &str, field: &str) -> Result<usize, CliError> {
@@ -278,20 +280,25 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             .step_check(&solution, &options)
             .ok_or_else(diverged)?;
         for (i, p) in report.params.iter_mut().enumerate() {
-            let (e, half_width) = (check.step_error[i], 0.5 * (p.ci95[1] - p.ci95[0]));
             p.value_half_step = Some(check.values[i]);
-            p.step_error = Some(e);
-            p.extrapolated = Some(check.extrapolated[i]);
-            p.ci95_with_step_error = Some([
-                p.value - half_width - e.abs(),
-                p.value + half_width + e.abs(),
-            ]);
+            // A half-step fit that did not converge gives no step error: its fields stay
+            // empty rather than widen an interval by a difference from no minimum.
+            if let (Some(errors), Some(extrapolated)) = (&check.step_error, &check.extrapolated) {
+                let (e, half_width) = (errors[i], 0.5 * (p.ci95[1] - p.ci95[0]));
+                p.step_error = Some(e);
+                p.extrapolated = Some(extrapolated[i]);
+                p.ci95_with_step_error = Some([
+                    p.value - half_width - e.abs(),
+                    p.value + half_width + e.abs(),
+                ]);
+            }
         }
         report.step_check = Some(StepReport {
             dt_secs: check.dt_secs,
             status: check.status,
             iterations: check.iterations,
             wall_secs: check.wall_secs,
+            max_iterations: a.max_iterations,
         });
         report.wall_secs = started.elapsed().as_secs_f64();
     }
@@ -535,20 +542,35 @@ pub(super) fn markdown(r: &FitReport) -> String {
     }
     if let Some(c) = &r.step_check {
         s += &format!(
-            "\n## The step's error\n\nThe same fit at half the step ({} s): {:?} after {} steps ({:.1} s). The step error is 4/3 of the change (the step is second order), the extrapolated value the fit at a vanishing step; the last interval is the 95 % one widened by the step error. The robot file holds the values fitted at {} s.\n\n| parameter | fitted | at half the step | step error | extrapolated | 95 % interval with the step error |\n|---|---|---|---|---|---|\n",
-            c.dt_secs, c.status, c.iterations, c.wall_secs, r.dt_secs
+            "\n## The step's error\n\nThe same fit at half the step ({} s): {:?} after {} steps ({:.1} s).",
+            c.dt_secs, c.status, c.iterations, c.wall_secs
         );
+        if c.status.converged() {
+            s += &format!(
+                " The step error is 4/3 of the change (the step is second order), the extrapolated value the fit at a vanishing step; the last interval is the 95 % one widened by the step error. The robot file holds the values fitted at {} s.\n\n| parameter | fitted | at half the step | step error | extrapolated | 95 % interval with the step error |\n|---|---|---|---|---|---|\n",
+                r.dt_secs
+            );
+        } else {
+            s += &format!(
+                "\n\n**Warning: the fit at half the step did not converge**: its values are no minimum, so no step error is estimated and no interval is widened. Raise `--max-iterations` (it was {}), or judge the step error by replays at both steps.\n\n| parameter | fitted | at half the step (not converged) |\n|---|---|---|\n",
+                c.max_iterations
+            );
+        }
         for p in &r.params {
-            if let (Some(h), Some(e), Some(x), Some(ci)) = (
+            match (
                 p.value_half_step,
                 p.step_error,
                 p.extrapolated,
                 p.ci95_with_step_error,
             ) {
-                s += &format!(
-                    "| `{}` | {:.6e} | {:.6e} | {:.3e} | {:.6e} | [{:.6e}, {:.6e}] |\n",
-                    p.name, p.value, h, e, x, ci[0], ci[1]
-                );
+                (Some(h), Some(e), Some(x), Some(ci)) => {
+                    s += &format!(
+                        "| `{}` | {:.6e} | {:.6e} | {:.3e} | {:.6e} | [{:.6e}, {:.6e}] |\n",
+                        p.name, p.value, h, e, x, ci[0], ci[1]
+                    )
+                }
+                (Some(h), ..) => s += &format!("| `{}` | {:.6e} | {:.6e} |\n", p.name, p.value, h),
+                _ => {}
             }
         }
     }
