@@ -329,8 +329,7 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
         let r = twin(&args);
         assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
         let text = std::fs::read_to_string(out.join("replay.json")).expect("json");
-        let v: serde_json::Value = serde_json::from_str(&text).expect("json");
-        v
+        serde_json::from_str::<serde_json::Value>(&text).expect("json")
     };
     let replay = |robot: Option<&Path>, out: &Path| replay_of("log.toml", robot, out, &[]);
     let q = std::f64::consts::TAU / (4096.0 * 100.0);

@@ -147,14 +147,22 @@ impl Plant for RapierPlant {
             }
             _ => against[k],
         });
+        // The friction torques of a step without copies: against the motion, or the hold.
+        let base: [f64; 2] =
+            std::array::from_fn(|k| if weight[k] < 1.0 { held[k] } else { against[k] });
         // A reversal is possible where the rate, moved on by up to three times the last
-        // step's change and by the most that the change of the torques (the motors' and the
-        // friction's, on both joints) can add, reaches zero, and always where nothing is
-        // known of the last step. The bound is what makes the step continuous in the robot's
-        // fields: where no reversal comes the two ways give the same step, and a reversal
-        // outside it is counted (`missed_reversals`, asserted zero in
-        // `tests/rapier_twin/step_order.rs`).
+        // step's change and by the most that the change of the torques from the last step's
+        // (the motors', and the friction's if this step takes `base`, on both joints) can
+        // add, reaches zero, and always where nothing is known of the last step. The bound
+        // is what makes the step continuous in the robot's fields: where no reversal comes
+        // the two ways give the same step, and a reversal outside it is counted
+        // (`missed_reversals`, asserted zero in `tests/rapier_twin/step_order.rs`). (The
+        // friction's change was once bounded by 4 F, the most it can be: with the
+        // calibration's 3x friction that put every joint slower than 0.24 rad/s inside the
+        // bound, and 2995 of the 3000 steps of the PRBS log took two copies.)
         let rho_max = dt_secs * super::joint_inverse_inertia_bound(&self.params);
+        let friction_change =
+            (base[0] - self.coulomb_nm[0]).abs() + (base[1] - self.coulomb_nm[1]).abs();
         let near: [bool; 2] = std::array::from_fn(|k| {
             weight[k] > 0.0
                 && match history {
@@ -162,15 +170,14 @@ impl Plant for RapierPlant {
                         let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
                         let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
                             + (self.torques_nm[1] - tau_prev[1]).abs()
-                            + 4.0 * f;
+                            + friction_change;
                         v[k].abs() <= 3.0 * change.abs() + rho_max * torque_change
                     }
                     None => true,
                 }
         });
-        let base: [f64; 2] =
-            std::array::from_fn(|k| if weight[k] < 1.0 { held[k] } else { against[k] });
-        let torques = if near.iter().any(|n| *n) {
+        let any_near = near.iter().any(|n| *n);
+        let torques = if any_near {
             let placed = self.reversal_torques(dt_secs, v, near, base, against)?;
             std::array::from_fn(|k| {
                 if near[k] {
@@ -184,7 +191,7 @@ impl Plant for RapierPlant {
         };
         self.step_with(dt_secs, torques)?;
         self.coulomb_nm = torques;
-        if !near.iter().any(|n| *n) {
+        if !any_near {
             let end = self.gimbal_joint_rates();
             for k in 0..2 {
                 if weight[k] >= 1.0 && end[k] * v[k] < 0.0 {
