@@ -525,7 +525,8 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serd
 /// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
 /// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
 /// planar plant (`--warm-start planar`) and then on the contact twin from its values.
-/// Measured (release, 2 cores, 8.1 min, 65 MB): the planar stage converged in 85 steps
+/// Measured (release, 2 cores, round 17: 8.1 min, 65 MB; round 18, with the tighter reversal
+/// bound of `RapierPlant::step`: about 4.0 min): the planar stage converged in 85 steps
 /// (19 s), the contact twin's in 25 more without a restart (round 16, before a joint at rest
 /// was held continuously: 15.7 min, 54 steps, then a restart from the Gauss-Newton point and
 /// 17 more): residual variance 3.153; mass -0.12 %, Coulomb +0.02 %, viscous +1.57 %, C_rr
@@ -557,9 +558,10 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// fit again at 0.5 ms from the answer). Until round 17 its residuals jumped near the way (a
 /// joint coming to rest was held by a Rapier motor or not, `rapier_twin::stick_continuity`):
 /// the fit stopped at a residual variance of 31.8 with the viscous friction 84 % low and
-/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, 175 s,
-/// of which the step check 111 s): converged in 19 steps without a restart, residual variance
-/// 3.09 (a replay with the true robot at this step: about 3.8), every Gauss-Newton step under
+/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, 63 s, of
+/// which the step check 28 s; round 17: 175 s and 111 s): converged in 19 steps without a
+/// restart, residual variance 3.09 (a replay with the true robot at this step: about 3.8),
+/// every Gauss-Newton step under
 /// 1e-10 of a field, every value within 1.2 % of the truth (viscous +1.17 %, gyro bias
 /// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) hold two of
 /// the six truths; the step check's extrapolated values are within 0.14 % of the truth
