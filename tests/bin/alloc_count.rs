@@ -39,7 +39,8 @@ fn per_step(over: &mut Over, name: &str, bound: f64, mut step: impl FnMut(usize)
         last = step(k);
     }
     // Steps across a possible reversal of the gearbox's Coulomb friction copy the Rapier
-    // world twice (`RapierPlant::placed_reversals`): counted apart, the bound is on the rest.
+    // world once or twice (`RapierPlant::placed_reversals`): counted apart, the bound is on
+    // the rest.
     let (mut plain, mut plain_bytes, mut placed, mut placed_allocations) = (0, 0, 0, 0);
     for k in WARM..WARM + COUNT {
         let region = Region::new(GLOBAL);

@@ -10,8 +10,8 @@
 //!   joint damping and half an explicit torque at the step's start rate (the trapezoidal
 //!   rule: second order where all implicit is first), the Coulomb friction a joint torque:
 //!   against the joint's motion; over a step in which its rate may reverse, the friction's
-//!   exact mean or the torque that stops it (`reversal_torques`, from two copies of the
-//!   world); on a joint at rest, the torque that holds it, predicted from the last step,
+//!   exact mean or the torque that stops it (`reversal_torques`, from one or two copies of
+//!   the world); on a joint at rest, the torque that holds it, predicted from the last step,
 //!   within ±F (`RapierPlant::step`). With a Rapier motor capped at the friction the step is
 //!   first order across a reversal (`tests/rapier_twin/step_order.rs`), and the switch to it
 //!   at rest was a jump in the state (`tests/rapier_twin/stick_continuity.rs`).
@@ -162,9 +162,12 @@ pub struct RapierPlant {
     /// Steps in which a slipping joint reversed outside the bound that `step` places
     /// reversals within (zero is the design).
     missed_reversals: u64,
-    /// Steps taken across a possible reversal (`reversal_torques`: two copies of the
+    /// Steps taken across a possible reversal (`reversal_torques`: one or two copies of the
     /// world, and their allocations).
     placed_reversals: u64,
+    /// Of those, the steps tried plainly first, as a rate expected to stay on its side of
+    /// zero, that crossed it (`reversal_torques`: the plant went back to its start).
+    expected_wrongly: u64,
 }
 
 /// A copy that continues bit for bit: every Rapier set is cloned (bodies, colliders, joints,
@@ -221,6 +224,7 @@ impl Clone for RapierPlant {
             joint_inverse_inertia: self.joint_inverse_inertia,
             missed_reversals: self.missed_reversals,
             placed_reversals: self.placed_reversals,
+            expected_wrongly: self.expected_wrongly,
         }
     }
 }
@@ -427,6 +431,7 @@ impl RapierPlant {
             joint_inverse_inertia: [joint_inverse_inertia_bound(p); 2],
             missed_reversals: 0,
             placed_reversals: 0,
+            expected_wrongly: 0,
         };
         plant.shell_angle_rad = [theta, phi];
         plant.t_secs = s.t_secs;
@@ -496,8 +501,15 @@ impl RapierPlant {
         self.missed_reversals
     }
 
+    /// Steps so far tried plainly first, a joint's rate expected to stay on its side of zero,
+    /// in which it crossed zero (`Plant::step` then took the step again from its start, with
+    /// two copies of the world).
+    pub fn expected_wrongly(&self) -> u64 {
+        self.expected_wrongly
+    }
+
     /// Steps so far taken across a possible reversal of the Coulomb friction: each copies the
-    /// world twice (the only steps of the flat steady state that allocate).
+    /// world once or twice (the only steps of the flat steady state that allocate).
     pub fn placed_reversals(&self) -> u64 {
         self.placed_reversals
     }

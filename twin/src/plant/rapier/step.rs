@@ -163,29 +163,44 @@ impl Plant for RapierPlant {
         let rho_max = dt_secs * super::joint_inverse_inertia_bound(&self.params);
         let friction_change =
             (base[0] - self.coulomb_nm[0]).abs() + (base[1] - self.coulomb_nm[1]).abs();
+        // Per joint: the last step's change of its rate, and the most that the change of the
+        // torques can add (`None` where nothing is known of the last step).
+        let reach: [Option<(f64, f64)>; 2] = std::array::from_fn(|k| {
+            history.map(|(v_prev, h_prev, tau_prev)| {
+                let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
+                let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
+                    + (self.torques_nm[1] - tau_prev[1]).abs()
+                    + friction_change;
+                (change.abs(), torque_change)
+            })
+        });
         let near: [bool; 2] = std::array::from_fn(|k| {
-            weight[k] > 0.0
-                && match history {
-                    Some((v_prev, h_prev, tau_prev)) => {
-                        let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
-                        let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
-                            + (self.torques_nm[1] - tau_prev[1]).abs()
-                            + friction_change;
-                        v[k].abs() <= 3.0 * change.abs() + rho_max * torque_change
-                    }
-                    None => true,
-                }
+            weight[k] > 0.0 && reach[k].is_none_or(|(c, t)| v[k].abs() <= 3.0 * c + rho_max * t)
+        });
+        // Inside the bound but expected to stay on its side of zero (the last step's change
+        // carried on, the torques' change through the joint's measured inertia): the step is
+        // tried plainly first (`reversal_torques`).
+        let stays: [bool; 2] = std::array::from_fn(|k| {
+            let rho = dt_secs * self.joint_inverse_inertia[k];
+            weight[k] >= 1.0 && reach[k].is_some_and(|(c, t)| v[k].abs() > c + rho * t)
         });
         let any_near = near.iter().any(|n| *n);
         let torques = if any_near {
-            let placed = self.reversal_torques(dt_secs, v, near, base, against)?;
-            std::array::from_fn(|k| {
-                if near[k] {
-                    weight[k] * placed[k] + (1.0 - weight[k]) * held[k]
-                } else {
-                    base[k]
+            match self.reversal_torques(dt_secs, v, near, stays, base, against)? {
+                Some(placed) => std::array::from_fn(|k| {
+                    if near[k] {
+                        weight[k] * placed[k] + (1.0 - weight[k]) * held[k]
+                    } else {
+                        base[k]
+                    }
+                }),
+                None => {
+                    // The step with `base` (`against` on the near joints) stands
+                    // (`reversal_torques`).
+                    self.coulomb_nm = base;
+                    return Ok(());
                 }
-            })
+            }
         } else {
             base
         };
@@ -258,39 +273,76 @@ impl RapierPlant {
     }
 
     /// The friction torques of a step in which the joints marked `near` (rates `v` at its
-    /// start) may reverse or come to rest; the others have `base`. (Rapier's one solve per
-    /// step would hold a Coulomb motor at one sign for the whole step, measured: 0.63 F dt
-    /// against the final motion where the exact impulse was 0.5 F dt, a first-order error at
-    /// every reversal, so the friction is a torque.) Two copies take the step: one with the
-    /// `near` joints free, one with `against` (the friction against the start's motion) on
-    /// them. Their end rates give, per joint, the free change of its rate over the step and
-    /// the change per N m (the contacts and the coupling included, as Rapier solves them;
-    /// kept for the hold of a joint at rest). The rate's path over the step is then
-    /// piecewise linear: if it reaches zero at a fraction `t` of the step, it either slips on
-    /// (the free change beats the friction's), with the friction reversed for the rest, a
-    /// mean torque `-F s (2t - 1)`, or sticks, with the torque that ends the step at rest
-    /// (within ±F); otherwise the friction stays against its motion. Both are continuous in
-    /// the robot's fields, so a fit's finite differences stay smooth. Cost: two more steps
-    /// and two copies per such step.
+    /// start) may reverse or come to rest; the others have `base`.
+    /// (Rapier's one solve per step would hold a Coulomb motor at one sign for the whole
+    /// step, measured: 0.63 F dt against the final motion where the exact impulse was 0.5 F
+    /// dt, a first-order error at every reversal, so the friction is a torque.) Where every
+    /// `near` joint `stays` (expected to stay on its side of zero, and not blended with the
+    /// hold), this plant takes the step with `against` (the friction against the start's
+    /// motion) on them, a copy kept of its start, and if no rate crossed zero the exact
+    /// placement below gives `against` too and that step stands: `None`, the step taken, one
+    /// copy and one Rapier step. (The rate's path over the step is piecewise linear, so its
+    /// end rate there is `v + slope` with the `slope` below: an end on the start's side of
+    /// zero is `t >= 1` or a slope away from zero.) Otherwise (or if one crossed: the plant
+    /// goes back to its start, `expected_wrongly`) copies take the step with `against` and
+    /// with the `near` joints free. Their end rates give, per joint, the free change of its
+    /// rate over the step and the change per N m (the contacts and the coupling included, as
+    /// Rapier solves them; kept for the hold of a joint at rest). The rate's path over the step is then piecewise linear: if it
+    /// reaches zero at a fraction `t` of the step, it either slips on (the free change beats
+    /// the friction's), with the friction reversed for the rest, a mean torque `-F s (2t -
+    /// 1)`, or sticks, with the torque that ends the step at rest (within ±F); otherwise the
+    /// friction stays against its motion. Both are continuous in the robot's fields, so a
+    /// fit's finite differences stay smooth. Cost: one copy where the step with `against`
+    /// stands, else two copies and two more steps. (Before round 18 every such step took
+    /// both copies and a third step; on the calibration's PRBS most of them place nothing.
+    /// The plain try is on this plant, not on a copy, because a copy's lists hold no spare
+    /// capacity: a copy put in the plant's place made the next steps allocate.)
     fn reversal_torques(
         &mut self,
         dt_secs: f64,
         v: [f64; 2],
         near: [bool; 2],
+        stays: [bool; 2],
         base: [f64; 2],
         against: [f64; 2],
-    ) -> Result<[f64; 2], Diverged> {
+    ) -> Result<Option<[f64; 2]>, Diverged> {
         self.placed_reversals += 1;
         let f = self.params.motor.coulomb_friction_nm;
         let free_torques: [f64; 2] = std::array::from_fn(|k| if near[k] { 0.0 } else { base[k] });
         let pushed_torques: [f64; 2] =
             std::array::from_fn(|k| if near[k] { against[k] } else { base[k] });
-        let mut free = self.clone();
-        free.step_with(dt_secs, free_torques)?;
-        let va = free.gimbal_joint_rates();
-        let mut pushed = self.clone();
-        pushed.step_with(dt_secs, pushed_torques)?;
-        let vb = pushed.gimbal_joint_rates();
+        let (va, vb) = if (0..2).all(|k| !near[k] || stays[k]) {
+            // This plant takes the step with `against`, a copy kept of its start: where the
+            // step stands the plant keeps its own storage (a copy's holds no spare capacity,
+            // and the next steps would allocate to grow it again).
+            let start = self.clone();
+            if let Err(e) = self.step_with(dt_secs, pushed_torques) {
+                *self = start;
+                return Err(e);
+            }
+            let vb = self.gimbal_joint_rates();
+            if (0..2).all(|k| !near[k] || vb[k] * v[k].signum() >= 0.0) {
+                return Ok(None);
+            }
+            // Expected wrongly: back to the start, Rapier's workspaces kept (a snapshot skips
+            // them, being no state). The bodies' own lists are the copy's, and may grow.
+            self.expected_wrongly += 1;
+            let mut stepped = std::mem::replace(self, start);
+            let (w, s) = (&mut self.world, &mut stepped.world);
+            std::mem::swap(&mut w.physics_pipeline, &mut s.physics_pipeline);
+            std::mem::swap(&mut w.collision_pipeline, &mut s.collision_pipeline);
+            std::mem::swap(&mut w.ccd_solver, &mut s.ccd_solver);
+            drop(stepped);
+            let mut free = self.clone();
+            free.step_with(dt_secs, free_torques)?;
+            (free.gimbal_joint_rates(), vb)
+        } else {
+            let mut free = self.clone();
+            free.step_with(dt_secs, free_torques)?;
+            let mut pushed = self.clone();
+            pushed.step_with(dt_secs, pushed_torques)?;
+            (free.gimbal_joint_rates(), pushed.gimbal_joint_rates())
+        };
         let mut torques = pushed_torques;
         for k in (0..2).filter(|k| near[*k]) {
             let s = v[k].signum();
@@ -316,7 +368,7 @@ impl RapierPlant {
                 ((-v[k] - free_change) / rho).clamp(-f, f)
             };
         }
-        Ok(torques)
+        Ok(Some(torques))
     }
 
     /// One Rapier step of `dt_secs` with `extra` (pitch, roll) added to the joints' torques,
