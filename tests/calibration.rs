@@ -525,13 +525,14 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serd
 /// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
 /// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
 /// planar plant (`--warm-start planar`) and then on the contact twin from its values.
-/// Measured (release, 2 cores, round 17: 8.1 min, 65 MB; round 18, with the tighter reversal
-/// bound of `RapierPlant::step`: about 4.0 min): the planar stage converged in 85 steps
-/// (19 s), the contact twin's in 25 more without a restart (round 16, before a joint at rest
-/// was held continuously: 15.7 min, 54 steps, then a restart from the Gauss-Newton point and
-/// 17 more): residual variance 3.153; mass -0.12 %, Coulomb +0.02 %, viscous +1.57 %, C_rr
-/// +0.03 %, gyro bias -0.30 %, delay +0.11 %; every 95 % interval under 0.37 % of its value,
-/// every Gauss-Newton step under 1e-10 of its field. Asserted:
+/// Measured (release, 2 cores, round 18: 161 s, 67 MB; round 17, before the cheaper steps
+/// across a reversal of `RapierPlant::step`: 8.1 min, 65 MB): the planar stage converged in
+/// 85 steps (16 s), the contact twin's in 18 more (round 17: 25) without a restart (round
+/// 16, before a joint at rest was held continuously: 15.7 min, 54 steps, then a restart from
+/// the Gauss-Newton point and 17 more): residual variance 3.153; mass -0.12 %, Coulomb
+/// +0.02 %, viscous +1.57 %, C_rr +0.03 %, gyro bias -0.30 %, delay +0.11 %; every 95 %
+/// interval under 0.37 % of its value, every Gauss-Newton step under 6e-9 of its value.
+/// Asserted:
 /// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
 /// value (the figures), and the report names its first stage. The intervals are not
 /// asserted to hold the truth: at 1 ms the contact twin's residual variance is about 3, its
@@ -558,11 +559,11 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// fit again at 0.5 ms from the answer). Until round 17 its residuals jumped near the way (a
 /// joint coming to rest was held by a Rapier motor or not, `rapier_twin::stick_continuity`):
 /// the fit stopped at a residual variance of 31.8 with the viscous friction 84 % low and
-/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, 63 s, of
-/// which the step check 28 s; round 17: 175 s and 111 s): converged in 19 steps without a
+/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, 44 s, of
+/// which the step check 20 s; round 17: 175 s and 111 s): converged in 19 steps without a
 /// restart, residual variance 3.09 (a replay with the true robot at this step: about 3.8),
-/// every Gauss-Newton step under
-/// 1e-10 of a field, every value within 1.2 % of the truth (viscous +1.17 %, gyro bias
+/// every Gauss-Newton step under 6e-9 of its value, every value within 1.2 % of the truth
+/// (viscous +1.17 %, gyro bias
 /// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) hold two of
 /// the six truths; the step check's extrapolated values are within 0.14 % of the truth
 /// (viscous +0.13 %, the rest within 0.05 %) and its intervals widened by the step error hold
