@@ -48,6 +48,7 @@ fn errors(coulomb_factor: f64) -> (Vec<[f64; 2]>, u64) {
         commands.push(t, [pitch, roll]);
     }
     let missed = std::cell::Cell::new(0);
+    let wrongly = std::cell::Cell::new(0);
     let run = |dt: f64| -> Vec<Vec<f64>> {
         let mut p = RapierPlant::new_at(&robot, &terrain, &PlantState::default(), dt)
             .with_rolling_resistance(0.03);
@@ -63,6 +64,7 @@ fn errors(coulomb_factor: f64) -> (Vec<[f64; 2]>, u64) {
         };
         let out = sample(&mut p, &how, 0.0, &times, 2, &read).expect("finite");
         missed.set(missed.get() + p.missed_reversals());
+        wrongly.set(wrongly.get() + p.expected_wrongly());
         out
     };
     let reference = run(1.0 / 32_000.0);
@@ -82,6 +84,11 @@ fn errors(coulomb_factor: f64) -> (Vec<[f64; 2]>, u64) {
         .iter()
         .map(|&dt| rms(&run(dt)))
         .collect();
+    eprintln!(
+        "Coulomb x{coulomb_factor}: steps tried plainly whose rate crossed zero (taken again \
+         with two copies) {}",
+        wrongly.get()
+    );
     (e, missed.get())
 }
 

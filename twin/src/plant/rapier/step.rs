@@ -163,17 +163,20 @@ impl Plant for RapierPlant {
         let rho_max = dt_secs * super::joint_inverse_inertia_bound(&self.params);
         let friction_change =
             (base[0] - self.coulomb_nm[0]).abs() + (base[1] - self.coulomb_nm[1]).abs();
-        // Per joint: the last step's change of its rate, and the most that the change of the
-        // torques can add (`None` where nothing is known of the last step).
-        let reach: [Option<(f64, f64)>; 2] = std::array::from_fn(|k| {
-            history.map(|(v_prev, h_prev, tau_prev)| {
-                let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
+        // Per joint: the last step's change of its rate, and the change of the torques on
+        // both joints (`None` where nothing is known of the last step).
+        let reach: [Option<(f64, f64)>; 2] = match history {
+            Some((v_prev, h_prev, tau_prev)) => {
                 let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
                     + (self.torques_nm[1] - tau_prev[1]).abs()
                     + friction_change;
-                (change.abs(), torque_change)
-            })
-        });
+                std::array::from_fn(|k| {
+                    let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
+                    Some((change.abs(), torque_change))
+                })
+            }
+            None => [None; 2],
+        };
         let near: [bool; 2] = std::array::from_fn(|k| {
             weight[k] > 0.0 && reach[k].is_none_or(|(c, t)| v[k].abs() <= 3.0 * c + rho_max * t)
         });
@@ -324,15 +327,9 @@ impl RapierPlant {
             if (0..2).all(|k| !near[k] || vb[k] * v[k].signum() >= 0.0) {
                 return Ok(None);
             }
-            // Expected wrongly: back to the start, Rapier's workspaces kept (a snapshot skips
-            // them, being no state). The bodies' own lists are the copy's, and may grow.
+            // Expected wrongly: back to the start (its lists are the copy's, and may grow).
+            *self = start;
             self.expected_wrongly += 1;
-            let mut stepped = std::mem::replace(self, start);
-            let (w, s) = (&mut self.world, &mut stepped.world);
-            std::mem::swap(&mut w.physics_pipeline, &mut s.physics_pipeline);
-            std::mem::swap(&mut w.collision_pipeline, &mut s.collision_pipeline);
-            std::mem::swap(&mut w.ccd_solver, &mut s.ccd_solver);
-            drop(stepped);
             let mut free = self.clone();
             free.step_with(dt_secs, free_torques)?;
             (free.gimbal_joint_rates(), vb)
