@@ -130,21 +130,31 @@ impl Problem {
     }
 
     /// The Jacobian by finite differences, using its block structure: a parameter's column
-    /// by central differences over every window, a window state's by forward differences
-    /// over its own window only (all in parallel).
-    pub fn jacobian(&self, x: &[f64], typical: &[f64]) -> Option<JacobianMatrix> {
+    /// by central differences (`central`; else forward, half the simulations) over every
+    /// window, a window state's by forward differences over its own window only (all in
+    /// parallel). `r` is [`Self::residuals`] at `x` (the base of the differences).
+    pub fn jacobian(
+        &self,
+        x: &[f64],
+        r: &[f64],
+        typical: &[f64],
+        central: bool,
+    ) -> Option<JacobianMatrix> {
         let np = self.params.names.len();
         let blocks = self.blocks();
         let rows: usize = blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len();
         let n = x.len();
+        if r.len() != rows {
+            return None;
+        }
         let setups = self.setups(&x[..np])?;
-        let base: Vec<Option<Vec<f64>>> = blocks
-            .par_iter()
-            .map(|b| self.block_residuals(&setups, b, &x[b.offset..b.offset + b.len]))
+        let base: Vec<&[f64]> = blocks
+            .iter()
+            .map(|b| &r[b.row_offset..b.row_offset + b.rows])
             .collect();
-        let base: Vec<Vec<f64>> = base.into_iter().collect::<Option<_>>()?;
+        let here = &r[..rows - self.priors.len()];
         let rel = 1e-4;
-        // Parameter columns: each ± step rebuilds the setups.
+        // Parameter columns: each step rebuilds the setups.
         let param_cols: Vec<Option<Vec<f64>>> = (0..np)
             .into_par_iter()
             .map(|i| {
@@ -156,17 +166,27 @@ impl Problem {
                     p[i] = v;
                     self.window_residuals(&self.setups(&p)?, &blocks, x)
                 };
+                let difference = |a: &[f64], b: &[f64], span: f64| -> Vec<f64> {
+                    a.iter().zip(b).map(|(a, b)| (a - b) / span).collect()
+                };
+                // Forward: up, or down where up leaves the box or the physical region.
+                if !central {
+                    if up > x[i] {
+                        if let Some(u) = eval(up) {
+                            return Some(difference(&u, here, up - x[i]));
+                        }
+                    }
+                    return eval(down).map(|d| difference(here, &d, x[i] - down));
+                }
                 // Central where both sides make a robot; one-sided where a step leaves the
                 // physical region on one side (the bundled shell sits on the thin-shell
                 // bound I1 = 2/3 m1 r², which no box bound expresses).
-                let here = || base.iter().flatten().copied().collect::<Vec<f64>>();
-                let (ru, rd, span) = match (eval(up), eval(down)) {
-                    (Some(u), Some(d)) => (u, d, up - down),
-                    (Some(u), None) => (u, here(), up - x[i]),
-                    (None, Some(d)) => (here(), d, x[i] - down),
-                    (None, None) => return None,
-                };
-                Some(ru.iter().zip(&rd).map(|(a, b)| (a - b) / span).collect())
+                match (eval(up), eval(down)) {
+                    (Some(u), Some(d)) => Some(difference(&u, &d, up - down)),
+                    (Some(u), None) => Some(difference(&u, here, up - x[i])),
+                    (None, Some(d)) => Some(difference(here, &d, x[i] - down)),
+                    (None, None) => None,
+                }
             })
             .collect();
         // The Jacobian as a block arrow: the parameters' columns over every row, each
@@ -192,7 +212,7 @@ impl Problem {
                 let h = 1e-6 * STATE_TYPICAL[which].max(u[k].abs());
                 u[k] += h;
                 let r = self.block_residuals(&setups, b, &u)?;
-                Some(r.iter().zip(&base[bi]).map(|(a, c)| (a - c) / h).collect())
+                Some(r.iter().zip(base[bi]).map(|(a, c)| (a - c) / h).collect())
             })
             .collect();
         let mut arrow_blocks: Vec<ArrowBlock> = blocks
@@ -229,6 +249,11 @@ impl Problem {
     /// `twin replay` does, and the first stage of a fit. The logs run in parallel, the
     /// windows of one log in order (each needs the last one's end).
     pub fn fit_states(&self, p: &[f64]) -> Option<Vec<f64>> {
+        self.fit_states_to(p, StateFit::Exact)
+    }
+
+    /// [`Self::fit_states`] to the tolerance `how`.
+    pub fn fit_states_to(&self, p: &[f64], how: StateFit) -> Option<Vec<f64>> {
         let per_log: Vec<Option<Vec<f64>>> = (0..self.logs.len())
             .into_par_iter()
             .map(|l| {
@@ -239,7 +264,7 @@ impl Problem {
                 let mut out = Vec::new();
                 for w in 0..fl.prep.windows.len() {
                     let guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
-                    let u = self.fit_window(&setup, l, w, guess);
+                    let u = self.fit_window(&setup, l, w, guess, how);
                     end = replay::run_window(&setup, &fl.prep, w, &fl.prep.state_of(w, &u))
                         .map_or(fl.prep.state_of(w, &u), |r| r.end);
                     out.extend(u);
@@ -256,7 +281,14 @@ impl Problem {
     /// Window `w` of log `l`'s start state fitted alone from `guess` (or, where the twin
     /// cannot run from it, from the measurements alone and a hanging pendulum); the guess
     /// itself where the twin cannot run from either.
-    fn fit_window(&self, setup: &Setup, l: usize, w: usize, guess: Vec<f64>) -> Vec<f64> {
+    fn fit_window(
+        &self,
+        setup: &Setup,
+        l: usize,
+        w: usize,
+        guess: Vec<f64>,
+        how: StateFit,
+    ) -> Vec<f64> {
         let prep = &self.logs[l].prep;
         let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
         let typical: Vec<f64> = prep.unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
@@ -276,8 +308,12 @@ impl Problem {
             &typical,
             &Options {
                 max_iterations: 100,
-                ftol: 1e-10,
-                xtol: 1e-10,
+                ftol: how.tolerance(),
+                xtol: how.tolerance(),
+                // The guess is the previous window's end (or the measurements): little
+                // damping at first (1e-3, the default, took 1.7 times the simulations on the
+                // 20 s contact log, to the same states).
+                initial_lambda: 1e-6,
                 ..Options::default()
             },
         );
@@ -357,7 +393,7 @@ impl Problem {
     ) -> Option<(WarmStart, Solution)> {
         let started = std::time::Instant::now();
         let cheap = self.on_plant(warm);
-        let first = cheap.fit_states(p0).and_then(|states| {
+        let first = cheap.fit_states_to(p0, StateFit::Start).and_then(|states| {
             cheap.solve_from(
                 p0,
                 states,
@@ -395,7 +431,7 @@ impl Problem {
     /// (kept in their boxes), the window states fitted again for them, the joint fit
     /// again; a restart is kept where it ends at a lower cost, at most [`RESTARTS`] times.
     pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
-        let start_states = self.fit_states(p0)?;
+        let start_states = self.fit_states_to(p0, StateFit::Start)?;
         let mut best = self.solve_from(p0, start_states, options)?;
         for _ in 0..RESTARTS {
             if !best.stopped_short() {
@@ -412,7 +448,7 @@ impl Problem {
                 break;
             }
             let Some(next) = self
-                .fit_states(&p)
+                .fit_states_to(&p, StateFit::Start)
                 .and_then(|states| self.solve_from(&p, states, options))
             else {
                 break;
@@ -456,11 +492,15 @@ impl Problem {
             }
         }
         let f = |x: &[f64]| self.residuals(x);
-        let jac = |x: &[f64]| self.jacobian(x, &typical);
+        let cheap = |x: &[f64], r: &[f64]| self.jacobian(x, r, &typical, false);
+        let exact = |x: &[f64], r: &[f64]| self.jacobian(x, r, &typical, true);
         let start_residuals = self.residuals(&x0)?;
         let fit = lm::minimize(
             &f,
-            Jacobian::Analytic(&jac),
+            Jacobian::Refined {
+                cheap: &cheap,
+                exact: &exact,
+            },
             &x0,
             &lo,
             &hi,
@@ -489,6 +529,27 @@ impl Problem {
             restarts: 0,
             iterations_before: 0,
         })
+    }
+}
+
+/// How closely [`Problem::fit_states_to`] fits each window's start state (the tolerance of
+/// its solver on the cost's relative change and on the scaled step).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateFit {
+    /// To 1e-10: the answer of `twin replay` and of a validation log.
+    Exact,
+    /// To 1e-6: the start of a joint fit (which fits every state again, with the fields)
+    /// and a report's replay of the starting robot; a window's cost is then within about
+    /// 1e-5 of its own minimum.
+    Start,
+}
+
+impl StateFit {
+    fn tolerance(self) -> f64 {
+        match self {
+            Self::Exact => 1e-10,
+            Self::Start => 1e-6,
+        }
     }
 }
 

@@ -42,6 +42,18 @@ pub enum Jacobian<'a> {
         /// Relative step.
         rel_step: f64,
     },
+    /// Two computed Jacobians: `cheap` for the steps, `exact` from where the fit first
+    /// meets its tolerances with `cheap` on. There the fit takes `exact` and goes on with it
+    /// until it meets them again, so the answer, its convergence tests and its statistics
+    /// are `exact`'s; a fit that stops on its iteration limit or stalls still takes `exact`
+    /// at its end for its statistics. (`twin fit`: forward differences in the fields for
+    /// the steps, central ones at the end.)
+    Refined {
+        /// The Jacobian of the steps, at `x` with the residuals `r` there.
+        cheap: &'a (dyn Fn(&[f64], &[f64]) -> Option<JacobianMatrix> + Sync),
+        /// The Jacobian of the answer, at `x` with the residuals `r` there.
+        exact: &'a (dyn Fn(&[f64], &[f64]) -> Option<JacobianMatrix> + Sync),
+    },
 }
 
 /// Solver settings.
@@ -428,9 +440,15 @@ pub fn minimize(
 ) -> Fit {
     let n = x0.len();
     let mut x: Vec<f64> = (0..n).map(|i| x0[i].clamp(lo[i], hi[i])).collect();
+    // Whether a refined fit still takes its cheap Jacobian.
+    let on_cheap = std::cell::Cell::new(matches!(jacobian, Jacobian::Refined { .. }));
     let jac = |x: &[f64], r: &DVector<f64>| -> Option<(JacobianMatrix, usize)> {
         match &jacobian {
             Jacobian::Analytic(j) => j(x).map(|m| (m, 0)),
+            Jacobian::Refined { cheap, exact } => {
+                let which = if on_cheap.get() { cheap } else { exact };
+                which(x, r.as_slice()).map(|m| (m, 0))
+            }
             Jacobian::Central { rel_step } => {
                 difference_jacobian(f, x, r, lo, hi, typical, true, *rel_step)
                     .map(|(m, e)| (JacobianMatrix::Dense(m), e))
@@ -469,6 +487,36 @@ pub fn minimize(
     let mut status = Status::IterationLimit;
     let mut iterations = 0;
     let mut met = false;
+    // Where the tolerances are met on a refined fit's cheap Jacobian: its exact one at `x`,
+    // and the loop goes on (else the fit has met them).
+    macro_rules! met_or_refine {
+        () => {
+            if on_cheap.get() {
+                on_cheap.set(false);
+                if options.progress {
+                    eprintln!("lm: met on the cheap Jacobian; on with the exact one");
+                }
+                match jac(&x, &r) {
+                    Some((jn, e)) => {
+                        j = jn;
+                        jtj_cache = None;
+                        evaluations += e;
+                        // The damping starts afresh: the cheap Jacobian's history (a run
+                        // of rejected steps) says nothing of the exact one's.
+                        lambda = options.initial_lambda;
+                        nu = 2.0;
+                        continue;
+                    }
+                    None => {
+                        status = Status::Stalled;
+                        break;
+                    }
+                }
+            }
+            met = true;
+            break;
+        };
+    }
     while iterations < options.max_iterations {
         iterations += 1;
         let g = j.tr_mul(&r);
@@ -494,16 +542,14 @@ pub fn minimize(
             if options.progress {
                 eprintln!("lm: stopped: the scaled gradient is under gtol");
             }
-            met = true;
-            break;
+            met_or_refine!();
         }
         for i in 0..n {
             diag[i] = diag[i].max(j.column_norm(i));
         }
         let nf = free.len();
         if nf == 0 {
-            met = true;
-            break;
+            met_or_refine!();
         }
         let m = r.len();
         let solved = if let Some(j) = j.small_dense(nf) {
@@ -558,6 +604,7 @@ pub fn minimize(
         let predicted = cost - sq(&(&r + j.mul(&step)));
         let trial = f(&x_new).filter(|v| v.len() == r.len() && v.iter().all(|e| e.is_finite()));
         evaluations += 1;
+        let mut floor = false;
         let accepted = match trial {
             Some(rn) => {
                 let rn = DVector::from_vec(rn);
@@ -606,11 +653,15 @@ pub fn minimize(
                     lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                     nu = 2.0;
                     if small_f || small_x {
-                        met = true;
-                        break;
+                        met_or_refine!();
                     }
                     true
                 } else {
+                    // A rejected step whose predicted and actual changes are both under
+                    // ftol of the cost: the cost is at its floor here (MINPACK's ftol
+                    // test, which it applies to every step).
+                    floor = actual.abs() <= options.ftol * cost
+                        && predicted.abs() <= options.ftol * cost;
                     false
                 }
             }
@@ -618,9 +669,11 @@ pub fn minimize(
         };
         if !accepted {
             // A step that no longer changes x in floating point: nothing left to gain.
-            if step.iter().all(|v| *v == 0.0) {
-                met = true;
-                break;
+            if floor || step.iter().all(|v| *v == 0.0) {
+                if options.progress && floor {
+                    eprintln!("lm: stopped: a rejected step's changes are under ftol");
+                }
+                met_or_refine!();
             }
             lambda *= nu;
             nu *= 2.0;
@@ -628,6 +681,14 @@ pub fn minimize(
                 status = Status::Stalled;
                 break;
             }
+        }
+    }
+    if on_cheap.get() {
+        // Stopped before the tolerances were met: the statistics from the exact Jacobian.
+        on_cheap.set(false);
+        if let Some((jn, e)) = jac(&x, &r) {
+            j = jn;
+            evaluations += e;
         }
     }
     let at_bound: Vec<bool> = (0..n).map(|i| x[i] <= lo[i] || x[i] >= hi[i]).collect();
@@ -818,6 +879,80 @@ mod tests {
                 "{i}"
             );
         }
+    }
+
+    /// A refined fit takes its steps on a cheap Jacobian and its answer on the exact one:
+    /// on `r = A x - y` with a cheap Jacobian that is up to 5 % off in each entry, the
+    /// refined fit must end at the least-squares solution of `A` (by
+    /// nalgebra's SVD) with `A`'s standard errors, where the fit on the cheap Jacobian
+    /// alone ends elsewhere (its stationary point `(A + E)ᵀ r = 0`), so the check can fail.
+    #[test]
+    fn refined_fit_ends_on_the_exact_jacobian() {
+        let (m, n) = (40, 3);
+        let a = DMatrix::from_fn(m, n, |i, j| {
+            ((i * (j + 2)) as f64 * 0.37).cos() + 0.1 * j as f64
+        });
+        let y = DVector::from_fn(m, |i, _| 0.3 + (i as f64 * 0.9).sin() + 0.02 * i as f64);
+        let cheap_a = DMatrix::from_fn(m, n, |i, j| {
+            a[(i, j)] * (1.0 + 0.05 * (1.3 * i as f64 + j as f64).sin())
+        });
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(
+                (&a * DVector::from_column_slice(p) - &y)
+                    .as_slice()
+                    .to_vec(),
+            )
+        };
+        let exact = |_: &[f64], _: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
+        let cheap = |_: &[f64], _: &[f64]| Some(JacobianMatrix::Dense(cheap_a.clone()));
+        let cheap_only = |_: &[f64]| Some(JacobianMatrix::Dense(cheap_a.clone()));
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        let run = |jacobian| {
+            minimize(
+                &f,
+                jacobian,
+                &[0.0; 3],
+                &lo,
+                &hi,
+                &[1.0; 3],
+                &Options::default(),
+            )
+        };
+        let refined = run(Jacobian::Refined {
+            cheap: &cheap,
+            exact: &exact,
+        });
+        let alone = run(Jacobian::Analytic(&cheap_only));
+        let want = a.clone().svd(true, true).solve(&y, 1e-14).expect("solve");
+        let want_stats = statistics(
+            &JacobianMatrix::Dense(a.clone()),
+            &DVector::from_vec(refined.residuals.clone()),
+            &[false; 3],
+        )
+        .expect("stats");
+        assert!(refined.status.converged(), "{:?}", refined.status);
+        let s = refined.stats.expect("stats");
+        for i in 0..n {
+            // (It stops where a step's cost change is rounding: 1.4e-9 off; the cheap
+            // Jacobian alone ends 4.9e-3 off.)
+            assert!(
+                (refined.x[i] - want[i]).abs() < 1e-8 * want.amax(),
+                "{i}: {} vs {}",
+                refined.x[i],
+                want[i]
+            );
+            assert!(
+                (s.std_error[i] - want_stats.std_error[i]).abs() < 1e-9 * want_stats.std_error[i],
+                "{i}"
+            );
+        }
+        let off = (0..n)
+            .map(|i| (alone.x[i] - want[i]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            off > 1e-4 * want.amax(),
+            "the cheap Jacobian alone ends {off:e} away"
+        );
     }
 
     #[test]

@@ -261,7 +261,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     // "Before" is the starting robot's replay: its own window states where a first stage
     // moved the fit's start.
     let states_start = match &warm {
-        Some(_) => problem.fit_states(&p0),
+        Some(_) => problem.fit_states_to(&p0, StateFit::Start),
         None => Some(solution.start_states.clone()),
     };
     let mut report = build_report(
