@@ -657,10 +657,14 @@ pub fn minimize(
                     }
                     true
                 } else {
-                    // A rejected step whose predicted and actual changes are both under
-                    // ftol of the cost: the cost is at its floor here (MINPACK's ftol
-                    // test, which it applies to every step).
-                    floor = actual.abs() <= options.ftol * cost
+                    // On a refined fit's cheap Jacobian, a rejected step whose predicted and
+                    // actual changes are both under ftol of the cost: the cost is at its
+                    // floor here (MINPACK's ftol test, which it applies to every step), and
+                    // the exact Jacobian takes over. (On the exact one the fit goes on until
+                    // a step no longer moves x, as it always did: the NIST problems' last
+                    // digits.)
+                    floor = on_cheap.get()
+                        && actual.abs() <= options.ftol * cost
                         && predicted.abs() <= options.ftol * cost;
                     false
                 }
@@ -671,7 +675,7 @@ pub fn minimize(
             // A step that no longer changes x in floating point: nothing left to gain.
             if floor || step.iter().all(|v| *v == 0.0) {
                 if options.progress && floor {
-                    eprintln!("lm: stopped: a rejected step's changes are under ftol");
+                    eprintln!("lm: a rejected step's changes are under ftol");
                 }
                 met_or_refine!();
             }
