@@ -501,9 +501,9 @@ pub fn minimize(
                         j = jn;
                         jtj_cache = None;
                         evaluations += e;
-                        // The damping starts afresh: the cheap Jacobian's history (a run
-                        // of rejected steps) says nothing of the exact one's.
-                        lambda = options.initial_lambda;
+                        // No more damping than at the start: a run of rejected steps on
+                        // the cheap Jacobian says nothing of the exact one.
+                        lambda = lambda.min(options.initial_lambda);
                         nu = 2.0;
                         continue;
                     }
