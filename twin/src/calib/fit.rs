@@ -553,6 +553,10 @@ impl StateFit {
     }
 }
 
+/// `twin fit`'s [`Options::chi2_tol`]: a step that changes the noise-weighted cost by
+/// under this ends the fit (about 0.01 of a standard error in the fields).
+pub const FIT_CHI2_TOL: f64 = 1e-4;
+
 /// The most restarts of [`Problem::solve`] from the Gauss-Newton point.
 pub const RESTARTS: usize = 2;
 

@@ -65,6 +65,12 @@ pub struct Options {
     pub ftol: f64,
     /// Relative scaled step below which the fit converged.
     pub xtol: f64,
+    /// Change of the cost `|r|²` below which an accepted step (its actual and its
+    /// predicted change both) ends the fit, absolute: for residuals weighted by their
+    /// noise, a change of χ² that no statistic can see (0 = off). Where the residuals come
+    /// from a simulation their cost has a floor of rounding and step placement, above the
+    /// relative `ftol`; this ends the fit there.
+    pub chi2_tol: f64,
     /// Largest cosine between the residual and a Jacobian column at convergence.
     pub gtol: f64,
     /// Starting damping, relative to the largest scaled diagonal.
@@ -80,6 +86,7 @@ impl Default for Options {
             max_iterations: 500,
             ftol: 1e-14,
             xtol: 1e-11,
+            chi2_tol: 0.0,
             gtol: 1e-12,
             initial_lambda: 1e-3,
             progress: false,
@@ -616,8 +623,9 @@ pub fn minimize(
                 };
                 if options.progress {
                     eprintln!(
-                        "lm: step {iterations}: cost {cost:.6e} -> {:.6e} (gain ratio {rho:.3}), \
-                         damping {lambda:.2e}, scaled step {:.2e} of {:.2e}",
+                        "lm: step {iterations}: cost {cost:.6e} -> {:.6e} (down {actual:.2e}, \
+                         predicted {predicted:.2e}, gain ratio {rho:.3}), damping {lambda:.2e}, \
+                         scaled step {:.2e} of {:.2e}",
                         sq(&rn),
                         scaled_step,
                         scaled_x
@@ -626,14 +634,18 @@ pub fn minimize(
                 if rho > 1e-4 {
                     let small_f = actual.abs() <= options.ftol * cost
                         && predicted.abs() <= options.ftol * cost;
+                    let small_chi2 =
+                        actual.abs() <= options.chi2_tol && predicted.abs() <= options.chi2_tol;
                     let small_x = scaled_step <= options.xtol * (scaled_x + options.xtol);
-                    if options.progress && (small_f || small_x) {
+                    if options.progress && (small_f || small_x || small_chi2) {
                         eprintln!(
                             "lm: stopped: {}",
                             if small_f {
                                 "the cost's relative change is under ftol"
-                            } else {
+                            } else if small_x {
                                 "the scaled step is under xtol of the scaled x"
+                            } else {
+                                "the cost's change is under chi2_tol"
                             }
                         );
                     }
@@ -652,7 +664,7 @@ pub fn minimize(
                     }
                     lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                     nu = 2.0;
-                    if small_f || small_x {
+                    if small_f || small_x || small_chi2 {
                         met_or_refine!();
                     }
                     true
@@ -956,6 +968,57 @@ mod tests {
         assert!(
             off > 1e-4 * want.amax(),
             "the cheap Jacobian alone ends {off:e} away"
+        );
+    }
+
+    /// `chi2_tol` ends a fit at the first accepted step that changes the cost by less: on
+    /// a cost with a rough floor (a linear fit plus a ripple of 1e-7 in each residual, as a
+    /// simulation's rounding and step placement leave: about 1e-5 in the cost), a fit with
+    /// `chi2_tol` 1e-4 must end converged within twice that of the least-squares cost, in
+    /// fewer steps than without it: the relative tests alone
+    /// take longer (they must see the floor's own noise vanish).
+    #[test]
+    fn chi2_tol_ends_a_fit_at_the_floor_of_its_cost() {
+        let (m, n) = (40, 3);
+        let a = DMatrix::from_fn(m, n, |i, j| {
+            ((i * (j + 2)) as f64 * 0.37).cos() + 0.1 * j as f64
+        });
+        let y = DVector::from_fn(m, |i, _| 0.3 + (i as f64 * 0.9).sin() + 0.02 * i as f64);
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            let ripple = 1e-7 * (1e9 * (p[0] + 2.0 * p[1] + 3.0 * p[2])).sin();
+            Some(
+                (&a * DVector::from_column_slice(p) - &y)
+                    .iter()
+                    .map(|v| v + ripple)
+                    .collect(),
+            )
+        };
+        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        let run = |chi2_tol| {
+            minimize(
+                &f,
+                Jacobian::Analytic(&jac),
+                &[0.0; 3],
+                &lo,
+                &hi,
+                &[1.0; 3],
+                &Options {
+                    chi2_tol,
+                    ..Options::default()
+                },
+            )
+        };
+        let want = a.clone().svd(true, true).solve(&y, 1e-14).expect("solve");
+        let floor = (&a * &want - &y).norm_squared();
+        let (with, without) = (run(1e-4), run(0.0));
+        assert!(with.status.converged(), "{:?}", with.status);
+        assert!(with.rss - floor < 2e-4, "{} above {floor}", with.rss);
+        assert!(
+            with.iterations < without.iterations,
+            "{} and {}",
+            with.iterations,
+            without.iterations
         );
     }
 

@@ -244,6 +244,10 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         max_iterations: a.max_iterations,
         ftol: 1e-10,
         xtol: 1e-8,
+        // The residuals are weighted by their channels' noise: a step that changes χ² by
+        // under 1e-4 moves the fields by about 0.01 of a standard error (the contact
+        // twin's cost wanders by 1e-5 to 1e-4 at its floor at 0.5 ms).
+        chi2_tol: FIT_CHI2_TOL,
         gtol: 1e-10,
         progress: a.progress,
         ..Options::default()

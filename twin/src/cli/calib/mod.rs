@@ -2,7 +2,9 @@
 //! ([`crate::calib`]).
 
 use super::CliError;
-use crate::calib::fit::{FitLog, Problem, Solution, StateFit, confounded_pairs, load_log};
+use crate::calib::fit::{
+    FIT_CHI2_TOL, FitLog, Problem, Solution, StateFit, confounded_pairs, load_log,
+};
 use crate::calib::lm::{Options, Status};
 use crate::calib::params::ParamSet;
 use crate::calib::replay;
