@@ -406,9 +406,10 @@ fn replay_of_the_twins_own_log_is_at_noise_level() {
 
 /// The recovery of issue 20 where the model is exact (the planar plant, fitted at the log's
 /// own step): six fields fitted from the nominal robot to the 3 s log of
-/// [`planar_log`]. Measured: converged in 44 steps, residual variance 0.999 (the noise
-/// weights are right), every value within 0.25 % of the truth (the gyro bias; the others
-/// within 0.002 %), every truth within 2.6 standard errors. Asserted: within 1 %, each 95 %
+/// [`planar_log`]. Measured (round 19, by hand): converged in 36 steps, residual variance
+/// 0.9997 (the noise weights are right), every value within 0.12 % of the truth (viscous
+/// +0.11 %, gyro bias -0.10 %, the others within 0.003 %), every truth within 0.6 standard
+/// errors. Asserted: within 1 %, each 95 %
 /// interval narrower than 2 % of its value, each error under 4 standard errors. (The
 /// contact twin at dt = 1 ms: `contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log`.)
 #[test]
@@ -435,7 +436,8 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
 /// The issue's recovery case at the fit's own step: the whole 20 s PRBS log of the true
 /// robot (made at dt = 0.25 ms, sampled at the sensor rate with jitter and gaps, noise and
 /// quantisation on) fitted at dt = 1 ms from the nominal robot with 0.5 s windows, on the
-/// planar plant. Measured (release, 2 cores, 33 s): converged in 137 steps, residual variance
+/// planar plant. Measured (release, 2 cores, 22 s by hand in round 19): converged in 142 steps
+/// (round 18: 137), residual variance
 /// 0.999, every value within 0.05 % of the truth (gyro bias +0.045 %, the others within
 /// 0.02 %), each 95 % interval under 0.21 % of its value, every truth within 1.0 of its
 /// classical standard errors. Asserted: within 3 %, intervals under 10 % (the issue's
@@ -525,13 +527,16 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serd
 /// (both axes, flat ground with C_rr 0.03), made by `twin synth-log` at dt = 0.25 ms on the
 /// true robot, fitted at dt = 1 ms from the nominal robot with 0.5 s windows, first on the
 /// planar plant (`--warm-start planar`) and then on the contact twin from its values.
-/// Measured (release, 2 cores, round 18: 161 s, 67 MB; round 17, before the cheaper steps
-/// across a reversal of `RapierPlant::step`: 8.1 min, 65 MB): the planar stage converged in
-/// 85 steps (16 s), the contact twin's in 18 more (round 17: 25) without a restart (round
+/// Measured (release, 2 cores, round 19: 139 s, 64 MB, the steps on forward differences;
+/// round 18: 161 s, 67 MB; round 17, before the cheaper steps across a reversal of
+/// `RapierPlant::step`: 8.1 min, 65 MB): the planar stage converged in 89 steps (16 s), the
+/// contact twin's in 26 more, rejected ones included (round 18: 18, round 17: 25), without a
+/// restart (round
 /// 16, before a joint at rest was held continuously: 15.7 min, 54 steps, then a restart from
 /// the Gauss-Newton point and 17 more): residual variance 3.153; mass -0.12 %, Coulomb
 /// +0.02 %, viscous +1.57 %, C_rr +0.03 %, gyro bias -0.30 %, delay +0.11 %; every 95 %
-/// interval under 0.37 % of its value, every Gauss-Newton step under 6e-9 of its value.
+/// interval under 0.37 % of its value, every Gauss-Newton step under 0.012 of a standard
+/// error (the fit stops on a χ² change under 1e-4).
 /// Asserted:
 /// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
 /// value (the issue's figures), and the report names its first stage. The intervals are not
@@ -559,10 +564,11 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// fit again at 0.5 ms from the answer). Until round 17 its residuals jumped near the way (a
 /// joint coming to rest was held by a Rapier motor or not, `rapier_twin::stick_continuity`):
 /// the fit stopped at a residual variance of 31.8 with the viscous friction 84 % low and
-/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, 44 s, of
-/// which the step check 20 s; round 17: 175 s and 111 s): converged in 19 steps without a
-/// restart, residual variance 3.09 (a replay with the true robot at this step: about 3.8),
-/// every Gauss-Newton step under 6e-9 of its value, every value within 1.2 % of the truth
+/// needed a restart from the Gauss-Newton point (113 s). Measured (release, 2 cores, round
+/// 19: 32 s, of which the step check 11 s; round 18: 44 s and 20 s; round 17: 175 s and
+/// 111 s): converged in 20 steps without a restart, residual variance 3.09 (a replay with the
+/// true robot at this step: about 3.8), every Gauss-Newton step under 1.1e-8 of its value,
+/// every value within 1.2 % of the truth
 /// (viscous +1.17 %, gyro bias
 /// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) hold two of
 /// the six truths; the step check's extrapolated values are within 0.14 % of the truth
