@@ -312,7 +312,7 @@ impl Problem {
                 xtol: how.tolerance(),
                 // The guess is the previous window's end (or the measurements): little
                 // damping at first (1e-3, the default, took 1.7 times the simulations on the
-                // 20 s contact log, to the same states).
+                // 20 s contact log, to the same fit).
                 initial_lambda: 1e-6,
                 ..Options::default()
             },
@@ -539,8 +539,8 @@ pub enum StateFit {
     /// To 1e-10: the answer of `twin replay` and of a validation log.
     Exact,
     /// To 1e-6: the start of a joint fit (which fits every state again, with the fields)
-    /// and a report's replay of the starting robot; a window's cost is then within about
-    /// 1e-5 of its own minimum.
+    /// and a report's replay of the starting robot (on the 20 s contact log its window fits
+    /// took half the simulations of `Exact`'s).
     Start,
 }
 

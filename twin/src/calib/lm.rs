@@ -43,10 +43,10 @@ pub enum Jacobian<'a> {
         rel_step: f64,
     },
     /// Two computed Jacobians: `cheap` for the steps, `exact` from where the fit first
-    /// meets its tolerances with `cheap` on. There the fit takes `exact` and goes on with it
-    /// until it meets them again, so the answer, its convergence tests and its statistics
-    /// are `exact`'s; a fit that stops on its iteration limit or stalls still takes `exact`
-    /// at its end for its statistics. (`twin fit`: forward differences in the fields for
+    /// meets its tolerances with `cheap` (or stalls on it) on. There the fit takes `exact`
+    /// and goes on with it until it meets them again, so the answer, its convergence tests
+    /// and its statistics are `exact`'s; a fit that stops on its iteration limit still
+    /// takes `exact` at its end for its statistics. (`twin fit`: forward differences in the fields for
     /// the steps, central ones at the end.)
     Refined {
         /// The Jacobian of the steps, at `x` with the residuals `r` there.
@@ -590,6 +590,10 @@ pub fn minimize(
             lambda *= nu;
             nu *= 2.0;
             if lambda > 1e16 {
+                // Stalled on a refined fit's cheap Jacobian: the exact one may yet step.
+                if on_cheap.get() {
+                    met_or_refine!();
+                }
                 status = Status::Stalled;
                 break;
             }
@@ -694,6 +698,10 @@ pub fn minimize(
             lambda *= nu;
             nu *= 2.0;
             if lambda > 1e16 {
+                // Stalled on a refined fit's cheap Jacobian: the exact one may yet step.
+                if on_cheap.get() {
+                    met_or_refine!();
+                }
                 status = Status::Stalled;
                 break;
             }
@@ -897,18 +905,24 @@ mod tests {
         }
     }
 
-    /// A refined fit takes its steps on a cheap Jacobian and its answer on the exact one:
-    /// on `r = A x - y` with a cheap Jacobian that is up to 5 % off in each entry, the
-    /// refined fit must end at the least-squares solution of `A` (by
-    /// nalgebra's SVD) with `A`'s standard errors, where the fit on the cheap Jacobian
-    /// alone ends elsewhere (its stationary point `(A + E)ᵀ r = 0`), so the check can fail.
-    #[test]
-    fn refined_fit_ends_on_the_exact_jacobian() {
-        let (m, n) = (40, 3);
-        let a = DMatrix::from_fn(m, n, |i, j| {
+    /// `r = A x - y` of three unknowns and 40 residuals that no `x` zeroes.
+    fn linear_problem() -> (DMatrix<f64>, DVector<f64>) {
+        let a = DMatrix::from_fn(40, 3, |i, j| {
             ((i * (j + 2)) as f64 * 0.37).cos() + 0.1 * j as f64
         });
-        let y = DVector::from_fn(m, |i, _| 0.3 + (i as f64 * 0.9).sin() + 0.02 * i as f64);
+        let y = DVector::from_fn(40, |i, _| 0.3 + (i as f64 * 0.9).sin() + 0.02 * i as f64);
+        (a, y)
+    }
+
+    /// A refined fit takes its steps on a cheap Jacobian and its answer on the exact one:
+    /// on [`linear_problem`] with a cheap Jacobian up to 5 % off in each entry, the refined
+    /// fit must end at the least-squares solution of `A` (by nalgebra's SVD) with `A`'s
+    /// standard errors, where the fit on the cheap Jacobian alone ends elsewhere (its
+    /// stationary point `(A + E)ᵀ r = 0`), so the check can fail.
+    #[test]
+    fn refined_fit_ends_on_the_exact_jacobian() {
+        let (a, y) = linear_problem();
+        let (m, n) = a.shape();
         let cheap_a = DMatrix::from_fn(m, n, |i, j| {
             a[(i, j)] * (1.0 + 0.05 * (1.3 * i as f64 + j as f64).sin())
         });
@@ -972,18 +986,15 @@ mod tests {
     }
 
     /// `chi2_tol` ends a fit at the first accepted step that changes the cost by less: on
-    /// a cost with a rough floor (a linear fit plus a ripple of 1e-7 in each residual, as a
-    /// simulation's rounding and step placement leave: about 1e-5 in the cost), a fit with
-    /// `chi2_tol` 1e-4 must end converged within twice that of the least-squares cost, in
-    /// fewer steps than without it: the relative tests alone
-    /// take longer (they must see the floor's own noise vanish).
+    /// a cost with a rough floor ([`linear_problem`] plus a ripple of 1e-7 in each
+    /// residual, as a simulation's rounding and step placement leave: about 1e-5 in the
+    /// cost), a fit with `chi2_tol` 1e-4 must end converged within twice that of the
+    /// least-squares cost, in fewer steps than without it (the relative tests alone must
+    /// see the floor's own noise vanish).
     #[test]
     fn chi2_tol_ends_a_fit_at_the_floor_of_its_cost() {
-        let (m, n) = (40, 3);
-        let a = DMatrix::from_fn(m, n, |i, j| {
-            ((i * (j + 2)) as f64 * 0.37).cos() + 0.1 * j as f64
-        });
-        let y = DVector::from_fn(m, |i, _| 0.3 + (i as f64 * 0.9).sin() + 0.02 * i as f64);
+        let (a, y) = linear_problem();
+        let n = a.ncols();
         let f = |p: &[f64]| -> Option<Vec<f64>> {
             let ripple = 1e-7 * (1e9 * (p[0] + 2.0 * p[1] + 3.0 * p[2])).sin();
             Some(
