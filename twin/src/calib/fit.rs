@@ -171,10 +171,10 @@ impl Problem {
                 };
                 // Forward: up, or down where up leaves the box or the physical region.
                 if !central {
-                    if up > x[i] {
-                        if let Some(u) = eval(up) {
-                            return Some(difference(&u, here, up - x[i]));
-                        }
+                    if up > x[i]
+                        && let Some(u) = eval(up)
+                    {
+                        return Some(difference(&u, here, up - x[i]));
                     }
                     return eval(down).map(|d| difference(here, &d, x[i] - down));
                 }

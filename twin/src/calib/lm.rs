@@ -27,6 +27,10 @@ use rayon::prelude::*;
 
 pub use super::stats::{Statistics, statistics};
 
+/// A Jacobian computed at `x` with the residuals `r` there (`(x, r)`; `None` where the
+/// model cannot be evaluated).
+pub type JacobianAt<'a> = dyn Fn(&[f64], &[f64]) -> Option<JacobianMatrix> + Sync + 'a;
+
 /// How the Jacobian is obtained.
 pub enum Jacobian<'a> {
     /// An analytic (or otherwise computed) Jacobian, `m x n`, dense or block-arrow.
@@ -49,10 +53,10 @@ pub enum Jacobian<'a> {
     /// takes `exact` at its end for its statistics. (`twin fit`: forward differences in the fields for
     /// the steps, central ones at the end.)
     Refined {
-        /// The Jacobian of the steps, at `x` with the residuals `r` there.
-        cheap: &'a (dyn Fn(&[f64], &[f64]) -> Option<JacobianMatrix> + Sync),
-        /// The Jacobian of the answer, at `x` with the residuals `r` there.
-        exact: &'a (dyn Fn(&[f64], &[f64]) -> Option<JacobianMatrix> + Sync),
+        /// The Jacobian of the steps.
+        cheap: &'a JacobianAt<'a>,
+        /// The Jacobian of the answer.
+        exact: &'a JacobianAt<'a>,
     },
 }
 
