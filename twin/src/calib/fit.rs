@@ -310,10 +310,7 @@ impl Problem {
                 max_iterations: 100,
                 ftol: how.tolerance(),
                 xtol: how.tolerance(),
-                // The guess is the previous window's end (or the measurements): little
-                // damping at first (1e-3, the default, took 1.7 times the simulations on the
-                // 20 s contact log, to the same fit).
-                initial_lambda: 1e-6,
+                initial_lambda: how.initial_lambda(),
                 ..Options::default()
             },
         );
@@ -548,6 +545,17 @@ impl StateFit {
     fn tolerance(self) -> f64 {
         match self {
             Self::Exact => 1e-10,
+            Self::Start => 1e-6,
+        }
+    }
+
+    /// The window solver's first damping. A start's guess is the previous window's end (or
+    /// the measurements): little damping at first (with 1e-3 the 20 s contact log's start
+    /// states took 1.7 times the simulations, to the same fit). `Exact` keeps 1e-3: with
+    /// 1e-6 the nominal robot's `twin replay` of that log took 91 s against 80 s.
+    fn initial_lambda(self) -> f64 {
+        match self {
+            Self::Exact => Options::default().initial_lambda,
             Self::Start => 1e-6,
         }
     }
