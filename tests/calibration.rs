@@ -872,8 +872,8 @@ fn pitch_gyro_rms(fits: &serde_json::Value) -> Vec<(String, f64)> {
 ///   once on flat ground and once on the bundled 10 m uneven field (its heights, with the flat
 ///   log's friction and rolling resistance), each replayed on flat ground as the fit knows it
 ///   (the uneven log's sidecar without its `[terrain]`): the uneven log's residual at least
-///   3x the flat one's (the figure; measured 22.2x: 0.131 against 0.0059 rad/s, the
-///   flat one's being the planar model against the contact twin).
+///   3x the flat one's (the figure; measured in round 19: 32.0x, 0.132 against
+///   0.0041 rad/s, the flat one's being the planar model against the contact twin).
 #[test]
 fn validation_logs_tell_other_set_points_from_other_ground() {
     let dir = tempfile::tempdir().expect("tempdir");
