@@ -895,17 +895,20 @@ mod tests {
         )
         .expect("stats");
         let s = fit.stats.expect("stats");
-        for i in 0..n {
+        assert_solution(&fit.x, &s.std_error, &want, &dense_stats.std_error, 1e-9);
+    }
+
+    /// Each of `x` within `x_tol` of the largest of `want` from `want`, each standard error
+    /// within 1e-9 of `want_se`'s.
+    fn assert_solution(x: &[f64], se: &[f64], want: &DVector<f64>, want_se: &[f64], x_tol: f64) {
+        for i in 0..x.len() {
             assert!(
-                (fit.x[i] - want[i]).abs() < 1e-9 * want.amax(),
+                (x[i] - want[i]).abs() < x_tol * want.amax(),
                 "{i}: {} vs {}",
-                fit.x[i],
+                x[i],
                 want[i]
             );
-            assert!(
-                (s.std_error[i] - dense_stats.std_error[i]).abs() < 1e-9 * dense_stats.std_error[i],
-                "{i}"
-            );
+            assert!((se[i] - want_se[i]).abs() < 1e-9 * want_se[i], "{i}");
         }
     }
 
@@ -966,20 +969,9 @@ mod tests {
         .expect("stats");
         assert!(refined.status.converged(), "{:?}", refined.status);
         let s = refined.stats.expect("stats");
-        for i in 0..n {
-            // (It stops where a step's cost change is rounding: 1.4e-9 off; the cheap
-            // Jacobian alone ends 4.9e-3 off.)
-            assert!(
-                (refined.x[i] - want[i]).abs() < 1e-8 * want.amax(),
-                "{i}: {} vs {}",
-                refined.x[i],
-                want[i]
-            );
-            assert!(
-                (s.std_error[i] - want_stats.std_error[i]).abs() < 1e-9 * want_stats.std_error[i],
-                "{i}"
-            );
-        }
+        // (It stops where a step's cost change is rounding: 1.4e-9 off; the cheap Jacobian
+        // alone ends 4.9e-3 off.)
+        assert_solution(&refined.x, &s.std_error, &want, &want_stats.std_error, 1e-8);
         let off = (0..n)
             .map(|i| (alone.x[i] - want[i]).abs())
             .fold(0.0, f64::max);
