@@ -659,20 +659,25 @@ pub fn minimize(
                     }
                     x = x_new;
                     r = rn;
-                    match jac(&x, &r) {
-                        Some((jn, e)) => {
-                            j = jn;
-                            jtj_cache = None;
-                            evaluations += e;
-                        }
-                        None => {
-                            status = Status::Stalled;
-                            break;
-                        }
-                    }
                     lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                     nu = 2.0;
-                    if small_f || small_x || small_chi2 {
+                    let met_here = small_f || small_x || small_chi2;
+                    // On a cheap Jacobian where the tolerances are met, the exact one is
+                    // taken at once (`met_or_refine`), not the cheap one first.
+                    if !(on_cheap.get() && met_here) {
+                        match jac(&x, &r) {
+                            Some((jn, e)) => {
+                                j = jn;
+                                jtj_cache = None;
+                                evaluations += e;
+                            }
+                            None => {
+                                status = Status::Stalled;
+                                break;
+                            }
+                        }
+                    }
+                    if met_here {
                         met_or_refine!();
                     }
                     true
