@@ -621,23 +621,25 @@ impl<'a> SecantStates<'a> {
         let shared = problem.field_columns(x, r, typical, false)?;
         let mut given: Vec<Option<DMatrix<f64>>> = vec![None; self.blocks.len()];
         let mut updates = vec![0; self.blocks.len()];
-        if let Some(m) = last.as_ref().filter(|m| m.x.len() == x.len() && m.r.len() == r.len()) {
+        if let Some(m) = last
+            .as_ref()
+            .filter(|m| m.x.len() == x.len() && m.r.len() == r.len())
+        {
             let dp: Vec<f64> = (0..np).map(|i| x[i] - m.x[i]).collect();
             for (bi, b) in self.blocks.iter().enumerate() {
                 if m.updates[bi] >= SECANT_UPDATES {
                     continue;
                 }
                 let unknowns = &self.logs[b.log].prep.unknowns;
-                let ds: Vec<f64> =
-                    (0..b.len).map(|q| x[b.offset + q] - m.x[b.offset + q]).collect();
+                let ds: Vec<f64> = (0..b.len)
+                    .map(|q| x[b.offset + q] - m.x[b.offset + q])
+                    .collect();
                 let scale: Vec<f64> = unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
                 // The window's change, and its part the states' block must explain.
                 let rows = b.row_offset..b.row_offset + b.rows;
                 let change_sq: f64 = rows.clone().map(|t| (r[t] - m.r[t]).powi(2)).sum();
                 let target: Vec<f64> = rows
-                    .map(|t| {
-                        r[t] - m.r[t] - (0..np).map(|i| shared[(t, i)] * dp[i]).sum::<f64>()
-                    })
+                    .map(|t| r[t] - m.r[t] - (0..np).map(|i| shared[(t, i)] * dp[i]).sum::<f64>())
                     .collect();
                 let Some((block, miss_sq)) = secant_update(&m.blocks[bi], &ds, &scale, &target)
                 else {

@@ -253,19 +253,28 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         ..Options::default()
     };
     let diverged = || CliError::Diverged(crate::plant::Diverged { t_secs: f64::NAN });
-    let (warm, solution) = match a.warm_start.filter(|w| *w != a.sim.plant) {
-        Some(w) => {
-            let (warm, solution) = problem
-                .solve_staged(&p0, w, &options)
-                .ok_or_else(diverged)?;
-            (Some(warm), solution)
-        }
-        None => (None, problem.solve(&p0, &options).ok_or_else(diverged)?),
-    };
     // "Before" is the starting robot's replay: its own window states where a first stage
-    // moved the fit's start.
-    let states_start = match &warm {
-        Some(_) => problem.fit_states_to(&p0, StateFit::Start),
+    // moves the fit's start, fitted beside the fit (they need only the start; the two
+    // share the threads, and each fills the other's idle ones).
+    let warm_plant = a.warm_start.filter(|w| *w != a.sim.plant);
+    let (solved, before_states) = rayon::join(
+        || match warm_plant {
+            Some(w) => problem
+                .solve_staged(&p0, w, &options)
+                .map(|(warm, solution)| (Some(warm), solution)),
+            None => problem
+                .solve(&p0, &options)
+                .map(|solution| (None, solution)),
+        },
+        || {
+            warm_plant
+                .is_some()
+                .then(|| problem.fit_states_to(&p0, StateFit::Start))
+        },
+    );
+    let (warm, solution) = solved.ok_or_else(diverged)?;
+    let states_start = match before_states {
+        Some(states) => states,
         None => Some(solution.start_states.clone()),
     };
     let mut report = build_report(
