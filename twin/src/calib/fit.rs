@@ -590,10 +590,10 @@ struct SecantMemo {
 
 /// The largest miss of a window's updated block, as a share of its residuals' change in the
 /// squared norm ([`SecantStates`]).
-pub const SECANT_MISS: f64 = 0.1;
+const SECANT_MISS: f64 = 0.1;
 
 /// The most updates of a window's block in a row before it is differenced again.
-pub const SECANT_UPDATES: usize = 3;
+const SECANT_UPDATES: usize = 3;
 
 impl<'a> SecantStates<'a> {
     fn new(blocks: Vec<Block>, logs: &'a [FitLog], np: usize, progress: bool) -> Self {
