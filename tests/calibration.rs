@@ -785,7 +785,19 @@ fn a_straight_line_log_cannot_tell_shell_mass_from_shell_inertia() {
             "--out",
             &s(&d.join("fit")),
         ]);
-        assert_eq!(r.code, 0, "C_rr {c_rr}: {}\n{}", r.stdout, r.stderr);
+        // Without rolling resistance the pair enters the residuals as one combination, so
+        // `JᵀJ` is singular to its rounding: the fit ends converged with the pair flagged
+        // (exit 0) or rank deficient (exit 6, no robot file), as that rounding decides (round
+        // 19's code: converged; round 20's, whose steps end elsewhere on the valley: rank
+        // deficient). Either way the report flags the pair and gives no tight interval.
+        let codes: &[u8] = if c_rr == 0.0 { &[0, 6] } else { &[0] };
+        assert!(
+            codes.contains(&r.code),
+            "C_rr {c_rr}: exit {}: {}\n{}",
+            r.code,
+            r.stdout,
+            r.stderr
+        );
         let report: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(d.join("fit/report.json")).expect("report"),
         )
@@ -793,8 +805,10 @@ fn a_straight_line_log_cannot_tell_shell_mass_from_shell_inertia() {
         let params = report["params"].as_array().expect("params");
         let field = |i: usize, key: &str| params[i][key].as_f64().expect(key);
         let half_width = |i: usize| {
+            // (JSON has no infinity: an unbounded interval's ends are null.)
             let ci = params[i]["ci95"].as_array().expect("ci");
-            (ci[1].as_f64().expect("hi") - ci[0].as_f64().expect("lo")) / 2.0
+            let (lo, hi) = (ci[0].as_f64(), ci[1].as_f64());
+            (hi.unwrap_or(f64::INFINITY) - lo.unwrap_or(f64::NEG_INFINITY)) / 2.0
         };
         let (m1, i1) = (field(0, "value"), field(1, "value"));
         let flagged = report["confounded"].as_array().expect("confounded");

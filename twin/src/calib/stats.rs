@@ -201,14 +201,27 @@ pub fn statistics(
         f64::INFINITY
     };
     let mut cov_s = DMatrix::zeros(nf, nf);
+    // The null directions (a zero singular value): their part of the covariance is
+    // infinite, and a pair's correlation is its limit as their singular values go to zero,
+    // `N_ik / √(N_ii N_kk)` with `N = Σ v vᵀ` over them (-1 or +1 for a pair that enters the
+    // residuals only as one combination).
+    let mut null = DMatrix::zeros(nf, nf);
     for k in 0..sv.len() {
-        let inv = if sv[k] > 0.0 {
-            1.0 / (sv[k] * sv[k])
-        } else {
-            f64::INFINITY
-        };
         let v = v_t.row(k).transpose();
-        cov_s += &v * v.transpose() * inv;
+        if sv[k] > 0.0 {
+            cov_s += &v * v.transpose() / (sv[k] * sv[k]);
+        } else {
+            null += &v * v.transpose();
+        }
+    }
+    // (Components of a null direction under 1e-6, rounding, do not count.)
+    let in_null = |a: usize| null[(a, a)] > 1e-12;
+    for a in 0..nf {
+        for b in 0..nf {
+            if null[(a, b)].abs() > 1e-12 {
+                cov_s[(a, b)] = f64::INFINITY * null[(a, b)].signum();
+            }
+        }
     }
     let mut covariance = DMatrix::from_element(n, n, f64::NAN);
     for (a, &i) in free.iter().enumerate() {
@@ -220,9 +233,13 @@ pub fn statistics(
     let t = student_t_quantile(0.975, dof as f64);
     let ci95_half_width = std_error.iter().map(|s| t * s).collect();
     let mut correlation = DMatrix::from_element(n, n, f64::NAN);
-    for &i in &free {
-        for &k in &free {
-            correlation[(i, k)] = covariance[(i, k)] / (std_error[i] * std_error[k]);
+    for (a, &i) in free.iter().enumerate() {
+        for (b, &k) in free.iter().enumerate() {
+            correlation[(i, k)] = if in_null(a) && in_null(b) {
+                null[(a, b)] / (null[(a, a)] * null[(b, b)]).sqrt()
+            } else {
+                covariance[(i, k)] / (std_error[i] * std_error[k])
+            };
         }
     }
     Some(Statistics {
@@ -343,6 +360,50 @@ mod tests {
         assert!((got - want).abs() < 1e-12 * want, "{got} vs {want}");
         // The within-cluster offsets make it larger than the classical variance.
         assert!(got > st.covariance[(0, 0)]);
+    }
+
+    /// Undetermined parameters on the block-arrow (eigen-decomposition) route: a pair whose
+    /// columns are proportional (`c` and `-2c`: the residuals see only one combination) has
+    /// the correlation +1 (the pair's null direction moves both the same way in the
+    /// scaled columns) and no useful interval (measured: a singular value of 2.6e-8, the
+    /// rounding of `JᵀJ`); a parameter the residuals do not see at all (a zero column, an
+    /// exactly zero singular value) has an infinite interval, a condition past any test, and
+    /// no correlation with the others (the rounding in its null direction is not taken for
+    /// one); a determined parameter keeps a finite interval.
+    #[test]
+    fn a_confounded_pair_has_a_correlation_of_one_and_no_interval() {
+        let m = 40;
+        let c: Vec<f64> = (0..m).map(|t| (t as f64 * 0.3).sin() + 0.5).collect();
+        let d: Vec<f64> = (0..m).map(|t| (t as f64 * 0.7).cos()).collect();
+        let shared = DMatrix::from_fn(m, 4, |t, k| match k {
+            0 => c[t],
+            1 => -2.0 * c[t],
+            2 => d[t],
+            _ => 0.0,
+        });
+        let block = super::super::lm::ArrowBlock {
+            first_row: 0,
+            first_col: 4,
+            values: DMatrix::from_fn(m / 2, 1, |t, _| 1.0 + t as f64 * 0.1),
+        };
+        let jm = JacobianMatrix::Arrow(super::super::lm::Arrow {
+            shared,
+            blocks: vec![block],
+        });
+        let r = DVector::from_fn(m, |t, _| ((t * 5) % 7) as f64 * 0.1 - 0.3);
+        let st = statistics(&jm, &r, &[false; 5]).expect("statistics");
+        assert!(st.condition >= 1e12, "condition {}", st.condition);
+        let corr = &st.correlation;
+        // The scaled columns are c/|c| and -c/|c|: the null direction is (1, 1)/√2.
+        assert!((corr[(0, 1)] - 1.0).abs() < 1e-6, "{}", corr[(0, 1)]);
+        for i in [0, 1, 3] {
+            assert!(st.std_error[i] > 1e4, "{i}: {}", st.std_error[i]);
+        }
+        assert!(st.std_error[2].is_finite() && st.std_error[2] < 10.0);
+        for k in [0, 1, 2, 4] {
+            assert!(corr[(3, k)].abs() < 1e-6, "(3, {k}): {}", corr[(3, k)]);
+        }
+        assert!(corr[(0, 2)].is_finite() && corr[(0, 2)].abs() <= 1.0);
     }
 
     /// Printed tables (Abramowitz & Stegun 26.10, to their digits) and the closed forms of
