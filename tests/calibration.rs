@@ -748,8 +748,9 @@ fn bad_logs_and_arguments_are_refused() {
 /// the dynamics only as `m1 r² + I1`, and through the rolling resistance's normal force
 /// `(m1 + m2) g C_rr`. On ground without rolling resistance a log cannot tell them apart: the
 /// fit of the two from a wrong start must flag the pair (measured: correlation -1.0000) with
-/// no tight interval (measured: ±1.3e5 kg and ±2.9e3 kg m², 10^5 times the values), and still
-/// find the one combination the log determines (measured: -0.007 % off the truth; asserted
+/// no tight interval (measured in round 20: unbounded, the fit rank deficient; round 19:
+/// ±1.3e5 kg and ±2.9e3 kg m², 10^5 times the values), and still find the one combination
+/// the log determines (measured: -0.003 % off the truth, round 19 -0.007 %; asserted
 /// 0.01 %). With C_rr = 0.03 the weight separates them: the same fit is not flagged
 /// (correlation -0.855) and both come back within three standard errors of the truth
 /// (measured +0.005 %, 0.16 of one, and +0.11 %, 0.5 of one) with intervals under 1 %
