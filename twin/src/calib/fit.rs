@@ -212,7 +212,8 @@ impl Problem {
     }
 
     /// The window-state blocks of [`Self::jacobian`], by forward differences over each
-    /// window alone, but where `given[b]` holds block `b`'s (all in parallel).
+    /// window alone, but where `given[b]` holds block `b`'s (all in parallel; `given` has
+    /// one entry per block).
     fn state_blocks(
         &self,
         x: &[f64],
@@ -221,7 +222,9 @@ impl Problem {
     ) -> Option<Vec<ArrowBlock>> {
         let np = self.params.names.len();
         let blocks = self.blocks();
-        if r.len() != blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len() {
+        if given.len() != blocks.len()
+            || r.len() != blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len()
+        {
             return None;
         }
         let setups = self.setups(&x[..np])?;
@@ -229,11 +232,10 @@ impl Problem {
             .iter()
             .map(|b| &r[b.row_offset..b.row_offset + b.rows])
             .collect();
-        let given_at = |bi: usize| given.get(bi).is_some_and(|s| s.is_some());
         let tasks: Vec<(usize, usize)> = blocks
             .iter()
             .enumerate()
-            .filter(|(bi, _)| !given_at(*bi))
+            .filter(|(bi, _)| given[*bi].is_none())
             .flat_map(|(bi, b)| (0..b.len).map(move |k| (bi, k)))
             .collect();
         let cols: Vec<Option<Vec<f64>>> = tasks
@@ -516,7 +518,7 @@ impl Problem {
             }
         }
         let f = |x: &[f64]| self.residuals(x);
-        let secant = SecantStates::new(self.blocks(), &self.logs, np, options.progress);
+        let secant = SecantStates::new(options.progress);
         let cheap = |x: &[f64], r: &[f64]| secant.jacobian(self, x, r, &typical);
         let exact = |x: &[f64], r: &[f64]| self.jacobian(x, r, &typical, true);
         let start_residuals = self.residuals(&x0)?;
@@ -571,10 +573,7 @@ impl Problem {
 /// 57 s against 81 s, to the same values; blocks kept without an update, or taken from the
 /// planar plant or from the contact twin at 2 ms, made the steps so poor that the fit took
 /// 44 to 110 steps and longer.)
-struct SecantStates<'a> {
-    blocks: Vec<Block>,
-    logs: &'a [FitLog],
-    np: usize,
+struct SecantStates {
     progress: bool,
     last: std::sync::Mutex<Option<SecantMemo>>,
 }
@@ -595,12 +594,9 @@ const SECANT_MISS: f64 = 0.1;
 /// The most updates of a window's block in a row before it is differenced again.
 const SECANT_UPDATES: usize = 3;
 
-impl<'a> SecantStates<'a> {
-    fn new(blocks: Vec<Block>, logs: &'a [FitLog], np: usize, progress: bool) -> Self {
+impl SecantStates {
+    fn new(progress: bool) -> Self {
         Self {
-            blocks,
-            logs,
-            np,
             progress,
             last: std::sync::Mutex::new(None),
         }
@@ -616,21 +612,22 @@ impl<'a> SecantStates<'a> {
         typical: &[f64],
     ) -> Option<JacobianMatrix> {
         let mut last = self.last.lock().ok()?;
-        let np = self.np;
+        let np = problem.params.names.len();
+        let windows = problem.blocks();
         // The fields' columns first (the update needs them), then the blocks not updated.
         let shared = problem.field_columns(x, r, typical, false)?;
-        let mut given: Vec<Option<DMatrix<f64>>> = vec![None; self.blocks.len()];
-        let mut updates = vec![0; self.blocks.len()];
+        let mut given: Vec<Option<DMatrix<f64>>> = vec![None; windows.len()];
+        let mut updates = vec![0; windows.len()];
         if let Some(m) = last
             .as_ref()
             .filter(|m| m.x.len() == x.len() && m.r.len() == r.len())
         {
             let dp: Vec<f64> = (0..np).map(|i| x[i] - m.x[i]).collect();
-            for (bi, b) in self.blocks.iter().enumerate() {
+            for (bi, b) in windows.iter().enumerate() {
                 if m.updates[bi] >= SECANT_UPDATES {
                     continue;
                 }
-                let unknowns = &self.logs[b.log].prep.unknowns;
+                let unknowns = &problem.logs[b.log].prep.unknowns;
                 let ds: Vec<f64> = (0..b.len)
                     .map(|q| x[b.offset + q] - m.x[b.offset + q])
                     .collect();
@@ -656,7 +653,7 @@ impl<'a> SecantStates<'a> {
         if self.progress {
             eprintln!(
                 "lm: window-state blocks: {updated} of {} updated, the rest differenced",
-                self.blocks.len()
+                windows.len()
             );
         }
         *last = Some(SecantMemo {
