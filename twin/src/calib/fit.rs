@@ -307,6 +307,52 @@ impl Problem {
             .map(|v| v.concat())
     }
 
+    /// Every window's start state fitted with the parameters `p` held, each from its own
+    /// state in `near` (`near[l][w]`: log `l`'s window `w`; where it is missing or the twin
+    /// cannot run from it, from the measurements alone), all windows in parallel. A report's
+    /// replay of its starting robot takes the first stage's window states as `near`
+    /// ([`StateFit::Display`]).
+    pub fn fit_states_near(
+        &self,
+        p: &[f64],
+        near: &[Vec<PlantState>],
+        how: StateFit,
+    ) -> Option<Vec<f64>> {
+        let setups = self.setups(p)?;
+        let parts: Vec<Vec<f64>> = self
+            .blocks()
+            .par_iter()
+            .map(|b| {
+                let prep = &self.logs[b.log].prep;
+                let bias = setups[b.log].robot.sensors.gyro_bias_rad_per_sec;
+                let start = near.get(b.log).and_then(|n| n.get(b.window)).map_or_else(
+                    || prep.guess(b.window, &PlantState::default(), bias),
+                    |s| *s,
+                );
+                self.fit_window(
+                    &setups[b.log],
+                    b.log,
+                    b.window,
+                    prep.unknowns_of(&start),
+                    how,
+                )
+            })
+            .collect();
+        Some(parts.concat())
+    }
+
+    /// The window start states of `states` (every window's unknowns in order, as
+    /// [`Self::fit_states`] gives them), per log: `[l][w]`.
+    pub fn window_states(&self, states: &[f64]) -> Vec<Vec<PlantState>> {
+        let np = self.params.names.len();
+        let mut out: Vec<Vec<PlantState>> = vec![Vec::new(); self.logs.len()];
+        for b in self.blocks() {
+            let u = &states[b.offset - np..b.offset - np + b.len];
+            out[b.log].push(self.logs[b.log].prep.state_of(b.window, u));
+        }
+        out
+    }
+
     /// Window `w` of log `l`'s start state fitted alone from `guess` (or, where the twin
     /// cannot run from it, from the measurements alone and a hanging pendulum); the guess
     /// itself where the twin cannot run from either.
@@ -419,7 +465,25 @@ impl Problem {
     ) -> Option<(WarmStart, Solution)> {
         let started = std::time::Instant::now();
         let cheap = self.on_plant(warm);
-        let first = cheap.fit_states_to(p0, StateFit::Start).and_then(|states| {
+        let states = cheap.fit_states_to(p0, StateFit::Start);
+        self.solve_staged_from(p0, &cheap, states, started, options)
+    }
+
+    /// [`Self::solve_staged`] from the first stage's window states at `p0`: `cheap` is this
+    /// problem on the warm plant ([`Self::on_plant`]), `states` its
+    /// [`Self::fit_states_to`]`(p0, StateFit::Start)` (`None` where it could not run), and
+    /// `started` when they began (the first stage's wall time counts from there). For a
+    /// caller that also wants those states (`twin fit`'s "before").
+    pub fn solve_staged_from(
+        &self,
+        p0: &[f64],
+        cheap: &Problem,
+        states: Option<Vec<f64>>,
+        started: std::time::Instant,
+        options: &Options,
+    ) -> Option<(WarmStart, Solution)> {
+        let warm = cheap.plant;
+        let first = states.and_then(|states| {
             cheap.solve_from(
                 p0,
                 states,
@@ -701,9 +765,17 @@ pub enum StateFit {
     /// To 1e-10: the answer of `twin replay` and of a validation log.
     Exact,
     /// To 1e-6: the start of a joint fit (which fits every state again, with the fields)
-    /// and a report's replay of the starting robot (on the 20 s contact log its window fits
-    /// took half the simulations of `Exact`'s).
+    /// and the report's replay of the starting robot where the fit has no first stage (on
+    /// the 20 s contact log its window fits took half the simulations of `Exact`'s).
     Start,
+    /// To 1e-3, from the first stage's window states ([`Problem::fit_states_near`]): the
+    /// report's replay of the starting robot ("before") where a first stage moves the fit's
+    /// start. It is a display; its RMS figures are good to a few per cent. (On the 20 s
+    /// contact log of the README's speed case: 5096 window simulations to `Start` from the
+    /// previous window's end, 4037 to `Start` from the first stage's states and 4 % apart
+    /// from the first in one channel's RMS (the nominal robot's window costs have
+    /// neighbouring minima), and N to this.)
+    Display,
 }
 
 impl StateFit {
@@ -711,6 +783,7 @@ impl StateFit {
         match self {
             Self::Exact => 1e-10,
             Self::Start => 1e-6,
+            Self::Display => 1e-3,
         }
     }
 
@@ -721,7 +794,7 @@ impl StateFit {
     fn initial_lambda(self) -> f64 {
         match self {
             Self::Exact => Options::default().initial_lambda,
-            Self::Start => 1e-6,
+            Self::Start | Self::Display => 1e-6,
         }
     }
 }
@@ -729,6 +802,13 @@ impl StateFit {
 /// `twin fit`'s [`Options::chi2_tol`]: a step that changes the noise-weighted cost by
 /// under this ends the fit (about 0.01 of a standard error in the fields).
 pub const FIT_CHI2_TOL: f64 = 1e-4;
+
+/// `twin fit`'s [`Options::se_tol`]: the fit ends where the Gauss-Newton step left would
+/// move it by under this many standard errors (on a refined fit, once on the cheap
+/// Jacobian and then on the exact one). At 1 ms the contact twin's cost has a floor of
+/// about 1e-3 in χ²; a step of 0.05 standard errors changes it by 0.0025 s² (s² the
+/// residual variance).
+pub const FIT_SE_TOL: f64 = 0.05;
 
 /// The most restarts of [`Problem::solve`] from the Gauss-Newton point.
 pub const RESTARTS: usize = 2;

@@ -75,6 +75,14 @@ pub struct Options {
     /// from a simulation their cost has a floor of rounding and step placement, above the
     /// relative `ftol`; this ends the fit there.
     pub chi2_tol: f64,
+    /// Standard errors below which the Gauss-Newton step left ends the fit (0 = off): where
+    /// `gᵀ (JᵀJ)⁻¹ g` (`g = Jᵀ r`, the cost that full step would remove, the Newton
+    /// decrement) is at most `se_tol² s²` (`s² = |r|² / (m - n)`, the residual variance), that
+    /// step moves the fit by at most `se_tol` in the covariance's metric `s² (JᵀJ)⁻¹`, so by
+    /// at most `se_tol` standard errors in every parameter. Tested before a step is tried:
+    /// on a cost with a rough floor, the steps that `chi2_tol` needs accepted are then not
+    /// taken.
+    pub se_tol: f64,
     /// Largest cosine between the residual and a Jacobian column at convergence.
     pub gtol: f64,
     /// Starting damping, relative to the largest scaled diagonal.
@@ -91,6 +99,7 @@ impl Default for Options {
             ftol: 1e-14,
             xtol: 1e-11,
             chi2_tol: 0.0,
+            se_tol: 0.0,
             gtol: 1e-12,
             initial_lambda: 1e-3,
             progress: false,
@@ -437,6 +446,24 @@ fn difference_jacobian(
 }
 
 /// Minimises `½ |f(x)|²` over the box `[lo, hi]` from `x0` (clamped into the box).
+/// The Newton decrement `gᵀ (JᵀJ)⁻¹ g` over the free columns (`g = Jᵀ r`): the cost that
+/// the full Gauss-Newton step would remove ([`Options::se_tol`]). `None` where `JᵀJ` is
+/// singular there.
+fn newton_decrement(
+    j: &JacobianMatrix,
+    jtj_cache: &mut Option<DMatrix<f64>>,
+    g: &DVector<f64>,
+    free: &[usize],
+) -> Option<f64> {
+    let n = g.len();
+    let jtj = jtj_cache.get_or_insert_with(|| j.gram(&(0..n).collect::<Vec<_>>()));
+    let nf = free.len();
+    let a = DMatrix::from_fn(nf, nf, |p, q| jtj[(free[p], free[q])]);
+    let b = DVector::from_fn(nf, |p, _| g[free[p]]);
+    let x = a.cholesky()?.solve(&b);
+    Some(b.dot(&x))
+}
+
 /// `f` returns `None` where the model cannot be evaluated (a diverged simulation); such a
 /// trial point is treated as a failed step. `typical` gives each parameter's typical size
 /// (for difference steps at x = 0).
@@ -529,7 +556,6 @@ pub fn minimize(
         };
     }
     while iterations < options.max_iterations {
-        iterations += 1;
         let g = j.tr_mul(&r);
         let cost = sq(&r);
         // Free variables: not held against a bound by the gradient.
@@ -563,6 +589,21 @@ pub fn minimize(
             met_or_refine!();
         }
         let m = r.len();
+        if options.se_tol > 0.0 && m > nf {
+            let s2 = cost / (m - nf) as f64;
+            if let Some(d) = newton_decrement(&j, &mut jtj_cache, &g, &free)
+                && d <= options.se_tol.powi(2) * s2
+            {
+                if options.progress {
+                    eprintln!(
+                        "lm: stopped: the Gauss-Newton step left is under se_tol standard \
+                             errors (it removes {d:.2e} of the cost; se_tol² s² {:.2e})",
+                        options.se_tol.powi(2) * s2
+                    );
+                }
+                met_or_refine!();
+            }
+        }
         let solved = if let Some(j) = j.small_dense(nf) {
             let mut a = DMatrix::zeros(m + nf, nf);
             let mut b = DVector::zeros(m + nf);
@@ -617,6 +658,8 @@ pub fn minimize(
             .sum::<f64>()
             .sqrt();
         let predicted = cost - sq(&(&r + j.mul(&step)));
+        // A step tried (the tests above and a failed solve take none).
+        iterations += 1;
         let trial = f(&x_new).filter(|v| v.len() == r.len() && v.iter().all(|e| e.is_finite()));
         evaluations += 1;
         let mut floor = false;
@@ -924,6 +967,68 @@ mod tests {
         });
         let y = DVector::from_fn(40, |i, _| 0.3 + (i as f64 * 0.9).sin() + 0.02 * i as f64);
         (a, y)
+    }
+
+    /// `se_tol` ends a fit where the Gauss-Newton step left would move it by under that
+    /// many standard errors: on [`linear_problem`], started with heavy damping so that the
+    /// steps close in on the answer over several steps, the fit with `se_tol` 0.05 must end
+    /// converged within 0.05 in the covariance's metric (`d² = δᵀ AᵀA δ / s²`, `δ` from the
+    /// least-squares solution by nalgebra's SVD, `s²` its residual variance), so within 0.05
+    /// standard errors in each parameter, and in fewer steps than the fit without it.
+    #[test]
+    fn se_tol_ends_a_fit_within_its_standard_errors_of_the_answer() {
+        let (a, y) = linear_problem();
+        let (m, n) = a.shape();
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(
+                (&a * DVector::from_column_slice(p) - &y)
+                    .as_slice()
+                    .to_vec(),
+            )
+        };
+        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        let run = |se_tol| {
+            minimize(
+                &f,
+                Jacobian::Analytic(&jac),
+                &[0.0; 3],
+                &lo,
+                &hi,
+                &[1.0; 3],
+                &Options {
+                    se_tol,
+                    initial_lambda: 1e2,
+                    ..Options::default()
+                },
+            )
+        };
+        let svd = a.clone().svd(true, true);
+        let want = svd.solve(&y, 1e-14).expect("solve");
+        let s2 = (&a * &want - &y).norm_squared() / (m - n) as f64;
+        let v_t = svd.v_t.as_ref().expect("V");
+        let inv_ata = v_t.transpose()
+            * DMatrix::from_diagonal(&svd.singular_values.map(|s| 1.0 / (s * s)))
+            * v_t;
+        let (with, without) = (run(0.05), run(0.0));
+        assert!(with.status.converged(), "{:?}", with.status);
+        let delta = DVector::from_column_slice(&with.x) - &want;
+        let d = ((&a * &delta).norm_squared() / s2).sqrt();
+        assert!(d <= 0.05, "{d} in the covariance's metric");
+        for i in 0..n {
+            let se = (s2 * inv_ata[(i, i)]).sqrt();
+            assert!(
+                delta[i].abs() <= 0.05 * se,
+                "parameter {i}: {} of {se}",
+                delta[i]
+            );
+        }
+        assert!(
+            with.iterations < without.iterations,
+            "{} and {}",
+            with.iterations,
+            without.iterations
+        );
     }
 
     /// A refined fit takes its steps on a cheap Jacobian and its answer on the exact one:

@@ -248,44 +248,56 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         // under 1e-4 moves the fields by about 0.01 of a standard error (the contact
         // twin's cost wanders by 1e-5 to 1e-4 at its floor at 0.5 ms).
         chi2_tol: FIT_CHI2_TOL,
+        se_tol: FIT_SE_TOL,
         gtol: 1e-10,
         progress: a.progress,
         ..Options::default()
     };
     let diverged = || CliError::Diverged(crate::plant::Diverged { t_secs: f64::NAN });
-    // "Before" is the starting robot's replay: its own window states where a first stage
-    // moves the fit's start, fitted beside the fit (they need only the start; the two
-    // share the threads, and each fills the other's idle ones).
+    // "Before" is the starting robot's replay. Where a first stage moves the fit's start it
+    // needs its own window states: fitted beside the fit (the two share the threads, each
+    // filling the other's idle ones), each window from the first stage's state at the start
+    // (`StateFit::Display`).
     let warm_plant = a.warm_start.filter(|w| *w != a.sim.plant);
-    let (solved, before_states) = rayon::join(
-        || match warm_plant {
-            Some(w) => problem
-                .solve_staged(&p0, w, &options)
-                .map(|(warm, solution)| (Some(warm), solution)),
-            None => problem
-                .solve(&p0, &options)
-                .map(|solution| (None, solution)),
-        },
-        || {
-            warm_plant
-                .is_some()
-                .then(|| problem.fit_states_to(&p0, StateFit::Start))
-        },
-    );
+    let (solved, before_states) = match warm_plant {
+        Some(w) => {
+            let started = std::time::Instant::now();
+            let cheap = problem.on_plant(w);
+            let states = cheap.fit_states_to(&p0, StateFit::Start);
+            let near = states.as_deref().map(|s| cheap.window_states(s));
+            let (solved, before) = rayon::join(
+                || problem.solve_staged_from(&p0, &cheap, states.clone(), started, &options),
+                || near.and_then(|n| problem.fit_states_near(&p0, &n, StateFit::Display)),
+            );
+            (solved.map(|(warm, s)| (Some(warm), s)), Some(before))
+        }
+        None => (problem.solve(&p0, &options).map(|s| (None, s)), None),
+    };
     let (warm, solution) = solved.ok_or_else(diverged)?;
     let states_start = match before_states {
         Some(states) => states,
         None => Some(solution.start_states.clone()),
     };
+    // Each training log replayed before and after the fit, for the report's tables and
+    // its plots.
+    let np = p0.len();
+    let replays: Vec<BeforeAfter> = problem
+        .logs
+        .iter()
+        .enumerate()
+        .map(|(l, fl)| {
+            let off = offset_of(&problem, l);
+            let before = states_start
+                .as_ref()
+                .and_then(|s| simulate_log(&problem.setup(l, &p0)?, fl, &s[off..]));
+            let after = problem
+                .setup(l, solution.params())
+                .and_then(|setup| simulate_log(&setup, fl, &solution.fit.x[np + off..]));
+            (before, after)
+        })
+        .collect();
     let mut report = build_report(
-        a,
-        &problem,
-        &p0,
-        &bounds,
-        &solution,
-        states_start.as_deref(),
-        &robot,
-        started,
+        a, &problem, &p0, &bounds, &solution, &replays, &robot, started,
     )?;
     report.warm_start = warm;
     if a.step_check && solution.converged() {
@@ -318,15 +330,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     write_json_atomic(&a.out.join("report.json"), &report)?;
     write_atomic(&a.out.join("report.md"), markdown(&report).as_bytes())?;
-    let np = p0.len();
-    for (l, fl) in problem.logs.iter().enumerate() {
-        let before = states_start.as_ref().and_then(|s| {
-            let off = offset_of(&problem, l);
-            simulate_log(&problem.setup(l, &p0)?, fl, &s[off..])
-        });
-        let after = problem.setup(l, solution.params()).and_then(|setup| {
-            simulate_log(&setup, fl, &solution.fit.x[np + offset_of(&problem, l)..])
-        });
+    for (l, (fl, (before, after))) in problem.logs.iter().zip(&replays).enumerate() {
         if let (Some(b), Some(f)) = (before, after) {
             overlay_png(
                 &a.out.join(format!("residuals_{l}.png")),
@@ -335,7 +339,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
                     fl.prep.log.sidecar.display()
                 ),
                 fl,
-                &[("before", &b), ("after", &f)],
+                &[("before", b), ("after", f)],
             )?;
         }
     }
@@ -397,13 +401,19 @@ pub(super) fn offset_of(problem: &Problem, l: usize) -> usize {
         .sum()
 }
 
+/// A training log's replay before and after the fit (`None` where the twin could not run).
+type BeforeAfter = (
+    Option<Vec<(usize, Vec<f64>)>>,
+    Option<Vec<(usize, Vec<f64>)>>,
+);
+
 pub(super) fn build_report(
     a: &FitArgs,
     problem: &Problem,
     p0: &[f64],
     bounds: &[(f64, f64)],
     solution: &Solution,
-    states_start: Option<&[f64]>,
+    replays: &[BeforeAfter],
     robot: &RobotParams,
     started: std::time::Instant,
 ) -> Result<FitReport, CliError> {
@@ -434,22 +444,14 @@ pub(super) fn build_report(
             bounds: [bounds[i].0, bounds[i].1],
         })
         .collect();
-    let states0 = states_start;
     let mut before = Vec::new();
     let mut after = Vec::new();
-    for (l, fl) in problem.logs.iter().enumerate() {
-        let off = offset_of(problem, l);
-        if let Some(sim) = states0
-            .as_ref()
-            .and_then(|s| simulate_log(&problem.setup(l, p0)?, fl, &s[off..]))
-        {
-            before.push(log_fit(fl, &sim));
+    for (fl, (b, f)) in problem.logs.iter().zip(replays) {
+        if let Some(sim) = b {
+            before.push(log_fit(fl, sim));
         }
-        if let Some(sim) = problem
-            .setup(l, fitted)
-            .and_then(|s| simulate_log(&s, fl, &solution.fit.x[np + off..]))
-        {
-            after.push(log_fit(fl, &sim));
+        if let Some(sim) = f {
+            after.push(log_fit(fl, sim));
         }
     }
     // Validation: the fitted robot, each window's start fitted on the validation log.

@@ -3,7 +3,7 @@
 
 use super::CliError;
 use crate::calib::fit::{
-    FIT_CHI2_TOL, FitLog, Problem, Solution, StateFit, confounded_pairs, load_log,
+    FIT_CHI2_TOL, FIT_SE_TOL, FitLog, Problem, Solution, StateFit, confounded_pairs, load_log,
 };
 use crate::calib::lm::{Options, Status};
 use crate::calib::params::ParamSet;
