@@ -499,7 +499,13 @@ impl Problem {
             Some(s) if self.params.apply(s.params()).is_some() => s.params().to_vec(),
             _ => p0.to_vec(),
         };
-        let solution = self.solve(&start, options)?;
+        // The second stage starts at the first stage's answer, close to its own: little
+        // damping at first (`STAGED_INITIAL_LAMBDA`).
+        let second = Options {
+            initial_lambda: options.initial_lambda.min(STAGED_INITIAL_LAMBDA),
+            ..*options
+        };
+        let solution = self.solve(&start, &second)?;
         Some((
             WarmStart {
                 plant: warm,
@@ -809,6 +815,15 @@ pub const FIT_CHI2_TOL: f64 = 1e-4;
 /// about 1e-3 in χ²; a step of 0.05 standard errors changes it by 0.0025 s² (s² the
 /// residual variance).
 pub const FIT_SE_TOL: f64 = 0.05;
+
+/// The first damping of a staged fit's second stage ([`Problem::solve_staged`]), relative
+/// to the largest scaled diagonal (the solver's default is 1e-3). On the 20 s contact log
+/// of the README's speed case the joint fit with 1e-3 took 17 steps, its damping the limit
+/// of the steps (a cost falling 2-10 % a step at gain ratios near 1, until the damping had
+/// fallen to 1e-5); with this, three trial steps were rejected at first (a simulation of
+/// the log each) and it took 14, 11 of them accepted, to the same values. The six-field
+/// fit of that log: 14 steps against 19; a 3 s log's: 22 against 18, to the same values.
+pub const STAGED_INITIAL_LAMBDA: f64 = 1e-6;
 
 /// The most restarts of [`Problem::solve`] from the Gauss-Newton point.
 pub const RESTARTS: usize = 2;
