@@ -536,7 +536,7 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serd
 /// the Gauss-Newton point and 17 more): residual variance 3.153; mass -0.12 %, Coulomb
 /// +0.02 %, viscous +1.57 %, C_rr +0.03 %, gyro bias -0.30 %, delay +0.11 %; every 95 %
 /// interval under 0.37 % of its value, every Gauss-Newton step under 0.012 of a standard
-/// error (round 21: the same, 19 contact steps where the fit stops on `se_tol`, 94.5 s).
+/// error (round 21: the same, 14 contact steps where the fit stops on `se_tol`, 80.4 s).
 /// Asserted:
 /// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
 /// value (the figures), and the report names its first stage. The intervals are not
@@ -568,7 +568,7 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// 19: 32 s, of which the step check 11 s; round 18: 44 s and 20 s; round 17: 175 s and
 /// 111 s): converged in 20 steps without a restart, residual variance 3.09 (a replay with the
 /// true robot at this step: about 3.8), every Gauss-Newton step under 1.1e-8 of its value
-/// (round 21, stopped by `se_tol`: 18 steps, 20.4 s, under 1.8e-6 and 6e-4 standard errors),
+/// (round 21, stopped by `se_tol`: 22 steps, 23.0 s, under 1.8e-6 and 6e-4 standard errors),
 /// every value within 1.2 % of the truth
 /// (viscous +1.17 %, gyro bias
 /// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) hold two of
