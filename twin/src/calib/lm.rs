@@ -969,6 +969,27 @@ mod tests {
         (a, y)
     }
 
+    /// [`minimize`] of `f` with the constant Jacobian `a` (a [`linear_problem`]'s), from
+    /// zero in a box of ±1e3.
+    fn minimize_with_constant_jacobian(
+        f: &(dyn Fn(&[f64]) -> Option<Vec<f64>> + Sync),
+        a: &DMatrix<f64>,
+        options: &Options,
+    ) -> Fit {
+        let n = a.ncols();
+        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        minimize(
+            f,
+            Jacobian::Analytic(&jac),
+            &vec![0.0; n],
+            &lo,
+            &hi,
+            &vec![1.0; n],
+            options,
+        )
+    }
+
     /// `se_tol` ends a fit where the Gauss-Newton step left would move it by under that
     /// many standard errors: on [`linear_problem`], started with heavy damping so that the
     /// steps close in on the answer over several steps, the fit with `se_tol` 0.05 must end
@@ -986,16 +1007,10 @@ mod tests {
                     .to_vec(),
             )
         };
-        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
-        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
         let run = |se_tol| {
-            minimize(
+            minimize_with_constant_jacobian(
                 &f,
-                Jacobian::Analytic(&jac),
-                &[0.0; 3],
-                &lo,
-                &hi,
-                &[1.0; 3],
+                &a,
                 &Options {
                     se_tol,
                     initial_lambda: 1e2,
@@ -1100,7 +1115,6 @@ mod tests {
     #[test]
     fn chi2_tol_ends_a_fit_at_the_floor_of_its_cost() {
         let (a, y) = linear_problem();
-        let n = a.ncols();
         let f = |p: &[f64]| -> Option<Vec<f64>> {
             let ripple = 1e-7 * (1e9 * (p[0] + 2.0 * p[1] + 3.0 * p[2])).sin();
             Some(
@@ -1110,16 +1124,10 @@ mod tests {
                     .collect(),
             )
         };
-        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
-        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
         let run = |chi2_tol| {
-            minimize(
+            minimize_with_constant_jacobian(
                 &f,
-                Jacobian::Analytic(&jac),
-                &[0.0; 3],
-                &lo,
-                &hi,
-                &[1.0; 3],
+                &a,
                 &Options {
                     chi2_tol,
                     ..Options::default()
