@@ -780,7 +780,7 @@ pub enum StateFit {
     /// contact log of the README's speed case: 5096 window simulations to `Start` from the
     /// previous window's end, 4037 to `Start` from the first stage's states and 4 % apart
     /// from the first in one channel's RMS (the nominal robot's window costs have
-    /// neighbouring minima), and N to this.)
+    /// neighbouring minima), and 2054 to this.)
     Display,
 }
 
