@@ -446,7 +446,7 @@ impl Problem {
         }
     }
 
-    /// The fit from `p0` in two stages: first the same problem on the cheaper plant `warm`
+    /// The fit from `p0` in two stages: first the same problem on a cheaper plant (`cheap`)
     /// (an analytic model: each of its steps costs a small part of the contact twin's), to
     /// tolerances loose enough for a start; then the fit on this plant from the first
     /// stage's values (where they make a robot, else from `p0`), its window states fitted
@@ -457,24 +457,13 @@ impl Problem {
     /// joint fit ended at a residual variance of 11.8 where the truth gives 3.8.) The
     /// analytic plants know flat ground only (a heightfield log's heights are left out of
     /// the first stage, which then gives a poorer start, never a different answer).
+    ///
+    /// `cheap` is this problem on the warm plant ([`Self::on_plant`]) and `states` its
+    /// window states at `p0`, [`Self::fit_states_to`]`(p0, StateFit::Start)` (`None` where
+    /// it could not run), fitted by the caller, who may want them too (`twin fit`'s
+    /// "before"); `started` is when they began (the first stage's wall time counts from
+    /// there).
     pub fn solve_staged(
-        &self,
-        p0: &[f64],
-        warm: PlantKind,
-        options: &Options,
-    ) -> Option<(WarmStart, Solution)> {
-        let started = std::time::Instant::now();
-        let cheap = self.on_plant(warm);
-        let states = cheap.fit_states_to(p0, StateFit::Start);
-        self.solve_staged_from(p0, &cheap, states, started, options)
-    }
-
-    /// [`Self::solve_staged`] from the first stage's window states at `p0`: `cheap` is this
-    /// problem on the warm plant ([`Self::on_plant`]), `states` its
-    /// [`Self::fit_states_to`]`(p0, StateFit::Start)` (`None` where it could not run), and
-    /// `started` when they began (the first stage's wall time counts from there). For a
-    /// caller that also wants those states (`twin fit`'s "before").
-    pub fn solve_staged_from(
         &self,
         p0: &[f64],
         cheap: &Problem,

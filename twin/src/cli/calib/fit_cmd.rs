@@ -266,7 +266,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             let states = cheap.fit_states_to(&p0, StateFit::Start);
             let near = states.as_deref().map(|s| cheap.window_states(s));
             let (solved, before) = rayon::join(
-                || problem.solve_staged_from(&p0, &cheap, states.clone(), started, &options),
+                || problem.solve_staged(&p0, &cheap, states.clone(), started, &options),
                 || near.and_then(|n| problem.fit_states_near(&p0, &n, StateFit::Display)),
             );
             (solved.map(|(warm, s)| (Some(warm), s)), Some(before))
