@@ -986,3 +986,59 @@ fn validation_logs_tell_other_set_points_from_other_ground() {
         "uneven ground: {uneven} against flat ground's {flat}"
     );
 }
+
+/// `Problem::fit_states_in_runs` (the start of a staged fit's second stage) against the
+/// windows fitted in order (`fit_states_to`), on the bundled 20 s log and the planar plant.
+/// Every hint has the pendulum turned upside down (α + π): fitted alone from such a hint
+/// (`fit_states_near`), a window ends in another basin at a higher cost; in runs, the
+/// check of each run's first window against the previous run's end must catch every one,
+/// and the states must be those of the windows fitted in order, at their cost.
+#[test]
+fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
+    use twin::calib::fit::{Problem, START_RUN_WINDOWS, StateFit, load_log};
+    use twin::calib::params::ParamSet;
+    let robot = twin::RobotParams::load(&repo_path("assets/robots/xk1.toml")).expect("robot");
+    let log = load_log(
+        &repo_path("assets/logs/prbs_example.toml"),
+        &robot,
+        0.5,
+        twin::plant::PlantKind::Planar,
+    )
+    .expect("log");
+    let surface = log.terrain.surface();
+    let problem = Problem {
+        logs: vec![log],
+        params: ParamSet::new(&[], &robot, surface).expect("params"),
+        bounds: Vec::new(),
+        priors: Vec::new(),
+        plant: twin::plant::PlantKind::Planar,
+        dt_secs: 0.001,
+    };
+    let cost = |states: &[f64]| -> f64 {
+        let r = problem.residuals(states).expect("residuals");
+        r.iter().map(|v| v * v).sum()
+    };
+    let in_order = problem
+        .fit_states_to(&[], StateFit::Start)
+        .expect("in order");
+    let mut astray = problem.window_states(&in_order);
+    for s in &mut astray[0] {
+        s.generalised[2] += std::f64::consts::PI;
+    }
+    let windows = astray[0].len();
+    assert!(windows > 2 * START_RUN_WINDOWS, "{windows} windows");
+    let alone = problem
+        .fit_states_near(&[], &astray, StateFit::Start)
+        .expect("alone");
+    let runs = problem
+        .fit_states_in_runs(&[], &astray, StateFit::Start)
+        .expect("runs");
+    let (c_order, c_alone, c_runs) = (cost(&in_order), cost(&alone), cost(&runs));
+    // The hints lead astray (measured: 147 times the cost) ...
+    assert!(c_alone > 2.0 * c_order, "{c_alone} against {c_order}");
+    // ... and the runs end where the windows in order do (measured: 4e-9 apart).
+    assert!(
+        (c_runs - c_order).abs() <= 1e-8 * c_order,
+        "{c_runs} against {c_order}"
+    );
+}

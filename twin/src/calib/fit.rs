@@ -286,25 +286,113 @@ impl Problem {
         let per_log: Vec<Option<Vec<f64>>> = (0..self.logs.len())
             .into_par_iter()
             .map(|l| {
-                let fl = &self.logs[l];
                 let setup = self.setup(l, p)?;
-                let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
-                let mut end = PlantState::default();
-                let mut out = Vec::new();
-                for w in 0..fl.prep.windows.len() {
-                    let guess = fl.prep.unknowns_of(&fl.prep.guess(w, &end, bias));
-                    let u = self.fit_window(&setup, l, w, guess, how);
-                    end = replay::run_window(&setup, &fl.prep, w, &fl.prep.state_of(w, &u))
-                        .map_or(fl.prep.state_of(w, &u), |r| r.end);
-                    out.extend(u);
-                }
-                Some(out)
+                let windows = 0..self.logs[l].prep.windows.len();
+                Some(self.fit_run(&setup, l, windows, None, how).0)
             })
             .collect();
         per_log
             .into_iter()
             .collect::<Option<Vec<_>>>()
             .map(|v| v.concat())
+    }
+
+    /// Windows `windows` of log `l` fitted in order, each first guessed from the previous
+    /// window's fitted end corrected by the measurements at its start (the first from
+    /// `first` where given, else from rest), then fitted alone: their unknowns in order and
+    /// the last window's simulated end.
+    fn fit_run(
+        &self,
+        setup: &Setup,
+        l: usize,
+        windows: std::ops::Range<usize>,
+        first: Option<Vec<f64>>,
+        how: StateFit,
+    ) -> (Vec<f64>, PlantState) {
+        let prep = &self.logs[l].prep;
+        let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
+        let mut end = PlantState::default();
+        let mut first = first;
+        let mut out = Vec::new();
+        for w in windows {
+            let guess = first
+                .take()
+                .unwrap_or_else(|| prep.unknowns_of(&prep.guess(w, &end, bias)));
+            let u = self.fit_window(setup, l, w, guess, how);
+            end = replay::run_window(setup, prep, w, &prep.state_of(w, &u))
+                .map_or(prep.state_of(w, &u), |r| r.end);
+            out.extend(u);
+        }
+        (out, end)
+    }
+
+    /// [`Self::fit_states_to`] in runs of [`START_RUN_WINDOWS`] windows, the runs in
+    /// parallel. Each run's first window is fitted from its state in `near` (`near[l][w]`,
+    /// as [`Self::fit_states_near`] takes it; a log's first window from rest), the rest in
+    /// order as [`Self::fit_states_to`] fits them. Then each run's first state is checked
+    /// against the previous run's end, in order: where it lies more than one typical size
+    /// ([`STATE_TYPICAL`]) from the guess from that end (the one [`Self::fit_states_to`]
+    /// would have made) in any unknown, the window is fitted from that guess too, and where
+    /// that ends at a lower cost the hint led into another basin and the run is fitted again
+    /// from there. The runs do not depend on the number of threads. The start of a
+    /// staged fit's second stage (`near`: the first stage's final window states) and of a
+    /// restart (`near`: the last fit's).
+    pub fn fit_states_in_runs(
+        &self,
+        p: &[f64],
+        near: &[Vec<PlantState>],
+        how: StateFit,
+    ) -> Option<Vec<f64>> {
+        let setups = self.setups(p)?;
+        let runs: Vec<(usize, std::ops::Range<usize>)> = self
+            .logs
+            .iter()
+            .enumerate()
+            .flat_map(|(l, fl)| {
+                let n = fl.prep.windows.len();
+                (0..n)
+                    .step_by(START_RUN_WINDOWS)
+                    .map(move |w0| (l, w0..(w0 + START_RUN_WINDOWS).min(n)))
+            })
+            .collect();
+        let mut fitted: Vec<(Vec<f64>, PlantState)> = runs
+            .par_iter()
+            .map(|(l, ws)| {
+                let first = near
+                    .get(*l)
+                    .and_then(|n| n.get(ws.start))
+                    .filter(|_| ws.start > 0)
+                    .map(|s| self.logs[*l].prep.unknowns_of(s));
+                self.fit_run(&setups[*l], *l, ws.clone(), first, how)
+            })
+            .collect();
+        let cost = |l: usize, w: usize, u: &[f64]| {
+            replay::window_residuals(&setups[l], &self.logs[l].prep, w, u)
+                .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
+        };
+        for k in 1..runs.len() {
+            let (l, ws) = &runs[k];
+            if runs[k - 1].0 != *l {
+                continue;
+            }
+            let prep = &self.logs[*l].prep;
+            let bias = setups[*l].robot.sensors.gyro_bias_rad_per_sec;
+            let guess = prep.unknowns_of(&prep.guess(ws.start, &fitted[k - 1].1, bias));
+            let hinted = &fitted[k].0[..guess.len()];
+            let same_basin = prep
+                .unknowns
+                .iter()
+                .zip(hinted.iter().zip(&guess))
+                .all(|(&i, (a, b))| (a - b).abs() <= STATE_TYPICAL[i]);
+            if same_basin {
+                continue;
+            }
+            let own = self.fit_window(&setups[*l], *l, ws.start, guess, how);
+            if cost(*l, ws.start, &own) < cost(*l, ws.start, hinted) {
+                fitted[k] = self.fit_run(&setups[*l], *l, ws.clone(), Some(own), how);
+            }
+        }
+        Some(fitted.into_iter().flat_map(|(u, _)| u).collect())
     }
 
     /// Every window's start state fitted with the parameters `p` held, each from its own
@@ -450,11 +538,14 @@ impl Problem {
     /// (an analytic model: each of its steps costs a small part of the contact twin's), to
     /// tolerances loose enough for a start; then the fit on this plant from the first
     /// stage's values (where they make a robot, else from `p0`), its window states fitted
-    /// on this plant as [`Self::solve`] does. Only the start of the second stage changes:
-    /// its answer, convergence test and intervals are this plant's own. (Starting each
-    /// window from the first stage's own window states instead, all windows in parallel,
-    /// was tried: on a 3 s contact log some windows then start in another basin, and the
-    /// joint fit ended at a residual variance of 11.8 where the truth gives 3.8.) The
+    /// on this plant in runs, each run's first window from the first stage's final state
+    /// there ([`Self::fit_states_in_runs`]; the windows in order as [`Self::solve`] fits
+    /// them kept one core idle for 11 of the 17 s they took on the 20 s contact log of the
+    /// README's speed case). Only the start of the second stage changes: its answer,
+    /// convergence test and intervals are this plant's own. (Starting every window from
+    /// the first stage's own window states, all in parallel and unchecked, was tried: on a
+    /// 3 s contact log some windows then start in another basin, and the joint fit ended at
+    /// a residual variance of 11.8 where the truth gives 3.8.) The
     /// analytic plants know flat ground only (a heightfield log's heights are left out of
     /// the first stage, which then gives a poorer start, never a different answer).
     ///
@@ -494,7 +585,10 @@ impl Problem {
             initial_lambda: options.initial_lambda.min(STAGED_INITIAL_LAMBDA),
             ..*options
         };
-        let solution = self.solve(&start, &second)?;
+        let near = first
+            .as_ref()
+            .map(|s| cheap.window_states(&s.fit.x[s.np..]));
+        let solution = self.solve_near(&start, near.as_deref(), &second)?;
         Some((
             WarmStart {
                 plant: warm,
@@ -516,7 +610,21 @@ impl Problem {
     /// (kept in their boxes), the window states fitted again for them, the joint fit
     /// again; a restart is kept where it ends at a lower cost, at most [`RESTARTS`] times.
     pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
-        let start_states = self.fit_states_to(p0, StateFit::Start)?;
+        self.solve_near(p0, None, options)
+    }
+
+    /// [`Self::solve`], its first window states fitted in runs from the states `near`
+    /// where given ([`Self::fit_states_in_runs`]), a restart's from the last fit's.
+    pub fn solve_near(
+        &self,
+        p0: &[f64],
+        near: Option<&[Vec<PlantState>]>,
+        options: &Options,
+    ) -> Option<Solution> {
+        let start_states = match near {
+            Some(near) => self.fit_states_in_runs(p0, near, StateFit::Start)?,
+            None => self.fit_states_to(p0, StateFit::Start)?,
+        };
         let mut best = self.solve_from(p0, start_states, options)?;
         for _ in 0..RESTARTS {
             if !best.stopped_short() {
@@ -532,8 +640,9 @@ impl Problem {
             if self.params.apply(&p).is_none() {
                 break;
             }
+            let last = self.window_states(&best.fit.x[best.np..]);
             let Some(next) = self
-                .fit_states_to(&p, StateFit::Start)
+                .fit_states_in_runs(&p, &last, StateFit::Start)
                 .and_then(|states| self.solve_from(&p, states, options))
             else {
                 break;
@@ -816,6 +925,10 @@ pub const STAGED_INITIAL_LAMBDA: f64 = 1e-6;
 
 /// The most restarts of [`Problem::solve`] from the Gauss-Newton point.
 pub const RESTARTS: usize = 2;
+
+/// The windows of one run of [`Problem::fit_states_in_runs`]: on the 20 s contact log of
+/// the README's speed case, 8 runs.
+pub const START_RUN_WINDOWS: usize = 5;
 
 /// How far short of a minimum a fit may stop, in standard errors of any parameter: the
 /// size of [`Solution::gauss_newton_step`] above which [`Solution::stopped_short`].
