@@ -478,7 +478,13 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// by `twin synth-log` on the true robot into `d`, then `twin fit` of the six fields at
 /// dt = 1 ms from the nominal robot with 0.5 s windows after a planar first stage
 /// (`--warm-start planar`) and `extra` arguments into `out`, which must converge; its report.
-fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serde_json::Value {
+fn contact_fit(
+    d: &Path,
+    duration_secs: f64,
+    seed: u64,
+    out: &Path,
+    extra: &[&str],
+) -> serde_json::Value {
     let text =
         std::fs::read_to_string(repo_path("assets/scenarios/sysid_prbs.toml")).expect("scenario");
     assert!(text.contains("plant = \"rapier\"") && text.contains("duration_secs = 20.0"));
@@ -494,7 +500,7 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serd
     .expect("write");
     let truth = d.join("truth.toml");
     std::fs::write(&truth, toml::to_string(&truth_robot()).expect("toml")).expect("write");
-    synth_log(&scenario, &truth, 1, d, "log");
+    synth_log(&scenario, &truth, seed, d, "log");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
     let log = s(&d.join("log.toml"));
     let out = s(out);
@@ -546,7 +552,7 @@ fn contact_fit(d: &Path, duration_secs: f64, out: &Path, extra: &[&str]) -> serd
 fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
-    let report = contact_fit(dir.path(), 20.0, &out, &[]);
+    let report = contact_fit(dir.path(), 20.0, 1, &out, &[]);
     assert_eq!(report["plant"], "rapier", "{report}");
     assert_eq!(report["warm_start"]["plant"], "planar", "{report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
@@ -581,7 +587,7 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
-    let report = contact_fit(dir.path(), 3.0, &out, &["--step-check"]);
+    let report = contact_fit(dir.path(), 3.0, 1, &out, &["--step-check"]);
     assert_eq!(report["restarts"], 0, "{report}");
     let variance = report["residual_variance"].as_f64().expect("variance");
     assert!(variance < 4.0, "residual variance {variance}: {report}");
@@ -615,6 +621,29 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
 
 /// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no
 /// robot file is written.
+/// The 3 s contact log of noise seed 8 (the coverage benchmark's), whose fit of the
+/// command delay met a kink with the plain average of the delayed commands over each step
+/// (each command change crossing a step's end bends the residuals; the fit stalled, 0.5
+/// standard errors from its Gauss-Newton point, after two restarts), converges with the
+/// smoothed one (`replay::DELAY_SMOOTHING`; measured: 30 steps, residual variance 4.007,
+/// every value within 2.2 % of the truth, the viscous friction's: the 1 ms step's bias,
+/// which `--step-check` measures; the delay within 0.007 %).
+#[test]
+fn contact_twin_fit_of_the_delay_converges_where_the_plain_average_kinked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fit");
+    let report = contact_fit(dir.path(), 3.0, 8, &out, &[]);
+    assert_eq!(report["status"], "converged", "{report}");
+    assert_eq!(report["restarts"], 0, "{report}");
+    for (name, value, want, _se, width) in fitted_against_truth(&report) {
+        assert!(
+            (value - want).abs() <= 0.03 * want,
+            "{name}: {value} against {want}"
+        );
+        assert!(width <= 0.10 * value, "{name}: interval {width} wide");
+    }
+}
+
 #[test]
 fn bad_logs_and_arguments_are_refused() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -3,7 +3,9 @@
 //! The log is cut into windows of a chosen length that never span a gap. Each window is
 //! simulated from its own start state: the logged commands drive the plant as a zero-order
 //! hold at the log's own times, shifted by the robot's `motor.command_delay_secs` and
-//! averaged over each step (so the fractional delay acts continuously), and the simulated
+//! averaged over each step (so the fractional delay acts continuously; on the Rapier
+//! twin's fixed steps the average is smoothed by [`DELAY_SMOOTHING`] of a step, so that it
+//! is smooth in the delay too), and the simulated
 //! channels are read at every sample's own time (linear interpolation between steps).
 //!
 //! A window's start state is **fitted as extra unknowns** (true multiple shooting), not
@@ -323,8 +325,9 @@ pub struct Sampling<'a> {
 ///   delay. On the planar plant at 1 ms this took a 20 s fit's largest error from 1.2 % to
 ///   0.11 % (README).
 /// - The Rapier twin takes steps of `dt_secs`, each with the delayed commands averaged over
-///   it (so a fractional delay acts continuously), read at the steps' ends and interpolated
-///   linearly between them.
+///   it (so a fractional delay acts continuously) and smoothed by a box of
+///   [`DELAY_SMOOTHING`] of the step (so the average's slope in the delay is continuous),
+///   read at the steps' ends and interpolated linearly between them.
 pub fn sample(
     plant: &mut dyn Plant,
     how: &Sampling<'_>,
@@ -348,7 +351,11 @@ pub fn sample(
             while tb < tk - 1e-12 {
                 ta = tb;
                 std::mem::swap(&mut va, &mut vb);
-                let c = how.commands.average(tb - delay, tb + dt - delay);
+                let c = how.commands.smoothed_average(
+                    tb - delay,
+                    tb + dt - delay,
+                    DELAY_SMOOTHING * dt,
+                );
                 plant.apply(MotorTorques::from_array(c));
                 plant.step(dt).ok()?;
                 steps += 1;
@@ -389,6 +396,17 @@ pub fn sample(
     }
     Some(out)
 }
+
+/// The width of the box that smooths a fixed-step replay's command average over each step
+/// ([`CommandHistory::smoothed_average`]), as a share of the step: the residuals' slope in
+/// the command delay then turns over 50 µs at 1 ms wherever a command change crosses a
+/// step's end, instead of jumping there. (On the coverage benchmark's 3 s contact log of
+/// seed 8 the fit of the delay stalled at such a kink with the plain average, its residual
+/// variance 3.993, and 3.992 with the delay held there; with this smoothing it converged at
+/// 4.007, with a box of a quarter of the step at 4.091 and with the triangle of a whole
+/// step at 4.463: each smoothing blurs the command's changes, which the 1 ms step already
+/// misplaces.)
+pub const DELAY_SMOOTHING: f64 = 0.05;
 
 /// Simulates window `w` of `prep` from `start` ([`sample`]); `None` if the plant diverged.
 pub fn run_window(

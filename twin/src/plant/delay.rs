@@ -94,6 +94,58 @@ impl CommandHistory {
         }
         [sum[0] / (b - a), sum[1] / (b - a)]
     }
+
+    /// The mean of [`Self::average`] over `[a + s, b + s]` for every shift `s` in
+    /// `[-eps / 2, eps / 2]`: the signal weighted by the box of `[a, b]` smoothed by a box
+    /// of width `eps` (a trapezoid; a triangle for `eps = b - a`; the plain average for
+    /// `eps = 0`, and its value at `a` when `b <= a`). Moving the window moves a change of
+    /// the signal into its neighbours' weights with a continuous derivative, where the
+    /// plain average's derivative jumps as the change crosses an end: a calibration replay
+    /// on fixed steps takes it (with the plain average, a fit of the delay on the contact
+    /// twin met a kink wherever a command change crossed a step's end).
+    pub fn smoothed_average(&self, a: f64, b: f64, eps: f64) -> [f64; 2] {
+        let h = b - a;
+        if h <= 0.0 || eps <= 0.0 {
+            return self.average(a, b);
+        }
+        let m = 0.5 * (a + b);
+        // The antiderivative of the box's distribution function (the box centred on 0).
+        let anti = |x: f64| {
+            if x <= -0.5 * h {
+                0.0
+            } else if x < 0.5 * h {
+                (x + 0.5 * h).powi(2) / (2.0 * h)
+            } else {
+                x
+            }
+        };
+        // The trapezoid's distribution function.
+        let cdf = |t: f64| (anti(t - m + 0.5 * eps) - anti(t - m - 0.5 * eps)) / eps;
+        let (lo, hi) = (m - 0.5 * (h + eps), m + 0.5 * (h + eps));
+        let mut sum = [0.0; 2];
+        let mut k = self.entries.partition_point(|e| e.0 <= lo);
+        let mut t = lo;
+        let mut value = if k == 0 {
+            [0.0; 2]
+        } else {
+            self.entries[k - 1].1
+        };
+        while t < hi {
+            let next = self.entries.get(k).map_or(hi, |e| e.0.min(hi));
+            let weight = cdf(next) - cdf(t);
+            for i in 0..2 {
+                sum[i] += value[i] * weight;
+            }
+            t = next;
+            if let Some(e) = self.entries.get(k)
+                && e.0 <= hi
+            {
+                value = e.1;
+            }
+            k += 1;
+        }
+        sum
+    }
 }
 
 /// A plant's delay line: the commands handed to `apply`, read back `delay_secs` later.
@@ -163,6 +215,72 @@ mod tests {
         assert_eq!(h.next_change_in(1.0, 5.0), None);
         assert_eq!(h.at(0.999), [1.0, -1.0]);
         assert_eq!(h.at(1.0), [3.0, 0.0]);
+    }
+
+    /// The smoothed mean against the mean of plain averages over the shifted windows (a
+    /// midpoint rule of 20000 shifts, independent of the kernel's closed form), and for a
+    /// unit step and `eps` the window's width against the triangle's closed form (`1 -
+    /// F(0)`, `F` its distribution function); its derivative in the window's position is
+    /// continuous where the plain average's jumps.
+    #[test]
+    fn smoothed_average_is_the_mean_of_shifted_averages_and_smooth_in_the_shift() {
+        let mut c = CommandHistory::new();
+        c.push(0.0, [1.0, -2.0]);
+        c.push(0.0013, [3.0, 0.5]);
+        c.push(0.0021, [-1.0, 0.5]);
+        c.push(0.0024, [2.0, 4.0]);
+        let (a, b) = (0.0012, 0.0022);
+        let n = 20_000;
+        for eps in [0.25 * (b - a), b - a] {
+            let mut want = [0.0; 2];
+            for k in 0..n {
+                let s = -0.5 * eps + (f64::from(k) + 0.5) * eps / f64::from(n);
+                let v = c.average(a + s, b + s);
+                for i in 0..2 {
+                    want[i] += v[i] / f64::from(n);
+                }
+            }
+            let got = c.smoothed_average(a, b, eps);
+            for i in 0..2 {
+                assert!(
+                    (got[i] - want[i]).abs() < 1e-8,
+                    "{eps}: {got:?} against {want:?}"
+                );
+            }
+        }
+        assert_eq!(c.smoothed_average(a, b, 0.0), c.average(a, b));
+        // A unit step at 0 seen by the window [x, x + 1] with the triangle: its mass after 0.
+        let mut step = CommandHistory::new();
+        step.push(0.0, [1.0; 2]);
+        let hat = |x: f64| step.smoothed_average(x, x + 1.0, 1.0)[0];
+        let closed = |x: f64| {
+            let u = (-x - 0.5).clamp(-1.0, 1.0);
+            if u <= 0.0 {
+                1.0 - 0.5 * (1.0 + u).powi(2)
+            } else {
+                0.5 * (1.0 - u).powi(2)
+            }
+        };
+        for k in -20..=20 {
+            let x = f64::from(k) * 0.1 - 0.45;
+            assert!(
+                (hat(x) - closed(x)).abs() < 1e-12,
+                "{x}: {} against {}",
+                hat(x),
+                closed(x)
+            );
+        }
+        // One-sided slopes where the step crosses the window's start (x = 0): equal with
+        // the smoothing (to its curvature, 1 / eps, times the offset), 1 against 0 for the
+        // plain average.
+        let e = 1e-6;
+        let slope = |f: &dyn Fn(f64) -> f64, x0: f64, x1: f64| (f(x1) - f(x0)) / (x1 - x0);
+        let smooth = |x: f64| step.smoothed_average(x, x + 1.0, 0.25)[0];
+        let plain = |x: f64| step.average(x, x + 1.0)[0];
+        let (left, right) = (slope(&smooth, -e, 0.0), slope(&smooth, 0.0, e));
+        assert!((left - right).abs() < 1e-5, "smoothed: {left} and {right}");
+        let (left, right) = (slope(&plain, -e, 0.0), slope(&plain, 0.0, e));
+        assert!((left - right).abs() > 0.9, "plain: {left} and {right}");
     }
 
     #[test]
