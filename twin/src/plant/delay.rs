@@ -72,6 +72,17 @@ impl CommandHistory {
             return self.at(a);
         }
         let mut sum = [0.0; 2];
+        self.for_each_piece(a, b, |value, t0, t1| {
+            for i in 0..2 {
+                sum[i] += value[i] * (t1 - t0);
+            }
+        });
+        [sum[0] / (b - a), sum[1] / (b - a)]
+    }
+
+    /// Calls `f(value, t0, t1)` for each stretch `[t0, t1]` of `[a, b]` over which the
+    /// signal holds `value`, in order.
+    fn for_each_piece(&self, a: f64, b: f64, mut f: impl FnMut([f64; 2], f64, f64)) {
         let mut k = self.entries.partition_point(|e| e.0 <= a);
         let mut t = a;
         let mut value = if k == 0 {
@@ -81,9 +92,7 @@ impl CommandHistory {
         };
         while t < b {
             let next = self.entries.get(k).map_or(b, |e| e.0.min(b));
-            for i in 0..2 {
-                sum[i] += value[i] * (next - t);
-            }
+            f(value, t, next);
             t = next;
             if let Some(e) = self.entries.get(k)
                 && e.0 <= b
@@ -92,7 +101,6 @@ impl CommandHistory {
             }
             k += 1;
         }
-        [sum[0] / (b - a), sum[1] / (b - a)]
     }
 
     /// The mean of [`Self::average`] over `[a + s, b + s]` for every shift `s` in
@@ -121,29 +129,13 @@ impl CommandHistory {
         };
         // The trapezoid's distribution function.
         let cdf = |t: f64| (anti(t - m + 0.5 * eps) - anti(t - m - 0.5 * eps)) / eps;
-        let (lo, hi) = (m - 0.5 * (h + eps), m + 0.5 * (h + eps));
         let mut sum = [0.0; 2];
-        let mut k = self.entries.partition_point(|e| e.0 <= lo);
-        let mut t = lo;
-        let mut value = if k == 0 {
-            [0.0; 2]
-        } else {
-            self.entries[k - 1].1
-        };
-        while t < hi {
-            let next = self.entries.get(k).map_or(hi, |e| e.0.min(hi));
-            let weight = cdf(next) - cdf(t);
+        self.for_each_piece(m - 0.5 * (h + eps), m + 0.5 * (h + eps), |value, t0, t1| {
+            let weight = cdf(t1) - cdf(t0);
             for i in 0..2 {
                 sum[i] += value[i] * weight;
             }
-            t = next;
-            if let Some(e) = self.entries.get(k)
-                && e.0 <= hi
-            {
-                value = e.1;
-            }
-            k += 1;
-        }
+        });
         sum
     }
 }
