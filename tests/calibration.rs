@@ -625,7 +625,7 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
 /// command delay met a kink with the plain average of the delayed commands over each step
 /// (each command change crossing a step's end bends the residuals; the fit stalled, 0.5
 /// standard errors from its Gauss-Newton point, after two restarts), converges with the
-/// smoothed one (`replay::DELAY_SMOOTHING`; measured: 30 steps, residual variance 4.007,
+/// smoothed one (`replay::DELAY_SMOOTHING_SECS`; measured: 30 steps, residual variance 4.007,
 /// every value within 2.2 % of the truth, the viscous friction's: the 1 ms step's bias,
 /// which `--step-check` measures; the delay within 0.007 %).
 #[test]

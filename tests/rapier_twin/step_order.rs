@@ -12,7 +12,11 @@
 //!   encoder (7.9e-6, 2.0e-6, 5.0e-7 rad), 4.2x and 4.2x on the gyro (2.0e-5, 4.9e-6,
 //!   1.2e-6 rad/s), since a slipping joint's friction is a torque whose reversal within a
 //!   step is placed (`RapierPlant::reversal_torques`), and a joint at rest is held by the
-//!   torque predicted from its last step. (Held below 1e-4 rad/s instead of 1e-6 the
+//!   torque predicted from its last step. With the replay's 50 µs smoothing of the
+//!   commands (`replay::DELAY_SMOOTHING_SECS`, round 22): 3.9x and 3.8x (8.0e-6, 2.0e-6,
+//!   5.3e-7 rad), 4.2x and 4.3x (2.0e-5, 4.8e-6, 1.1e-6 rad/s); without the friction as
+//!   above (1.06e-5, 3.0e-6, 9.2e-7 rad). A box of 0.05 of each step instead took the
+//!   encoder's second ratio to 2.8. (Held below 1e-4 rad/s instead of 1e-6 the
 //!   finest step's encoder error was 1.5e-6 rad, a ratio of 1.6.) With the joints' capped motors
 //!   across the reversals, as before, it was first order (ratios 2.0-2.6; 4.1e-5 rad and
 //!   3.2e-5 rad/s at 1 ms; round 13 with the rest first order too: 1.4e-4 and 2.4e-4).

@@ -4,8 +4,8 @@
 //! simulated from its own start state: the logged commands drive the plant as a zero-order
 //! hold at the log's own times, shifted by the robot's `motor.command_delay_secs` and
 //! averaged over each step (so the fractional delay acts continuously; on the Rapier
-//! twin's fixed steps the average is smoothed by [`DELAY_SMOOTHING`] of a step, so that it
-//! is smooth in the delay too), and the simulated
+//! twin's fixed steps the average is smoothed by a box of [`DELAY_SMOOTHING_SECS`], so that
+//! it is smooth in the delay too), and the simulated
 //! channels are read at every sample's own time (linear interpolation between steps).
 //!
 //! A window's start state is **fitted as extra unknowns** (true multiple shooting), not
@@ -326,7 +326,7 @@ pub struct Sampling<'a> {
 ///   0.11 % (README).
 /// - The Rapier twin takes steps of `dt_secs`, each with the delayed commands averaged over
 ///   it (so a fractional delay acts continuously) and smoothed by a box of
-///   [`DELAY_SMOOTHING`] of the step (so the average's slope in the delay is continuous),
+///   [`DELAY_SMOOTHING_SECS`] (so the average's slope in the delay is continuous),
 ///   read at the steps' ends and interpolated linearly between them.
 pub fn sample(
     plant: &mut dyn Plant,
@@ -354,7 +354,7 @@ pub fn sample(
                 let c = how.commands.smoothed_average(
                     tb - delay,
                     tb + dt - delay,
-                    DELAY_SMOOTHING * dt,
+                    DELAY_SMOOTHING_SECS,
                 );
                 plant.apply(MotorTorques::from_array(c));
                 plant.step(dt).ok()?;
@@ -398,15 +398,19 @@ pub fn sample(
 }
 
 /// The width of the box that smooths a fixed-step replay's command average over each step
-/// ([`CommandHistory::smoothed_average`]), as a share of the step: the residuals' slope in
-/// the command delay then turns over 50 µs at 1 ms wherever a command change crosses a
-/// step's end, instead of jumping there. (On the coverage benchmark's 3 s contact log of
-/// seed 8 the fit of the delay stalled at such a kink with the plain average, its residual
-/// variance 3.993, and 3.992 with the delay held there; with this smoothing it converged at
-/// 4.007, with a box of a quarter of the step at 4.091 and with the triangle of a whole
-/// step at 4.463: each smoothing blurs the command's changes, which the 1 ms step already
-/// misplaces.)
-pub const DELAY_SMOOTHING: f64 = 0.05;
+/// ([`CommandHistory::smoothed_average`]), s: the residuals' slope in the command delay
+/// then turns over 50 µs wherever a command change crosses a step's end, instead of jumping
+/// there. (On the coverage benchmark's 3 s contact log of seed 8 the fit of the delay
+/// stalled at such a kink with the plain average, its residual variance 3.993, and 3.992
+/// with the delay held there; with this smoothing it converges at 4.007, with a box of a
+/// quarter of the 1 ms step at 4.091 and with the triangle of a whole step at 4.463: each
+/// smoothing blurs the command's changes.) A fixed time, not a share of the step: the
+/// replay then converges, as the step shrinks, to the plant driven by the smoothed
+/// commands, and stays second order (`cargo test contact_twin_step_is_second_order`:
+/// halving ratios 3.8-4.3 with Coulomb friction, as without the smoothing; with a box of
+/// 0.05 of each step 2.8, as each command change on the step grid then leaked the same
+/// share into the step before at every step).
+pub const DELAY_SMOOTHING_SECS: f64 = 5e-5;
 
 /// Simulates window `w` of `prep` from `start` ([`sample`]); `None` if the plant diverged.
 pub fn run_window(
