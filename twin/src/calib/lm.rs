@@ -796,8 +796,6 @@ pub fn minimize(
 mod tests {
     use super::*;
 
-    /// A linear least-squares problem: LM must reach the normal equations' solution and the
-    /// textbook covariance in closed form.
     /// The banded product equals the dense one on a matrix with a dense block and columns
     /// zero outside their own row ranges.
     #[test]
@@ -1147,6 +1145,8 @@ mod tests {
         );
     }
 
+    /// A linear least-squares problem (a straight line): LM must reach the normal
+    /// equations' solution and the textbook covariance in closed form.
     #[test]
     fn straight_line_closed_form() {
         let xs: Vec<f64> = (0..20).map(f64::from).collect();
