@@ -327,17 +327,20 @@ impl RapierPlant {
             if (0..2).all(|k| !near[k] || vb[k] * v[k].signum() >= 0.0) {
                 return Ok(None);
             }
-            // Expected wrongly: back to the start (its lists are the copy's, and may grow).
+            // Expected wrongly: back to the start (its lists are the copy's, and may grow;
+            // the pipeline stays this plant's).
+            let pipeline = std::mem::take(&mut self.world.physics_pipeline);
             *self = start;
+            self.world.physics_pipeline = pipeline;
             self.expected_wrongly += 1;
             let mut free = self.clone();
-            free.step_with(dt_secs, free_torques)?;
+            self.step_copy(&mut free, dt_secs, free_torques)?;
             (free.gimbal_joint_rates(), vb)
         } else {
             let mut free = self.clone();
-            free.step_with(dt_secs, free_torques)?;
+            self.step_copy(&mut free, dt_secs, free_torques)?;
             let mut pushed = self.clone();
-            pushed.step_with(dt_secs, pushed_torques)?;
+            self.step_copy(&mut pushed, dt_secs, pushed_torques)?;
             (free.gimbal_joint_rates(), pushed.gimbal_joint_rates())
         };
         let mut torques = pushed_torques;
@@ -366,6 +369,28 @@ impl RapierPlant {
             };
         }
         Ok(Some(torques))
+    }
+
+    /// `copy` (of this plant) steps by [`Self::step_with`] with this plant's physics pipeline
+    /// lent to it. The pipeline is Rapier's workspace only (a copy starts with a new one and
+    /// continues bit for bit, `impl Clone`), and a new one allocates its buffers in its first
+    /// step: lent, the copy's step allocates none of them.
+    fn step_copy(
+        &mut self,
+        copy: &mut RapierPlant,
+        dt_secs: f64,
+        extra: [f64; 2],
+    ) -> Result<(), Diverged> {
+        std::mem::swap(
+            &mut self.world.physics_pipeline,
+            &mut copy.world.physics_pipeline,
+        );
+        let stepped = copy.step_with(dt_secs, extra);
+        std::mem::swap(
+            &mut self.world.physics_pipeline,
+            &mut copy.world.physics_pipeline,
+        );
+        stepped
     }
 
     /// One Rapier step of `dt_secs` with `extra` (pitch, roll) added to the joints' torques,
