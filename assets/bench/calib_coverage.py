@@ -3,7 +3,7 @@
 
     python3 assets/bench/calib_coverage.py [--seeds 20] [--seconds 3] [--fit-dt-secs 0.00025]
         [--plant planar] [--warm-start planar] [--step-check] [--twin target/release/twin]
-        [--out out/coverage]
+        [--out out/coverage] [--reuse]
 
 From the repository's root, after `cargo build --release -p twin`; Python 3.11+, standard
 library only. For each seed 1..N: `twin synth-log` makes a log of the bundled PRBS
@@ -14,11 +14,16 @@ with 0.5 s windows. Per parameter it prints how many of the N intervals hold the
 95 % Wilson interval on that fraction), the estimates' mean error, their spread (sample
 standard deviation), the mean predicted standard error, and the ratio of the two (with an
 approximate 95 % interval from the spread's own sampling error, 1.96 / sqrt(2 (N - 1))). The
-issue's aims: coverage 85-99 %, ratio 0.7-1.4. The same for the cluster-robust intervals
+issue's aims: coverage 85-99 %, ratio 0.7-1.4. Where the fits' standard errors differ from
+seed to seed, the spread estimates their root mean square, not their mean (each estimate's
+variance is its own standard error squared, and the sample variance averages those), so the
+tables also give the RMS standard error over the spread; the mean is the benchmark's ratio. The same for the cluster-robust intervals
 (`robust_ci95`, the windows as clusters) in a second table, and with `--step-check` (each fit
 again at half its step) a third for the intervals widened by the step error
 (`ci95_with_step_error`) and the mean error of the extrapolated values. `--warm-start` is passed
-to `twin fit` (for `--plant rapier`). Writes `coverage.json` into `--out`.
+to `twin fit` (for `--plant rapier`). Writes `coverage.json` into `--out`. `--reuse` makes
+no logs and runs no fits: it reads the reports an earlier run left in `--out` (run with the
+same other arguments) and prints the tables again.
 """
 
 from __future__ import annotations
@@ -90,8 +95,8 @@ def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std
     half = 1.96 / math.sqrt(2 * (n - 1))
     print(f"\n{title}" + (f" ({withheld} runs without this interval left out)" if withheld else ""))
     print("| parameter | truth | covered | coverage (95 % interval) | mean error | spread | "
-          "mean std error | std error / spread (95 % interval) |")
-    print("|---|---|---|---|---|---|---|---|")
+          "mean std error | std error / spread (95 % interval) | RMS std error / spread |")
+    print("|---|---|---|---|---|---|---|---|---|")
     rows = []
     for name in PARAMS:
         ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
@@ -101,16 +106,37 @@ def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std
         values = [p["value"] for p in ps]
         spread = statistics.stdev(values)
         predicted = statistics.fmean(p[std_error] for p in ps)
+        rms = math.sqrt(statistics.fmean(p[std_error] ** 2 for p in ps))
         ratio = predicted / spread
         ratio_ci = [ratio / (1 + half), ratio / max(1 - half, 1e-9)]
         mean_error = statistics.fmean(values) - t
         rows.append({"name": name, "truth": t, "covered": covered, "n": n,
                      "coverage_ci95": [lo, hi], "mean_error": mean_error, "spread": spread,
-                     "mean_std_error": predicted, "ratio": ratio, "ratio_ci95": ratio_ci})
+                     "mean_std_error": predicted, "ratio": ratio, "ratio_ci95": ratio_ci,
+                     "rms_std_error": rms, "rms_ratio": rms / spread})
         print(f"| `{name}` | {t:.6g} | {covered}/{n} | {100 * covered / n:.0f} % "
               f"({100 * lo:.0f}-{100 * hi:.0f} %) | {mean_error:+.3g} | {spread:.3g} | "
-              f"{predicted:.3g} | {ratio:.2f} ({ratio_ci[0]:.2f}-{ratio_ci[1]:.2f}) |")
+              f"{predicted:.3g} | {ratio:.2f} ({ratio_ci[0]:.2f}-{ratio_ci[1]:.2f}) | "
+              f"{rms / spread:.2f} |")
     return rows
+
+
+def fit_once(a: argparse.Namespace, scenario: Path, log_dir: Path, seed: int) -> None:
+    """Makes seed `seed`'s log in `log_dir` and fits it (the report in `log_dir/fit`)."""
+    subprocess.run([a.twin, "synth-log", str(scenario), "--truth",
+                    str(ROOT / "assets/logs/xk1_truth.toml"), "--seed", str(seed),
+                    "--out", str(log_dir), "--name", "log"],
+                   check=True, capture_output=True)
+    fit = subprocess.run([a.twin, "fit", str(log_dir / "log.toml"), "--plant", a.plant,
+                          "--dt-secs", str(a.fit_dt_secs), "--window-secs", "0.5",
+                          "--max-iterations", "400", "--params", ",".join(PARAMS),
+                          "--start", "terrain.rolling_resistance=0",
+                          "--out", str(log_dir / "fit")]
+                         + (["--warm-start", a.warm_start] if a.warm_start else [])
+                         + (["--step-check"] if a.step_check else []),
+                         capture_output=True, text=True)
+    if not (log_dir / "fit/report.json").exists():
+        raise SystemExit(f"calib_coverage: seed {seed}: no report ({fit.stderr.strip()})")
 
 
 def main() -> None:
@@ -123,30 +149,24 @@ def main() -> None:
     ap.add_argument("--step-check", action="store_true")
     ap.add_argument("--twin", default=str(ROOT / "target/release/twin"))
     ap.add_argument("--out", default=str(ROOT / "out/coverage"))
+    ap.add_argument("--reuse", action="store_true")
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     scenario = out / "prbs.toml"
-    scenario.write_text(scenario_text(a.seconds, a.plant))
+    if not a.reuse:
+        scenario.write_text(scenario_text(a.seconds, a.plant))
     truth = truth_values()
     runs = []
     for seed in range(1, a.seeds + 1):
         log_dir = out / f"seed{seed}"
-        subprocess.run([a.twin, "synth-log", str(scenario), "--truth",
-                        str(ROOT / "assets/logs/xk1_truth.toml"), "--seed", str(seed),
-                        "--out", str(log_dir), "--name", "log"],
-                       check=True, capture_output=True)
-        fit = subprocess.run([a.twin, "fit", str(log_dir / "log.toml"), "--plant", a.plant,
-                              "--dt-secs", str(a.fit_dt_secs), "--window-secs", "0.5",
-                              "--max-iterations", "400", "--params", ",".join(PARAMS),
-                              "--start", "terrain.rolling_resistance=0",
-                              "--out", str(log_dir / "fit")]
-                             + (["--warm-start", a.warm_start] if a.warm_start else [])
-                             + (["--step-check"] if a.step_check else []),
-                             capture_output=True, text=True)
         report_path = log_dir / "fit/report.json"
-        if not report_path.exists():
-            raise SystemExit(f"calib_coverage: seed {seed}: no report ({fit.stderr.strip()})")
+        if a.reuse:
+            if not report_path.exists():
+                raise SystemExit(f"calib_coverage: --reuse: no report {report_path} (run "
+                                 "without --reuse first)")
+        else:
+            fit_once(a, scenario, log_dir, seed)
         report = json.loads(report_path.read_text())
         runs.append(report)
         print(f"seed {seed}: {report['status']}, {report['iterations']} steps, "

@@ -5,8 +5,9 @@ use std::process::ExitCode;
 /// mimalloc in place of the system allocator: the contact twin's steps across a friction
 /// reversal copy the Rapier world (about 126 allocations a copy, `cargo run --release -p
 /// sphere-twin-tests --bin alloc-count`), and a calibration fit takes many. Results are
-/// bit-identical; on the README's four-field contact fit the process took about 10 % less
-/// CPU time (and 112 MB at most against 76 MB).
+/// bit-identical; on the four-field contact fit of a 3 s log, both binaries run at once on
+/// one thread each, the process took 8 % less CPU time (the 20 s log's: 113-115 MB at most
+/// against 71-76 MB).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
