@@ -1,12 +1,13 @@
 """Are `twin fit`'s intervals honest? Its 95 % intervals' coverage over noise seeds (issue 20's
 "honest uncertainty" benchmark; run by hand, the README reports the figures).
 
-    python3 assets/bench/calib_coverage.py [--seeds 20] [--seconds 3] [--fit-dt-secs 0.00025]
-        [--plant planar] [--warm-start planar] [--step-check] [--twin target/release/twin]
-        [--out out/coverage] [--reuse]
+    python3 assets/bench/calib_coverage.py [--seeds 20] [--first-seed 1] [--seconds 3]
+        [--fit-dt-secs 0.00025] [--plant planar] [--warm-start planar] [--step-check]
+        [--twin target/release/twin] [--out out/coverage] [--reuse]
 
 From the repository's root, after `cargo build --release -p twin`; Python 3.11+, standard
-library only. For each seed 1..N: `twin synth-log` makes a log of the bundled PRBS
+library only. For each of the `--seeds` N seeds from `--first-seed` S (S..S+N-1; 1..N by
+default, another S for a held-out set): `twin synth-log` makes a log of the bundled PRBS
 (`assets/scenarios/sysid_prbs.toml`, cut to `--seconds`, on `--plant`, rolling resistance
 0.03) on the true robot `assets/logs/xk1_truth.toml` at dt = 0.25 ms with that seed's sensor
 noise and jitter; `twin fit` fits six fields to it from the bundled robot at `--fit-dt-secs`
@@ -17,13 +18,14 @@ approximate 95 % interval from the spread's own sampling error, 1.96 / sqrt(2 (N
 issue's aims: coverage 85-99 %, ratio 0.7-1.4. Where the fits' standard errors differ from
 seed to seed, the spread estimates their root mean square, not their mean (each estimate's
 variance is its own standard error squared, and the sample variance averages those), so the
-tables also give the RMS standard error over the spread; the mean is the benchmark's ratio. The same for the cluster-robust intervals
-(`robust_ci95`, the windows as clusters) in a second table, and with `--step-check` (each fit
-again at half its step) a third for the intervals widened by the step error
-(`ci95_with_step_error`) and the mean error of the extrapolated values. `--warm-start` is passed
-to `twin fit` (for `--plant rapier`). Writes `coverage.json` into `--out`. `--reuse` makes
-no logs and runs no fits: it reads the reports an earlier run left in `--out` (run with the
-same other arguments) and prints the tables again.
+tables also give the RMS standard error over the spread; the mean is the benchmark's ratio.
+The same for the cluster-robust intervals (`robust_ci95`, the windows as clusters) in a
+second table, and with `--step-check` (each fit again at half its step) a third for the
+intervals widened by the step error (`ci95_with_step_error`) and the mean error of the
+extrapolated values. `--warm-start` is passed to `twin fit` (for `--plant rapier`). Writes
+`coverage.json` into `--out`. `--reuse` makes no logs and runs no fits: it reads the reports
+an earlier run left in `--out` (run with the same other arguments) and prints the tables
+again.
 """
 
 from __future__ import annotations
@@ -142,6 +144,7 @@ def fit_once(a: argparse.Namespace, scenario: Path, log_dir: Path, seed: int) ->
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--fit-dt-secs", type=float, default=0.00025)
     ap.add_argument("--plant", default="planar")
@@ -158,7 +161,7 @@ def main() -> None:
         scenario.write_text(scenario_text(a.seconds, a.plant))
     truth = truth_values()
     runs = []
-    for seed in range(1, a.seeds + 1):
+    for seed in range(a.first_seed, a.first_seed + a.seeds):
         log_dir = out / f"seed{seed}"
         report_path = log_dir / "fit/report.json"
         if a.reuse:
@@ -174,8 +177,9 @@ def main() -> None:
               f"{report['wall_secs']:.1f} s", flush=True)
 
     n = len(runs)
-    print(f"\n{n} seeds, {a.seconds} s logs on `{a.plant}`, truth at dt = 0.25 ms, fitted at "
-          f"dt = {a.fit_dt_secs * 1e3:g} ms; not converged: "
+    print(f"\n{n} seeds ({a.first_seed}-{a.first_seed + n - 1}), {a.seconds} s logs on "
+          f"`{a.plant}`, truth at dt = 0.25 ms, fitted at dt = {a.fit_dt_secs * 1e3:g} ms; "
+          f"not converged: "
           f"{sum(r['status'] != 'converged' for r in runs)}")
     rows = coverage_table(runs, truth, "ci95", "std_error", "classical intervals, s² (JᵀJ)⁻¹")
     robust_rows = coverage_table(runs, truth, "robust_ci95", "robust_std_error",
@@ -197,7 +201,7 @@ def main() -> None:
             t = truth[name]
             print(f"  {name}: {(statistics.fmean(xs) - t) / t:+.3%}, "
                   f"{statistics.stdev(xs) / t:.3%}")
-    summary = {"seeds": n, "seconds": a.seconds, "plant": a.plant,
+    summary = {"seeds": n, "first_seed": a.first_seed, "seconds": a.seconds, "plant": a.plant,
                "fit_dt_secs": a.fit_dt_secs, "truth_dt_secs": 0.00025,
                "residual_variance": [r["residual_variance"] for r in runs],
                "status": [r["status"] for r in runs], "params": rows,
