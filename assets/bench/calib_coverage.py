@@ -19,6 +19,9 @@ issue's aims: coverage 85-99 %, ratio 0.7-1.4. Where the fits' standard errors d
 seed to seed, the spread estimates their root mean square, not their mean (each estimate's
 variance is its own standard error squared, and the sample variance averages those), so the
 tables also give the RMS standard error over the spread; the mean is the benchmark's ratio.
+Where the estimates are biased (the contact twin's at 1 ms, by its step), the spread leaves
+the bias out while an interval widened by the step error holds it: the last column is the
+RMS standard error over the estimates' RMS error about the truth.
 The same for the cluster-robust intervals (`robust_ci95`, the windows as clusters) in a
 second table, and with `--step-check` (each fit again at half its step) a third for the
 intervals widened by the step error (`ci95_with_step_error`) and the mean error of the
@@ -97,8 +100,9 @@ def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std
     half = 1.96 / math.sqrt(2 * (n - 1))
     print(f"\n{title}" + (f" ({withheld} runs without this interval left out)" if withheld else ""))
     print("| parameter | truth | covered | coverage (95 % interval) | mean error | spread | "
-          "mean std error | std error / spread (95 % interval) | RMS std error / spread |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "mean std error | std error / spread (95 % interval) | RMS std error / spread | "
+          "RMS std error / RMS error |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for name in PARAMS:
         ps = [next(p for p in r["params"] if p["name"] == name) for r in runs]
@@ -109,17 +113,21 @@ def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std
         spread = statistics.stdev(values)
         predicted = statistics.fmean(p[std_error] for p in ps)
         rms = math.sqrt(statistics.fmean(p[std_error] ** 2 for p in ps))
+        # The estimates' RMS error about the truth: the spread and the mean error (a step's
+        # bias) together.
+        rmse = math.sqrt(statistics.fmean((v - t) ** 2 for v in values))
         ratio = predicted / spread
         ratio_ci = [ratio / (1 + half), ratio / max(1 - half, 1e-9)]
         mean_error = statistics.fmean(values) - t
         rows.append({"name": name, "truth": t, "covered": covered, "n": n,
                      "coverage_ci95": [lo, hi], "mean_error": mean_error, "spread": spread,
                      "mean_std_error": predicted, "ratio": ratio, "ratio_ci95": ratio_ci,
-                     "rms_std_error": rms, "rms_ratio": rms / spread})
+                     "rms_std_error": rms, "rms_ratio": rms / spread, "rms_error": rmse,
+                     "rms_over_rms_error": rms / rmse})
         print(f"| `{name}` | {t:.6g} | {covered}/{n} | {100 * covered / n:.0f} % "
               f"({100 * lo:.0f}-{100 * hi:.0f} %) | {mean_error:+.3g} | {spread:.3g} | "
               f"{predicted:.3g} | {ratio:.2f} ({ratio_ci[0]:.2f}-{ratio_ci[1]:.2f}) | "
-              f"{rms / spread:.2f} |")
+              f"{rms / spread:.2f} | {rms / rmse:.2f} |")
     return rows
 
 
