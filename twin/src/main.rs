@@ -3,8 +3,9 @@
 use std::process::ExitCode;
 
 /// mimalloc in place of the system allocator: the contact twin's steps across a friction
-/// reversal copy the Rapier world (about 126 allocations a copy, `cargo run --release -p
-/// sphere-twin-tests --bin alloc-count`), and a calibration fit takes many. Results are
+/// reversal copy the Rapier world (84 allocations a copy, 112 a step across a reversal on
+/// flat ground: `cargo run --release -p sphere-twin-tests --bin alloc-count`), and a
+/// calibration fit takes many. Results are
 /// bit-identical; on the four-field contact fit of a 3 s log, both binaries run at once on
 /// one thread each, the process took 8 % less CPU time (the 20 s log's: 113-115 MB at most
 /// against 71-76 MB).

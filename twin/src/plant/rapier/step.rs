@@ -333,14 +333,11 @@ impl RapierPlant {
             *self = start;
             self.world.physics_pipeline = pipeline;
             self.expected_wrongly += 1;
-            let mut free = self.clone();
-            self.step_copy(&mut free, dt_secs, free_torques)?;
+            let free = self.stepped_copy(dt_secs, free_torques)?;
             (free.gimbal_joint_rates(), vb)
         } else {
-            let mut free = self.clone();
-            self.step_copy(&mut free, dt_secs, free_torques)?;
-            let mut pushed = self.clone();
-            self.step_copy(&mut pushed, dt_secs, pushed_torques)?;
+            let free = self.stepped_copy(dt_secs, free_torques)?;
+            let pushed = self.stepped_copy(dt_secs, pushed_torques)?;
             (free.gimbal_joint_rates(), pushed.gimbal_joint_rates())
         };
         let mut torques = pushed_torques;
@@ -371,16 +368,12 @@ impl RapierPlant {
         Ok(Some(torques))
     }
 
-    /// `copy` (of this plant) steps by [`Self::step_with`] with this plant's physics pipeline
-    /// lent to it. The pipeline is Rapier's workspace only (a copy starts with a new one and
-    /// continues bit for bit, `impl Clone`), and a new one allocates its buffers in its first
-    /// step: lent, the copy's step allocates none of them.
-    fn step_copy(
-        &mut self,
-        copy: &mut RapierPlant,
-        dt_secs: f64,
-        extra: [f64; 2],
-    ) -> Result<(), Diverged> {
+    /// A copy of this plant after one [`Self::step_with`], taken with this plant's physics
+    /// pipeline lent to it. The pipeline is Rapier's workspace only (a copy starts with a
+    /// new one and continues bit for bit, `impl Clone`), and a new one allocates its buffers
+    /// in its first step: lent, the copy's step allocates none of them.
+    fn stepped_copy(&mut self, dt_secs: f64, extra: [f64; 2]) -> Result<RapierPlant, Diverged> {
+        let mut copy = self.clone();
         std::mem::swap(
             &mut self.world.physics_pipeline,
             &mut copy.world.physics_pipeline,
@@ -390,7 +383,7 @@ impl RapierPlant {
             &mut self.world.physics_pipeline,
             &mut copy.world.physics_pipeline,
         );
-        stepped
+        stepped.map(|()| copy)
     }
 
     /// One Rapier step of `dt_secs` with `extra` (pitch, roll) added to the joints' torques,
