@@ -424,6 +424,11 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
         (variance - 1.0).abs() < 0.05,
         "residual variance {variance}"
     );
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(
+        !md.contains("residuals' variance"),
+        "no model-error warning where the model is exact:\n{md}"
+    );
     for (name, value, want, se, width) in fitted_against_truth(&report) {
         let err = (value - want).abs();
         assert!(err <= 0.01 * want, "{name}: {value} against {want}");
@@ -591,6 +596,13 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
     assert_eq!(report["restarts"], 0, "{report}");
     let variance = report["residual_variance"].as_f64().expect("variance");
     assert!(variance < 4.0, "residual variance {variance}: {report}");
+    // The 1 ms step's error is about twice the noise here (measured: 3.16): the report says
+    // that its classical intervals hold the noise only.
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(
+        variance > 1.5 && md.contains("Warning: the residuals' variance is"),
+        "residual variance {variance}, no warning:\n{md}"
+    );
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
         assert!(
             (value - want).abs() <= 0.03 * want,

@@ -878,9 +878,22 @@ pub enum StateFit {
     /// contact log of the README's speed case: 5096 window simulations to `Start` from the
     /// previous window's end, 4037 to `Start` from the first stage's states and 4 % apart
     /// from the first in one channel's RMS (the nominal robot's window costs have
-    /// neighbouring minima), and 2054 to this.)
+    /// neighbouring minima), and 2054 to this.) `twin fit` fits these states at
+    /// [`DISPLAY_STEP_FACTOR`] times the fit's step and replays "before" at the fit's own.
     Display,
 }
+
+/// The step of `twin fit`'s "before" window-state fits ([`StateFit::Display`]) over the
+/// fit's: the replay itself is at the fit's step, from states fitted at twice it, which
+/// take half the simulated steps. It is a display: on the README's speed case (the 20 s
+/// contact log, 1 ms) the "before" RMS figures moved by 0.01-1.8 % (the roll gyro's 29.34
+/// to 28.81 normalised), inside the few per cent of [`StateFit::Display`]'s own tolerance,
+/// and the fit took 44.6 and 47.8 s against 48.4 and 48.9 s, run alternately (84.9 and
+/// 90.9 s of CPU against 92.5 and 93.8 s), the same answer to every digit: "before" runs
+/// beside the first stage and into the contact start states. (The joint fit's own start
+/// states at twice the step were tried: 12 s for them against 13-17 s, but 15 joint steps
+/// against 13, 49.4 s in all.)
+pub const DISPLAY_STEP_FACTOR: f64 = 2.0;
 
 impl StateFit {
     fn tolerance(self) -> f64 {
@@ -933,6 +946,15 @@ pub const START_RUN_WINDOWS: usize = 5;
 /// How far short of a minimum a fit may stop, in standard errors of any parameter: the
 /// size of [`Solution::gauss_newton_step`] above which [`Solution::stopped_short`].
 pub const SHORT_OF_MINIMUM_STD_ERRORS: f64 = 0.1;
+
+/// The residual variance (the noise-weighted residuals' mean square over the degrees of
+/// freedom) above which `twin fit`'s report warns that its classical intervals may be too
+/// narrow. Where the model is exact and the sidecar's noise levels are right it is 1 within
+/// `sqrt(2 / dof)` (a few thousandths on a 3 s log; 0.98-1.03 over the planar coverage
+/// benchmark's 20 seeds); the contact twin at 1 ms on a log made at 0.25 ms gives 3-4, its
+/// step error, which is correlated in time. 1.5 leaves room for noise levels guessed 20 %
+/// low.
+pub const RESIDUAL_VARIANCE_WARNING: f64 = 1.5;
 
 /// The first stage of a two-stage fit ([`Problem::solve_staged`]), as `twin fit`'s report
 /// gives it.

@@ -257,7 +257,8 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     // "Before" is the starting robot's replay. Where a first stage moves the fit's start it
     // needs its own window states: fitted beside the fit (the two share the threads, each
     // filling the other's idle ones), each window from the first stage's state at the start
-    // (`StateFit::Display`).
+    // (`StateFit::Display`), at twice the fit's step (`DISPLAY_STEP_FACTOR`); the replay
+    // below is at the fit's step.
     let warm_plant = a.warm_start.filter(|w| *w != a.sim.plant);
     let (solved, before_states) = match warm_plant {
         Some(w) => {
@@ -267,7 +268,11 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             let near = states.as_deref().map(|s| cheap.window_states(s));
             let (solved, before) = rayon::join(
                 || problem.solve_staged(&p0, &cheap, states.clone(), started, &options),
-                || near.and_then(|n| problem.fit_states_near(&p0, &n, StateFit::Display)),
+                || {
+                    let coarse =
+                        problem.at_step(crate::calib::fit::DISPLAY_STEP_FACTOR * problem.dt_secs);
+                    near.and_then(|n| coarse.fit_states_near(&p0, &n, StateFit::Display))
+                },
             );
             (solved.map(|(warm, s)| (Some(warm), s)), Some(before))
         }
@@ -553,6 +558,12 @@ pub(super) fn markdown(r: &FitReport) -> String {
             p.bounds[0],
             p.bounds[1],
             if p.at_bound { " **on its edge**" } else { "" }
+        );
+    }
+    if r.residual_variance > crate::calib::fit::RESIDUAL_VARIANCE_WARNING {
+        s += &format!(
+            "\n**Warning: the residuals' variance is {:.2} times the noise's** (the sidecar's `[noise]`): the model misses the logs by more than their noise, or the noise levels are set too low. The classical intervals (std error, 95 % interval) take the residuals for independent noise of that variance; a model's error is correlated in time, and then they are too narrow. Read the robust column (it needs many windows), and for the share of the simulation step's error, fit with `--step-check`.\n",
+            r.residual_variance
         );
     }
     if let Some(c) = &r.step_check {
