@@ -25,7 +25,10 @@ RMS standard error over the estimates' RMS error about the truth.
 The same for the cluster-robust intervals (`robust_ci95`, the windows as clusters) in a
 second table, and with `--step-check` (each fit again at half its step) a third for the
 intervals widened by the step error (`ci95_with_step_error`) and the mean error of the
-extrapolated values. `--warm-start` is passed to `twin fit` (for `--plant rapier`). Writes
+extrapolated values. `--warm-start` is passed to `twin fit` (for `--plant rapier`): with
+`--plant rapier --warm-start planar` and the default fit step (the log's own, where the
+contact twin's model is exact to the noise) it checks the classical intervals on the contact
+twin; with `--fit-dt-secs 0.001 --step-check` those widened by the 1 ms step's error. Writes
 `coverage.json` into `--out`. `--reuse` makes no logs and runs no fits: it reads the reports
 an earlier run left in `--out` (run with the same other arguments) and prints the tables
 again.
