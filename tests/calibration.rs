@@ -426,9 +426,18 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
     );
     let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(
-        !md.contains("residuals' variance"),
-        "no model-error warning where the model is exact:\n{md}"
+        !md.contains("residuals' variance") && !md.contains("fit far worse"),
+        "no model-error or window warning where the model is exact:\n{md}"
     );
+    // Each window's variance is 1 within its sampling error, about 0.035 on its ~1600
+    // residuals (measured: 0.988-1.011): asserted within 0.1.
+    let windows = report["windows"].as_array().expect("windows");
+    assert_eq!(windows.len(), 6, "{windows:?}");
+    for w in windows {
+        let v = w["residual_variance"].as_f64().expect("variance");
+        assert!((v - 1.0).abs() < 0.1, "window {w}");
+        assert_eq!(w["outlier"], false, "window {w}");
+    }
     for (name, value, want, se, width) in fitted_against_truth(&report) {
         let err = (value - want).abs();
         assert!(err <= 0.01 * want, "{name}: {value} against {want}");
@@ -436,6 +445,59 @@ fn fit_recovers_a_changed_robot_where_the_model_is_exact() {
         assert!(err < 4.0 * se, "{name}: {err} off, std error {se}");
     }
     twin::RobotParams::load(&out.join("robot_fit.toml")).expect("the fitted robot file loads");
+}
+
+/// A window that the model cannot follow is named: the 3 s planar log with a knock the
+/// model does not know, 2 deg/s (17 times the gyro's noise) added to the pitch gyro over
+/// 1.2-1.3 s, fitted at the log's step. The report flags the window of 1.0-1.5 s, and it
+/// alone (`fit::outlier_windows`: over 3 times the windows' median residual variance;
+/// measured: 16.3 against 1.03-1.07 for the other five).
+#[test]
+fn a_window_that_the_model_misses_is_named() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    planar_log(d);
+    let csv = d.join("log.csv");
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    let mut lines = text.lines();
+    let header = lines.next().expect("header");
+    let col = |name: &str| {
+        header
+            .split(',')
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name} in {header}"))
+    };
+    let (t_col, gyro_col) = (col("t_ms"), col("gyro_pitch_dps"));
+    let mut knocked = 0;
+    let mut out = vec![header.to_string()];
+    for line in lines {
+        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
+        let t_ms: f64 = cells[t_col].parse().expect("time");
+        if (1200.0..1300.0).contains(&t_ms) {
+            let g: f64 = cells[gyro_col].parse().expect("gyro");
+            cells[gyro_col] = format!("{}", g + 2.0);
+            knocked += 1;
+        }
+        out.push(cells.join(","));
+    }
+    assert!(knocked > 50, "{knocked} samples knocked");
+    std::fs::write(&csv, out.join("\n") + "\n").expect("write");
+    let report = fit_planar(&d.join("log.toml"), &d.join("fit"), "0.00025", &[]);
+    let windows = report["windows"].as_array().expect("windows");
+    let flagged: Vec<f64> = windows
+        .iter()
+        .filter(|w| w["outlier"] == true)
+        .map(|w| w["start_secs"].as_f64().expect("start"))
+        .collect();
+    assert!(
+        flagged.len() == 1 && (flagged[0] - 1.0).abs() < 0.01,
+        "flagged windows starting at {flagged:?}: {windows:?}"
+    );
+    let md = std::fs::read_to_string(d.join("fit/report.md")).expect("report.md");
+    assert!(
+        md.contains("fit far worse than the rest"),
+        "the markdown report warns:\n{md}"
+    );
 }
 
 /// The recovery case at the fit's own step: the whole 20 s PRBS log of the true

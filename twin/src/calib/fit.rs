@@ -75,6 +75,30 @@ impl Problem {
         out
     }
 
+    /// Each window's fit from `residuals` (a fit's, the windows' rows in order, the priors'
+    /// after them): its residuals' mean square over its degrees of freedom, its rows less
+    /// its state unknowns.
+    pub fn window_fits(&self, residuals: &[f64]) -> Vec<WindowFit> {
+        self.blocks()
+            .iter()
+            .map(|b| {
+                let prep = &self.logs[b.log].prep;
+                let samples = &prep.windows[b.window];
+                let rss: f64 = residuals[b.row_offset..b.row_offset + b.rows]
+                    .iter()
+                    .map(|r| r * r)
+                    .sum();
+                WindowFit {
+                    log: b.log,
+                    window: b.window,
+                    start_secs: prep.log.t_secs[samples.start],
+                    end_secs: prep.log.t_secs[samples.end - 1],
+                    residual_variance: rss / b.rows.saturating_sub(b.len).max(1) as f64,
+                }
+            })
+            .collect()
+    }
+
     /// The number of unknowns (parameters and window states).
     pub fn len(&self) -> usize {
         self.params.names.len() + self.blocks().iter().map(|b| b.len).sum::<usize>()
@@ -955,6 +979,51 @@ pub const SHORT_OF_MINIMUM_STD_ERRORS: f64 = 0.1;
 /// step error, which is correlated in time. 1.5 leaves room for noise levels guessed 20 %
 /// low.
 pub const RESIDUAL_VARIANCE_WARNING: f64 = 1.5;
+
+/// One window of a fit ([`Problem::window_fits`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowFit {
+    /// The log's index in the problem.
+    pub log: usize,
+    /// The window's index in its log.
+    pub window: usize,
+    /// Its first and last samples' times on the log's clock, s.
+    pub start_secs: f64,
+    /// See `start_secs`.
+    pub end_secs: f64,
+    /// Its noise-weighted residuals' mean square over its degrees of freedom.
+    pub residual_variance: f64,
+}
+
+/// How many times the windows' median residual variance a window's must pass to be named
+/// by [`outlier_windows`]. A window of 0.5 s at 1 kHz has about 2000 residuals, so where the
+/// model fits its variance is 1 within 0.03; on the contact twin at 1 ms the windows of the
+/// coverage benchmark's 3 s logs lie at 2-5, and the one window of seeds 4, 13, 14, 16 and
+/// 29 whose start state takes up the step's error (README) at 10 and more.
+pub const WINDOW_OUTLIER_FACTOR: f64 = 3.0;
+
+/// The windows of `fits` whose residual variance is above [`WINDOW_OUTLIER_FACTOR`] times
+/// the windows' median (none where there are fewer than three windows).
+pub fn outlier_windows(fits: &[WindowFit]) -> Vec<WindowFit> {
+    if fits.len() < 3 {
+        return Vec::new();
+    }
+    let median = median(fits.iter().map(|f| f.residual_variance).collect());
+    fits.iter()
+        .filter(|f| f.residual_variance > WINDOW_OUTLIER_FACTOR * median)
+        .copied()
+        .collect()
+}
+
+/// The median of `v` (NaN where it is empty).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
 
 /// The first stage of a two-stage fit ([`Problem::solve_staged`]), as `twin fit`'s report
 /// gives it.

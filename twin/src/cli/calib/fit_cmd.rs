@@ -81,6 +81,23 @@ pub struct FitReport {
     pub warm_start: Option<crate::calib::fit::WarmStart>,
     /// The fit at half the step (`--step-check`).
     pub step_check: Option<StepReport>,
+    /// Each training window's fit at the answer, in order.
+    pub windows: Vec<WindowReport>,
+}
+
+/// One training window's fit in the report ([`crate::calib::fit::WindowFit`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct WindowReport {
+    /// The log's sidecar.
+    pub log: String,
+    /// Its first sample's time on the log's clock, s.
+    pub start_secs: f64,
+    /// Its last sample's time, s.
+    pub end_secs: f64,
+    /// Its noise-weighted residuals' mean square over its degrees of freedom.
+    pub residual_variance: f64,
+    /// Whether it fits far worse than the rest ([`crate::calib::fit::outlier_windows`]).
+    pub outlier: bool,
 }
 
 /// The fit at half the step in the report (each parameter's figures are in `params`).
@@ -489,6 +506,18 @@ pub(super) fn build_report(
             }
         }
     }
+    let window_fits = problem.window_fits(&solution.fit.residuals);
+    let outliers = crate::calib::fit::outlier_windows(&window_fits);
+    let windows = window_fits
+        .iter()
+        .map(|w| WindowReport {
+            log: problem.logs[w.log].prep.log.sidecar.display().to_string(),
+            start_secs: w.start_secs,
+            end_secs: w.end_secs,
+            residual_variance: w.residual_variance,
+            outlier: outliers.contains(w),
+        })
+        .collect();
     let stats = solution.fit.stats.as_ref();
     Ok(FitReport {
         status: solution.fit.status,
@@ -512,6 +541,7 @@ pub(super) fn build_report(
         iterations_before_restart: solution.iterations_before,
         warm_start: None,
         step_check: None,
+        windows,
     })
 }
 
@@ -565,6 +595,22 @@ pub(super) fn markdown(r: &FitReport) -> String {
             "\n**Warning: the residuals' variance is {:.2} times the noise's** (the sidecar's `[noise]`): the model misses the logs by more than their noise, or the noise levels are set too low. The classical intervals (std error, 95 % interval) take the residuals for independent noise of that variance; a model's error is correlated in time, and then they are too narrow. Read the robust column (it needs many windows), and for the share of the simulation step's error, fit with `--step-check`.\n",
             r.residual_variance
         );
+    }
+    let outliers: Vec<&WindowReport> = r.windows.iter().filter(|w| w.outlier).collect();
+    if !outliers.is_empty() {
+        let median =
+            crate::calib::fit::median(r.windows.iter().map(|w| w.residual_variance).collect());
+        s += &format!(
+            "\n**Warning: these windows fit far worse than the rest** (a residual variance over {} times the windows' median, {:.2}): a disturbance that the model does not know (a bump, a slip, a knock, a glitch in the log), or a window whose start state took up a model's error. They pull the fit towards them: replay the log (`twin replay`) to look, and cut such a stretch out of the log where it is a disturbance.\n\n",
+            crate::calib::fit::WINDOW_OUTLIER_FACTOR,
+            median
+        );
+        for w in outliers {
+            s += &format!(
+                "- `{}`: {:.3}-{:.3} s, residual variance {:.2}\n",
+                w.log, w.start_secs, w.end_secs, w.residual_variance
+            );
+        }
     }
     if let Some(c) = &r.step_check {
         s += &format!(
