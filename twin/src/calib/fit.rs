@@ -997,9 +997,11 @@ pub struct WindowFit {
 
 /// How many times the windows' median residual variance a window's must pass to be named
 /// by [`outlier_windows`]. A window of 0.5 s at 1 kHz has about 2000 residuals, so where the
-/// model fits its variance is 1 within 0.03; on the contact twin at 1 ms the windows of the
-/// coverage benchmark's 3 s logs lie at 2-5, and the one window of seeds 4, 13, 14, 16 and
-/// 29 whose start state takes up the step's error (README) at 10 and more.
+/// model fits its variance is 1 within 0.03. On the contact twin at 1 ms (its fits of the
+/// contact coverage benchmark's 40 logs, six fields, README) it names one window in each of
+/// seeds 4, 13, 14, 16 and 29, the ones whose start state takes up the step's error, at
+/// 18.5-26.8 (5.1-6.6 times their median), and none in the other 35, whose windows lie at
+/// 2.6-7.3, at most 2.2 times their median.
 pub const WINDOW_OUTLIER_FACTOR: f64 = 3.0;
 
 /// The windows of `fits` whose residual variance is above [`WINDOW_OUTLIER_FACTOR`] times
