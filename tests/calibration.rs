@@ -500,6 +500,80 @@ fn a_window_that_the_model_misses_is_named() {
     );
 }
 
+/// A stretch left out by the sidecar (`time.exclude_secs`) is the same as its rows deleted
+/// from the CSV: the 3 s planar log's 0.5-1.0 s both ways, fitted at the log's step, gives
+/// the same report values to every digit, and the windows skip the stretch (a gap).
+#[test]
+fn a_stretch_left_out_is_the_same_as_its_rows_deleted() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    planar_log(d);
+    let sidecar = std::fs::read_to_string(d.join("log.toml")).expect("sidecar");
+    assert!(sidecar.contains("[time]\n"), "{sidecar}");
+    let excluded = sidecar.replace("[time]\n", "[time]\nexclude_secs = [[0.5, 1.0]]\n");
+    std::fs::write(d.join("excluded.toml"), excluded).expect("write");
+    // The same rows deleted, by the loader's own clock (s from the first sample).
+    let text = std::fs::read_to_string(d.join("log.csv")).expect("csv");
+    let mut lines = text.lines();
+    let header = lines.next().expect("header");
+    let t_col = header.split(',').position(|c| c == "t_ms").expect("t_ms");
+    let rows: Vec<&str> = lines.collect();
+    let t = |line: &str| -> f64 { line.split(',').nth(t_col).expect("t").parse().expect("t") };
+    let t0 = t(rows[0]) * 1e-3;
+    let kept: Vec<&str> = rows
+        .iter()
+        .copied()
+        .filter(|l| !(0.5..1.0).contains(&(t(l) * 1e-3 - t0)))
+        .collect();
+    assert!(
+        rows.len() - kept.len() > 300,
+        "{} rows cut",
+        rows.len() - kept.len()
+    );
+    std::fs::write(
+        d.join("cut.csv"),
+        std::iter::once(header)
+            .chain(kept)
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n",
+    )
+    .expect("write");
+    let csv_line = sidecar
+        .lines()
+        .find(|l| l.starts_with("csv"))
+        .expect("csv line");
+    std::fs::write(
+        d.join("cut.toml"),
+        sidecar.replace(csv_line, "csv = \"cut.csv\""),
+    )
+    .expect("write");
+    let a = fit_planar(&d.join("excluded.toml"), &d.join("fit_a"), "0.00025", &[]);
+    let b = fit_planar(&d.join("cut.toml"), &d.join("fit_b"), "0.00025", &[]);
+    let values = |r: &serde_json::Value, key: &str| -> Vec<f64> {
+        r["params"]
+            .as_array()
+            .expect("params")
+            .iter()
+            .map(|p| p[key].as_f64().expect(key))
+            .collect()
+    };
+    for key in ["value", "std_error"] {
+        assert_eq!(values(&a, key), values(&b, key), "{key}");
+    }
+    assert_eq!(a["residual_variance"], b["residual_variance"]);
+    let starts: Vec<f64> = a["windows"]
+        .as_array()
+        .expect("windows")
+        .iter()
+        .map(|w| w["start_secs"].as_f64().expect("start"))
+        .collect();
+    assert!(
+        starts.iter().all(|s| !(0.4..1.0).contains(s)),
+        "no window starts in the stretch or just before it: {starts:?}"
+    );
+}
+
 /// The issue's recovery case at the fit's own step: the whole 20 s PRBS log of the true
 /// robot (made at dt = 0.25 ms, sampled at the sensor rate with jitter and gaps, noise and
 /// quantisation on) fitted at dt = 1 ms from the nominal robot with 0.5 s windows, on the
@@ -693,8 +767,6 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
     }
 }
 
-/// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no
-/// robot file is written.
 /// The 3 s contact log of noise seed 8 (the coverage benchmark's), whose fit of the
 /// command delay met a kink with the plain average of the delayed commands over each step
 /// (each command change crossing a step's end bends the residuals; the fit stalled, 0.5
@@ -718,6 +790,8 @@ fn contact_twin_fit_of_the_delay_converges_where_the_plain_average_kinked() {
     }
 }
 
+/// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no
+/// robot file is written.
 #[test]
 fn bad_logs_and_arguments_are_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -799,6 +873,45 @@ fn bad_logs_and_arguments_are_refused() {
         );
         for n in needles {
             assert!(r.stderr.contains(n), "{csv}: `{n}` not in: {}", r.stderr);
+        }
+        assert!(!out_dir.join("robot_fit.toml").exists());
+    }
+    // Stretches left out (`time.exclude_secs`): inverted, outside the log, all of it.
+    std::fs::write(d.join("ex.csv"), rows(3000)).expect("write");
+    for (i, (stretch, needle)) in [
+        ("[[1.0, 0.5]]", "with from < to"),
+        ("[[5.0, 6.0]]", "lies outside the log"),
+        ("[[0.0, 3.5]]", "leaves fewer than two samples"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = d.join(format!("ex{i}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "csv = \"ex.csv\"\n[time]\ncolumn = \"t\"\nunit = \"s\"\nexclude_secs = {stretch}\n\
+                 [commands]\nkind = \"torque\"\nthrough_drivetrain = true\npitch = \"u\"\n\
+                 [gyro.pitch]\ncolumn = \"g\"\nunit = \"rad_per_sec\"\n"
+            ),
+        )
+        .expect("write");
+        let out_dir = d.join(format!("out_ex{i}"));
+        let r = twin(&[
+            "fit",
+            p.to_str().expect("utf8"),
+            "--params",
+            "pendulum.mass_kg",
+            "--out",
+            out_dir.to_str().expect("utf8"),
+        ]);
+        assert_eq!(r.code, 2, "{stretch}: {}", r.stderr);
+        for n in [&format!("ex{i}.toml"), "time.exclude_secs", needle] {
+            assert!(
+                r.stderr.contains(n),
+                "{stretch}: `{n}` not in: {}",
+                r.stderr
+            );
         }
         assert!(!out_dir.join("robot_fit.toml").exists());
     }

@@ -225,7 +225,8 @@ pub fn synthesize(
         "# A log made by `twin synth-log` from {scenario} (the true robot's sensors, \
          jittered samples, gaps).\n\
          csv = {csv_name}\n\n\
-         [time]\ncolumn = \"t_ms\"\nunit = \"ms\"\n\n\
+         [time]\ncolumn = \"t_ms\"\nunit = \"ms\"\n\
+         # exclude_secs = [[from, to]]: stretches left out (a knock), s from the first sample\n\n\
          [commands]\nkind = \"current\"\ntorque_constant_nm_per_a = {kt}\n\
          through_drivetrain = true\npitch = \"cmd_pitch_a\"\nroll = \"cmd_roll_a\"\n\n\
          [encoder.pitch]\ncolumn = \"enc_pitch\"\nunit = \"counts\"\n\

@@ -89,6 +89,12 @@ pub struct TimeSpec {
     /// A gap: consecutive samples further apart than this many median sample periods.
     #[serde(default = "default_gap_factor")]
     pub gap_factor: f64,
+    /// Stretches of the log to leave out, each `[from, to]`, s from the log's first sample
+    /// (a sample at `from` is left out, one at `to` kept): a knock, a collision, a glitch.
+    /// The same as deleting their rows from the CSV: a stretch longer than `gap_factor`
+    /// periods is a gap, which no window spans.
+    #[serde(default)]
+    pub exclude_secs: Vec<[f64; 2]>,
 }
 
 fn default_gap_factor() -> f64 {

@@ -176,10 +176,6 @@ impl Log {
                 ));
             }
         }
-        // Gaps: further apart than gap_factor median periods.
-        let mut periods: Vec<f64> = t_secs.windows(2).map(|w| w[1] - w[0]).collect();
-        periods.sort_by(f64::total_cmp);
-        let median = periods[periods.len() / 2];
         if spec.time.gap_factor.is_nan() || spec.time.gap_factor <= 1.0 {
             return Err(InputError::field(
                 sidecar,
@@ -188,15 +184,25 @@ impl Log {
                 "give a factor above 1 (default 5)",
             ));
         }
-        let mut segments = Vec::new();
-        let mut start = 0;
-        for k in 1..n {
-            if t_secs[k] - t_secs[k - 1] > spec.time.gap_factor * median {
-                segments.push(start..k);
-                start = k;
+        let end_secs = t_secs[n - 1];
+        for (i, [from, to]) in spec.time.exclude_secs.iter().copied().enumerate() {
+            if !(from.is_finite() && to.is_finite() && from < to) {
+                return Err(InputError::field(
+                    sidecar,
+                    format!("time.exclude_secs[{i}]"),
+                    format!("is [{from}, {to}]"),
+                    "give [from, to] with from < to, s from the log's first sample",
+                ));
+            }
+            if to <= 0.0 || from > end_secs {
+                return Err(InputError::field(
+                    sidecar,
+                    format!("time.exclude_secs[{i}]"),
+                    format!("[{from}, {to}] lies outside the log's 0 to {end_secs} s"),
+                    "give the stretch in s from the log's first sample",
+                ));
             }
         }
-        segments.push(start..n);
         // Commands.
         let c = &spec.commands;
         check_sign(sidecar, "commands.sign", c.sign)?;
@@ -391,6 +397,36 @@ impl Log {
                 )
             }
         };
+        // The stretches left out, as if their rows were deleted.
+        let keep: Vec<bool> = t_secs
+            .iter()
+            .map(|t| {
+                !spec
+                    .time
+                    .exclude_secs
+                    .iter()
+                    .any(|[a, b]| (*a..*b).contains(t))
+            })
+            .collect();
+        let t_secs: Vec<f64> = kept(t_secs, &keep);
+        if t_secs.len() < 2 {
+            return Err(InputError::field(
+                sidecar,
+                "time.exclude_secs",
+                "leaves fewer than two samples",
+                "leave out less of the log",
+            ));
+        }
+        let command_nm = kept(command_nm, &keep);
+        let channels: Vec<Channel> = channels
+            .into_iter()
+            .map(|c| Channel {
+                values: kept(c.values, &keep),
+                ..c
+            })
+            .collect();
+        let mocap_xy_m = mocap_xy_m.map(|m| kept(m, &keep));
+        let segments = segments_of(&t_secs, spec.time.gap_factor);
         Ok(Self {
             sidecar: sidecar.to_path_buf(),
             csv,
@@ -409,6 +445,34 @@ impl Log {
     pub fn duration_secs(&self) -> f64 {
         self.t_secs.last().copied().unwrap_or(0.0)
     }
+}
+
+/// The entries of `v` where `keep` is true.
+fn kept<T>(v: Vec<T>, keep: &[bool]) -> Vec<T> {
+    v.into_iter()
+        .zip(keep)
+        .filter(|(_, k)| **k)
+        .map(|(x, _)| x)
+        .collect()
+}
+
+/// The stretches of `t_secs` between gaps: consecutive samples further apart than
+/// `gap_factor` median periods.
+fn segments_of(t_secs: &[f64], gap_factor: f64) -> Vec<std::ops::Range<usize>> {
+    let n = t_secs.len();
+    let mut periods: Vec<f64> = t_secs.windows(2).map(|w| w[1] - w[0]).collect();
+    periods.sort_by(f64::total_cmp);
+    let median = periods[periods.len() / 2];
+    let mut segments = Vec::new();
+    let mut start = 0;
+    for k in 1..n {
+        if t_secs[k] - t_secs[k - 1] > gap_factor * median {
+            segments.push(start..k);
+            start = k;
+        }
+    }
+    segments.push(start..n);
+    segments
 }
 
 /// Linear interpolation of `v` sampled at increasing `t` (NaN outside).

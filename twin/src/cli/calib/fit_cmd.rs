@@ -601,7 +601,7 @@ pub(super) fn markdown(r: &FitReport) -> String {
         let median =
             crate::calib::fit::median(r.windows.iter().map(|w| w.residual_variance).collect());
         s += &format!(
-            "\n**Warning: these windows fit far worse than the rest** (a residual variance over {} times the windows' median, {:.2}): a disturbance that the model does not know (a bump, a slip, a knock, a glitch in the log), or a window whose start state took up a model's error. They pull the fit towards them: replay the log (`twin replay`) to look, and where it is a disturbance, delete that stretch's rows from the CSV (the fit then takes it for a gap, which no window spans).\n\n",
+            "\n**Warning: these windows fit far worse than the rest** (a residual variance over {} times the windows' median, {:.2}): a disturbance that the model does not know (a bump, a slip, a knock, a glitch in the log), or a window whose start state took up a model's error. They pull the fit towards them: replay the log (`twin replay`) to look, and where it is a disturbance, leave it out: `exclude_secs = [[from, to]]` in the sidecar's `[time]` (s from the log's first sample; the same as deleting its rows, a gap that no window spans).\n\n",
             crate::calib::fit::WINDOW_OUTLIER_FACTOR,
             median
         );
