@@ -815,6 +815,17 @@ fn bad_logs_and_arguments_are_refused() {
         }
         s
     };
+    // `twin fit LOG --params pendulum.mass_kg --out OUT`.
+    let fit_mass = |log: &Path, out_dir: &Path| {
+        twin(&[
+            "fit",
+            log.to_str().expect("utf8"),
+            "--params",
+            "pendulum.mass_kg",
+            "--out",
+            out_dir.to_str().expect("utf8"),
+        ])
+    };
     let cases: Vec<(&str, String, &str, &[&str])> = vec![
         (
             "missing.csv",
@@ -857,14 +868,7 @@ fn bad_logs_and_arguments_are_refused() {
         std::fs::write(d.join(csv), text).expect("write");
         let log = sidecar(csv, extra);
         let out_dir = d.join(format!("out_{csv}"));
-        let r = twin(&[
-            "fit",
-            log.to_str().expect("utf8"),
-            "--params",
-            "pendulum.mass_kg",
-            "--out",
-            out_dir.to_str().expect("utf8"),
-        ]);
+        let r = fit_mass(&log, &out_dir);
         assert_eq!(r.code, 2, "{csv}: {}", r.stderr);
         assert!(
             r.stderr.contains(csv.trim_end_matches(".csv")),
@@ -897,14 +901,7 @@ fn bad_logs_and_arguments_are_refused() {
         )
         .expect("write");
         let out_dir = d.join(format!("out_ex{i}"));
-        let r = twin(&[
-            "fit",
-            p.to_str().expect("utf8"),
-            "--params",
-            "pendulum.mass_kg",
-            "--out",
-            out_dir.to_str().expect("utf8"),
-        ]);
+        let r = fit_mass(&p, &out_dir);
         assert_eq!(r.code, 2, "{stretch}: {}", r.stderr);
         for n in [&format!("ex{i}.toml"), "time.exclude_secs", needle] {
             assert!(
