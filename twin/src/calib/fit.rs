@@ -981,7 +981,7 @@ pub const SHORT_OF_MINIMUM_STD_ERRORS: f64 = 0.1;
 pub const RESIDUAL_VARIANCE_WARNING: f64 = 1.5;
 
 /// One window of a fit ([`Problem::window_fits`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct WindowFit {
     /// The log's index in the problem.
     pub log: usize,
@@ -1004,27 +1004,13 @@ pub struct WindowFit {
 /// 2.6-7.3, at most 2.2 times their median.
 pub const WINDOW_OUTLIER_FACTOR: f64 = 3.0;
 
-/// The windows of `fits` whose residual variance is above [`WINDOW_OUTLIER_FACTOR`] times
-/// the windows' median (none where there are fewer than three windows).
-pub fn outlier_windows(fits: &[WindowFit]) -> Vec<WindowFit> {
-    if fits.len() < 3 {
-        return Vec::new();
-    }
-    let median = median(fits.iter().map(|f| f.residual_variance).collect());
+/// Per window of `fits`, whether its residual variance is above [`WINDOW_OUTLIER_FACTOR`]
+/// times the windows' median (none is where there are fewer than three windows).
+pub fn outlier_windows(fits: &[WindowFit]) -> Vec<bool> {
+    let median = stats::median(fits.iter().map(|f| f.residual_variance).collect());
     fits.iter()
-        .filter(|f| f.residual_variance > WINDOW_OUTLIER_FACTOR * median)
-        .copied()
+        .map(|f| fits.len() >= 3 && f.residual_variance > WINDOW_OUTLIER_FACTOR * median)
         .collect()
-}
-
-/// The median of `v` (NaN where it is empty).
-pub fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
 }
 
 /// The first stage of a two-stage fit ([`Problem::solve_staged`]), as `twin fit`'s report

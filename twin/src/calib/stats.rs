@@ -73,6 +73,17 @@ fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
     h
 }
 
+/// The median of `v` (the mean of the middle two where its length is even; NaN where it is
+/// empty).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 /// The regularised incomplete beta function `I_x(a, b)`.
 pub fn incomplete_beta(a: f64, b: f64, x: f64) -> f64 {
     if x <= 0.0 {
@@ -311,6 +322,13 @@ pub fn clustered_covariance(
 mod tests {
     use super::super::lm::JacobianMatrix;
     use super::*;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(Vec::new()).is_nan());
+    }
 
     /// The cluster-robust covariance against its closed form, computed directly: a straight
     /// line `a + b x` fitted to 60 points in 6 clusters, `(XᵀX)⁻¹ [G/(G-1) Σ_w X_wᵀ e_w e_wᵀ

@@ -510,12 +510,13 @@ pub(super) fn build_report(
     let outliers = crate::calib::fit::outlier_windows(&window_fits);
     let windows = window_fits
         .iter()
-        .map(|w| WindowReport {
+        .zip(outliers)
+        .map(|(w, outlier)| WindowReport {
             log: problem.logs[w.log].prep.log.sidecar.display().to_string(),
             start_secs: w.start_secs,
             end_secs: w.end_secs,
             residual_variance: w.residual_variance,
-            outlier: outliers.contains(w),
+            outlier,
         })
         .collect();
     let stats = solution.fit.stats.as_ref();
@@ -599,7 +600,7 @@ pub(super) fn markdown(r: &FitReport) -> String {
     let outliers: Vec<&WindowReport> = r.windows.iter().filter(|w| w.outlier).collect();
     if !outliers.is_empty() {
         let median =
-            crate::calib::fit::median(r.windows.iter().map(|w| w.residual_variance).collect());
+            crate::calib::stats::median(r.windows.iter().map(|w| w.residual_variance).collect());
         s += &format!(
             "\n**Warning: these windows fit far worse than the rest** (a residual variance over {} times the windows' median, {:.2}): a disturbance that the model does not know (a bump, a slip, a knock, a glitch in the log), or a window whose start state took up a model's error. They pull the fit towards them: replay the log (`twin replay`) to look, and where it is a disturbance, leave it out: `exclude_secs = [[from, to]]` in the sidecar's `[time]` (s from the log's first sample; the same as deleting its rows, a gap that no window spans).\n\n",
             crate::calib::fit::WINDOW_OUTLIER_FACTOR,
