@@ -20,9 +20,24 @@
 //!   finest step's encoder error was 1.5e-6 rad, a ratio of 1.6.) With the joints' capped motors
 //!   across the reversals, as before, it was first order (ratios 2.0-2.6; 4.1e-5 rad and
 //!   3.2e-5 rad/s at 1 ms; round 13 with the rest first order too: 1.4e-4 and 2.4e-4).
+//! - Since round 25 the positions are read less `dt²/8` times their acceleration (module
+//!   docs of `twin/src/plant/rapier/mod.rs`): without the friction 8.3e-6, 2.5e-6, 8.2e-7
+//!   rad (3.3x and 3.0x), with it 5.3e-6, 1.4e-6, 3.7e-7 rad (3.9x and 3.7x); the gyro's as
+//!   before.
 //! - Asserted: every ratio 3.0-4.6 (first order gives 2), and at 1 ms the encoder's error
-//!   under 3 times its quantisation (4.4e-6 rad) with and without Coulomb friction: what a
-//!   1 ms fit of a 0.25 ms log needs (README).
+//!   under twice its quantisation (4.4e-6 rad) with and without Coulomb friction (before
+//!   round 25's readout 1.06e-5 without it): what a 1 ms fit of a 0.25 ms log needs
+//!   (README).
+//! - Off the grid (round 25, `off_grid_commands_and_samples`): the commands change 0.37 ms
+//!   into a 1 ms step and the samples are jittered by up to ±0.25 ms, as in a real log,
+//!   with 3x Coulomb: 8.2e-6, 2.9e-6, 2.2e-6 rad (2.8x, then 1.3x). Before the replay told
+//!   the plant where the commands change within a step, 6.4e-5, 5.1e-5 and 1.7e-5 rad: a
+//!   joint held at rest until the change was given the friction against its motion over
+//!   the whole step, a first-order error at each break-away. What is left at the finer
+//!   steps is the break-away from rest at the start: the motor speed 10 ms after it differs
+//!   by 1.4e-3 rev/s from the 1/32 ms reference at 1, 0.5 and 0.25 ms alike (and by 2e-4 at
+//!   1/8 ms); not found. Asserted: the encoder's error at 1 ms under twice the
+//!   quantisation, the first halving's ratio 2.5-4.6.
 
 use twin::calib::replay::{Sampling, sample};
 use twin::plant::PlantState;
@@ -32,7 +47,10 @@ use twin::terrain::{Surface, Terrain};
 
 /// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms, and the
 /// reversals of the Coulomb friction that the steps did not place, over all four runs.
-fn errors(coulomb_factor: f64) -> (Vec<[f64; 2]>, u64) {
+/// With `off_grid` the commands change 0.37 ms into a 1 ms step (after the delay) and the
+/// samples are jittered by up to ±0.25 ms, as a real log's are: the replay's command moment
+/// and its quadratic readout are at work (`replay::sample`).
+fn errors(coulomb_factor: f64, off_grid: bool) -> (Vec<[f64; 2]>, u64) {
     let mut robot = twin::RobotParams::xk1();
     robot.pendulum.mass_kg *= 1.2;
     robot.motor.coulomb_friction_nm *= coulomb_factor;
@@ -46,10 +64,19 @@ fn errors(coulomb_factor: f64) -> (Vec<[f64; 2]>, u64) {
     let mut times = Vec::new();
     for k in 0..2000 {
         let t = k as f64 * 1e-3;
-        times.push(t);
+        let (command_t, jitter) = if off_grid {
+            // A deterministic jitter in [-0.25, 0.25] ms.
+            (
+                t + 0.37e-3,
+                0.25e-3 * (((k * 7919) % 11) as f64 / 5.0 - 1.0),
+            )
+        } else {
+            (t, 0.0)
+        };
+        times.push((t + jitter).max(0.0));
         let pitch = if (k / 47) % 2 == 0 { 0.2 } else { -0.2 };
         let roll = if (k / 61) % 2 == 0 { 0.05 } else { -0.05 };
-        commands.push(t, [pitch, roll]);
+        commands.push(command_t, [pitch, roll]);
     }
     let missed = std::cell::Cell::new(0);
     let wrongly = std::cell::Cell::new(0);
@@ -106,7 +133,7 @@ fn ratios(e: &[[f64; 2]]) -> Vec<[f64; 2]> {
 #[test]
 fn contact_twin_step_is_second_order() {
     for (label, coulomb_factor) in [("without Coulomb friction", 0.0), ("with 3x Coulomb", 3.0)] {
-        let (e, missed) = errors(coulomb_factor);
+        let (e, missed) = errors(coulomb_factor, false);
         eprintln!(
             "{label}: RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s) {e:?}, ratios {:?}, \
              reversals not placed {missed}",
@@ -120,9 +147,35 @@ fn contact_twin_step_is_second_order() {
             );
         }
         assert!(
-            e[0][0] < 3.0 * 4.4e-6,
+            e[0][0] < 2.0 * 4.4e-6,
             "{label}: the encoder's error at 1 ms {:e}",
             e[0][0]
         );
     }
+}
+
+/// The same with the commands changing within the steps and the samples jittered
+/// (`errors`' `off_grid`), with 3x Coulomb: the pitch joint breaks away from rest, and
+/// reverses, within steps. The replay tells the plant where the commands change
+/// (`Plant::set_step_switches`), which places the friction by it, and reads the samples
+/// on the quadratic through three step ends (module docs for the figures).
+#[test]
+fn off_grid_commands_and_samples() {
+    let (e, missed) = errors(3.0, true);
+    eprintln!(
+        "off the grid, 3x Coulomb: RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s) \
+         {e:?}, ratios {:?}, reversals not placed {missed}",
+        ratios(&e)
+    );
+    assert_eq!(missed, 0, "reversals outside the step's bound");
+    assert!(
+        e[0][0] < 2.0 * 4.4e-6,
+        "the encoder's error at 1 ms {:e}",
+        e[0][0]
+    );
+    let r = ratios(&e)[0][0];
+    assert!(
+        (2.5..4.6).contains(&r),
+        "halving 1 ms cut the encoder's error {r}: {e:?}"
+    );
 }

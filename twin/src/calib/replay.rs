@@ -326,8 +326,13 @@ pub struct Sampling<'a> {
 ///   0.11 % (README).
 /// - The Rapier twin takes steps of `dt_secs`, each with the delayed commands averaged over
 ///   it (so a fractional delay acts continuously) and smoothed by a box of
-///   [`DELAY_SMOOTHING_SECS`] (so the average's slope in the delay is continuous),
-///   read at the steps' ends and interpolated linearly between them.
+///   [`DELAY_SMOOTHING_SECS`] (so the average's slope in the delay is continuous), told
+///   where a command changes within the step (`Plant::set_step_switches`: a joint that
+///   starts, stops or reverses in that step has its gearbox friction placed by the change),
+///   read at the steps' ends and interpolated between them by the quadratic through the
+///   last three step ends (linearly on the first step; round 25, where linear
+///   interpolation left `w (1 - w) dt² / 2` times the curvature at the sample's fraction
+///   `w` of the step).
 pub fn sample(
     plant: &mut dyn Plant,
     how: &Sampling<'_>,
@@ -345,18 +350,34 @@ pub fn sample(
     let mut va = vec![0.0; n_channels];
     read(&plant.sensed_state(), &mut va);
     let mut vb = va.clone();
+    // On fixed steps: the values one step before `a` (none yet at the start), for the
+    // quadratic through three step ends.
+    let mut v_before: Option<Vec<f64>> = None;
     let mut steps = 0u64;
     for &tk in times {
         if how.fixed_steps {
             while tb < tk - 1e-12 {
                 ta = tb;
+                // `va` is the step end before `ta` from the second step on.
+                if steps > 0 {
+                    match &mut v_before {
+                        Some(v) => v.copy_from_slice(&va),
+                        None => v_before = Some(va.clone()),
+                    }
+                }
                 std::mem::swap(&mut va, &mut vb);
-                let c = how.commands.smoothed_average(
-                    tb - delay,
-                    tb + dt - delay,
-                    DELAY_SMOOTHING_SECS,
-                );
+                let (a, b) = (tb - delay, tb + dt - delay);
+                let c = how.commands.smoothed_average(a, b, DELAY_SMOOTHING_SECS);
                 plant.apply(MotorTorques::from_array(c));
+                // Where a command changes within the step, the plant places its gearbox's
+                // friction by it (`Plant::set_step_switches`).
+                plant.set_step_switches(how.commands.single_changes(a, b).map(|w| {
+                    w.map(|(fraction, before_nm, after_nm)| crate::plant::StepSwitch {
+                        fraction,
+                        before_nm,
+                        after_nm,
+                    })
+                }));
                 plant.step(dt).ok()?;
                 steps += 1;
                 tb = t_start + steps as f64 * dt;
@@ -390,8 +411,19 @@ pub fn sample(
         } else {
             1.0
         };
-        for (c, o) in out.iter_mut().enumerate() {
-            o.push(va[c] * (1.0 - w) + vb[c] * w);
+        match (&v_before, how.fixed_steps) {
+            // The quadratic through the step ends at `ta - dt`, `ta` and `tb`.
+            (Some(v0), true) => {
+                let (l0, l1, l2) = (0.5 * w * (w - 1.0), 1.0 - w * w, 0.5 * w * (w + 1.0));
+                for (c, o) in out.iter_mut().enumerate() {
+                    o.push(v0[c] * l0 + va[c] * l1 + vb[c] * l2);
+                }
+            }
+            _ => {
+                for (c, o) in out.iter_mut().enumerate() {
+                    o.push(va[c] * (1.0 - w) + vb[c] * w);
+                }
+            }
         }
     }
     Some(out)

@@ -80,6 +80,29 @@ impl CommandHistory {
         [sum[0] / (b - a), sum[1] / (b - a)]
     }
 
+    /// Per motor, the signal's one change within `(a, b)`: `(fraction of [a, b], before,
+    /// after)`; `None` where it holds over `[a, b]` or changes more than once.
+    pub fn single_changes(&self, a: f64, b: f64) -> [Option<(f64, f64, f64)>; 2] {
+        let mut found: [Option<(f64, f64, f64)>; 2] = [None; 2];
+        let mut count = [0u32; 2];
+        let mut value = self.at(a);
+        let mut k = self.entries.partition_point(|e| e.0 <= a);
+        while let Some(&(t, next)) = self.entries.get(k) {
+            if t >= b {
+                break;
+            }
+            for i in 0..2 {
+                if next[i] != value[i] {
+                    count[i] += 1;
+                    found[i] = Some(((t - a) / (b - a), value[i], next[i]));
+                }
+            }
+            value = next;
+            k += 1;
+        }
+        std::array::from_fn(|i| if count[i] == 1 { found[i] } else { None })
+    }
+
     /// Calls `f(value, t0, t1)` for each stretch `[t0, t1]` of `[a, b]` over which the
     /// signal holds `value`, in order.
     fn for_each_piece(&self, a: f64, b: f64, mut f: impl FnMut([f64; 2], f64, f64)) {
@@ -296,5 +319,24 @@ mod tests {
         assert_eq!(seen[11], 0.0);
         assert!((seen[12] - 0.5).abs() < 1e-9, "{}", seen[12]);
         assert_eq!(seen[13], 1.0);
+    }
+
+    /// One change per motor is found with its fraction and values; two changes, or a value
+    /// written again unchanged, are not a single change.
+    #[test]
+    fn single_changes_per_motor() {
+        let mut c = CommandHistory::new();
+        c.push(0.0, [1.0, 2.0]);
+        c.push(0.25, [1.0, 2.0]);
+        c.push(0.5, [3.0, 2.0]);
+        c.push(0.6, [3.0, -2.0]);
+        c.push(0.7, [3.0, 2.0]);
+        let [p, r] = c.single_changes(0.0, 1.0);
+        assert_eq!(p, Some((0.5, 1.0, 3.0)));
+        assert_eq!(r, None);
+        let [p, r] = c.single_changes(0.55, 0.65);
+        let (fraction, before, after) = r.expect("one change of the roll command");
+        assert!(p.is_none() && (fraction - 0.5).abs() < 1e-12 && (before, after) == (2.0, -2.0));
+        assert_eq!(c.single_changes(0.0, 0.5), [None, None]);
     }
 }

@@ -128,6 +128,18 @@ impl SensedState {
     }
 }
 
+/// A motor command that changes once within a step: at `fraction` of the step from
+/// `before_nm` to `after_nm` (the commands, before the drivetrain), N m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepSwitch {
+    /// Where in the step the command changes, in `(0, 1)`.
+    pub fraction: f64,
+    /// The command before the change, N m.
+    pub before_nm: f64,
+    /// The command after it, N m.
+    pub after_nm: f64,
+}
+
 /// The interface the simulation loop drives: apply, step, true state. Sensing is the loop's
 /// stage, not the plant's.
 pub trait Plant {
@@ -138,6 +150,14 @@ pub trait Plant {
     fn apply(&mut self, torques: MotorTorques) -> [f64; 2];
     /// Advances by `dt_secs`.
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged>;
+    /// Says that over the next step each motor's command, whose mean [`Self::apply`] took,
+    /// changes once within it ([`StepSwitch`]; `None`: constant, or more than one change).
+    /// A plant that takes fixed steps over the changes (the Rapier twin) places its
+    /// gearbox's friction by it where a joint starts, stops or reverses within the step;
+    /// the next step forgets it. Plants whose steps end at the changes ignore it.
+    fn set_step_switches(&mut self, switches: [Option<StepSwitch>; 2]) {
+        let _ = switches;
+    }
     /// The true state, for evaluation and recording.
     fn true_state(&self) -> TrueState;
     /// What the robot's sensors read of the true state (encoders, gyro, motor speed): the same
