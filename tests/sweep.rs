@@ -647,8 +647,8 @@ fn a_damaged_or_incomplete_merge_is_refused() {
 /// to. A change detector for run ids: when a change to the code changes these results on
 /// purpose, bump `twin::run::build::MODEL_VERSION` and put the new pair here.
 const RESULTS_DIGEST: (u32, &str) = (
-    7,
-    "07087ca3cb62178c3c0fda68652b0c73ac7c67e74b93c348e91a8ff0f07ec632",
+    8,
+    "d490417b4ab516468380ae62a8a2a1dce696905ca60cc3307a608de3d002f07c",
 );
 
 #[test]

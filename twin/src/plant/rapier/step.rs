@@ -46,7 +46,8 @@ impl Plant for RapierPlant {
         self.correction.reset();
         self.shell_rate_before = None;
         self.joint_rates_before = None;
-        self.read_rates_before = None;
+        // The readout's memory stays: the rates, and so the last step's accelerations, do
+        // not change with the parameters.
         Ok(())
     }
 
