@@ -718,12 +718,17 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// (round 21, stopped by `se_tol`: 22 steps, 23.0 s, under 1.8e-6 and 6e-4 standard errors),
 /// every value within 1.2 % of the truth
 /// (viscous +1.17 %, gyro bias
-/// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) hold two of
-/// the six truths; the step check's extrapolated values are within 0.14 % of the truth
-/// (viscous +0.13 %, the rest within 0.05 %) and its intervals widened by the step error hold
-/// all six. Asserted: converged, no restart, residual variance under 4, every value within
-/// 3 % and each interval under 10 %, every extrapolated value within 0.3 % of the truth and
-/// inside its widened interval.
+/// +0.32 %, the rest within 0.15 %). The classical intervals (the noise's share) held two of
+/// the six truths. Round 25 (the contact twin's readout, the commands' changes within a
+/// step, the ground's friction in Rapier's biased pass: README): 12 steps, 14.8 s with the
+/// step check, residual variance 1.064, every value within 0.073 % of the truth (gyro
+/// bias; mass +0.009 %, 5.3 standard errors, delay -0.026 %, 4.5, the other four within
+/// 1.3), the classical intervals holding four of the six; the extrapolated values within
+/// 0.22 % (viscous; the rest within 0.12 %), the widened intervals holding all six.
+/// Asserted: converged, no restart, residual variance under 1.15 and no warning (and the
+/// planar plant's fit of the same log warned), every value within 0.1 % and each interval
+/// under 10 %, every extrapolated value within 0.3 % of the truth and inside its widened
+/// interval.
 #[test]
 fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -731,17 +736,46 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
     let report = contact_fit(dir.path(), 3.0, 1, &out, &["--step-check"]);
     assert_eq!(report["restarts"], 0, "{report}");
     let variance = report["residual_variance"].as_f64().expect("variance");
-    assert!(variance < 4.0, "residual variance {variance}: {report}");
-    // The 1 ms step's error is about twice the noise here (measured: 3.16): the report says
-    // that its classical intervals hold the noise only.
+    // Since round 25 the 1 ms step's error is under the noise here (measured 1.064; 3.16
+    // before): no warning. The same log fitted on the planar plant, which has no contact,
+    // misses it by far more than its noise (measured 38.7): the report warns that the
+    // classical intervals then take a model's error for noise.
+    assert!(variance < 1.15, "residual variance {variance}: {report}");
     let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     assert!(
-        variance > 1.5 && md.contains("Warning: the residuals' variance is"),
-        "residual variance {variance}, no warning:\n{md}"
+        !md.contains("Warning: the residuals' variance is"),
+        "residual variance {variance}, a warning:\n{md}"
+    );
+    let planar = dir.path().join("planar");
+    let s = |p: &Path| p.to_str().expect("utf8").to_string();
+    let (log, planar_out) = (s(&dir.path().join("log.toml")), s(&planar));
+    let r = twin(&[
+        "fit",
+        &log,
+        "--plant",
+        "planar",
+        "--dt-secs",
+        "0.001",
+        "--window-secs",
+        "0.5",
+        "--max-iterations",
+        "150",
+        "--params",
+        RECOVERY_PARAMS,
+        "--start",
+        "terrain.rolling_resistance=0",
+        "--out",
+        &planar_out,
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let planar_md = std::fs::read_to_string(planar.join("report.md")).expect("report.md");
+    assert!(
+        planar_md.contains("Warning: the residuals' variance is"),
+        "the planar fit of the contact log, no warning:\n{planar_md}"
     );
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
         assert!(
-            (value - want).abs() <= 0.03 * want,
+            (value - want).abs() <= 1e-3 * want,
             "{name}: {value} against {want}"
         );
         assert!(width <= 0.10 * value, "{name}: interval {width} wide");

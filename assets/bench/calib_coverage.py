@@ -24,8 +24,9 @@ the bias out while an interval widened by the step error holds it: the last colu
 RMS standard error over the estimates' RMS error about the truth.
 The same for the cluster-robust intervals (`robust_ci95`, the windows as clusters) in a
 second table, and with `--step-check` (each fit again at half its step) a third for the
-intervals widened by the step error (`ci95_with_step_error`) and the mean error of the
-extrapolated values. `--warm-start` is passed to `twin fit` (for `--plant rapier`): with
+intervals widened by the step error (`ci95_with_step_error`), a fourth for the values
+extrapolated to a vanishing step with the classical interval moved onto them, and the mean
+error of the extrapolated values. `--warm-start` is passed to `twin fit` (for `--plant rapier`): with
 `--plant rapier --warm-start planar` and the default fit step (the log's own, where the
 contact twin's model is exact to the noise) it checks the classical intervals on the contact
 twin; with `--fit-dt-secs 0.001 --step-check` those widened by the 1 ms step's error. Writes
@@ -92,9 +93,9 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 
 def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std_error: str,
-                   title: str) -> list[dict]:
+                   title: str, value: str = "value") -> list[dict]:
     """Prints and returns, per parameter, the coverage of the reports' `interval` and their
-    `std_error` against the estimates' spread."""
+    `std_error` against the spread of the estimates `value`."""
     # A report can lack an interval: `--step-check` widens none where its half-step fit did
     # not converge. Those runs are left out of this table, and the table says how many.
     withheld = sum(any(p[interval] is None for p in r["params"]) for r in runs)
@@ -112,7 +113,7 @@ def coverage_table(runs: list[dict], truth: dict[str, float], interval: str, std
         t = truth[name]
         covered = sum(p[interval][0] <= t <= p[interval][1] for p in ps)
         lo, hi = wilson(covered, n)
-        values = [p["value"] for p in ps]
+        values = [p[value] for p in ps]
         spread = statistics.stdev(values)
         predicted = statistics.fmean(p[std_error] for p in ps)
         rms = math.sqrt(statistics.fmean(p[std_error] ** 2 for p in ps))
@@ -195,7 +196,7 @@ def main() -> None:
     rows = coverage_table(runs, truth, "ci95", "std_error", "classical intervals, s² (JᵀJ)⁻¹")
     robust_rows = coverage_table(runs, truth, "robust_ci95", "robust_std_error",
                                  "cluster-robust intervals, the windows as clusters")
-    widened_rows = []
+    widened_rows, extrapolated_rows = [], []
     if a.step_check:
         for r in runs:
             for p in r["params"]:
@@ -204,6 +205,18 @@ def main() -> None:
         widened_rows = coverage_table(runs, truth, "ci95_with_step_error", "widened_std_error",
                                       "classical intervals widened by the step error "
                                       "(--step-check)")
+        # The extrapolated values with the classical interval moved onto them (round 25:
+        # the 1 ms contact fit's own spread is then about its standard error, and the
+        # extrapolation takes out most of the step's bias).
+        moved = [r for r in runs if all(p["extrapolated"] is not None for p in r["params"])]
+        for r in moved:
+            for p in r["params"]:
+                h = (p["ci95"][1] - p["ci95"][0]) / 2
+                p["ci95_extrapolated"] = [p["extrapolated"] - h, p["extrapolated"] + h]
+        extrapolated_rows = coverage_table(moved, truth, "ci95_extrapolated", "std_error",
+                                           "extrapolated values (--step-check) with the "
+                                           "classical interval moved onto them",
+                                           value="extrapolated")
         print("\nextrapolated to a vanishing step: mean error (relative), spread")
         for name in PARAMS:
             xs = [x for r in runs
@@ -216,7 +229,8 @@ def main() -> None:
                "fit_dt_secs": a.fit_dt_secs, "truth_dt_secs": 0.00025,
                "residual_variance": [r["residual_variance"] for r in runs],
                "status": [r["status"] for r in runs], "params": rows,
-               "robust": robust_rows, "widened": widened_rows}
+               "robust": robust_rows, "widened": widened_rows,
+               "extrapolated": extrapolated_rows}
     tmp = out / "coverage.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
     tmp.replace(out / "coverage.json")

@@ -313,6 +313,14 @@ impl RapierPlant {
         // 5 s free swing at 4 substeps, measured); one substep per step does not.
         ip.num_solver_iterations = 1;
         ip.num_internal_pgs_iterations = 1;
+        // The ground's friction in the biased pass too (Rapier's default solves it only in
+        // the relaxing pass, after the positions have moved): otherwise each step moves the
+        // positions with velocities that lack the step's friction impulse, a lag of about
+        // `dt²` times the acceleration the friction gives; at 1 ms the steering joint read
+        // 1.1 dt² times its acceleration off (round 25: on the calibration's 3 s log
+        // replayed on its true robot at 1 ms the encoders' residuals fell from 7.5e-6 and
+        // 1.0e-5 rad to 4.7e-6 and 4.6e-6, their noise 4.4e-6).
+        ip.friction_in_bias_pass = true;
         ip.normalized_allowed_linear_error = 1e-3;
         // Contact recycling (on by default) keeps a pair's contact points while its relative pose
         // moves less than a threshold: on a rolling ball the kept point rides up the shell and the
