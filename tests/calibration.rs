@@ -684,6 +684,10 @@ fn contact_fit(
 /// +0.02 %, viscous +1.57 %, C_rr +0.03 %, gyro bias -0.30 %, delay +0.11 %; every 95 %
 /// interval under 0.37 % of its value, every Gauss-Newton step under 0.012 of a standard
 /// error (round 21: the same, 14 contact steps where the fit stops on `se_tol`, 80.4 s).
+/// Round 25 (the contact twin's 1 ms step within the encoders' noise, README), by hand
+/// with `twin fit` on the same kind of log: 14 contact steps, 50.6 s, residual variance
+/// 1.062, every value within 0.23 % (viscous -0.23 %, mass +0.012 %, delay -0.027 %, the
+/// rest within 0.025 %), every interval under 0.43 % of its value.
 /// Asserted:
 /// converged, every value within 3 % of the truth and each 95 % interval under 10 % of its
 /// value (the figures), and the report names its first stage. The intervals are not
