@@ -615,6 +615,28 @@ fn fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     }
 }
 
+/// `twin fit LOG` of the recovery case's fields at dt = 1 ms with 0.5 s windows into
+/// `out`, `plant` naming the plant (or the first stage).
+fn recovery_fit_args<'a>(log: &'a str, out: &'a str, plant: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["fit", log];
+    args.extend_from_slice(plant);
+    args.extend_from_slice(&[
+        "--dt-secs",
+        "0.001",
+        "--window-secs",
+        "0.5",
+        "--max-iterations",
+        "150",
+        "--params",
+        RECOVERY_PARAMS,
+        "--start",
+        "terrain.rolling_resistance=0",
+        "--out",
+        out,
+    ]);
+    args
+}
+
 /// The bundled PRBS on the Rapier twin for `duration_secs` (flat ground, C_rr 0.03), made
 /// by `twin synth-log` on the true robot into `d`, then `twin fit` of the six fields at
 /// dt = 1 ms from the nominal robot with 0.5 s windows after a planar first stage
@@ -645,24 +667,7 @@ fn contact_fit(
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
     let log = s(&d.join("log.toml"));
     let out = s(out);
-    let mut args = vec![
-        "fit",
-        &log,
-        "--warm-start",
-        "planar",
-        "--dt-secs",
-        "0.001",
-        "--window-secs",
-        "0.5",
-        "--max-iterations",
-        "150",
-        "--params",
-        RECOVERY_PARAMS,
-        "--start",
-        "terrain.rolling_resistance=0",
-        "--out",
-        &out,
-    ];
+    let mut args = recovery_fit_args(&log, &out, &["--warm-start", "planar"]);
     args.extend_from_slice(extra);
     let r = twin(&args);
     assert_eq!(r.code, 0, "converged\n{}\n{}", r.stdout, r.stderr);
@@ -753,24 +758,11 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
     let planar = dir.path().join("planar");
     let s = |p: &Path| p.to_str().expect("utf8").to_string();
     let (log, planar_out) = (s(&dir.path().join("log.toml")), s(&planar));
-    let r = twin(&[
-        "fit",
+    let r = twin(&recovery_fit_args(
         &log,
-        "--plant",
-        "planar",
-        "--dt-secs",
-        "0.001",
-        "--window-secs",
-        "0.5",
-        "--max-iterations",
-        "150",
-        "--params",
-        RECOVERY_PARAMS,
-        "--start",
-        "terrain.rolling_resistance=0",
-        "--out",
         &planar_out,
-    ]);
+        &["--plant", "planar"],
+    ));
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     let planar_md = std::fs::read_to_string(planar.join("report.md")).expect("report.md");
     assert!(

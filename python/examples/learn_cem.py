@@ -66,7 +66,7 @@ def episode_returns(venv, thetas: np.ndarray, seed: int) -> np.ndarray:
     return total
 
 
-def learn(seed: int, iterations: int = 20, population: int = 16, elite: int = 4,
+def learn(seed: int, iterations: int = 30, population: int = 16, elite: int = 4,
           episode_secs: float = 3.0):
     """CEM from a zero-mean Gaussian: the mean return of each iteration's population and
     the final mean policy."""
