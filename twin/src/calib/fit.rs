@@ -975,9 +975,11 @@ pub const SHORT_OF_MINIMUM_STD_ERRORS: f64 = 0.1;
 /// freedom) above which `twin fit`'s report warns that its classical intervals may be too
 /// narrow. Where the model is exact and the sidecar's noise levels are right it is 1 within
 /// `sqrt(2 / dof)` (a few thousandths on a 3 s log; 0.98-1.03 over the planar coverage
-/// benchmark's 20 seeds); the contact twin at 1 ms on a log made at 0.25 ms gives 3-4, its
-/// step error, which is correlated in time. 1.5 leaves room for noise levels guessed 20 %
-/// low.
+/// benchmark's 20 seeds); the contact twin at 1 ms on a log made at 0.25 ms gave 3-4 until
+/// round 25, its step error, which is correlated in time (1.03-1.09 since). 1.5 leaves room
+/// for noise levels guessed 20 % low. A residual variance under it does not prove the
+/// intervals honest: the contact twin's 1 ms estimates still scatter 2-4 times their
+/// classical standard errors over noise seeds (README).
 pub const RESIDUAL_VARIANCE_WARNING: f64 = 1.5;
 
 /// One window of a fit ([`Problem::window_fits`]).
