@@ -167,7 +167,7 @@ pub struct RapierPlant {
     /// of the Coulomb friction and the torque that holds a joint at rest.
     joint_rates_before: Option<([f64; 2], f64, [f64; 2])>,
     /// The rates of the positions the plant reads ([`ReadRates`]) at the last step's start
-    /// and that step's length (None after a rebuild, a push or a perturbation): the
+    /// and that step's length (None after a rebuild or a push; a perturbation keeps it): the
     /// readout's second-order term (`true_state`).
     read_rates_before: Option<(ReadRates, f64)>,
     /// The next step's command changes ([`Plant::set_step_switches`]) as delivered torques:
