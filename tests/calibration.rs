@@ -734,10 +734,14 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// bias; mass +0.009 %, 5.3 standard errors, delay -0.026 %, 4.5, the other four within
 /// 1.3), the classical intervals holding four of the six; the extrapolated values within
 /// 0.22 % (viscous; the rest within 0.12 %), the widened intervals holding all six.
+/// Round 26 (the readout without its `dt²/8` term, each step's first moment moved into the
+/// next: module docs of `twin/src/plant/rapier/mod.rs`): every value within 1.6 of its
+/// classical standard errors (rolling resistance +1.59, the rest within 0.60; within
+/// 0.12 % of the truth), so the classical intervals hold all six.
 /// Asserted: converged, no restart, residual variance under 1.15 and no warning (and the
-/// planar plant's fit of the same log warned), every value within 0.1 % and each interval
-/// under 10 %, every extrapolated value within 0.3 % of the truth and inside its widened
-/// interval.
+/// planar plant's fit of the same log warned), every value within two classical standard
+/// errors and 0.3 % of the truth and each interval under 10 %, every extrapolated value
+/// within 0.3 % of the truth and inside its widened interval.
 #[test]
 fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -769,10 +773,15 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
         planar_md.contains("Warning: the residuals' variance is"),
         "the planar fit of the contact log, no warning:\n{planar_md}"
     );
-    for (name, value, want, _se, width) in fitted_against_truth(&report) {
+    for (name, value, want, se, width) in fitted_against_truth(&report) {
+        eprintln!(
+            "{name}: {value} against {want} ({:+.3} %, {:+.2} standard errors)",
+            100.0 * (value - want) / want,
+            (value - want) / se
+        );
         assert!(
-            (value - want).abs() <= 1e-3 * want,
-            "{name}: {value} against {want}"
+            (value - want).abs() <= 2.0 * se && (value - want).abs() <= 3e-3 * want,
+            "{name}: {value} against {want}, standard error {se}"
         );
         assert!(width <= 0.10 * value, "{name}: interval {width} wide");
     }

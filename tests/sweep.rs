@@ -647,8 +647,8 @@ fn a_damaged_or_incomplete_merge_is_refused() {
 /// to. A change detector for run ids: when a change to the code changes these results on
 /// purpose, bump `twin::run::build::MODEL_VERSION` and put the new pair here.
 const RESULTS_DIGEST: (u32, &str) = (
-    9,
-    "7eeb9f0c8353a9f6c74d5bd7653d106b5b02020e7e938548fb58b9474012ab31",
+    10,
+    "d7ae2b1156b00b95cb8c42ce18ba0fdf6e4002f7a773d81904d4fa14075cdf6f",
 );
 
 #[test]

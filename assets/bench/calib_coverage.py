@@ -139,7 +139,8 @@ def fit_once(a: argparse.Namespace, scenario: Path, log_dir: Path, seed: int) ->
     """Makes seed `seed`'s log in `log_dir` and fits it (the report in `log_dir/fit`)."""
     subprocess.run([a.twin, "synth-log", str(scenario), "--truth",
                     str(ROOT / "assets/logs/xk1_truth.toml"), "--seed", str(seed),
-                    "--out", str(log_dir), "--name", "log"],
+                    "--out", str(log_dir), "--name", "log",
+                    "--jitter-secs", str(a.jitter_secs)],
                    check=True, capture_output=True)
     fit = subprocess.run([a.twin, "fit", str(log_dir / "log.toml"), "--plant", a.plant,
                           "--dt-secs", str(a.fit_dt_secs), "--window-secs", "0.5",
@@ -162,6 +163,7 @@ def main() -> None:
     ap.add_argument("--plant", default="planar")
     ap.add_argument("--warm-start", default=None)
     ap.add_argument("--step-check", action="store_true")
+    ap.add_argument("--jitter-secs", type=float, default=0.00025)
     ap.add_argument("--twin", default=str(ROOT / "target/release/twin"))
     ap.add_argument("--out", default=str(ROOT / "out/coverage"))
     ap.add_argument("--reuse", action="store_true")

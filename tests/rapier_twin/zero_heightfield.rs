@@ -1,4 +1,5 @@
-//! An all-zero heightfield gives the flat-ground trajectory to 1e-14 m over 3 s (measured 6.6e-15 m).
+//! An all-zero heightfield gives the flat-ground trajectory to 2e-14 m over 3 s (measured 1.1e-14 m
+//! since round 26's moved first moments, 6.6e-15 m before).
 
 use super::{flat, rapier};
 use ctrl::MotorTorques;
@@ -35,6 +36,6 @@ fn zero_heightfield_equals_flat_ground() {
         let (pa, pb) = (a.true_state().position_m, b.true_state().position_m);
         worst = worst.max((0..3).map(|k| (pa[k] - pb[k]).abs()).fold(0.0, f64::max));
     }
-    // Measured 6.6e-15 m: a few ulps of the positions (about 45 ulps of 1 m).
-    assert!(worst < 1e-14, "heightfield vs flat: {worst:e} m");
+    // Measured 1.1e-14 m: a few ulps of the positions (about 50 ulps of 1 m).
+    assert!(worst < 2e-14, "heightfield vs flat: {worst:e} m");
 }

@@ -143,6 +143,10 @@ pub struct SynthArgs {
     /// The true simulation's step, s.
     #[arg(long, default_value_t = 0.00025)]
     pub dt_secs: f64,
+    /// Sample-time jitter, uniform within ± this, s (rounded to the step's grid; 0: every
+    /// sample on the nominal 1 ms grid).
+    #[arg(long, default_value_t = 0.00025)]
+    pub jitter_secs: f64,
 }
 
 /// A normalised RMS as text: undefined (NaN) where the measured signal is constant, as a
@@ -221,9 +225,17 @@ pub struct LogFit {
 pub fn run_synth(a: &SynthArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let truth = load_robot(a.truth.as_ref())?;
     let prep = crate::run::build::prepare(&a.scenario, &[])?;
+    if !(a.jitter_secs.is_finite() && (0.0..0.5e-3).contains(&a.jitter_secs)) {
+        return Err(cli_error(
+            "--jitter-secs",
+            format!("{} s is not in [0, 0.0005)", a.jitter_secs),
+            "give a jitter under half the 1 ms sample period, e.g. 0.00025",
+        ));
+    }
     let opts = SynthOptions {
         dt_secs: a.dt_secs,
         seed: a.seed,
+        jitter_secs: a.jitter_secs,
         ..SynthOptions::default()
     };
     let csv_name = format!("{}.csv", a.name);

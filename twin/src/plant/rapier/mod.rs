@@ -40,17 +40,20 @@
 //!   shell's centre and angles, the pendulum's angles, the steering joint) half a step back
 //!   along its rate, and [`Plant::set_state`] puts the given positions half a step ahead, so
 //!   a state reads back as set. Read at the step's end instead, the encoders' error is first
-//!   order in dt (3-5x larger at 1 ms on the calibration's logs). Half a step back along the
-//!   rate alone leaves `dt²/8` times the acceleration (the position half a step ahead is
-//!   `x + v dt/2 + a dt²/8`): since round 25 the reading takes that off too, the
-//!   acceleration from the rate's change over the last step (none on the first step after
-//!   a rebuild, so a state set reads back as set; the positions put in half a step ahead
-//!   lack the same term, as the acceleration is not known before a step: an offset of
-//!   `dt²/8` times the start's acceleration, which a calibration window's fitted start
-//!   state takes up). On the calibration's 3 s contact log replayed on its true robot at
-//!   1 ms this took the pitch encoder's RMS residual from 1.12e-5 to 8.8e-6 rad (its noise
-//!   4.4e-6), and on `tests/rapier_twin/step_order.rs`'s torque steps the encoder's error
-//!   at 1 ms from 1.06e-5 to 8.3e-6 rad. The energy is read at the same instant.
+//!   order in dt (3-5x larger at 1 ms on the calibration's logs). This reading is exact for
+//!   a torque held over each step: Rapier's step gives the step's impulse at once, which is
+//!   the impulse over the step placed at its middle, and the trajectory of such kicks
+//!   passes through the exact one at the step ends (the midpoint rule of `∫ (t - s) τ(s)
+//!   ds`, exact for a torque constant over each step); a position-dependent force is taken
+//!   at the position half a step ahead, the kick's own instant (Störmer-Verlet). (Round 25
+//!   also took `dt²/8` times the acceleration off the reading, from a Taylor expansion about
+//!   the kick: wrong wherever the torque steps, where it left an offset of `dt²/8` times the
+//!   acceleration's change at each step of it; its gain on jittered logs came from where
+//!   their command changes fell within the steps, below. Taken out in round 26: the 1 ms
+//!   encoder error of `tests/rapier_twin/step_order.rs`'s torque steps with Coulomb friction
+//!   went from 2.8e-6 to 9.5e-7 rad.) Where the torque changes within the step, the kick's
+//!   first moment is off; `RapierPlant::step` moves it into the next step. The energy is
+//!   read at the same instant.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z. The shell-terrain contact itself comes from [`terrain_contact`]
 //!   (exact for a sphere, one manifold per contact), with contact recycling off, so an
@@ -108,11 +111,6 @@ pub const YOKE_MASS_FRACTION: f64 = 1e-3;
 /// pitch; this much is the only inertia the twin adds to the robot's).
 pub const YOKE_INERTIA_FRACTION: f64 = 1e-4;
 
-/// The rates of the positions the plant reads, in its readout's order: the shell's pitch
-/// and roll rates, the pendulum's, the steering joint's (rad/s) and the shell centre's
-/// velocity (m/s).
-pub(crate) type ReadRates = [f64; 8];
-
 /// Initial state of the Rapier twin.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RapierInit {
@@ -166,16 +164,16 @@ pub struct RapierPlant {
     /// motor torques (None after a rebuild, a push or a perturbation), to predict a reversal
     /// of the Coulomb friction and the torque that holds a joint at rest.
     joint_rates_before: Option<([f64; 2], f64, [f64; 2])>,
-    /// The rates of the positions the plant reads ([`ReadRates`]) at the last step's start
-    /// and that step's length (None after a rebuild or a push; a perturbation keeps it): the
-    /// readout's second-order term (`true_state`).
-    read_rates_before: Option<(ReadRates, f64)>,
     /// The next step's command changes ([`Plant::set_step_switches`]) as delivered torques:
     /// per joint `(fraction, before, after)`, N m; cleared by the step.
     step_switches: [Option<(f64, f64, f64)>; 2],
     /// The gearbox's Coulomb friction torques (pitch, roll) the last step applied, N m: the
     /// start of the next step's hold of a joint at rest (`RapierPlant::step`).
     coulomb_nm: [f64; 2],
+    /// The share of each joint's torque (pitch, roll; the joint torques' sign) that the last
+    /// step moved into this one, N m: the first moment of the last step's joint torque about
+    /// its middle (`RapierPlant::step`).
+    moment_pending_nm: [f64; 2],
     /// Each joint's rate change per N m and second (pitch, roll), 1/(kg m²), as the last step
     /// across a possible reversal measured it (contacts and coupling included); the bound
     /// `1/I2 + 1/I1` until one has.
@@ -241,9 +239,9 @@ impl Clone for RapierPlant {
             gimbal_now: self.gimbal_now,
             shell_rate_before: self.shell_rate_before,
             joint_rates_before: self.joint_rates_before,
-            read_rates_before: self.read_rates_before,
             step_switches: self.step_switches,
             coulomb_nm: self.coulomb_nm,
+            moment_pending_nm: self.moment_pending_nm,
             joint_inverse_inertia: self.joint_inverse_inertia,
             missed_reversals: self.missed_reversals,
             placed_reversals: self.placed_reversals,
@@ -458,9 +456,9 @@ impl RapierPlant {
             gimbal_now: None,
             shell_rate_before: None,
             joint_rates_before: None,
-            read_rates_before: None,
             step_switches: [None; 2],
             coulomb_nm: [0.0; 2],
+            moment_pending_nm: [0.0; 2],
             joint_inverse_inertia: [joint_inverse_inertia_bound(p); 2],
             missed_reversals: 0,
             placed_reversals: 0,

@@ -46,8 +46,6 @@ impl Plant for RapierPlant {
         self.correction.reset();
         self.shell_rate_before = None;
         self.joint_rates_before = None;
-        // The readout's memory stays: the rates, and so the last step's accelerations, do
-        // not change with the parameters.
         Ok(())
     }
 
@@ -70,7 +68,6 @@ impl Plant for RapierPlant {
         self.correction.reset();
         self.shell_rate_before = None;
         self.joint_rates_before = None;
-        self.read_rates_before = None;
     }
 
     /// The changes as delivered torques (each through the drivetrain at the motor's speed
@@ -111,12 +108,9 @@ impl Plant for RapierPlant {
     fn state(&self) -> PlantState {
         let mut s = PlantState::of(&self.true_state());
         let axle = *self.world.bodies[self.shell].rotation() * Vector::Y;
-        // The tilt half a step back, as every position (module docs), less the same
-        // second-order term as the shell's roll angle.
-        let curv = self.readout_curvature(&self.read_rates());
+        // The tilt half a step back, as every position (module docs).
         s.generalised[4] = axle.z.clamp(-1.0, 1.0).asin()
-            - 0.5 * self.world.integration_parameters.dt * s.generalised[5]
-            - curv[1];
+            - 0.5 * self.world.integration_parameters.dt * s.generalised[5];
         s
     }
 
@@ -125,8 +119,20 @@ impl Plant for RapierPlant {
     /// friction's exact mean over the step or the torque that stops it
     /// (`reversal_torques`); a joint at rest is held by the torque that keeps it there,
     /// predicted from the last step, up to the friction.
+    ///
+    /// Rapier's step gives each joint its torque's impulse over the step at once, which the
+    /// readout (half a step back) places at the step's middle: exact while the torque is
+    /// constant over the step. Where it changes within the step (a motor's command change,
+    /// `Plant::set_step_switches`; the friction's reversal, stop or break-away) the impulse's
+    /// first moment about the middle, `h² m` with `m = ∫ (s - 1/2) τ(s) ds` over the step's
+    /// unit time, is not: a change by `Δτ` at the fraction `w` leaves every later position
+    /// off by `Δτ h² w (1 - w) / (2 I)`, a shift that depends on where the change falls
+    /// on the step grid (round 26: at 1 ms, about the encoders' quantisation at each ±0.2 N m
+    /// switch of the PRBS). So this step takes `m` out of its joint torque and the next
+    /// step adds it (`moment_pending_nm`): the same impulse over the two steps, its first
+    /// moment moved by `m h²`. The rate between the two steps is then off by `m h / I` for
+    /// that one step, where the positions stay right after it.
     fn step(&mut self, dt_secs: f64) -> Result<(), Diverged> {
-        self.read_rates_before = Some((self.read_rates(), dt_secs));
         let switches = std::mem::take(&mut self.step_switches);
         self.world.integration_parameters.dt = dt_secs;
         // The motor torques over this step (the delay line's mean), once for all the copies
@@ -136,14 +142,31 @@ impl Plant for RapierPlant {
             self.torques_nm = self.drivetrain.deliver_both(c, self.motor_speed_rps());
         }
         let v = self.gimbal_joint_rates();
-        let before = self
-            .joint_rates_before
-            .replace((v, dt_secs, self.torques_nm));
+        // The first moments: the last step's moved share, and the motor's change within
+        // this one (the motor enters the joint torque with the opposite sign).
+        let pending = std::mem::take(&mut self.moment_pending_nm);
+        let motor_moment: [f64; 2] = std::array::from_fn(|k| {
+            switches[k].map_or(0.0, |(w, before, after)| {
+                -(after - before) * w * (1.0 - w) / 2.0
+            })
+        });
+        let shift: [f64; 2] = std::array::from_fn(|k| pending[k] - motor_moment[k]);
+        // The motor torques as the joints feel them, with the shift (for the hold's
+        // prediction from the last step, whose own shift its entry holds).
+        let felt: [f64; 2] = std::array::from_fn(|k| self.torques_nm[k] - shift[k]);
+        let before = self.joint_rates_before.replace((v, dt_secs, felt));
         let f = self.params.motor.coulomb_friction_nm;
         if f <= 0.0 {
-            return self.step_with(dt_secs, [0.0; 2]);
+            self.step_with(dt_secs, shift)?;
+            self.moment_pending_nm = motor_moment;
+            return Ok(());
         }
-        let against: [f64; 2] = std::array::from_fn(|k| -f * v[k].signum());
+        // The rates the joints would have without the last step's moved moment (with the
+        // change per N m the last placement measured), whose sign the friction opposes: the
+        // plain try below and the placement then judge a reversal on the same path.
+        let rho_est: [f64; 2] = std::array::from_fn(|k| dt_secs * self.joint_inverse_inertia[k]);
+        let start: [f64; 2] = std::array::from_fn(|k| v[k] + rho_est[k] * pending[k]);
+        let against: [f64; 2] = std::array::from_fn(|k| -f * start[k].signum());
         let history = before.filter(|b| b.1 > 0.0);
         // A joint at rest (slower than `STICK_RATE_RAD_PER_SEC`) is held by the friction: the
         // torque that ends the step at rest where the last step's free change of its rate
@@ -161,27 +184,34 @@ impl Plant for RapierPlant {
             Some(_) => ((v[k].abs() - rest) / rest).clamp(0.0, 1.0),
             None => 1.0,
         });
-        let held: [f64; 2] = std::array::from_fn(|k| match history {
-            Some((v_prev, h_prev, tau_prev)) if weight[k] < 1.0 => {
+        // The hold and its first moment.
+        let held: [(f64, f64); 2] = std::array::from_fn(|k| match history {
+            Some((v_prev, h_prev, felt_prev)) if weight[k] < 1.0 => {
                 let inertia = 1.0 / self.joint_inverse_inertia[k];
-                let hold = self.coulomb_nm[k] + (self.torques_nm[k] - tau_prev[k])
+                let hold = self.coulomb_nm[k] + (felt[k] - felt_prev[k])
                     - inertia * (v[k] / dt_secs + (v[k] - v_prev[k]) / h_prev);
                 match switches[k] {
                     // Held until the motor's change, and perhaps breaking away at it: the
-                    // drive (what the hold cancels) before and after the change.
+                    // drive (what the hold cancels, less the shift) before and after the
+                    // change.
                     Some(w) => {
                         let rho = dt_secs * self.joint_inverse_inertia[k];
-                        let [d0, d1] = switch_drives(-hold, w);
-                        coulomb_mean(0.0, rho, d0, d1, w.0, f)
+                        let [d0, d1] = switch_drives(-hold - shift[k], w);
+                        coulomb_moments(0.0, rho, d0, d1, w.0, f)
                     }
-                    None => hold.clamp(-f, f),
+                    None => (hold.clamp(-f, f), 0.0),
                 }
             }
-            _ => against[k],
+            _ => (against[k], 0.0),
         });
         // The friction torques of a step without copies: against the motion, or the hold.
-        let base: [f64; 2] =
-            std::array::from_fn(|k| if weight[k] < 1.0 { held[k] } else { against[k] });
+        let base: [(f64, f64); 2] = std::array::from_fn(|k| {
+            if weight[k] < 1.0 {
+                held[k]
+            } else {
+                (against[k], 0.0)
+            }
+        });
         // A reversal is possible where the rate, moved on by up to three times the last
         // step's change and by the most that the change of the torques from the last step's
         // (the motors', and the friction's if this step takes `base`, on both joints) can
@@ -194,13 +224,13 @@ impl Plant for RapierPlant {
         // bound, and 2995 of the 3000 steps of the PRBS log took two copies.)
         let rho_max = dt_secs * super::joint_inverse_inertia_bound(&self.params);
         let friction_change =
-            (base[0] - self.coulomb_nm[0]).abs() + (base[1] - self.coulomb_nm[1]).abs();
+            (base[0].0 - self.coulomb_nm[0]).abs() + (base[1].0 - self.coulomb_nm[1]).abs();
         // Per joint: the last step's change of its rate, and the change of the torques on
         // both joints (`None` where nothing is known of the last step).
         let reach: [Option<(f64, f64)>; 2] = match history {
-            Some((v_prev, h_prev, tau_prev)) => {
-                let torque_change = (self.torques_nm[0] - tau_prev[0]).abs()
-                    + (self.torques_nm[1] - tau_prev[1]).abs()
+            Some((v_prev, h_prev, felt_prev)) => {
+                let torque_change = (felt[0] - felt_prev[0]).abs()
+                    + (felt[1] - felt_prev[1]).abs()
                     + friction_change;
                 std::array::from_fn(|k| {
                     let change = (v[k] - v_prev[k]) * (dt_secs / h_prev);
@@ -219,28 +249,58 @@ impl Plant for RapierPlant {
             let rho = dt_secs * self.joint_inverse_inertia[k];
             weight[k] >= 1.0 && reach[k].is_some_and(|(c, t)| v[k].abs() > c + rho * t)
         });
+        // The shift each joint takes in a step without copies (the near joints' friction
+        // moment is known after them).
+        let plain_shift: [f64; 2] = std::array::from_fn(|k| {
+            if near[k] {
+                shift[k]
+            } else {
+                shift[k] - base[k].1
+            }
+        });
         let any_near = near.iter().any(|n| *n);
-        let torques = if any_near {
-            match self.reversal_torques(dt_secs, v, near, stays, base, against, switches)? {
-                Some(placed) => std::array::from_fn(|k| {
-                    if near[k] {
-                        weight[k] * placed[k] + (1.0 - weight[k]) * held[k]
-                    } else {
-                        base[k]
-                    }
-                }),
+        let (torques, moments) = if any_near {
+            let how = ReversalStep {
+                v,
+                near,
+                stays,
+                base: base.map(|b| b.0),
+                against,
+                switches,
+                shift: plain_shift,
+                start,
+                rho_est,
+                motor_moment,
+            };
+            match self.reversal_torques(dt_secs, &how)? {
+                Some(placed) => {
+                    let mix = |k: usize| {
+                        if near[k] {
+                            (
+                                weight[k] * placed[k].0 + (1.0 - weight[k]) * held[k].0,
+                                weight[k] * placed[k].1 + (1.0 - weight[k]) * held[k].1,
+                            )
+                        } else {
+                            base[k]
+                        }
+                    };
+                    let t = [mix(0), mix(1)];
+                    ([t[0].0, t[1].0], [t[0].1, t[1].1])
+                }
                 None => {
-                    // The step with `base` (`against` on the near joints) stands
-                    // (`reversal_torques`).
-                    self.coulomb_nm = base;
+                    // The step with `base` (`against` on the near joints, no friction
+                    // moment) stands (`reversal_torques`).
+                    let moments = std::array::from_fn(|k| if near[k] { 0.0 } else { base[k].1 });
+                    self.end_step(base.map(|b| b.0), moments, motor_moment, shift);
                     return Ok(());
                 }
             }
         } else {
-            base
+            (base.map(|b| b.0), base.map(|b| b.1))
         };
-        self.step_with(dt_secs, torques)?;
-        self.coulomb_nm = torques;
+        let applied: [f64; 2] = std::array::from_fn(|k| torques[k] + shift[k] - moments[k]);
+        self.step_with(dt_secs, applied)?;
+        self.end_step(torques, moments, motor_moment, shift);
         if !any_near {
             let end = self.gimbal_joint_rates();
             for k in 0..2 {
@@ -262,40 +322,21 @@ impl Plant for RapierPlant {
         // energy.
         let (pose, u) = self.gimbal();
         let shell_rate = Self::shell_axis_rates(&pose, &u);
-        // The positions half a step back along their rates, less `dt²/8` times their
-        // accelerations (module docs).
+        // The positions half a step back along their rates (module docs).
         let steering_rate = joint_rates(&u)[1];
-        let rates: ReadRates = [
-            shell_rate[0],
-            shell_rate[1],
-            pend_rate[0],
-            pend_rate[1],
-            steering_rate,
-            v.x,
-            v.y,
-            v.z,
-        ];
         let back = 0.5 * self.world.integration_parameters.dt;
-        let curv = self.readout_curvature(&rates);
         TrueState {
             t_secs: self.t_secs,
-            position_m: [
-                c.x - back * v.x - curv[5],
-                c.y - back * v.y - curv[6],
-                c.z - back * v.z - curv[7],
-            ],
+            position_m: [c.x - back * v.x, c.y - back * v.y, c.z - back * v.z],
             velocity_m_per_sec: [v.x, v.y, v.z],
             shell_angle_rad: [
-                self.shell_angle_rad[0] - back * shell_rate[0] - curv[0],
-                self.shell_angle_rad[1] - back * shell_rate[1] - curv[1],
+                self.shell_angle_rad[0] - back * shell_rate[0],
+                self.shell_angle_rad[1] - back * shell_rate[1],
             ],
             shell_rate_rad_per_sec: shell_rate,
             shell_yaw_rate_rad_per_sec: w.z,
-            pendulum_rad: [
-                pend[0] - back * pend_rate[0] - curv[2],
-                pend[1] - back * pend_rate[1] - curv[3],
-            ],
-            steering_joint_rad: self.steering_joint_angle() - back * steering_rate - curv[4],
+            pendulum_rad: [pend[0] - back * pend_rate[0], pend[1] - back * pend_rate[1]],
+            steering_joint_rad: self.steering_joint_angle() - back * steering_rate,
             axle_heading_rad: {
                 let (f, _) = self.heading_frame();
                 f.y.atan2(f.x)
@@ -321,45 +362,33 @@ impl Plant for RapierPlant {
 }
 
 impl RapierPlant {
-    /// The rates of the positions the plant reads, now ([`ReadRates`]).
-    fn read_rates(&self) -> ReadRates {
-        let (pose, u) = self.gimbal();
-        let shell_rate = Self::shell_axis_rates(&pose, &u);
-        let (_, pend_rate) = self.pendulum_angles();
-        let v = self.world.bodies[self.shell].linvel();
-        [
-            shell_rate[0],
-            shell_rate[1],
-            pend_rate[0],
-            pend_rate[1],
-            joint_rates(&u)[1],
-            v.x,
-            v.y,
-            v.z,
-        ]
-    }
-
-    /// The readout's second-order term, `dt²/8` times each read position's acceleration
-    /// (from the change of its rate, `rates` now, over the last step), or zero on the first
-    /// step after a rebuild (module docs).
-    fn readout_curvature(&self, rates: &ReadRates) -> ReadRates {
-        let dt = self.world.integration_parameters.dt;
-        match self.read_rates_before {
-            Some((before, h)) if h > 0.0 => {
-                std::array::from_fn(|k| dt * dt / 8.0 * (rates[k] - before[k]) / h)
-            }
-            _ => [0.0; 8],
-        }
-    }
-
     /// The joints' rates (pitch, roll) in the gimbal's sign, the one of the joint torques.
     fn gimbal_joint_rates(&self) -> [f64; 2] {
         let (_, u) = self.gimbal();
         [u.pitch_rad_per_sec, u.roll_rad_per_sec]
     }
 
-    /// The friction torques of a step in which the joints marked `near` (rates `v` at its
-    /// start) may reverse or come to rest; the others have `base`.
+    /// The end of a step: the friction it applied, and the first moments it moves into the
+    /// next one (`step`).
+    fn end_step(
+        &mut self,
+        friction: [f64; 2],
+        friction_moment: [f64; 2],
+        motor_moment: [f64; 2],
+        shift: [f64; 2],
+    ) {
+        self.coulomb_nm = friction;
+        self.moment_pending_nm = std::array::from_fn(|k| motor_moment[k] + friction_moment[k]);
+        if let Some((_, _, felt)) = &mut self.joint_rates_before {
+            for k in 0..2 {
+                felt[k] = self.torques_nm[k] - (shift[k] - friction_moment[k]);
+            }
+        }
+    }
+
+    /// The friction torques and their first moments (`step`) of a step in which the joints
+    /// marked `near` (rates `v` at its start) may reverse or come to rest; the others have
+    /// `base`.
     /// (Rapier's one solve per step would hold a Coulomb motor at one sign for the whole
     /// step, measured: 0.63 F dt against the final motion where the exact impulse was 0.5 F
     /// dt, a first-order error at every reversal, so the friction is a torque.) Where every
@@ -373,49 +402,63 @@ impl RapierPlant {
     /// goes back to its start, `expected_wrongly`) copies take the step with `against` and
     /// with the `near` joints free. Their end rates give, per joint, the free change of its
     /// rate over the step and the change per N m (the contacts and the coupling included, as
-    /// Rapier solves them; kept for the hold of a joint at rest). The rate's path over the step is then piecewise linear: if it
+    /// Rapier solves them; kept for the hold of a joint at rest). The rate's path over the
+    /// step is then piecewise linear, from the start rate the joint would have without the
+    /// last step's moved moment (`pending`) and driven without this step's `shift`: if it
     /// reaches zero at a fraction `t` of the step, it either slips on (the free change beats
     /// the friction's), with the friction reversed for the rest, a mean torque `-F s (2t -
     /// 1)`, or sticks, with the torque that ends the step at rest (within ±F); otherwise the
-    /// friction stays against its motion. Both are continuous in the robot's fields, so a
-    /// fit's finite differences stay smooth. Cost: one copy where the step with `against`
-    /// stands, else two copies and two more steps. (Before round 18 every such step took
-    /// both copies and a third step; on the calibration's PRBS most of them place nothing.
-    /// The plain try is on this plant, not on a copy, because a copy's lists hold no spare
-    /// capacity: a copy put in the plant's place made the next steps allocate.)
-    #[allow(clippy::too_many_arguments)]
+    /// friction stays against its motion (`coulomb_moments`, which gives the first moment
+    /// too). Both are continuous in the robot's fields, so a fit's finite differences stay
+    /// smooth. Cost: one copy where the step with `against` stands, else two copies and two
+    /// more steps. (Before round 18 every such step took both copies and a third step; on
+    /// the calibration's PRBS most of them place nothing. The plain try is on this plant,
+    /// not on a copy, because a copy's lists hold no spare capacity: a copy put in the
+    /// plant's place made the next steps allocate.)
     fn reversal_torques(
         &mut self,
         dt_secs: f64,
-        v: [f64; 2],
-        near: [bool; 2],
-        stays: [bool; 2],
-        base: [f64; 2],
-        against: [f64; 2],
-        switches: [Option<(f64, f64, f64)>; 2],
-    ) -> Result<Option<[f64; 2]>, Diverged> {
+        how: &ReversalStep,
+    ) -> Result<Option<[(f64, f64); 2]>, Diverged> {
         self.placed_reversals += 1;
+        let ReversalStep {
+            v,
+            near,
+            stays,
+            base,
+            against,
+            switches,
+            shift,
+            start,
+            rho_est,
+            motor_moment,
+        } = *how;
         let f = self.params.motor.coulomb_friction_nm;
-        let free_torques: [f64; 2] = std::array::from_fn(|k| if near[k] { 0.0 } else { base[k] });
+        let free_torques: [f64; 2] =
+            std::array::from_fn(|k| if near[k] { 0.0 } else { base[k] } + shift[k]);
         let pushed_torques: [f64; 2] =
-            std::array::from_fn(|k| if near[k] { against[k] } else { base[k] });
+            std::array::from_fn(|k| if near[k] { against[k] } else { base[k] } + shift[k]);
         let (va, vb) = if (0..2).all(|k| !near[k] || stays[k]) {
             // This plant takes the step with `against`, a copy kept of its start: where the
             // step stands the plant keeps its own storage (a copy's holds no spare capacity,
             // and the next steps would allocate to grow it again).
-            let start = self.clone();
+            let saved = self.clone();
             if let Err(e) = self.step_with(dt_secs, pushed_torques) {
-                *self = start;
+                *self = saved;
                 return Err(e);
             }
             let vb = self.gimbal_joint_rates();
-            if (0..2).all(|k| !near[k] || vb[k] * v[k].signum() >= 0.0) {
+            // The end without this step's motor moment against the start without the last
+            // step's (`step`).
+            if (0..2).all(|k| {
+                !near[k] || (vb[k] + rho_est[k] * motor_moment[k]) * start[k].signum() >= 0.0
+            }) {
                 return Ok(None);
             }
             // Expected wrongly: back to the start (its lists are the copy's, and may grow;
             // the pipeline stays this plant's).
             let pipeline = std::mem::take(&mut self.world.physics_pipeline);
-            *self = start;
+            *self = saved;
             self.world.physics_pipeline = pipeline;
             self.expected_wrongly += 1;
             let free = self.stepped_copy(dt_secs, free_torques)?;
@@ -425,36 +468,41 @@ impl RapierPlant {
             let pushed = self.stepped_copy(dt_secs, pushed_torques)?;
             (free.gimbal_joint_rates(), pushed.gimbal_joint_rates())
         };
-        let mut torques = pushed_torques;
+        let mut torques: [(f64, f64); 2] =
+            std::array::from_fn(|k| (if near[k] { against[k] } else { base[k] }, 0.0));
         for k in (0..2).filter(|k| near[*k]) {
-            let s = v[k].signum();
-            let free_change = va[k] - v[k];
             // Rate change per N m on this joint (positive).
             let rho = (vb[k] - va[k]) / against[k];
-            if rho > 0.0 {
-                self.joint_inverse_inertia[k] = rho / dt_secs;
+            if rho <= 0.0 {
+                continue;
             }
-            if let Some(w) = switches[k].filter(|_| rho > 0.0) {
+            self.joint_inverse_inertia[k] = rho / dt_secs;
+            // The start and the drive without the moved moments (converted as the plain
+            // try's check converts them, so that both see a reversal at the same state).
+            let start = start[k];
+            let drive = (va[k] - v[k] - rho_est[k] * shift[k]) / rho;
+            if let Some(w) = switches[k] {
                 // The motor's change within the step: the rate's path has a kink there.
-                let [d0, d1] = switch_drives(free_change / rho, w);
-                torques[k] = coulomb_mean(v[k], rho, d0, d1, w.0, f);
+                let [d0, d1] = switch_drives(drive, w);
+                torques[k] = coulomb_moments(start, rho, d0, d1, w.0, f);
                 continue;
             }
-            let friction_change = f * rho;
-            let slope = free_change - s * friction_change;
-            if rho <= 0.0 || slope * s >= 0.0 {
+            let s = start.signum();
+            let slope = rho * drive - s * f * rho;
+            if slope * s >= 0.0 {
                 continue;
             }
-            let t = -v[k] / slope;
+            let t = -start / slope;
             if t >= 1.0 {
                 continue;
             }
-            torques[k] = if free_change.abs() > friction_change {
+            let mean = if (rho * drive).abs() > f * rho {
                 -f * s * (2.0 * t - 1.0)
             } else {
                 // It sticks (and is at rest, so held, at the next step).
-                ((-v[k] - free_change) / rho).clamp(-f, f)
+                ((-start - rho * drive) / rho).clamp(-f, f)
             };
+            torques[k] = (mean, coulomb_moments(start, rho, drive, drive, 1.0, f).1);
         }
         Ok(Some(torques))
     }
@@ -600,6 +648,33 @@ impl RapierPlant {
     }
 }
 
+/// What `RapierPlant::reversal_torques` takes of a step (`RapierPlant::step`), per joint
+/// (pitch, roll; torques in the joint torques' sign, N m).
+#[derive(Debug, Clone, Copy)]
+struct ReversalStep {
+    /// The rates at the step's start, rad/s.
+    v: [f64; 2],
+    /// Whether the joint may reverse or stop within the step.
+    near: [bool; 2],
+    /// Whether a near joint is expected to stay on its side of zero.
+    stays: [bool; 2],
+    /// The friction of the step without copies (against the motion, or the hold).
+    base: [f64; 2],
+    /// The friction against the start's motion.
+    against: [f64; 2],
+    /// The motors' changes within the step, delivered `(fraction, before, after)`.
+    switches: [Option<(f64, f64, f64)>; 2],
+    /// The moved moments the step takes with the friction (the last step's, less this
+    /// one's known before the friction is placed).
+    shift: [f64; 2],
+    /// The rates without the last step's moved moment, rad/s.
+    start: [f64; 2],
+    /// The rate change per N m over the step that converts the moved moments, rad/s/(N m).
+    rho_est: [f64; 2],
+    /// This step's motor moment (`RapierPlant::step`).
+    motor_moment: [f64; 2],
+}
+
 /// A joint's drive (every torque on it but the gearbox's Coulomb friction, in the joint
 /// torques' sign, N m) before and after its motor's change `(fraction, before, after)`
 /// (delivered torques), from its mean over the step `mean_drive`: the motor enters the
@@ -615,14 +690,25 @@ fn switch_drives(mean_drive: f64, (fraction, before, after): (f64, f64, f64)) ->
 
 /// The mean over a step of the Coulomb friction (±`f`, N m) on one joint whose drive is
 /// `d0` until `fraction` of the step and `d1` after it (N m, [`switch_drives`]), its rate
-/// `v` at the start and `rho` its change per N m over the step: the rate's path integrated
-/// exactly, piecewise linear, the friction against the motion, holding a joint at rest
-/// while the drive is within ±`f` (the torque that cancels it) and letting it break away in
-/// the drive's direction where it is not. With `d0 = d1` it is the placement of
+/// `v` at the start and `rho` its change per N m over the step, and the friction's first
+/// moment about the step's middle, `∫ (s - 1/2) τ(s) ds` over the step's unit time (N m;
+/// `RapierPlant::step` moves it into the next step): the rate's path integrated exactly,
+/// piecewise linear, the friction against the motion, holding a joint at rest while the
+/// drive is within ±`f` (the torque that cancels it) and letting it break away in the
+/// drive's direction where it is not. With `d0 = d1` its mean is the placement of
 /// `reversal_torques` (a reversal's `-F s (2t - 1)`, a stop's torque that ends at rest) and
 /// the hold's clamp.
-pub(crate) fn coulomb_mean(v: f64, rho: f64, d0: f64, d1: f64, fraction: f64, f: f64) -> f64 {
-    let (mut t, mut r, mut sum) = (0.0_f64, v, 0.0_f64);
+pub(crate) fn coulomb_moments(
+    v: f64,
+    rho: f64,
+    d0: f64,
+    d1: f64,
+    fraction: f64,
+    f: f64,
+) -> (f64, f64) {
+    let (mut t, mut r, mut sum, mut moment) = (0.0_f64, v, 0.0_f64, 0.0_f64);
+    // A constant torque's share of the moment over `[a, b]`.
+    let piece = |a: f64, b: f64| 0.5 * (b * b - a * a) - 0.5 * (b - a);
     // Each pass ends a piece at the change, at a stop or at the step's end: at most a stop
     // and a break-away on each side of the change.
     for _ in 0..6 {
@@ -639,10 +725,12 @@ pub(crate) fn coulomb_mean(v: f64, rho: f64, d0: f64, d1: f64, fraction: f64, f:
             if d.abs() <= f {
                 // Held: the friction cancels the drive.
                 sum -= d * span;
+                moment -= d * piece(t, end);
             } else {
                 // Breaks away along the drive.
                 let fr = -f * d.signum();
                 sum += fr * span;
+                moment += fr * piece(t, end);
                 r = rho * (d + fr) * span;
             }
             t = end;
@@ -654,30 +742,33 @@ pub(crate) fn coulomb_mean(v: f64, rho: f64, d0: f64, d1: f64, fraction: f64, f:
             let to_rest = -r / slope;
             if to_rest < span {
                 sum += fr * to_rest;
+                moment += fr * piece(t, t + to_rest);
                 t += to_rest;
                 r = 0.0;
                 continue;
             }
         }
         sum += fr * span;
+        moment += fr * piece(t, end);
         r += slope * span;
         t = end;
     }
-    sum
+    (sum, moment)
 }
 
 #[cfg(test)]
 mod tests {
-    use super::coulomb_mean;
+    use super::coulomb_moments;
 
-    /// The 1-DOF joint of `coulomb_mean` integrated by many small explicit steps (rate `r`,
-    /// `dr/dt = rho (d(t) + friction)` over the step's unit time; at rest while
+    /// The 1-DOF joint of `coulomb_moments` integrated by many small explicit steps (rate
+    /// `r`, `dr/dt = rho (d(t) + friction)` over the step's unit time; at rest while
     /// `|d| <= f`, where a step that would cross zero stops at it): an independent
-    /// computation of the friction's mean.
-    fn fine(v: f64, rho: f64, d0: f64, d1: f64, fraction: f64, f: f64) -> f64 {
+    /// computation of the friction's mean and of its first moment about the step's middle
+    /// (each small piece's torque times its centre's offset from the middle).
+    fn fine(v: f64, rho: f64, d0: f64, d1: f64, fraction: f64, f: f64) -> (f64, f64) {
         let n = 400_000;
         let h = 1.0 / f64::from(n);
-        let (mut r, mut sum) = (v, 0.0);
+        let (mut r, mut sum, mut moment) = (v, 0.0, 0.0);
         for i in 0..n {
             let t = (f64::from(i) + 0.5) * h;
             let d = if t < fraction { d0 } else { d1 };
@@ -694,6 +785,9 @@ mod tests {
                 let share = r.abs() / (rho * (d + fr)).abs() / h;
                 let after = if d.abs() <= f { -d } else { -f * d.signum() };
                 sum += (share * fr + (1.0 - share) * after) * h;
+                let t0 = t - 0.5 * h;
+                moment += share * h * fr * (t0 + 0.5 * share * h - 0.5)
+                    + (1.0 - share) * h * after * (t0 + share * h + 0.5 * (1.0 - share) * h - 0.5);
                 r = if d.abs() <= f {
                     0.0
                 } else {
@@ -702,19 +796,20 @@ mod tests {
                 continue;
             }
             sum += fr * h;
+            moment += fr * h * (t - 0.5);
             r = next;
         }
-        sum
+        (sum, moment)
     }
 
     /// Against the fine integration, over a slip that reverses before and after the
     /// change, a stop and a break-away at the change, a hold throughout, and a joint that
     /// never reaches zero (to 1e-11 N m; measured within 4.1e-13 of the fine steps, against a
-    /// friction of 0.06 N m); and with no
-    /// change against `reversal_torques`' closed forms (`-F s (2t - 1)`, the torque that
-    /// ends the step at rest).
+    /// friction of 0.06 N m), the mean and the first moment; and with no change against
+    /// `reversal_torques`' closed forms (`-F s (2t - 1)` and its moment `F s t (1 - t)`,
+    /// the torque that ends the step at rest).
     #[test]
-    fn coulomb_mean_places_the_friction_by_the_change() {
+    fn coulomb_moments_place_the_friction_by_the_change() {
         let (rho, f) = (0.1, 0.06);
         let cases = [
             (0.004, -0.1, 0.1, 0.3),   // reverses before the change, then again
@@ -726,20 +821,21 @@ mod tests {
             (-0.003, 0.2, -0.02, 0.8), // reverses, then stops after the change
         ];
         for (v, d0, d1, fraction) in cases {
-            let got = coulomb_mean(v, rho, d0, d1, fraction, f);
+            let got = coulomb_moments(v, rho, d0, d1, fraction, f);
             let want = fine(v, rho, d0, d1, fraction, f);
             assert!(
-                (got - want).abs() < 1e-11,
-                "{v} {d0} {d1} {fraction}: {got} against {want}"
+                (got.0 - want.0).abs() < 1e-11 && (got.1 - want.1).abs() < 1e-11,
+                "{v} {d0} {d1} {fraction}: {got:?} against {want:?}"
             );
         }
         // No change: a reversal at t slips on with -F s (2t - 1); a stop ends at rest.
         let (v, d) = (0.004, -0.1);
         let t = -v / (rho * (d - f));
-        let got = coulomb_mean(v, rho, d, d, 1.0, f);
-        assert!((got - (-f * (2.0 * t - 1.0))).abs() < 1e-15, "{got}");
+        let (mean, moment) = coulomb_moments(v, rho, d, d, 1.0, f);
+        assert!((mean - (-f * (2.0 * t - 1.0))).abs() < 1e-15, "{mean}");
+        assert!((moment - f * t * (1.0 - t)).abs() < 1e-15, "{moment}");
         let (v, d) = (0.004, -0.02);
-        let got = coulomb_mean(v, rho, d, d, 1.0, f);
-        assert!((v + rho * (d + got)).abs() < 1e-15, "{got}");
+        let (mean, _) = coulomb_moments(v, rho, d, d, 1.0, f);
+        assert!((v + rho * (d + mean)).abs() < 1e-15, "{mean}");
     }
 }
