@@ -945,10 +945,14 @@ impl StateFit {
 pub const FIT_CHI2_TOL: f64 = 1e-4;
 
 /// `twin fit`'s [`Options::se_tol`]: the fit ends where the Gauss-Newton step left would
-/// move it by under this many standard errors (on a refined fit, once on the cheap
-/// Jacobian and then on the exact one). At 1 ms the contact twin's cost has a floor of
-/// about 1e-3 in χ²; a step of 0.05 standard errors changes it by 0.0025 s² (s² the
-/// residual variance).
+/// move the fitted fields by under this many of their standard errors, the window states
+/// profiled out (on a refined fit, once on the cheap Jacobian and then on the exact one).
+/// At 1 ms the contact twin's cost has a floor of about 1e-3 in χ²; a step of 0.05
+/// standard errors changes it by 0.0025 s² (s² the residual variance). With the window
+/// states counted in the step's metric (round 26), the README's speed case went on for 27
+/// joint steps past its floor, chasing χ² changes of about 1e-2 that the window states'
+/// share of the step promised: 40 joint steps and 122 s, against 12 steps and 65.9 s
+/// profiled, every field within 0.012 of its standard error of the longer fit.
 pub const FIT_SE_TOL: f64 = 0.05;
 
 /// The first damping of a staged fit's second stage ([`Problem::solve_staged`]), relative

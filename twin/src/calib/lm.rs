@@ -79,9 +79,12 @@ pub struct Options {
     /// `gᵀ (JᵀJ)⁻¹ g` (`g = Jᵀ r`, the cost that full step would remove, the Newton
     /// decrement) is at most `se_tol² s²` (`s² = |r|² / (m - n)`, the residual variance), that
     /// step moves the fit by at most `se_tol` in the covariance's metric `s² (JᵀJ)⁻¹`, so by
-    /// at most `se_tol` standard errors in every parameter. Tested before a step is tried:
-    /// on a cost with a rough floor, the steps that `chi2_tol` needs accepted are then not
-    /// taken.
+    /// at most `se_tol` standard errors in every parameter. On a block-arrow Jacobian the
+    /// blocks (a fit's window states) are profiled out (`newton_decrement`): the test bounds
+    /// the move of the shared columns, the values a fit reports, by `se_tol` of their
+    /// standard errors, and leaves the nuisance unknowns unbounded. Tested before a step is
+    /// tried: on a cost with a rough floor, the steps that `chi2_tol` needs accepted are
+    /// then not taken.
     pub se_tol: f64,
     /// Largest cosine between the residual and a Jacobian column at convergence.
     pub gtol: f64,
@@ -445,10 +448,15 @@ fn difference_jacobian(
     Some((j, evals))
 }
 
-/// Minimises `½ |f(x)|²` over the box `[lo, hi]` from `x0` (clamped into the box).
-/// The Newton decrement `gᵀ (JᵀJ)⁻¹ g` over the free columns (`g = Jᵀ r`): the cost that
-/// the full Gauss-Newton step would remove ([`Options::se_tol`]). `None` where `JᵀJ` is
-/// singular there.
+/// The Newton decrement that [`Options::se_tol`] judges: over the free columns,
+/// `gᵀ (JᵀJ)⁻¹ g` (`g = Jᵀ r`: the cost `|r|²` that the full Gauss-Newton step would
+/// remove). For a block-arrow Jacobian with free shared columns and free block columns,
+/// the blocks (a fit's window states, nuisance unknowns) are profiled out: the decrement
+/// is `δ_pᵀ C_pp⁻¹ δ_p`, `δ_p` the full step's shared part and `C_pp` the shared block of
+/// `(JᵀJ)⁻¹` (the Newton decrement of the cost minimised over the blocks at each shared
+/// value; the same as `g̃ᵀ S⁻¹ g̃` with `S` the Schur complement). It measures how far that
+/// step moves the values a fit reports, in their own covariance's metric; it is at most the
+/// full decrement. `None` where `JᵀJ` is singular there.
 fn newton_decrement(
     j: &JacobianMatrix,
     jtj_cache: &mut Option<DMatrix<f64>>,
@@ -460,10 +468,27 @@ fn newton_decrement(
     let nf = free.len();
     let a = DMatrix::from_fn(nf, nf, |p, q| jtj[(free[p], free[q])]);
     let b = DVector::from_fn(nf, |p, _| g[free[p]]);
-    let x = a.cholesky()?.solve(&b);
-    Some(b.dot(&x))
+    let chol = a.cholesky()?;
+    let x = chol.solve(&b);
+    let shared: Vec<usize> = match j {
+        JacobianMatrix::Arrow(arrow) => (0..nf)
+            .filter(|&p| free[p] < arrow.shared.ncols())
+            .collect(),
+        JacobianMatrix::Dense(_) => Vec::new(),
+    };
+    if shared.is_empty() || shared.len() == nf {
+        return Some(b.dot(&x));
+    }
+    let k = shared.len();
+    let unit = DMatrix::from_fn(nf, k, |p, q| if p == shared[q] { 1.0 } else { 0.0 });
+    let inverse_cols = chol.solve(&unit);
+    let c_pp = DMatrix::from_fn(k, k, |p, q| inverse_cols[(shared[p], q)]);
+    let delta_p = DVector::from_fn(k, |p, _| x[shared[p]]);
+    let w = c_pp.cholesky()?.solve(&delta_p);
+    Some(delta_p.dot(&w))
 }
 
+/// Minimises `½ |f(x)|²` over the box `[lo, hi]` from `x0` (clamped into the box).
 /// `f` returns `None` where the model cannot be evaluated (a diverged simulation); such a
 /// trial point is treated as a failed step. `typical` gives each parameter's typical size
 /// (for difference steps at x = 0).
@@ -1042,6 +1067,80 @@ mod tests {
             with.iterations,
             without.iterations
         );
+    }
+
+    /// On a block-arrow Jacobian `se_tol`'s decrement profiles the blocks out: at a point of
+    /// [`arrow_and_dense`]'s linear problem it must equal `g̃ᵀ S⁻¹ g̃` from the dense `JᵀJ`
+    /// (`S = A_pp - A_ps A_ss⁻¹ A_sp` the Schur complement of the blocks, `g̃ = g_p -
+    /// A_ps A_ss⁻¹ g_s`) and lie below the full decrement; and a fit with `se_tol` 0.05,
+    /// heavily damped at first, must end converged with each shared unknown within 0.05 of
+    /// its standard error of the least-squares answer (nalgebra's SVD).
+    #[test]
+    fn se_tol_on_a_block_arrow_jacobian_bounds_the_shared_unknowns() {
+        let (arrow, dense) = arrow_and_dense();
+        let (m, n) = dense.shape();
+        let np = 2;
+        let y = DVector::from_fn(m, |i, _| 0.5 + (i as f64 * 0.9).sin() + 0.01 * i as f64);
+        let x0 = DVector::from_fn(n, |i, _| 0.3 * (i as f64 + 1.0).sin());
+        let r = &dense * &x0 - &y;
+        let g = dense.tr_mul(&r);
+        let a = dense.tr_mul(&dense);
+        let (a_pp, a_ps) = (a.view((0, 0), (np, np)), a.view((0, np), (np, n - np)));
+        let a_ss_inv = a
+            .view((np, np), (n - np, n - np))
+            .into_owned()
+            .try_inverse()
+            .expect("A_ss");
+        let schur = a_pp - a_ps * &a_ss_inv * a_ps.transpose();
+        let g_tilde = g.rows(0, np) - a_ps * &a_ss_inv * g.rows(np, n - np);
+        let want = g_tilde.dot(&(schur.try_inverse().expect("S") * &g_tilde));
+        let full = g.dot(&(a.clone().try_inverse().expect("A") * &g));
+        let free: Vec<usize> = (0..n).collect();
+        let got = newton_decrement(&arrow, &mut None, &g, &free).expect("decrement");
+        let got_dense =
+            newton_decrement(&JacobianMatrix::Dense(dense.clone()), &mut None, &g, &free)
+                .expect("decrement");
+        assert!((got - want).abs() <= 1e-10 * want, "{got} against {want}");
+        assert!(
+            (got_dense - full).abs() <= 1e-10 * full,
+            "{got_dense} against {full}"
+        );
+        // (Measured: 10.14 against 13.32; the fit ends after 8 steps with the shared
+        // unknowns 0.004 and 0.031 standard errors off.)
+        assert!(want < 0.9 * full, "profiled {want}, full {full}");
+
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(
+                (&dense * DVector::from_column_slice(p) - &y)
+                    .as_slice()
+                    .to_vec(),
+            )
+        };
+        let jac = |_: &[f64]| -> Option<JacobianMatrix> { Some(arrow.clone()) };
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        let fit = minimize(
+            &f,
+            Jacobian::Analytic(&jac),
+            &vec![0.0; n],
+            &lo,
+            &hi,
+            &vec![1.0; n],
+            &Options {
+                se_tol: 0.05,
+                initial_lambda: 1e2,
+                ..Options::default()
+            },
+        );
+        assert!(fit.status.converged(), "{:?}", fit.status);
+        let svd = dense.clone().svd(true, true);
+        let answer = svd.solve(&y, 1e-14).expect("solve");
+        let s2 = (&dense * &answer - &y).norm_squared() / (m - n) as f64;
+        let inv_ata = a.try_inverse().expect("A");
+        for i in 0..np {
+            let se = (s2 * inv_ata[(i, i)]).sqrt();
+            let off = fit.x[i] - answer[i];
+            assert!(off.abs() <= 0.05 * se, "shared {i}: {off} of {se}");
+        }
     }
 
     /// A refined fit takes its steps on a cheap Jacobian and its answer on the exact one:
