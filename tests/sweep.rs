@@ -647,8 +647,8 @@ fn a_damaged_or_incomplete_merge_is_refused() {
 /// to. A change detector for run ids: when a change to the code changes these results on
 /// purpose, bump `twin::run::build::MODEL_VERSION` and put the new pair here.
 const RESULTS_DIGEST: (u32, &str) = (
-    10,
-    "d7ae2b1156b00b95cb8c42ce18ba0fdf6e4002f7a773d81904d4fa14075cdf6f",
+    11,
+    "37c82e3d208d717d1d21a3cb7ad821bd474e5a6390201db140e22bbe02f5d1f6",
 );
 
 #[test]

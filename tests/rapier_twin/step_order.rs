@@ -54,18 +54,28 @@
 //!   Asserted: the gyro's ratios 2.5-4.6; the encoder's 2.5-4.6 without the friction and
 //!   2.0-4.6 with it; at 1 ms the encoder's error under 1.6 times its quantisation without
 //!   the friction, and under 0.25 times with it and off the grid.
+//! - Round 27: the step that moved a moment reads its joint angles along the rates without
+//!   it (`a_moved_moment_leaves_no_error_at_its_step_end`). Off the grid 6.3e-7, 2.8e-7,
+//!   1.3e-7 rad (2.2x, 2.2x; 7.4e-7 at 1 ms before); on the grid with 3x Coulomb 6.3e-7,
+//!   2.8e-7, 1.3e-7 rad. With the samples jittered, the 1 ms error over the samples within
+//!   2 ms of a change is 8.8e-7 rad against 6.0e-7 elsewhere (1.55e-6 before): what is left
+//!   there is the quadratic readout across the change's kink; the gyro's there 1.2e-4 rad/s
+//!   against 2.3e-5 elsewhere (first order: 5.5e-5 at 0.5 ms), the shell's share of the
+//!   moved moment's rate offset, 6 % of the gyro's noise.
 use twin::calib::replay::{Sampling, sample};
 use twin::plant::PlantState;
 use twin::plant::delay::CommandHistory;
 use twin::plant::rapier::RapierPlant;
 use twin::terrain::{Surface, Terrain};
 
-/// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms, and the
-/// reversals of the Coulomb friction that the steps did not place, over all four runs.
-/// With `off_grid` the commands change 0.37 ms into a 1 ms step (after the delay) and the
-/// samples are jittered by up to ±0.25 ms, as a real log's are: the replay's command moment
-/// and its quadratic readout are at work (`replay::sample`).
-fn errors(coulomb_factor: f64, off_grid: bool) -> (Vec<[f64; 2]>, u64) {
+/// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms, the
+/// reversals of the Coulomb friction that the steps did not place, over all four runs, and
+/// at 1 ms the encoder's RMS error over the samples within 2 ms of a pitch command change
+/// and over the others. With `off_grid` the commands change at a fraction of a 1 ms step
+/// (after the delay) and, with `jitter`, the samples are jittered by up to ±0.25 ms, as a
+/// real log's are: the replay's command moment and its quadratic readout are at work
+/// (`replay::sample`).
+fn errors(coulomb_factor: f64, off_grid: bool, jitter: bool) -> (Vec<[f64; 2]>, u64, [f64; 2]) {
     let mut robot = twin::RobotParams::xk1();
     robot.pendulum.mass_kg *= 1.2;
     robot.motor.coulomb_friction_nm *= coulomb_factor;
@@ -77,6 +87,7 @@ fn errors(coulomb_factor: f64, off_grid: bool) -> (Vec<[f64; 2]>, u64) {
     });
     let mut commands = CommandHistory::new();
     let mut times = Vec::new();
+    let mut changes = Vec::new();
     for k in 0..2000 {
         let t = k as f64 * 1e-3;
         let (command_t, jitter) = if off_grid {
@@ -85,13 +96,20 @@ fn errors(coulomb_factor: f64, off_grid: bool) -> (Vec<[f64; 2]>, u64) {
             // jitter in [-0.25, 0.25] ms.
             (
                 t + 1e-3 * ((k * 5273) % 13) as f64 / 13.0,
-                0.25e-3 * (((k * 7919) % 11) as f64 / 5.0 - 1.0),
+                if jitter {
+                    0.25e-3 * (((k * 7919) % 11) as f64 / 5.0 - 1.0)
+                } else {
+                    0.0
+                },
             )
         } else {
             (t, 0.0)
         };
         times.push((t + jitter).max(0.0));
         let pitch = if (k / 47) % 2 == 0 { 0.2 } else { -0.2 };
+        if k > 0 && k % 47 == 0 {
+            changes.push(command_t + 5e-3);
+        }
         let roll = if (k / 61) % 2 == 0 { 0.05 } else { -0.05 };
         commands.push(command_t, [pitch, roll]);
     }
@@ -128,16 +146,24 @@ fn errors(coulomb_factor: f64, off_grid: bool) -> (Vec<[f64; 2]>, u64) {
             (sq / n as f64).sqrt()
         })
     };
-    let e = [1e-3, 0.5e-3, 0.25e-3]
-        .iter()
-        .map(|&dt| rms(&run(dt)))
+    let at_1ms = run(1e-3);
+    let near_far = [true, false].map(|near| {
+        let (sq, n) = (100..times.len())
+            .filter(|&i| changes.iter().any(|c| (times[i] - c).abs() < 2e-3) == near)
+            .fold((0.0, 0u32), |(sq, n), i| {
+                (sq + (at_1ms[0][i] - reference[0][i]).powi(2), n + 1)
+            });
+        (sq / f64::from(n)).sqrt()
+    });
+    let e = std::iter::once(rms(&at_1ms))
+        .chain([0.5e-3, 0.25e-3].iter().map(|&dt| rms(&run(dt))))
         .collect();
     eprintln!(
         "Coulomb x{coulomb_factor}: steps tried plainly whose rate crossed zero (taken again \
          with two copies) {}",
         wrongly.get()
     );
-    (e, missed.get())
+    (e, missed.get(), near_far)
 }
 
 /// Each halving's error ratio per channel.
@@ -152,7 +178,7 @@ fn contact_twin_step_is_second_order() {
     let runs: Vec<_> = [("without Coulomb friction", 0.0), ("with 3x Coulomb", 3.0)]
         .into_iter()
         .map(|(label, coulomb_factor)| {
-            let (e, missed) = errors(coulomb_factor, false);
+            let (e, missed, _) = errors(coulomb_factor, false, false);
             eprintln!(
                 "{label}: RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s) {e:?}, \
                  ratios {:?}, reversals not placed {missed}",
@@ -189,7 +215,7 @@ fn contact_twin_step_is_second_order() {
 /// quadratic through three step ends (module docs for the figures).
 #[test]
 fn off_grid_commands_and_samples() {
-    let (e, missed) = errors(3.0, true);
+    let (e, missed, _) = errors(3.0, true, true);
     eprintln!(
         "off the grid, 3x Coulomb: RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s) \
          {e:?}, ratios {:?}, reversals not placed {missed}",
@@ -200,5 +226,23 @@ fn off_grid_commands_and_samples() {
         e[0][0] < 0.25 * 4.4e-6,
         "the encoder's error at 1 ms {:e}",
         e[0][0]
+    );
+}
+
+/// The sample at the end of a step that moved a command change's first moment into the next
+/// (`RapierPlant::step`): its joint angles are read along the rates without the moved moment
+/// (module docs of `twin/src/plant/rapier/mod.rs`). With the commands off the grid, 3x
+/// Coulomb and the samples on the grid (so no interpolation), the 1 ms encoder error over
+/// the samples within 2 ms of a pitch change must be within 10 % of the error over the
+/// others (measured 5.94e-7 and 5.95e-7 rad; read with the moved moment's rates, 1.20e-6
+/// against 6.0e-7: one sample per change 1.9e-6 to 3.0e-6 rad off).
+#[test]
+fn a_moved_moment_leaves_no_error_at_its_step_end() {
+    let (_, missed, [near, far]) = errors(3.0, true, false);
+    eprintln!("1 ms encoder RMS error near the changes {near:e}, elsewhere {far:e}");
+    assert_eq!(missed, 0, "reversals outside the step's bound");
+    assert!(
+        near < 1.1 * far,
+        "near the changes {near:e}, elsewhere {far:e}"
     );
 }

@@ -35,7 +35,7 @@ pub struct Prepared {
 /// code that changes a run's results: run ids include it, so that a resumed sweep never
 /// reuses results of other code (`tests/sweep.rs` hashes a few short runs' results and says
 /// "bump MODEL_VERSION" when they change).
-pub const MODEL_VERSION: u32 = 10;
+pub const MODEL_VERSION: u32 = 11;
 
 /// A digest of everything a run reads: [`MODEL_VERSION`], the resolved `scenario` (the one
 /// at `path` after its overrides, as TOML), and the contents of every file it loads (the robot file, a

@@ -52,8 +52,14 @@
 //!   their command changes fell within the steps, below. Taken out in round 26: the 1 ms
 //!   encoder error of `tests/rapier_twin/step_order.rs`'s torque steps with Coulomb friction
 //!   went from 2.8e-6 to 9.5e-7 rad.) Where the torque changes within the step, the kick's
-//!   first moment is off; `RapierPlant::step` moves it into the next step. The energy is
-//!   read at the same instant.
+//!   first moment is off; `RapierPlant::step` moves it into the next step. That leaves the
+//!   joint rates off by the moved moment over the one step between, and the positions at
+//!   the end of the first of the two steps off by half a step times that (exact again from
+//!   the second's end on): the joint angles there are read half a step back along the
+//!   rates without it (round 27; at that one sample per command change the 1 ms encoder
+//!   error of `tests/rapier_twin/step_order.rs`'s off-grid changes was 1.9e-6 to 3.0e-6
+//!   rad, 0.4-0.7 of the encoders' noise, and is now 5e-8 to 2.8e-7 rad, that of the
+//!   samples around it). The energy is read at the same instant.
 //! - The terrain heightfield is built with `FIX_INTERNAL_EDGES`, rotated so its up axis is
 //!   the world's z. The shell-terrain contact itself comes from [`terrain_contact`]
 //!   (exact for a sphere, one manifold per contact), with contact recycling off, so an

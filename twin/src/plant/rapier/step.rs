@@ -324,7 +324,17 @@ impl Plant for RapierPlant {
         let shell_rate = Self::shell_axis_rates(&pose, &u);
         // The positions half a step back along their rates (module docs).
         let steering_rate = joint_rates(&u)[1];
-        let back = 0.5 * self.world.integration_parameters.dt;
+        let dt = self.world.integration_parameters.dt;
+        let back = 0.5 * dt;
+        // A step that moved a first moment into the next leaves its joint rates off by
+        // `rho m` (`rho` the rate change per N m over the step, `m` the moment) until the next
+        // step's end, where the positions are exact again; read half a step back along the
+        // rates without it (the true trajectory's), the joint angles are exact at this step's
+        // end too. The correction goes to the joint angles (the pendulum against the shell);
+        // the shell's share of the rate's offset is left.
+        let joint_fix: [f64; 2] = std::array::from_fn(|k| {
+            back * dt * self.joint_inverse_inertia[k] * self.moment_pending_nm[k]
+        });
         TrueState {
             t_secs: self.t_secs,
             position_m: [c.x - back * v.x, c.y - back * v.y, c.z - back * v.z],
@@ -335,8 +345,11 @@ impl Plant for RapierPlant {
             ],
             shell_rate_rad_per_sec: shell_rate,
             shell_yaw_rate_rad_per_sec: w.z,
-            pendulum_rad: [pend[0] - back * pend_rate[0], pend[1] - back * pend_rate[1]],
-            steering_joint_rad: self.steering_joint_angle() - back * steering_rate,
+            pendulum_rad: [
+                pend[0] - back * pend_rate[0] - joint_fix[0],
+                pend[1] - back * pend_rate[1] - joint_fix[1],
+            ],
+            steering_joint_rad: self.steering_joint_angle() - back * steering_rate + joint_fix[1],
             axle_heading_rad: {
                 let (f, _) = self.heading_frame();
                 f.y.atan2(f.x)
