@@ -830,7 +830,7 @@ fn contact_twin_fit_of_the_delay_converges_where_the_plain_average_kinked() {
 }
 
 /// Bad logs and arguments: exit 2 naming the file, the line or field, and the fix; no
-/// robot file is written.
+/// robot file is written (nor, for `twin synth-log`'s `--jitter-secs`, any log).
 #[test]
 fn bad_logs_and_arguments_are_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -994,6 +994,27 @@ fn bad_logs_and_arguments_are_refused() {
         let r = twin(&a);
         assert_eq!(r.code, 2, "{a:?}: {}", r.stderr);
         assert!(r.stderr.contains(needle), "{a:?}: {}", r.stderr);
+    }
+    // `twin synth-log --jitter-secs` outside [0, 0.5 ms): refused before anything is made.
+    let scenario = repo_path("assets/scenarios/sysid_prbs.toml");
+    let truth = repo_path("assets/logs/xk1_truth.toml");
+    for jitter in ["0.0005", "-1e-4", "NaN"] {
+        let out_dir = d.join(format!("synth_{jitter}"));
+        let flag = format!("--jitter-secs={jitter}");
+        let r = twin(&[
+            "synth-log",
+            scenario.to_str().expect("utf8"),
+            "--truth",
+            truth.to_str().expect("utf8"),
+            &flag,
+            "--out",
+            out_dir.to_str().expect("utf8"),
+        ]);
+        assert_eq!(r.code, 2, "--jitter-secs {jitter}: {}", r.stderr);
+        for n in ["--jitter-secs", "is not in [0, 0.0005)", "e.g. 0.00025"] {
+            assert!(r.stderr.contains(n), "--jitter-secs {jitter}: {}", r.stderr);
+        }
+        assert!(!out_dir.exists(), "--jitter-secs {jitter} left {out_dir:?}");
     }
 }
 
