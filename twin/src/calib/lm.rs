@@ -877,6 +877,37 @@ mod tests {
         (JacobianMatrix::Arrow(Arrow { shared, blocks }), dense)
     }
 
+    /// The right-hand side of [`arrow_and_dense`]'s linear problem `r = J x - y`.
+    fn arrow_rhs(m: usize) -> DVector<f64> {
+        DVector::from_fn(m, |i, _| 0.5 + (i as f64 * 0.9).sin() + 0.01 * i as f64)
+    }
+
+    /// [`minimize`] of [`arrow_and_dense`]'s linear problem on its block-arrow Jacobian, from
+    /// zero in a box of ±1e3.
+    fn minimize_on_the_arrow(options: &Options) -> Fit {
+        let (arrow, dense) = arrow_and_dense();
+        let n = dense.ncols();
+        let y = arrow_rhs(dense.nrows());
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(
+                (&dense * DVector::from_column_slice(p) - &y)
+                    .as_slice()
+                    .to_vec(),
+            )
+        };
+        let jac = |_: &[f64]| -> Option<JacobianMatrix> { Some(arrow.clone()) };
+        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
+        minimize(
+            &f,
+            Jacobian::Analytic(&jac),
+            &vec![0.0; n],
+            &lo,
+            &hi,
+            &vec![1.0; n],
+            options,
+        )
+    }
+
     /// Every operation of the block-arrow matrix equals the dense product it stands for.
     #[test]
     fn arrow_operations_equal_the_dense_ones() {
@@ -927,32 +958,15 @@ mod tests {
     /// dense QR least-squares solution, and its standard errors are the dense ones.
     #[test]
     fn arrow_fit_equals_the_dense_least_squares_solution() {
-        let (arrow, dense) = arrow_and_dense();
+        let (_, dense) = arrow_and_dense();
         let (m, n) = dense.shape();
-        let y = DVector::from_fn(m, |i, _| 0.5 + (i as f64 * 0.9).sin() + 0.01 * i as f64);
-        let f = |p: &[f64]| -> Option<Vec<f64>> {
-            Some(
-                (&dense * DVector::from_column_slice(p) - &y)
-                    .as_slice()
-                    .to_vec(),
-            )
-        };
-        let jac = |_: &[f64]| -> Option<JacobianMatrix> { Some(arrow.clone()) };
-        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
-        let fit = minimize(
-            &f,
-            Jacobian::Analytic(&jac),
-            &vec![0.0; n],
-            &lo,
-            &hi,
-            &vec![1.0; n],
-            // Almost no damping: the first step is the Gauss-Newton one, exact on a linear
-            // problem.
-            &Options {
-                initial_lambda: 1e-12,
-                ..Options::default()
-            },
-        );
+        let y = arrow_rhs(m);
+        // Almost no damping: the first step is the Gauss-Newton one, exact on a linear
+        // problem.
+        let fit = minimize_on_the_arrow(&Options {
+            initial_lambda: 1e-12,
+            ..Options::default()
+        });
         assert!(fit.status.converged(), "{:?}", fit.status);
         let want = dense
             .clone()
@@ -1080,7 +1094,7 @@ mod tests {
         let (arrow, dense) = arrow_and_dense();
         let (m, n) = dense.shape();
         let np = 2;
-        let y = DVector::from_fn(m, |i, _| 0.5 + (i as f64 * 0.9).sin() + 0.01 * i as f64);
+        let y = arrow_rhs(m);
         let x0 = DVector::from_fn(n, |i, _| 0.3 * (i as f64 + 1.0).sin());
         let r = &dense * &x0 - &y;
         let g = dense.tr_mul(&r);
@@ -1109,28 +1123,11 @@ mod tests {
         // unknowns 0.004 and 0.031 standard errors off.)
         assert!(want < 0.9 * full, "profiled {want}, full {full}");
 
-        let f = |p: &[f64]| -> Option<Vec<f64>> {
-            Some(
-                (&dense * DVector::from_column_slice(p) - &y)
-                    .as_slice()
-                    .to_vec(),
-            )
-        };
-        let jac = |_: &[f64]| -> Option<JacobianMatrix> { Some(arrow.clone()) };
-        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
-        let fit = minimize(
-            &f,
-            Jacobian::Analytic(&jac),
-            &vec![0.0; n],
-            &lo,
-            &hi,
-            &vec![1.0; n],
-            &Options {
-                se_tol: 0.05,
-                initial_lambda: 1e2,
-                ..Options::default()
-            },
-        );
+        let fit = minimize_on_the_arrow(&Options {
+            se_tol: 0.05,
+            initial_lambda: 1e2,
+            ..Options::default()
+        });
         assert!(fit.status.converged(), "{:?}", fit.status);
         let svd = dense.clone().svd(true, true);
         let answer = svd.solve(&y, 1e-14).expect("solve");
