@@ -886,7 +886,6 @@ mod tests {
     /// zero in a box of ±1e3.
     fn minimize_on_the_arrow(options: &Options) -> Fit {
         let (arrow, dense) = arrow_and_dense();
-        let n = dense.ncols();
         let y = arrow_rhs(dense.nrows());
         let f = |p: &[f64]| -> Option<Vec<f64>> {
             Some(
@@ -895,17 +894,7 @@ mod tests {
                     .to_vec(),
             )
         };
-        let jac = |_: &[f64]| -> Option<JacobianMatrix> { Some(arrow.clone()) };
-        let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
-        minimize(
-            &f,
-            Jacobian::Analytic(&jac),
-            &vec![0.0; n],
-            &lo,
-            &hi,
-            &vec![1.0; n],
-            options,
-        )
+        minimize_with_jacobian_matrix(&f, &arrow, options)
     }
 
     /// Every operation of the block-arrow matrix equals the dense product it stands for.
@@ -1006,15 +995,24 @@ mod tests {
         (a, y)
     }
 
-    /// [`minimize`] of `f` with the constant Jacobian `a` (a [`linear_problem`]'s), from
-    /// zero in a box of ±1e3.
+    /// [`minimize`] of `f` with the constant Jacobian `a` (a [`linear_problem`]'s, dense),
+    /// from zero in a box of ±1e3.
     fn minimize_with_constant_jacobian(
         f: &(dyn Fn(&[f64]) -> Option<Vec<f64>> + Sync),
         a: &DMatrix<f64>,
         options: &Options,
     ) -> Fit {
-        let n = a.ncols();
-        let jac = |_: &[f64]| Some(JacobianMatrix::Dense(a.clone()));
+        minimize_with_jacobian_matrix(f, &JacobianMatrix::Dense(a.clone()), options)
+    }
+
+    /// [`minimize`] of `f` with the constant Jacobian `j`, from zero in a box of ±1e3.
+    fn minimize_with_jacobian_matrix(
+        f: &(dyn Fn(&[f64]) -> Option<Vec<f64>> + Sync),
+        j: &JacobianMatrix,
+        options: &Options,
+    ) -> Fit {
+        let n = j.ncols();
+        let jac = |_: &[f64]| Some(j.clone());
         let (lo, hi) = (vec![-1e3; n], vec![1e3; n]);
         minimize(
             f,
