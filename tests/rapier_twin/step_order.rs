@@ -58,10 +58,12 @@
 //!   it (`a_moved_moment_leaves_no_error_at_its_step_end`). Off the grid 6.3e-7, 2.8e-7,
 //!   1.3e-7 rad (2.2x, 2.2x; 7.4e-7 at 1 ms before); on the grid with 3x Coulomb 6.3e-7,
 //!   2.8e-7, 1.3e-7 rad. With the samples jittered, the 1 ms error over the samples within
-//!   2 ms of a change is 8.8e-7 rad against 6.0e-7 elsewhere (1.55e-6 before): what is left
-//!   there is the quadratic readout across the change's kink; the gyro's there 1.2e-4 rad/s
-//!   against 2.3e-5 elsewhere (first order: 5.5e-5 at 0.5 ms), the shell's share of the
-//!   moved moment's rate offset, 6 % of the gyro's noise.
+//!   2 ms of a change was 8.8e-7 rad against 6.0e-7 elsewhere (1.55e-6 before), the
+//!   quadratic readout across the change's kink; with the readout's three step ends taken
+//!   on the sample's own side of the change (`replay::sample`) 5.9e-7 against 6.0e-7, and
+//!   off the grid 6.0e-7, 2.8e-7, 1.3e-7 rad at 1, 0.5 and 0.25 ms. The gyro's error there
+//!   stays 1.2e-4 rad/s against 2.3e-5 elsewhere (1.07e-4 with the samples on the grid:
+//!   the shell's share of the moved moment's rate offset, left), 6 % of its noise.
 use twin::calib::replay::{Sampling, sample};
 use twin::plant::PlantState;
 use twin::plant::delay::CommandHistory;
