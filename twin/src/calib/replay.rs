@@ -484,7 +484,7 @@ fn sample_fixed(
             .filter(|&&j| j >= first as i64)
             .map(|&j| j as usize)
             .find(|&j| clean(j))
-            .or_else(|| (i >= 1 && i - 1 >= first).then(|| i - 1));
+            .or_else(|| (i > first).then(|| i - 1));
         match chosen {
             Some(j) => {
                 step_to(j + 2, plant, &mut ends, &mut spare, &mut steps)?;
