@@ -738,10 +738,7 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
 /// next: module docs of `twin/src/plant/rapier/mod.rs`): every value within 1.6 of its
 /// classical standard errors (rolling resistance +1.59, the rest within 0.60; within
 /// 0.12 % of the truth), so the classical intervals hold all six.
-/// Round 27 (`se_tol`'s stop needs the whole step or the last step's gain small too,
-/// "The solver" in the README): two restarts from the Gauss-Newton point, residual variance
-/// 1.0014, every value within 1.4 standard errors of the truth.
-/// Asserted: converged, residual variance under 1.15 and no warning (and the
+/// Asserted: converged, no restart, residual variance under 1.15 and no warning (and the
 /// planar plant's fit of the same log warned), every value within two classical standard
 /// errors and 0.3 % of the truth and each interval under 10 %, every extrapolated value
 /// within 0.3 % of the truth and inside its widened interval.
@@ -750,6 +747,7 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
     let report = contact_fit(dir.path(), 3.0, 1, &out, &["--step-check"]);
+    assert_eq!(report["restarts"], 0, "{report}");
     let variance = report["residual_variance"].as_f64().expect("variance");
     // Since round 25 the 1 ms step's error is under the noise here (measured 1.064; 3.16
     // before): no warning. The same log fitted on the planar plant, which has no contact,
@@ -814,14 +812,14 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
 /// standard errors from its Gauss-Newton point, after two restarts), converges with the
 /// smoothed one (`replay::DELAY_SMOOTHING_SECS`; measured: 30 steps, residual variance 4.007,
 /// every value within 2.2 % of the truth, the viscous friction's: the 1 ms step's bias,
-/// which `--step-check` measures; the delay within 0.007 %; round 27: after restarts from
-/// the Gauss-Newton point, residual variance 0.986, the delay within 0.002 %).
+/// which `--step-check` measures; the delay within 0.007 %).
 #[test]
 fn contact_twin_fit_of_the_delay_converges_where_the_plain_average_kinked() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
     let report = contact_fit(dir.path(), 3.0, 8, &out, &[]);
     assert_eq!(report["status"], "converged", "{report}");
+    assert_eq!(report["restarts"], 0, "{report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
         assert!(
             (value - want).abs() <= 0.03 * want,

@@ -58,12 +58,14 @@
 //!   it (`a_moved_moment_leaves_no_error_at_its_step_end`). Off the grid 6.3e-7, 2.8e-7,
 //!   1.3e-7 rad (2.2x, 2.2x; 7.4e-7 at 1 ms before); on the grid with 3x Coulomb 6.3e-7,
 //!   2.8e-7, 1.3e-7 rad. With the samples jittered, the 1 ms error over the samples within
-//!   2 ms of a change was 8.8e-7 rad against 6.0e-7 elsewhere (1.55e-6 before), the
-//!   quadratic readout across the change's kink; with the readout's three step ends taken
-//!   on the sample's own side of the change (`replay::sample`) 5.9e-7 against 6.0e-7, and
-//!   off the grid 6.0e-7, 2.8e-7, 1.3e-7 rad at 1, 0.5 and 0.25 ms. The gyro's error there
-//!   stays 1.2e-4 rad/s against 2.3e-5 elsewhere (1.07e-4 with the samples on the grid:
-//!   the shell's share of the moved moment's rate offset, left), 6 % of its noise.
+//!   2 ms of a change is 8.8e-7 rad against 6.0e-7 elsewhere (1.55e-6 before), the
+//!   quadratic readout across the change's kink. (Tried and dropped: the readout's three
+//!   step ends taken on the sample's own side of the change: 5.9e-7 against 6.0e-7, and
+//!   6.0e-7, 2.8e-7, 1.3e-7 rad off the grid, but on the 1 ms coverage benchmark the delay's
+//!   standard errors shrank by a third while its estimates scattered as before, README.)
+//!   The gyro's error there is 1.2e-4 rad/s against 2.3e-5 elsewhere (1.07e-4 with the
+//!   samples on the grid: the shell's share of the moved moment's rate offset, left), 6 % of
+//!   its noise.
 use twin::calib::replay::{Sampling, sample};
 use twin::plant::PlantState;
 use twin::plant::delay::CommandHistory;
@@ -72,16 +74,12 @@ use twin::terrain::{Surface, Terrain};
 
 /// The pitch encoder's and gyro's RMS errors at 1, 0.5 and 0.25 ms against 1/32 ms, the
 /// reversals of the Coulomb friction that the steps did not place, over all four runs, and
-/// at 1 ms the encoder's and gyro's RMS errors over the samples within 2 ms of a pitch
-/// command change and over the others (`[near, elsewhere]`, each `[encoder, gyro]`). With `off_grid` the commands change at a fraction of a 1 ms step
+/// at 1 ms the encoder's RMS error over the samples within 2 ms of a pitch command change
+/// and over the others. With `off_grid` the commands change at a fraction of a 1 ms step
 /// (after the delay) and, with `jitter`, the samples are jittered by up to ±0.25 ms, as a
 /// real log's are: the replay's command moment and its quadratic readout are at work
 /// (`replay::sample`).
-fn errors(
-    coulomb_factor: f64,
-    off_grid: bool,
-    jitter: bool,
-) -> (Vec<[f64; 2]>, u64, [[f64; 2]; 2]) {
+fn errors(coulomb_factor: f64, off_grid: bool, jitter: bool) -> (Vec<[f64; 2]>, u64, [f64; 2]) {
     let mut robot = twin::RobotParams::xk1();
     robot.pendulum.mass_kg *= 1.2;
     robot.motor.coulomb_friction_nm *= coulomb_factor;
@@ -154,16 +152,12 @@ fn errors(
     };
     let at_1ms = run(1e-3);
     let near_far = [true, false].map(|near| {
-        let rows: Vec<usize> = (100..times.len())
+        let (sq, n) = (100..times.len())
             .filter(|&i| changes.iter().any(|c| (times[i] - c).abs() < 2e-3) == near)
-            .collect();
-        [0, 1].map(|c| {
-            let sq: f64 = rows
-                .iter()
-                .map(|&i| (at_1ms[c][i] - reference[c][i]).powi(2))
-                .sum();
-            (sq / rows.len() as f64).sqrt()
-        })
+            .fold((0.0, 0u32), |(sq, n), i| {
+                (sq + (at_1ms[0][i] - reference[0][i]).powi(2), n + 1)
+            });
+        (sq / f64::from(n)).sqrt()
     });
     let e = std::iter::once(rms(&at_1ms))
         .chain([0.5e-3, 0.25e-3].iter().map(|&dt| rms(&run(dt))))
@@ -225,11 +219,10 @@ fn contact_twin_step_is_second_order() {
 /// quadratic through three step ends (module docs for the figures).
 #[test]
 fn off_grid_commands_and_samples() {
-    let (e, missed, [near, far]) = errors(3.0, true, true);
+    let (e, missed, _) = errors(3.0, true, true);
     eprintln!(
         "off the grid, 3x Coulomb: RMS errors at 1, 0.5, 0.25 ms (encoder rad, gyro rad/s) \
-         {e:?}, ratios {:?}, reversals not placed {missed}; 1 ms RMS errors near the changes \
-         {near:?}, elsewhere {far:?}",
+         {e:?}, ratios {:?}, reversals not placed {missed}",
         ratios(&e)
     );
     assert_eq!(missed, 0, "reversals outside the step's bound");
@@ -250,11 +243,6 @@ fn off_grid_commands_and_samples() {
 #[test]
 fn a_moved_moment_leaves_no_error_at_its_step_end() {
     let (_, missed, [near, far]) = errors(3.0, true, false);
-    eprintln!(
-        "1 ms gyro RMS error near the changes {:e}, elsewhere {:e}",
-        near[1], far[1]
-    );
-    let (near, far) = (near[0], far[0]);
     eprintln!("1 ms encoder RMS error near the changes {near:e}, elsewhere {far:e}");
     assert_eq!(missed, 0, "reversals outside the step's bound");
     assert!(

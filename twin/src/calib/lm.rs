@@ -80,16 +80,11 @@ pub struct Options {
     /// decrement) is at most `se_tol² s²` (`s² = |r|² / (m - n)`, the residual variance), that
     /// step moves the fit by at most `se_tol` in the covariance's metric `s² (JᵀJ)⁻¹`, so by
     /// at most `se_tol` standard errors in every parameter. On a block-arrow Jacobian the
-    /// blocks (a fit's window states) are profiled out (`newton_decrements`): the test
-    /// bounds the move of the shared columns, the values a fit reports, by `se_tol` of their
-    /// standard errors, and the whole step's, or else the cost that the last accepted step
-    /// removed, by `se_tol² n s²` (`n` free unknowns: `se_tol` standard errors in the root
-    /// mean square over all of them), so that the fit does not stop where the linear model
-    /// says the fields are done while the nuisance states are still far off and the cost
-    /// still falls (on a rough floor the whole step's decrement can stay above it, where the
-    /// steps no longer remove any cost; on a dense Jacobian the second test follows from the
-    /// first). Tested before a step is tried: on a cost with a rough floor, the steps that
-    /// `chi2_tol` needs accepted are then not taken.
+    /// blocks (a fit's window states) are profiled out (`newton_decrement`): the test bounds
+    /// the move of the shared columns, the values a fit reports, by `se_tol` of their
+    /// standard errors, and leaves the nuisance unknowns unbounded. Tested before a step is
+    /// tried: on a cost with a rough floor, the steps that `chi2_tol` needs accepted are
+    /// then not taken.
     pub se_tol: f64,
     /// Largest cosine between the residual and a Jacobian column at convergence.
     pub gtol: f64,
@@ -453,21 +448,21 @@ fn difference_jacobian(
     Some((j, evals))
 }
 
-/// The Newton decrements that [`Options::se_tol`] judges, `(fields, all)`: over the free
-/// columns, `gᵀ (JᵀJ)⁻¹ g` (`g = Jᵀ r`: the cost `|r|²` that the full Gauss-Newton step
-/// would remove) is `all`. For a block-arrow Jacobian with free shared columns and free
-/// block columns, `fields` profiles the blocks (a fit's window states, nuisance unknowns)
-/// out: `δ_pᵀ C_pp⁻¹ δ_p`, `δ_p` the full step's shared part and `C_pp` the shared block of
+/// The Newton decrement that [`Options::se_tol`] judges: over the free columns,
+/// `gᵀ (JᵀJ)⁻¹ g` (`g = Jᵀ r`: the cost `|r|²` that the full Gauss-Newton step would
+/// remove). For a block-arrow Jacobian with free shared columns and free block columns,
+/// the blocks (a fit's window states, nuisance unknowns) are profiled out: the decrement
+/// is `δ_pᵀ C_pp⁻¹ δ_p`, `δ_p` the full step's shared part and `C_pp` the shared block of
 /// `(JᵀJ)⁻¹` (the Newton decrement of the cost minimised over the blocks at each shared
 /// value; the same as `g̃ᵀ S⁻¹ g̃` with `S` the Schur complement). It measures how far that
-/// step moves the values a fit reports, in their own covariance's metric, and is at most
-/// `all`; otherwise it is `all`. `None` where `JᵀJ` is singular there.
-fn newton_decrements(
+/// step moves the values a fit reports, in their own covariance's metric; it is at most the
+/// full decrement. `None` where `JᵀJ` is singular there.
+fn newton_decrement(
     j: &JacobianMatrix,
     jtj_cache: &mut Option<DMatrix<f64>>,
     g: &DVector<f64>,
     free: &[usize],
-) -> Option<(f64, f64)> {
+) -> Option<f64> {
     let n = g.len();
     let jtj = jtj_cache.get_or_insert_with(|| j.gram(&(0..n).collect::<Vec<_>>()));
     let nf = free.len();
@@ -475,7 +470,6 @@ fn newton_decrements(
     let b = DVector::from_fn(nf, |p, _| g[free[p]]);
     let chol = a.cholesky()?;
     let x = chol.solve(&b);
-    let all = b.dot(&x);
     let shared: Vec<usize> = match j {
         JacobianMatrix::Arrow(arrow) => (0..nf)
             .filter(|&p| free[p] < arrow.shared.ncols())
@@ -483,7 +477,7 @@ fn newton_decrements(
         JacobianMatrix::Dense(_) => Vec::new(),
     };
     if shared.is_empty() || shared.len() == nf {
-        return Some((all, all));
+        return Some(b.dot(&x));
     }
     let k = shared.len();
     let unit = DMatrix::from_fn(nf, k, |p, q| if p == shared[q] { 1.0 } else { 0.0 });
@@ -491,7 +485,7 @@ fn newton_decrements(
     let c_pp = DMatrix::from_fn(k, k, |p, q| inverse_cols[(shared[p], q)]);
     let delta_p = DVector::from_fn(k, |p, _| x[shared[p]]);
     let w = c_pp.cholesky()?.solve(&delta_p);
-    Some((delta_p.dot(&w), all))
+    Some(delta_p.dot(&w))
 }
 
 /// Minimises `½ |f(x)|²` over the box `[lo, hi]` from `x0` (clamped into the box).
@@ -556,8 +550,6 @@ pub fn minimize(
     let mut status = Status::IterationLimit;
     let mut iterations = 0;
     let mut met = false;
-    // The cost that the last accepted step removed (`se_tol`).
-    let mut last_decrease: Option<f64> = None;
     // Where the tolerances are met on a refined fit's cheap Jacobian: its exact one at `x`,
     // and the loop goes on (else the fit has met them).
     macro_rules! met_or_refine {
@@ -623,17 +615,15 @@ pub fn minimize(
         }
         let m = r.len();
         if options.se_tol > 0.0 && m > nf {
-            let bound = options.se_tol.powi(2) * cost / (m - nf) as f64;
-            if let Some((d, all)) = newton_decrements(&j, &mut jtj_cache, &g, &free)
-                && d <= bound
-                && (all <= nf as f64 * bound
-                    || last_decrease.is_some_and(|a| a <= nf as f64 * bound))
+            let s2 = cost / (m - nf) as f64;
+            if let Some(d) = newton_decrement(&j, &mut jtj_cache, &g, &free)
+                && d <= options.se_tol.powi(2) * s2
             {
                 if options.progress {
                     eprintln!(
                         "lm: stopped: the Gauss-Newton step left is under se_tol standard \
-                         errors (it removes {d:.2e} of the cost, {all:.2e} with the nuisance \
-                         unknowns; se_tol² s² {bound:.2e})"
+                             errors (it removes {d:.2e} of the cost; se_tol² s² {:.2e})",
+                        options.se_tol.powi(2) * s2
                     );
                 }
                 met_or_refine!();
@@ -737,7 +727,6 @@ pub fn minimize(
                     }
                     x = x_new;
                     r = rn;
-                    last_decrease = Some(actual);
                     lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
                     nu = 2.0;
                     let met_here = small_f || small_x || small_chi2;
@@ -1097,8 +1086,7 @@ mod tests {
     /// (`S = A_pp - A_ps A_ss⁻¹ A_sp` the Schur complement of the blocks, `g̃ = g_p -
     /// A_ps A_ss⁻¹ g_s`) and lie below the full decrement; and a fit with `se_tol` 0.05,
     /// heavily damped at first, must end converged with each shared unknown within 0.05 of
-    /// its standard error of the least-squares answer (nalgebra's SVD), and all the unknowns
-    /// within 0.05 of theirs in the root mean square.
+    /// its standard error of the least-squares answer (nalgebra's SVD).
     #[test]
     fn se_tol_on_a_block_arrow_jacobian_bounds_the_shared_unknowns() {
         let (arrow, dense) = arrow_and_dense();
@@ -1120,21 +1108,15 @@ mod tests {
         let want = g_tilde.dot(&(schur.try_inverse().expect("S") * &g_tilde));
         let full = g.dot(&(a.clone().try_inverse().expect("A") * &g));
         let free: Vec<usize> = (0..n).collect();
-        let (got, got_all) = newton_decrements(&arrow, &mut None, &g, &free).expect("decrement");
-        let (got_dense, got_dense_all) =
-            newton_decrements(&JacobianMatrix::Dense(dense.clone()), &mut None, &g, &free)
+        let got = newton_decrement(&arrow, &mut None, &g, &free).expect("decrement");
+        let got_dense =
+            newton_decrement(&JacobianMatrix::Dense(dense.clone()), &mut None, &g, &free)
                 .expect("decrement");
         assert!((got - want).abs() <= 1e-10 * want, "{got} against {want}");
-        for (label, value) in [
-            ("all", got_all),
-            ("dense", got_dense),
-            ("dense all", got_dense_all),
-        ] {
-            assert!(
-                (value - full).abs() <= 1e-10 * full,
-                "{label}: {value} against {full}"
-            );
-        }
+        assert!(
+            (got_dense - full).abs() <= 1e-10 * full,
+            "{got_dense} against {full}"
+        );
         // (Measured: 10.14 against 13.32; the fit ends after 8 steps with the shared
         // unknowns 0.004 and 0.031 standard errors off.)
         assert!(want < 0.9 * full, "profiled {want}, full {full}");
@@ -1154,19 +1136,6 @@ mod tests {
             let off = fit.x[i] - answer[i];
             assert!(off.abs() <= 0.05 * se, "shared {i}: {off} of {se}");
         }
-        // All the unknowns together within 0.05 standard errors in the root mean square:
-        // `δᵀ AᵀA δ / s² <= 0.05² n` (the full step left from the end, on a linear problem,
-        // goes to the answer).
-        let delta = DVector::from_column_slice(&fit.x) - &answer;
-        let d2 = (&dense * &delta).norm_squared() / s2;
-        eprintln!(
-            "whole step left {d2:e} against {}",
-            0.05_f64.powi(2) * n as f64
-        );
-        assert!(
-            d2 <= 0.05_f64.powi(2) * n as f64,
-            "{d2} in the covariance's metric"
-        );
     }
 
     /// A refined fit takes its steps on a cheap Jacobian and its answer on the exact one:

@@ -329,15 +329,10 @@ pub struct Sampling<'a> {
 ///   [`DELAY_SMOOTHING_SECS`] (so the average's slope in the delay is continuous), told
 ///   where a command changes within the step (`Plant::set_step_switches`: a joint that
 ///   starts, stops or reverses in that step has its gearbox friction placed by the change),
-///   read at the steps' ends and interpolated between them by a quadratic through three
-///   consecutive step ends (round 25, where linear interpolation left `w (1 - w) dt² / 2`
-///   times the curvature at the sample's fraction `w` of the step): the three around the
-///   sample (the two that bracket it and the one before) unless a delayed command change
-///   lies between them and the sample, where the signal's curvature (a rate's slope) jumps;
-///   then the nearest three on the sample's own side of the change (round 27: across the
-///   change the quadratic left an error of the order of the acceleration's jump times
-///   `dt²`, first order in a rate, at the samples that tell the command delay). The plant
-///   then runs up to two steps past a sample.
+///   read at the steps' ends and interpolated between them by the quadratic through the
+///   last three step ends (linearly on the first step; round 25, where linear
+///   interpolation left `w (1 - w) dt² / 2` times the curvature at the sample's fraction
+///   `w` of the step).
 pub fn sample(
     plant: &mut dyn Plant,
     how: &Sampling<'_>,
@@ -346,176 +341,92 @@ pub fn sample(
     n_channels: usize,
     read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
 ) -> Option<Vec<Vec<f64>>> {
-    sample_to_end(plant, how, t_start, times, n_channels, read).map(|(out, _)| out)
-}
-
-/// [`sample`], and the plant's state at the last sample (on fixed steps, at the first step
-/// end at or after it: the plant may have run past it).
-pub fn sample_to_end(
-    plant: &mut dyn Plant,
-    how: &Sampling<'_>,
-    t_start: f64,
-    times: &[f64],
-    n_channels: usize,
-    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
-) -> Option<(Vec<Vec<f64>>, PlantState)> {
-    if how.fixed_steps {
-        return sample_fixed(plant, how, t_start, times, n_channels, read);
-    }
     let (dt, delay) = (how.dt_secs, how.delay_secs);
     let mut out = vec![Vec::with_capacity(times.len()); n_channels];
-    let mut tb = t_start;
-    let mut vb = vec![0.0; n_channels];
+    // The plant's values at the two instants that bracket the sample being read, in kept
+    // buffers (no allocation per step): `a` at `ta`, `b` at `tb` (on fixed steps), or `b`
+    // at the sample itself.
+    let (mut ta, mut tb) = (t_start, t_start);
+    let mut va = vec![0.0; n_channels];
+    read(&plant.sensed_state(), &mut va);
+    let mut vb = va.clone();
+    // On fixed steps: the values one step before `a` (none yet at the start), for the
+    // quadratic through three step ends.
+    let mut v_before: Option<Vec<f64>> = None;
+    let mut steps = 0u64;
     for &tk in times {
-        let span = tk - tb;
-        if span > 1e-12 * dt {
-            let pieces = (span / dt - 1e-9).ceil().max(1.0) as usize;
-            let h = span / pieces as f64;
-            for k in 0..pieces {
-                let end = if k + 1 == pieces { tk } else { tb + h };
-                // The command's clock runs `delay` behind the plant's.
-                let (mut a, b) = (tb - delay, end - delay);
-                while a < b {
-                    let s = how.commands.next_change_in(a, b).unwrap_or(b);
-                    if s - a > 1e-12 * dt {
-                        plant.apply(MotorTorques::from_array(how.commands.at(a)));
-                        plant.step(s - a).ok()?;
+        if how.fixed_steps {
+            while tb < tk - 1e-12 {
+                ta = tb;
+                // `va` is the step end before `ta` from the second step on.
+                if steps > 0 {
+                    match &mut v_before {
+                        Some(v) => v.copy_from_slice(&va),
+                        None => v_before = Some(va.clone()),
                     }
-                    a = s;
                 }
-                tb = end;
+                std::mem::swap(&mut va, &mut vb);
+                let (a, b) = (tb - delay, tb + dt - delay);
+                let c = how.commands.smoothed_average(a, b, DELAY_SMOOTHING_SECS);
+                plant.apply(MotorTorques::from_array(c));
+                // Where a command changes within the step, the plant places its gearbox's
+                // friction by it (`Plant::set_step_switches`).
+                plant.set_step_switches(how.commands.single_changes(a, b).map(|w| {
+                    w.map(|(fraction, before_nm, after_nm)| crate::plant::StepSwitch {
+                        fraction,
+                        before_nm,
+                        after_nm,
+                    })
+                }));
+                plant.step(dt).ok()?;
+                steps += 1;
+                tb = t_start + steps as f64 * dt;
+                read(&plant.sensed_state(), &mut vb);
             }
-        }
-        read(&plant.sensed_state(), &mut vb);
-        for (c, o) in out.iter_mut().enumerate() {
-            o.push(vb[c]);
-        }
-    }
-    Some((out, plant.state()))
-}
-
-/// The fixed-step part of [`sample_to_end`].
-fn sample_fixed(
-    plant: &mut dyn Plant,
-    how: &Sampling<'_>,
-    t_start: f64,
-    times: &[f64],
-    n_channels: usize,
-    read: &dyn Fn(&crate::plant::SensedState, &mut [f64]),
-) -> Option<(Vec<Vec<f64>>, PlantState)> {
-    let (dt, delay) = (how.dt_secs, how.delay_secs);
-    let t_of = |j: usize| t_start + j as f64 * dt;
-    // The first step end at or after `t` (the same rule as the steps' own loop).
-    let end_at_or_after = |t: f64, from: usize| {
-        let mut j = from;
-        while t_of(j) < t - 1e-12 {
-            j += 1;
-        }
-        j
-    };
-    let mut out = vec![Vec::with_capacity(times.len()); n_channels];
-    // The values at step ends `first..=steps` (`ends[j - first]`), their buffers reused
-    // (no allocation per step once five are held).
-    let mut ends: std::collections::VecDeque<Vec<f64>> = std::collections::VecDeque::new();
-    let mut spare: Vec<Vec<f64>> = Vec::new();
-    let mut first = 0usize;
-    let mut steps = 0usize;
-    let mut v = vec![0.0; n_channels];
-    read(&plant.sensed_state(), &mut v);
-    ends.push_back(v);
-    let last_end = times.last().map_or(0, |&t| end_at_or_after(t, 0));
-    let mut end_state = (last_end == 0).then(|| plant.state());
-    let mut step_to = |j: usize,
-                       plant: &mut dyn Plant,
-                       ends: &mut std::collections::VecDeque<Vec<f64>>,
-                       spare: &mut Vec<Vec<f64>>,
-                       steps: &mut usize|
-     -> Option<()> {
-        while *steps < j {
-            let tb = t_of(*steps);
-            let (a, b) = (tb - delay, tb + dt - delay);
-            let c = how.commands.smoothed_average(a, b, DELAY_SMOOTHING_SECS);
-            plant.apply(MotorTorques::from_array(c));
-            // Where a command changes within the step, the plant places its gearbox's
-            // friction by it (`Plant::set_step_switches`).
-            plant.set_step_switches(how.commands.single_changes(a, b).map(|w| {
-                w.map(|(fraction, before_nm, after_nm)| crate::plant::StepSwitch {
-                    fraction,
-                    before_nm,
-                    after_nm,
-                })
-            }));
-            plant.step(dt).ok()?;
-            *steps += 1;
-            let mut v = spare.pop().unwrap_or_else(|| vec![0.0; n_channels]);
-            read(&plant.sensed_state(), &mut v);
-            ends.push_back(v);
-            if *steps == last_end {
-                end_state = Some(plant.state());
+        } else {
+            let span = tk - tb;
+            if span > 1e-12 * dt {
+                let pieces = (span / dt - 1e-9).ceil().max(1.0) as usize;
+                let h = span / pieces as f64;
+                for k in 0..pieces {
+                    let end = if k + 1 == pieces { tk } else { tb + h };
+                    // The command's clock runs `delay` behind the plant's.
+                    let (mut a, b) = (tb - delay, end - delay);
+                    while a < b {
+                        let s = how.commands.next_change_in(a, b).unwrap_or(b);
+                        if s - a > 1e-12 * dt {
+                            plant.apply(MotorTorques::from_array(how.commands.at(a)));
+                            plant.step(s - a).ok()?;
+                        }
+                        a = s;
+                    }
+                    tb = end;
+                }
             }
+            ta = tb;
+            read(&plant.sensed_state(), &mut vb);
         }
-        Some(())
-    };
-    // Whether no delayed command change lies strictly between the plant's times `lo` and
-    // `hi`.
-    let smooth_over = |lo: f64, hi: f64| {
-        how.commands
-            .next_change_in(lo - delay, hi - delay)
-            .is_none()
-    };
-    let mut upper = 0usize;
-    for &tk in times {
-        upper = end_at_or_after(tk, upper);
-        if upper == 0 {
-            for (c, o) in out.iter_mut().enumerate() {
-                o.push(ends[0][c]);
-            }
-            continue;
-        }
-        // The sample lies in (t_i, t_{i+1}], i = upper - 1; a stencil starting at step end
-        // `j` is the quadratic through `j`, `j + 1` and `j + 2`. In order of preference:
-        // around the sample, then shifted by one to the right, one to the left, two to the
-        // right (the signal smooth between the stencil and the sample).
-        let i = upper - 1;
-        let candidates = [i as i64 - 1, i as i64, i as i64 - 2, i as i64 + 1];
-        let clean = |j: usize| smooth_over(t_of(j).min(tk), t_of(j + 2).max(tk));
-        let chosen = candidates
-            .iter()
-            .filter(|&&j| j >= first as i64)
-            .map(|&j| j as usize)
-            .find(|&j| clean(j))
-            .or_else(|| (i > first).then(|| i - 1));
-        match chosen {
-            Some(j) => {
-                step_to(j + 2, plant, &mut ends, &mut spare, &mut steps)?;
-                let s = (tk - t_of(j + 1)) / dt;
-                let (l0, l1, l2) = (0.5 * s * (s - 1.0), 1.0 - s * s, 0.5 * s * (s + 1.0));
-                let (v0, v1, v2) = (&ends[j - first], &ends[j + 1 - first], &ends[j + 2 - first]);
+        let w = if tb > ta {
+            ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        match (&v_before, how.fixed_steps) {
+            // The quadratic through the step ends at `ta - dt`, `ta` and `tb`.
+            (Some(v0), true) => {
+                let (l0, l1, l2) = (0.5 * w * (w - 1.0), 1.0 - w * w, 0.5 * w * (w + 1.0));
                 for (c, o) in out.iter_mut().enumerate() {
-                    o.push(v0[c] * l0 + v1[c] * l1 + v2[c] * l2);
+                    o.push(v0[c] * l0 + va[c] * l1 + vb[c] * l2);
                 }
             }
-            None => {
-                // The first step, with no step end before it: the line through its ends.
-                step_to(upper, plant, &mut ends, &mut spare, &mut steps)?;
-                let w = ((tk - t_of(i)) / dt).clamp(0.0, 1.0);
-                let (va, vb) = (&ends[i - first], &ends[i + 1 - first]);
+            _ => {
                 for (c, o) in out.iter_mut().enumerate() {
                     o.push(va[c] * (1.0 - w) + vb[c] * w);
                 }
             }
         }
-        // Keep the step ends from two before the sample's on (the left-shifted stencil).
-        while first + 2 < i && ends.len() > 1 {
-            if let Some(v) = ends.pop_front() {
-                spare.push(v);
-            }
-            first += 1;
-        }
     }
-    step_to(last_end, plant, &mut ends, &mut spare, &mut steps)?;
-    let end_state = end_state.unwrap_or_else(|| plant.state());
-    Some((out, end_state))
+    Some(out)
 }
 
 /// The width of the box that smooths a fixed-step replay's command average over each step
@@ -555,7 +466,7 @@ pub fn run_window(
         dt_secs: setup.dt_secs,
         fixed_steps: setup.plant == PlantKind::Rapier,
     };
-    let (channels, end) = sample_to_end(
+    let channels = sample(
         plant.as_mut(),
         &how,
         log.t_secs[range.start],
@@ -563,7 +474,10 @@ pub fn run_window(
         log.channels.len(),
         &read,
     )?;
-    Some(WindowRun { channels, end })
+    Some(WindowRun {
+        channels,
+        end: plant.state(),
+    })
 }
 
 /// The weighted residuals `(simulated - measured) / noise` of window `w`, channel by
