@@ -1315,3 +1315,73 @@ fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
         "{c_runs} against {c_order}"
     );
 }
+
+/// `Problem::states_out_of_basin` (the restart of a joint fit whose window state lies in a
+/// local minimum), on the bundled 20 s log and the planar plant: with the windows fitted in
+/// order it must find none out of its basin (each fitted again alone ends where it was);
+/// with one window's pendulum turned upside down (α + π, another basin at a higher cost)
+/// it must give back that window's state as the windows fitted in order have it, at their
+/// cost, and every other window's unchanged.
+#[test]
+fn a_window_state_in_another_basin_is_fitted_again_alone() {
+    use twin::calib::fit::{Problem, StateFit, load_log};
+    use twin::calib::params::ParamSet;
+    let robot = twin::RobotParams::load(&repo_path("assets/robots/xk1.toml")).expect("robot");
+    let log = load_log(
+        &repo_path("assets/logs/prbs_example.toml"),
+        &robot,
+        0.5,
+        twin::plant::PlantKind::Planar,
+    )
+    .expect("log");
+    let surface = log.terrain.surface();
+    let problem = Problem {
+        logs: vec![log],
+        params: ParamSet::new(&[], &robot, surface).expect("params"),
+        bounds: Vec::new(),
+        priors: Vec::new(),
+        plant: twin::plant::PlantKind::Planar,
+        dt_secs: 0.001,
+    };
+    let cost = |states: &[f64]| -> f64 {
+        let r = problem.residuals(states).expect("residuals");
+        r.iter().map(|v| v * v).sum()
+    };
+    let in_order = problem
+        .fit_states_to(&[], StateFit::Start)
+        .expect("in order");
+    assert!(
+        problem.states_out_of_basin(&in_order, false).is_none(),
+        "the windows fitted in order are each in their own basin"
+    );
+    let mut astray = problem.window_states(&in_order);
+    let w = 7;
+    astray[0][w].generalised[2] += std::f64::consts::PI;
+    let len = in_order.len() / astray[0].len();
+    let mut flipped = in_order.clone();
+    flipped[w * len..(w + 1) * len]
+        .copy_from_slice(&problem.logs[0].prep.unknowns_of(&astray[0][w]));
+    // Fitted alone from the flipped state, the window stays in the other basin (so the
+    // joint fit's steps would too) ...
+    let stuck = problem
+        .fit_states_near(&[], &astray, StateFit::Start)
+        .expect("alone");
+    let (c_order, c_stuck) = (cost(&in_order), cost(&stuck));
+    assert!(c_stuck > 1.1 * c_order, "{c_stuck} against {c_order}");
+    // ... which the check finds and leaves.
+    let mut stuck_w = in_order.clone();
+    stuck_w[w * len..(w + 1) * len].copy_from_slice(&stuck[w * len..(w + 1) * len]);
+    let back = problem
+        .states_out_of_basin(&stuck_w, false)
+        .expect("window 7 is out of its basin");
+    let c_back = cost(&back);
+    assert!(
+        (c_back - c_order).abs() <= 1e-6 * c_order,
+        "{c_back} against {c_order}"
+    );
+    for (k, (a, b)) in back.iter().zip(&in_order).enumerate() {
+        if k / len != w {
+            assert_eq!(a, b, "unknown {k} of another window moved");
+        }
+    }
+}

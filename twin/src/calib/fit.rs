@@ -453,6 +453,71 @@ impl Problem {
         Some(parts.concat())
     }
 
+    /// The window states of `x` (a fit's fields and window states) with every window that
+    /// sits in another basin than its own fitted alone: `None` where there is none. A window whose residual variance lies
+    /// more than [`BASIN_Z`] of its own sampling sizes (`√(2/ν)`, `ν` its degrees of
+    /// freedom) above the windows' median is fitted again alone, with the solution's
+    /// fields, from its guess from the previous window's simulated end (the first from
+    /// rest), as `twin replay` fits it; where that ends at a cost lower by more than
+    /// [`BASIN_GAIN`], the joint fit's state lay in a local minimum that the joint steps
+    /// cannot leave (their Gauss-Newton step is zero there), and [`Self::solve`] restarts
+    /// from the states returned.
+    pub fn states_out_of_basin(&self, x: &[f64], progress: bool) -> Option<Vec<f64>> {
+        let np = self.params.names.len();
+        let setups = self.setups(&x[..np])?;
+        let fits = self.window_fits(&self.residuals(x)?);
+        let median = stats::median(fits.iter().map(|f| f.residual_variance).collect());
+        let blocks = self.blocks();
+        let u_of = |b: &Block| &x[b.offset..b.offset + b.len];
+        let cost = |b: &Block, u: &[f64]| {
+            self.block_residuals(&setups, b, u)
+                .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
+        };
+        let moved: Vec<Option<Vec<f64>>> = blocks
+            .par_iter()
+            .zip(&fits)
+            .map(|(b, fit)| {
+                let dof = b.rows.saturating_sub(b.len).max(1) as f64;
+                if fit.residual_variance <= median + BASIN_Z * (2.0 / dof).sqrt() {
+                    return None;
+                }
+                let prep = &self.logs[b.log].prep;
+                let setup = &setups[b.log];
+                let bias = setup.robot.sensors.gyro_bias_rad_per_sec;
+                let end = if b.window == 0 {
+                    PlantState::default()
+                } else {
+                    let prev = blocks
+                        .iter()
+                        .find(|c| c.log == b.log && c.window + 1 == b.window)?;
+                    let start = prep.state_of(prev.window, u_of(prev));
+                    replay::run_window(setup, prep, prev.window, &start)?.end
+                };
+                let guess = prep.unknowns_of(&prep.guess(b.window, &end, bias));
+                let own = self.fit_window(setup, b.log, b.window, guess, StateFit::Start);
+                let (before, after) = (cost(b, u_of(b)), cost(b, &own));
+                if progress {
+                    eprintln!(
+                        "fit: log {} window {} (residual variance {:.3}, the median {median:.3}) \
+                         fitted alone: cost {before:.6e} -> {after:.6e}",
+                        b.log, b.window, fit.residual_variance
+                    );
+                }
+                (after < before - BASIN_GAIN).then_some(own)
+            })
+            .collect();
+        if moved.iter().all(Option::is_none) {
+            return None;
+        }
+        let mut states = x[np..].to_vec();
+        for (b, own) in blocks.iter().zip(moved) {
+            if let Some(own) = own {
+                states[b.offset - np..b.offset - np + b.len].copy_from_slice(&own);
+            }
+        }
+        Some(states)
+    }
+
     /// The window start states of `states` (every window's unknowns in order, as
     /// [`Self::fit_states`] gives them), per log: `[l][w]`.
     pub fn window_states(&self, states: &[f64]) -> Vec<Vec<PlantState>> {
@@ -632,7 +697,10 @@ impl Problem {
     /// residuals jump near the answer, as the contact twin's can), the fit restarts from
     /// the Gauss-Newton point: the parameters moved by [`Solution::gauss_newton_step`]
     /// (kept in their boxes), the window states fitted again for them, the joint fit
-    /// again; a restart is kept where it ends at a lower cost, at most [`RESTARTS`] times.
+    /// again. Where it stopped at a minimum with a window's state in another basin
+    /// ([`Self::states_out_of_basin`]), it restarts from the same parameters with those
+    /// windows' states fitted again alone. A restart is kept where it ends at a lower
+    /// cost, at most [`RESTARTS`] times.
     pub fn solve(&self, p0: &[f64], options: &Options) -> Option<Solution> {
         self.solve_near(p0, None, options)
     }
@@ -651,24 +719,27 @@ impl Problem {
         };
         let mut best = self.solve_from(p0, start_states, options)?;
         for _ in 0..RESTARTS {
-            if !best.stopped_short() {
+            let next = if best.stopped_short() {
+                let p: Vec<f64> = best
+                    .params()
+                    .iter()
+                    .zip(best.gauss_newton_step())
+                    .zip(&self.bounds)
+                    .map(|((v, d), (lo, hi))| (v + d).clamp(*lo, *hi))
+                    .collect();
+                if self.params.apply(&p).is_none() {
+                    break;
+                }
+                let last = self.window_states(&best.fit.x[best.np..]);
+                self.fit_states_in_runs(&p, &last, StateFit::Start)
+                    .and_then(|states| self.solve_from(&p, states, options))
+            } else if let Some(states) = self.states_out_of_basin(&best.fit.x, options.progress) {
+                let p = best.params().to_vec();
+                self.solve_from(&p, states, options)
+            } else {
                 break;
-            }
-            let p: Vec<f64> = best
-                .params()
-                .iter()
-                .zip(best.gauss_newton_step())
-                .zip(&self.bounds)
-                .map(|((v, d), (lo, hi))| (v + d).clamp(*lo, *hi))
-                .collect();
-            if self.params.apply(&p).is_none() {
-                break;
-            }
-            let last = self.window_states(&best.fit.x[best.np..]);
-            let Some(next) = self
-                .fit_states_in_runs(&p, &last, StateFit::Start)
-                .and_then(|states| self.solve_from(&p, states, options))
-            else {
+            };
+            let Some(next) = next else {
                 break;
             };
             if next.fit.rss.is_nan() || next.fit.rss >= best.fit.rss {
@@ -964,7 +1035,24 @@ pub const FIT_SE_TOL: f64 = 0.05;
 /// fit of that log: 14 steps against 19; a 3 s log's: 22 against 18, to the same values.
 pub const STAGED_INITIAL_LAMBDA: f64 = 1e-6;
 
-/// The most restarts of [`Problem::solve`] from the Gauss-Newton point.
+/// How far above the windows' median a window's residual variance must lie, in its own
+/// sampling sizes `√(2/ν)`, for [`Problem::states_out_of_basin`] to fit its state again
+/// alone. On the contact coverage benchmark's 40 logs at 1 ms (round 27, 240 windows of
+/// about 2000 degrees of freedom, sampling size 0.032) the windows lay within 2.4 of it of
+/// their fits' medians, but seed 26's first window at 7.7: 1.26 against 1.02, its state in a
+/// local minimum (`twin replay` with the fitted robot: 1.00). Fitted again alone (round
+/// 28), its cost fell from 2518 to 1977, and the joint fit from there converged at once at
+/// a residual variance of 1.012 against 1.058, every field within 0.05 of a standard error
+/// of where it was: the local minimum held the window's state only.
+pub const BASIN_Z: f64 = 3.0;
+
+/// The least fall in a window's cost (its noise-weighted squared residuals) that
+/// [`Problem::states_out_of_basin`] takes for another basin: a window at its own minimum,
+/// fitted again from another guess, ends there within the window solver's tolerance.
+pub const BASIN_GAIN: f64 = 1.0;
+
+/// The most restarts of [`Problem::solve`] from the Gauss-Newton point or from the states
+/// of [`Problem::states_out_of_basin`].
 pub const RESTARTS: usize = 2;
 
 /// The windows of one run of [`Problem::fit_states_in_runs`]: on the 20 s contact log of
@@ -1104,7 +1192,8 @@ pub struct Solution {
     pub robust_covariance: Option<DMatrix<f64>>,
     /// The number of clusters (windows and priors).
     pub clusters: usize,
-    /// How often [`Problem::solve`] restarted from the Gauss-Newton point.
+    /// How often [`Problem::solve`] restarted from the Gauss-Newton point or from window
+    /// states in their own basin ([`Problem::states_out_of_basin`]).
     pub restarts: usize,
     /// The solver steps of the fits before the last restart.
     pub iterations_before: usize,

@@ -72,8 +72,9 @@ pub struct FitReport {
     pub after: Vec<LogFit>,
     /// Validation logs with the fitted robot.
     pub validation: Vec<LogFit>,
-    /// How often the fit restarted from the Gauss-Newton point, having stopped short of a
-    /// minimum (README); `iterations` counts the last fit's steps.
+    /// How often the fit restarted: from the Gauss-Newton point, having stopped short of a
+    /// minimum, or with a window's state fitted again alone, out of another basin (README);
+    /// `iterations` counts the last fit's steps.
     pub restarts: usize,
     /// The solver steps of the fits before the last restart.
     pub iterations_before_restart: usize,
@@ -561,7 +562,7 @@ pub(super) fn markdown(r: &FitReport) -> String {
     );
     if r.restarts > 0 {
         s += &format!(
-            "restarted {} times from the Gauss-Newton point, having stopped short of a minimum ({} steps before the last restart)\n\n",
+            "restarted {} times, from the Gauss-Newton point where it had stopped short of a minimum or with a window's state fitted again alone where it lay in another basin ({} steps before the last restart)\n\n",
             r.restarts, r.iterations_before_restart
         );
     }
