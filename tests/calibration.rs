@@ -1260,15 +1260,11 @@ fn validation_logs_tell_other_set_points_from_other_ground() {
     );
 }
 
-/// `Problem::fit_states_in_runs` (the start of a staged fit's second stage) against the
-/// windows fitted in order (`fit_states_to`), on the bundled 20 s log and the planar plant.
-/// Every hint has the pendulum turned upside down (α + π): fitted alone from such a hint
-/// (`fit_states_near`), a window ends in another basin at a higher cost; in runs, the
-/// check of each run's first window against the previous run's end must catch every one,
-/// and the states must be those of the windows fitted in order, at their cost.
-#[test]
-fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
-    use twin::calib::fit::{Problem, START_RUN_WINDOWS, StateFit, load_log};
+/// The bundled 20 s log on the planar plant at 1 ms with the bundled robot and no fitted
+/// field: a problem of window states only (0.5 s windows), and its window states fitted in
+/// order (`fit_states_to`).
+fn states_only_problem() -> (twin::calib::fit::Problem, Vec<f64>) {
+    use twin::calib::fit::{Problem, StateFit, load_log};
     use twin::calib::params::ParamSet;
     let robot = twin::RobotParams::load(&repo_path("assets/robots/xk1.toml")).expect("robot");
     let log = load_log(
@@ -1287,13 +1283,29 @@ fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
         plant: twin::plant::PlantKind::Planar,
         dt_secs: 0.001,
     };
-    let cost = |states: &[f64]| -> f64 {
-        let r = problem.residuals(states).expect("residuals");
-        r.iter().map(|v| v * v).sum()
-    };
     let in_order = problem
         .fit_states_to(&[], StateFit::Start)
         .expect("in order");
+    (problem, in_order)
+}
+
+/// The noise-weighted squared residuals of `problem` at `states`.
+fn states_cost(problem: &twin::calib::fit::Problem, states: &[f64]) -> f64 {
+    let r = problem.residuals(states).expect("residuals");
+    r.iter().map(|v| v * v).sum()
+}
+
+/// `Problem::fit_states_in_runs` (the start of a staged fit's second stage) against the
+/// windows fitted in order (`fit_states_to`), on the bundled 20 s log and the planar plant.
+/// Every hint has the pendulum turned upside down (α + π): fitted alone from such a hint
+/// (`fit_states_near`), a window ends in another basin at a higher cost; in runs, the
+/// check of each run's first window against the previous run's end must catch every one,
+/// and the states must be those of the windows fitted in order, at their cost.
+#[test]
+fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
+    use twin::calib::fit::{START_RUN_WINDOWS, StateFit};
+    let (problem, in_order) = states_only_problem();
+    let cost = |states: &[f64]| states_cost(&problem, states);
     let mut astray = problem.window_states(&in_order);
     for s in &mut astray[0] {
         s.generalised[2] += std::f64::consts::PI;
@@ -1324,32 +1336,9 @@ fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
 /// cost, and every other window's unchanged.
 #[test]
 fn a_window_state_in_another_basin_is_fitted_again_alone() {
-    use twin::calib::fit::{Problem, StateFit, load_log};
-    use twin::calib::params::ParamSet;
-    let robot = twin::RobotParams::load(&repo_path("assets/robots/xk1.toml")).expect("robot");
-    let log = load_log(
-        &repo_path("assets/logs/prbs_example.toml"),
-        &robot,
-        0.5,
-        twin::plant::PlantKind::Planar,
-    )
-    .expect("log");
-    let surface = log.terrain.surface();
-    let problem = Problem {
-        logs: vec![log],
-        params: ParamSet::new(&[], &robot, surface).expect("params"),
-        bounds: Vec::new(),
-        priors: Vec::new(),
-        plant: twin::plant::PlantKind::Planar,
-        dt_secs: 0.001,
-    };
-    let cost = |states: &[f64]| -> f64 {
-        let r = problem.residuals(states).expect("residuals");
-        r.iter().map(|v| v * v).sum()
-    };
-    let in_order = problem
-        .fit_states_to(&[], StateFit::Start)
-        .expect("in order");
+    use twin::calib::fit::StateFit;
+    let (problem, in_order) = states_only_problem();
+    let cost = |states: &[f64]| states_cost(&problem, states);
     assert!(
         problem.states_out_of_basin(&in_order, false).is_none(),
         "the windows fitted in order are each in their own basin"
