@@ -454,11 +454,12 @@ impl Problem {
     }
 
     /// The window states of `x` (a fit's fields and window states) with every window that
-    /// sits in another basin than its own fitted alone: `None` where there is none. A window whose residual variance lies
-    /// more than [`BASIN_Z`] of its own sampling sizes (`√(2/ν)`, `ν` its degrees of
-    /// freedom) above the windows' median is fitted again alone, with the solution's
-    /// fields, from its guess from the previous window's simulated end (the first from
-    /// rest), as `twin replay` fits it; where that ends at a cost lower by more than
+    /// sits in another basin than its own fitted alone: `None` where there is none. A
+    /// window whose residual variance lies more than [`BASIN_Z`] of its own sampling sizes
+    /// (`√(2/ν)`, `ν` its degrees of freedom) above the windows' median is fitted again
+    /// alone, with the fields of `x`, from its guess from the previous window's simulated
+    /// end (the first from rest), as `twin replay` fits it; where that ends at a cost lower
+    /// by more than
     /// [`BASIN_GAIN`], the joint fit's state lay in a local minimum that the joint steps
     /// cannot leave (their Gauss-Newton step is zero there), and [`Self::solve`] restarts
     /// from the states returned.
