@@ -1340,7 +1340,13 @@ fn a_window_state_in_another_basin_is_fitted_again_alone() {
     let (problem, in_order) = states_only_problem();
     let cost = |states: &[f64]| states_cost(&problem, states);
     assert!(
-        problem.states_out_of_basin(&in_order, false).is_none(),
+        problem
+            .states_out_of_basin(
+                &in_order,
+                &problem.residuals(&in_order).expect("residuals"),
+                false
+            )
+            .is_none(),
         "the windows fitted in order are each in their own basin"
     );
     let mut astray = problem.window_states(&in_order);
@@ -1361,7 +1367,11 @@ fn a_window_state_in_another_basin_is_fitted_again_alone() {
     let mut stuck_w = in_order.clone();
     stuck_w[w * len..(w + 1) * len].copy_from_slice(&stuck[w * len..(w + 1) * len]);
     let back = problem
-        .states_out_of_basin(&stuck_w, false)
+        .states_out_of_basin(
+            &stuck_w,
+            &problem.residuals(&stuck_w).expect("residuals"),
+            false,
+        )
         .expect("window 7 is out of its basin");
     let c_back = cost(&back);
     assert!(

@@ -40,6 +40,13 @@ pub struct Problem {
     pub dt_secs: f64,
 }
 
+/// Window `w`'s cost at start state `u` (its noise-weighted squared residuals; infinite
+/// where the twin cannot run from it).
+fn window_cost(setup: &Setup, prep: &Prepared, w: usize, u: &[f64]) -> f64 {
+    replay::window_residuals(setup, prep, w, u)
+        .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
+}
+
 /// Where each window's unknowns sit in the parameter vector.
 #[derive(Debug, Clone, Copy)]
 struct Block {
@@ -390,10 +397,8 @@ impl Problem {
                 self.fit_run(&setups[*l], *l, ws.clone(), first, how)
             })
             .collect();
-        let cost = |l: usize, w: usize, u: &[f64]| {
-            replay::window_residuals(&setups[l], &self.logs[l].prep, w, u)
-                .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
-        };
+        let cost =
+            |l: usize, w: usize, u: &[f64]| window_cost(&setups[l], &self.logs[l].prep, w, u);
         for k in 1..runs.len() {
             let (l, ws) = &runs[k];
             if runs[k - 1].0 != *l {
@@ -453,7 +458,8 @@ impl Problem {
         Some(parts.concat())
     }
 
-    /// The window states of `x` (a fit's fields and window states) with every window that
+    /// The window states of `x` (a fit's fields and window states; `residuals`, its
+    /// [`Self::residuals`], as the fit left them) with every window that
     /// sits in another basin than its own fitted alone: `None` where there is none. A
     /// window whose residual variance lies more than [`BASIN_Z`] of its own sampling sizes
     /// (`√(2/ν)`, `ν` its degrees of freedom) above the windows' median is fitted again
@@ -463,17 +469,18 @@ impl Problem {
     /// [`BASIN_GAIN`], the joint fit's state lay in a local minimum that the joint steps
     /// cannot leave (their Gauss-Newton step is zero there), and [`Self::solve`] restarts
     /// from the states returned.
-    pub fn states_out_of_basin(&self, x: &[f64], progress: bool) -> Option<Vec<f64>> {
+    pub fn states_out_of_basin(
+        &self,
+        x: &[f64],
+        residuals: &[f64],
+        progress: bool,
+    ) -> Option<Vec<f64>> {
         let np = self.params.names.len();
         let setups = self.setups(&x[..np])?;
-        let fits = self.window_fits(&self.residuals(x)?);
+        let fits = self.window_fits(residuals);
         let median = stats::median(fits.iter().map(|f| f.residual_variance).collect());
         let blocks = self.blocks();
         let u_of = |b: &Block| &x[b.offset..b.offset + b.len];
-        let cost = |b: &Block, u: &[f64]| {
-            self.block_residuals(&setups, b, u)
-                .map_or(f64::INFINITY, |r| r.iter().map(|v| v * v).sum::<f64>())
-        };
         let moved: Vec<Option<Vec<f64>>> = blocks
             .par_iter()
             .zip(&fits)
@@ -496,7 +503,11 @@ impl Problem {
                 };
                 let guess = prep.unknowns_of(&prep.guess(b.window, &end, bias));
                 let own = self.fit_window(setup, b.log, b.window, guess, StateFit::Start);
-                let (before, after) = (cost(b, u_of(b)), cost(b, &own));
+                let before: f64 = residuals[b.row_offset..b.row_offset + b.rows]
+                    .iter()
+                    .map(|v| v * v)
+                    .sum();
+                let after = window_cost(setup, prep, b.window, &own);
                 if progress {
                     eprintln!(
                         "fit: log {} window {} (residual variance {:.3}, the median {median:.3}) \
@@ -734,7 +745,9 @@ impl Problem {
                 let last = self.window_states(&best.fit.x[best.np..]);
                 self.fit_states_in_runs(&p, &last, StateFit::Start)
                     .and_then(|states| self.solve_from(&p, states, options))
-            } else if let Some(states) = self.states_out_of_basin(&best.fit.x, options.progress) {
+            } else if let Some(states) =
+                self.states_out_of_basin(&best.fit.x, &best.fit.residuals, options.progress)
+            {
                 let p = best.params().to_vec();
                 self.solve_from(&p, states, options)
             } else {
