@@ -1300,11 +1300,15 @@ fn states_cost(problem: &twin::calib::fit::Problem, states: &[f64]) -> f64 {
 /// Every hint has the pendulum turned upside down (α + π): fitted alone from such a hint
 /// (`fit_states_near`), a window ends in another basin at a higher cost; in runs, the
 /// check of each run's first window against the previous run's end must catch every one,
-/// and the states must be those of the windows fitted in order, at their cost.
+/// and the states must be those of the windows fitted in order, at their cost. (Fitted to
+/// `Exact`: the costs of two fits to `Start` from other guesses differ by its tolerance.)
 #[test]
 fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
     use twin::calib::fit::{START_RUN_WINDOWS, StateFit};
-    let (problem, in_order) = states_only_problem();
+    let (problem, _) = states_only_problem();
+    let in_order = problem
+        .fit_states_to(&[], StateFit::Exact)
+        .expect("in order");
     let cost = |states: &[f64]| states_cost(&problem, states);
     let mut astray = problem.window_states(&in_order);
     for s in &mut astray[0] {
@@ -1313,17 +1317,17 @@ fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
     let windows = astray[0].len();
     assert!(windows > 2 * START_RUN_WINDOWS, "{windows} windows");
     let alone = problem
-        .fit_states_near(&[], &astray, StateFit::Start)
+        .fit_states_near(&[], &astray, StateFit::Exact)
         .expect("alone");
     let runs = problem
-        .fit_states_in_runs(&[], &astray, StateFit::Start)
+        .fit_states_in_runs(&[], &astray, StateFit::Exact)
         .expect("runs");
     let (c_order, c_alone, c_runs) = (cost(&in_order), cost(&alone), cost(&runs));
-    // The hints lead astray (measured: 147 times the cost) ...
+    // The hints lead astray (measured: 34 times the cost) ...
     assert!(c_alone > 2.0 * c_order, "{c_alone} against {c_order}");
-    // ... and the runs end where the windows in order do (measured: 4e-9 apart).
+    // ... and the runs end where the windows in order do (measured: 7e-12 apart).
     assert!(
-        (c_runs - c_order).abs() <= 1e-8 * c_order,
+        (c_runs - c_order).abs() <= 1e-10 * c_order,
         "{c_runs} against {c_order}"
     );
 }

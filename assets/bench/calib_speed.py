@@ -2,7 +2,7 @@
 figures).
 
     python3 assets/bench/calib_speed.py [--repeats 3] [--twin target/release/twin]
-        [--out out/calib_speed]
+        [--out out/calib_speed] [--plant rapier] [--only-four]
 
 From the repository's root, after `cargo build --release -p twin`; Python 3.11+, standard
 library only, Linux (peak memory from `wait4`). Logs of the bundled PRBS
@@ -18,7 +18,9 @@ library only, Linux (peak memory from `wait4`). Logs of the bundled PRBS
    (the window states' first fit included), with `RAYON_NUM_THREADS` 1 and 2: wall seconds,
    peak memory.
 
-Writes `speed.json` into `--out`.
+With `--plant rapier` the logs are made on the contact twin and fitted on it, first on the
+planar plant (`--warm-start planar`, `--max-iterations 150`): the README's contact speed
+case. `--only-four` skips part 2. Writes `speed.json` into `--out`.
 """
 
 from __future__ import annotations
@@ -50,10 +52,10 @@ def run_measured(cmd: list[str], env: dict[str, str]) -> tuple[float, float, int
     return wall, usage.ru_maxrss / 1024.0, p.returncode, err
 
 
-def synth(twin: str, out: Path, seconds: float) -> Path:
-    """A log of the PRBS cut to `seconds` on the planar plant; returns its sidecar."""
+def synth(twin: str, out: Path, seconds: float, plant: str) -> Path:
+    """A log of the PRBS cut to `seconds` on `plant`; returns its sidecar."""
     scenario = out / f"prbs_{seconds:g}s.toml"
-    scenario.write_text(scenario_text(seconds, "planar"))
+    scenario.write_text(scenario_text(seconds, plant))
     log_dir = out / f"log_{seconds:g}s"
     subprocess.run([twin, "synth-log", str(scenario), "--truth",
                     str(ROOT / "assets/logs/xk1_truth.toml"), "--out", str(log_dir),
@@ -61,8 +63,10 @@ def synth(twin: str, out: Path, seconds: float) -> Path:
     return log_dir / "log.toml"
 
 
-def fit_cmd(twin: str, log: Path, out: Path, params: list[str], extra: list[str]) -> list[str]:
-    return [twin, "fit", str(log), "--plant", "planar", "--dt-secs", "0.001",
+def fit_cmd(twin: str, log: Path, out: Path, params: list[str], extra: list[str],
+            plant: str) -> list[str]:
+    plant_args = ["--warm-start", "planar"] if plant == "rapier" else ["--plant", plant]
+    return [twin, "fit", str(log), *plant_args, "--dt-secs", "0.001",
             "--window-secs", "0.5", "--params", ",".join(params),
             "--start", "terrain.rolling_resistance=0", "--out", str(out), *extra]
 
@@ -72,11 +76,15 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--twin", default=str(ROOT / "target/release/twin"))
     ap.add_argument("--out", default=str(ROOT / "out/calib_speed"))
+    ap.add_argument("--plant", choices=["planar", "rapier"], default="planar")
+    ap.add_argument("--only-four", action="store_true")
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     truth = truth_values()
-    logs = {s: synth(a.twin, out, s) for s in (5.0, 10.0, 20.0)}
+    lengths = (20.0,) if a.only_four else (5.0, 10.0, 20.0)
+    logs = {s: synth(a.twin, out, s, a.plant) for s in lengths}
+    iterations = "150" if a.plant == "rapier" else "400"
     env = dict(os.environ)
 
     print("1. four fields of the 20 s log, to convergence (bias and delay fixed at the truth)")
@@ -85,30 +93,38 @@ def main() -> None:
     for k in range(a.repeats):
         fit_dir = out / f"four_{k}"
         wall, rss, code, err = run_measured(
-            fit_cmd(a.twin, logs[20.0], fit_dir, FOUR, ["--max-iterations", "400", *fix]), env)
+            fit_cmd(a.twin, logs[20.0], fit_dir, FOUR, ["--max-iterations", iterations, *fix],
+                    a.plant), env)
         report = json.loads((fit_dir / "report.json").read_text())
         errors = {p["name"]: p["value"] / truth[p["name"]] - 1.0 for p in report["params"]}
         worst = max(errors, key=lambda n: abs(errors[n]))
+        warm = report.get("warm_start")
         four.append({"wall_secs": wall, "peak_mb": rss, "exit": code,
                      "status": report["status"], "iterations": report["iterations"],
-                     "relative_errors": errors})
-        print(f"  run {k + 1}: {wall:.1f} s, {report['status']} in {report['iterations']} steps, "
-              f"peak {rss:.0f} MB; largest error {worst} {100 * errors[worst]:+.2f} %",
+                     "warm_start": warm, "relative_errors": errors})
+        first = (f" (first stage {warm['wall_secs']:.1f} s, {warm['iterations']} steps)"
+                 if warm else "")
+        print(f"  run {k + 1}: {wall:.1f} s, {report['status']} in {report['iterations']} steps"
+              f"{first}, peak {rss:.0f} MB; largest error {worst} {100 * errors[worst]:+.2f} %",
               flush=True)
         if code not in (0, 6):
             raise SystemExit(f"calib_speed: twin fit exited {code}: {err.strip()}")
 
-    print("\n2. six fields, 10 steps, against the log's length and the threads")
-    print("| log | 1 thread, s | 2 threads, s | 2 threads, peak MB |")
-    print("|---|---|---|---|")
     cost = []
-    for seconds, log in logs.items():
+    if a.only_four:
+        lengths = ()
+    else:
+        print("\n2. six fields, 10 steps, against the log's length and the threads")
+        print("| log | 1 thread, s | 2 threads, s | 2 threads, peak MB |")
+        print("|---|---|---|---|")
+    for seconds in lengths:
+        log = logs[seconds]
         row = {"seconds": seconds}
         for threads in (1, 2):
             e = dict(env, RAYON_NUM_THREADS=str(threads))
             fit_dir = out / f"cost_{seconds:g}s_{threads}"
             wall, rss, code, err = run_measured(
-                fit_cmd(a.twin, log, fit_dir, PARAMS, ["--max-iterations", "10"]), e)
+                fit_cmd(a.twin, log, fit_dir, PARAMS, ["--max-iterations", "10"], a.plant), e)
             if code not in (0, 6):
                 raise SystemExit(f"calib_speed: twin fit exited {code}: {err.strip()}")
             row[f"wall_secs_{threads}"] = wall
@@ -117,7 +133,7 @@ def main() -> None:
         print(f"| {seconds:g} s | {row['wall_secs_1']:.2f} | {row['wall_secs_2']:.2f} | "
               f"{row['peak_mb_2']:.0f} |", flush=True)
     tmp = out / "speed.json.tmp"
-    tmp.write_text(json.dumps({"four_fields_20s": four, "cost": cost}, indent=1))
+    tmp.write_text(json.dumps({"plant": a.plant, "four_fields_20s": four, "cost": cost}, indent=1))
     tmp.replace(out / "speed.json")
 
 
