@@ -977,14 +977,9 @@ fn secant_update(
 pub enum StateFit {
     /// To 1e-10: the answer of `twin replay` and of a validation log.
     Exact,
-    /// To 1e-3: the start of a joint fit (which fits every state again, with the fields:
-    /// the start needs each window's basin, not its digits) and the report's replay of the
-    /// starting robot where the fit has no first stage. (On the 20 s contact log of the
-    /// README's speed case, round 29: the contact twin's start states took 2099 window
-    /// simulations against 2515 to 1e-6, most windows 3 solver steps either way, and the
-    /// fit the same 12 joint steps to the same values, 7 digits; 34.0-38.7 s against
-    /// 35.9-40.8 s, run alternately, 65-73 s of CPU against 67-76 s. Round 19's 1e-6 took
-    /// half the simulations of `Exact`'s.)
+    /// To 1e-6: the start of a joint fit (which fits every state again, with the fields)
+    /// and the report's replay of the starting robot where the fit has no first stage (on
+    /// the 20 s contact log its window fits took half the simulations of `Exact`'s).
     Start,
     /// To 1e-3, from the first stage's window states ([`Problem::fit_states_near`]): the
     /// report's replay of the starting robot ("before") where a first stage moves the fit's
@@ -1013,7 +1008,8 @@ impl StateFit {
     fn tolerance(self) -> f64 {
         match self {
             Self::Exact => 1e-10,
-            Self::Start | Self::Display => 1e-3,
+            Self::Start => 1e-6,
+            Self::Display => 1e-3,
         }
     }
 

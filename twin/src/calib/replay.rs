@@ -393,9 +393,10 @@ pub fn sample(
                     // The command's clock runs `delay` behind the plant's.
                     let (mut a, b) = (tb - delay, end - delay);
                     while a < b {
-                        let s = how.commands.next_change_in(a, b).unwrap_or(b);
+                        let (held, next) = how.commands.hold_and_next_change(a, b);
+                        let s = next.unwrap_or(b);
                         if s - a > 1e-12 * dt {
-                            plant.apply(MotorTorques::from_array(how.commands.at(a)));
+                            plant.apply(MotorTorques::from_array(held));
                             plant.step(s - a).ok()?;
                         }
                         a = s;

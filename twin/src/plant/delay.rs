@@ -51,19 +51,26 @@ impl CommandHistory {
 
     /// The first instant in `(a, b)` where the signal changes value, if any.
     pub fn next_change_in(&self, a: f64, b: f64) -> Option<f64> {
-        let mut k = self.entries.partition_point(|e| e.0 <= a);
-        let mut value = self.at(a);
-        while let Some(e) = self.entries.get(k) {
-            if e.0 >= b {
-                return None;
-            }
-            if e.1 != value {
-                return Some(e.0);
-            }
-            value = e.1;
-            k += 1;
-        }
-        None
+        self.hold_and_next_change(a, b).1
+    }
+
+    /// The command holding at `a` ([`Self::at`]) and the first instant in `(a, b)` where
+    /// the signal changes value ([`Self::next_change_in`]), from one search of the history
+    /// (a replay's piece needs both; three searches were a twentieth of a planar fit's CPU).
+    pub fn hold_and_next_change(&self, a: f64, b: f64) -> ([f64; 2], Option<f64>) {
+        let k = self.entries.partition_point(|e| e.0 <= a);
+        let held = if k == 0 {
+            [0.0; 2]
+        } else {
+            self.entries[k - 1].1
+        };
+        let next = self
+            .entries
+            .range(k..)
+            .take_while(|e| e.0 < b)
+            .find(|e| e.1 != held)
+            .map(|e| e.0);
+        (held, next)
     }
 
     /// The mean of the signal over `[a, b]` (its value at `a` when `b <= a`).
@@ -228,6 +235,11 @@ mod tests {
         assert_eq!(h.next_change_in(0.0, 5.0), Some(1.0));
         assert_eq!(h.next_change_in(0.0, 1.0), None);
         assert_eq!(h.next_change_in(1.0, 5.0), None);
+        // With the command holding at the span's start, from the same search.
+        assert_eq!(h.hold_and_next_change(-1.0, 5.0), ([0.0, 0.0], Some(0.0)));
+        assert_eq!(h.hold_and_next_change(0.5, 2.0), ([1.0, -1.0], Some(1.0)));
+        assert_eq!(h.hold_and_next_change(0.0, 1.0), ([1.0, -1.0], None));
+        assert_eq!(h.hold_and_next_change(1.5, 5.0), ([3.0, 0.0], None));
         assert_eq!(h.at(0.999), [1.0, -1.0]);
         assert_eq!(h.at(1.0), [3.0, 0.0]);
     }

@@ -232,11 +232,18 @@ pub const DIVERGENCE_BOUND: f64 = 1e9;
 /// Shell rate below which rolling resistance fades out linearly (smoothing), rad/s.
 pub const ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC: f64 = 0.05;
 
+/// `√(a² + b²)` of two rates, rad/s: not `f64::hypot`, whose care against overflow these
+/// rates (far below 1e150) do not need; glibc's `hypot` was 3.4 % of the CPU of the README's
+/// contact speed case (`twin fit`, round 29) and a fifth of a planar fit's.
+pub fn shell_rate_norm(a: f64, b: f64) -> f64 {
+    (a * a + b * b).sqrt()
+}
+
 /// Rolling-resistance torque on the shell, `-C_rr N r ω̂`, with `ω̂` the shell's rolling
 /// direction `ω / max(|ω|, ε)` (ε: [`ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC`]), so it
 /// only ever removes energy and has no discontinuity at rest.
 pub fn rolling_resistance_nm(magnitude_nm: f64, shell_rate_rad_per_sec: [f64; 2]) -> [f64; 2] {
     let [wy, wx] = shell_rate_rad_per_sec;
-    let norm = wy.hypot(wx).max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC);
+    let norm = shell_rate_norm(wy, wx).max(ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC);
     [-magnitude_nm * wy / norm, -magnitude_nm * wx / norm]
 }

@@ -292,7 +292,10 @@ impl OdePlant {
             out[1] = Some((w[1], COULOMB_SMOOTHING_RAD_PER_SEC));
         }
         if self.rolling_resistance_nm > 0.0 {
-            out[2] = Some((x[1].hypot(x[5]), ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC));
+            out[2] = Some((
+                super::shell_rate_norm(x[1], x[5]),
+                ROLLING_RESISTANCE_SMOOTHING_RAD_PER_SEC,
+            ));
         }
         out
     }
