@@ -1262,9 +1262,9 @@ fn validation_logs_tell_other_set_points_from_other_ground() {
 
 /// The bundled 20 s log on the planar plant at 1 ms with the bundled robot and no fitted
 /// field: a problem of window states only (0.5 s windows), and its window states fitted in
-/// order (`fit_states_to`).
-fn states_only_problem() -> (twin::calib::fit::Problem, Vec<f64>) {
-    use twin::calib::fit::{Problem, StateFit, load_log};
+/// order (`fit_states_to`) to `how`.
+fn states_only_problem(how: twin::calib::fit::StateFit) -> (twin::calib::fit::Problem, Vec<f64>) {
+    use twin::calib::fit::{Problem, load_log};
     use twin::calib::params::ParamSet;
     let robot = twin::RobotParams::load(&repo_path("assets/robots/xk1.toml")).expect("robot");
     let log = load_log(
@@ -1283,9 +1283,7 @@ fn states_only_problem() -> (twin::calib::fit::Problem, Vec<f64>) {
         plant: twin::plant::PlantKind::Planar,
         dt_secs: 0.001,
     };
-    let in_order = problem
-        .fit_states_to(&[], StateFit::Start)
-        .expect("in order");
+    let in_order = problem.fit_states_to(&[], how).expect("in order");
     (problem, in_order)
 }
 
@@ -1305,10 +1303,7 @@ fn states_cost(problem: &twin::calib::fit::Problem, states: &[f64]) -> f64 {
 #[test]
 fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
     use twin::calib::fit::{START_RUN_WINDOWS, StateFit};
-    let (problem, _) = states_only_problem();
-    let in_order = problem
-        .fit_states_to(&[], StateFit::Exact)
-        .expect("in order");
+    let (problem, in_order) = states_only_problem(StateFit::Exact);
     let cost = |states: &[f64]| states_cost(&problem, states);
     let mut astray = problem.window_states(&in_order);
     for s in &mut astray[0] {
@@ -1341,7 +1336,7 @@ fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
 #[test]
 fn a_window_state_in_another_basin_is_fitted_again_alone() {
     use twin::calib::fit::StateFit;
-    let (problem, in_order) = states_only_problem();
+    let (problem, in_order) = states_only_problem(StateFit::Start);
     let cost = |states: &[f64]| states_cost(&problem, states);
     assert!(
         problem

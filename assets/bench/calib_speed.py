@@ -111,14 +111,11 @@ def main() -> None:
             raise SystemExit(f"calib_speed: twin fit exited {code}: {err.strip()}")
 
     cost = []
-    if a.only_four:
-        lengths = ()
-    else:
+    if not a.only_four:
         print("\n2. six fields, 10 steps, against the log's length and the threads")
         print("| log | 1 thread, s | 2 threads, s | 2 threads, peak MB |")
         print("|---|---|---|---|")
-    for seconds in lengths:
-        log = logs[seconds]
+    for seconds, log in ({} if a.only_four else logs).items():
         row = {"seconds": seconds}
         for threads in (1, 2):
             e = dict(env, RAYON_NUM_THREADS=str(threads))

@@ -41,12 +41,18 @@ impl CommandHistory {
 
     /// The command holding at `t_secs`.
     pub fn at(&self, t_secs: f64) -> [f64; 2] {
+        self.search(t_secs).1
+    }
+
+    /// The index of the first command given after `t_secs`, and the command holding at it.
+    fn search(&self, t_secs: f64) -> (usize, [f64; 2]) {
         let k = self.entries.partition_point(|e| e.0 <= t_secs);
-        if k == 0 {
+        let held = if k == 0 {
             [0.0; 2]
         } else {
             self.entries[k - 1].1
-        }
+        };
+        (k, held)
     }
 
     /// The first instant in `(a, b)` where the signal changes value, if any.
@@ -58,12 +64,7 @@ impl CommandHistory {
     /// the signal changes value ([`Self::next_change_in`]), from one search of the history
     /// (a replay's piece needs both; three searches were a twentieth of a planar fit's CPU).
     pub fn hold_and_next_change(&self, a: f64, b: f64) -> ([f64; 2], Option<f64>) {
-        let k = self.entries.partition_point(|e| e.0 <= a);
-        let held = if k == 0 {
-            [0.0; 2]
-        } else {
-            self.entries[k - 1].1
-        };
+        let (k, held) = self.search(a);
         let next = self
             .entries
             .range(k..)
@@ -92,8 +93,7 @@ impl CommandHistory {
     pub fn single_changes(&self, a: f64, b: f64) -> [Option<(f64, f64, f64)>; 2] {
         let mut found: [Option<(f64, f64, f64)>; 2] = [None; 2];
         let mut count = [0u32; 2];
-        let mut value = self.at(a);
-        let mut k = self.entries.partition_point(|e| e.0 <= a);
+        let (mut k, mut value) = self.search(a);
         while let Some(&(t, next)) = self.entries.get(k) {
             if t >= b {
                 break;
@@ -113,13 +113,8 @@ impl CommandHistory {
     /// Calls `f(value, t0, t1)` for each stretch `[t0, t1]` of `[a, b]` over which the
     /// signal holds `value`, in order.
     fn for_each_piece(&self, a: f64, b: f64, mut f: impl FnMut([f64; 2], f64, f64)) {
-        let mut k = self.entries.partition_point(|e| e.0 <= a);
+        let (mut k, mut value) = self.search(a);
         let mut t = a;
-        let mut value = if k == 0 {
-            [0.0; 2]
-        } else {
-            self.entries[k - 1].1
-        };
         while t < b {
             let next = self.entries.get(k).map_or(b, |e| e.0.min(b));
             f(value, t, next);
