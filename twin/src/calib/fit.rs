@@ -575,6 +575,7 @@ impl Problem {
                 ftol: how.tolerance(),
                 xtol: how.tolerance(),
                 initial_lambda: how.initial_lambda(),
+                statistics: false,
                 ..Options::default()
             },
         );

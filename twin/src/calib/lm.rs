@@ -93,6 +93,14 @@ pub struct Options {
     /// Print each step (its cost, gain ratio, damping and scaled step) and why the fit
     /// stopped to stderr: for long fits, and to see how one ended.
     pub progress: bool,
+    /// Whether the fit ends with its Jacobian at the answer and the statistics from it
+    /// (the default). Off for a caller that takes the answer alone (a window's start
+    /// state): where a step meets the tolerances the Jacobian is then not computed again
+    /// there (by differences, one evaluation per unknown; on a 3-step window fit a quarter
+    /// of its evaluations), the fit's `jacobian` is empty, its `stats` `None`, and a fit
+    /// that met its tolerances is [`Status::Converged`] without the rank test. The answer is
+    /// the same to every bit.
+    pub statistics: bool,
 }
 
 impl Default for Options {
@@ -106,6 +114,7 @@ impl Default for Options {
             gtol: 1e-12,
             initial_lambda: 1e-3,
             progress: false,
+            statistics: true,
         }
     }
 }
@@ -149,7 +158,7 @@ pub struct Fit {
     pub iterations: usize,
     /// Residual evaluations (Jacobian columns by differences included).
     pub evaluations: usize,
-    /// The Jacobian at `x`.
+    /// The Jacobian at `x` (empty where [`Options::statistics`] is off).
     pub jacobian: JacobianMatrix,
     /// Which parameters sit on a bound at the end (they are excluded from the statistics).
     pub at_bound: Vec<bool>,
@@ -731,8 +740,10 @@ pub fn minimize(
                     nu = 2.0;
                     let met_here = small_f || small_x || small_chi2;
                     // On a cheap Jacobian where the tolerances are met, the exact one is
-                    // taken at once (`met_or_refine`), not the cheap one first.
-                    if !(on_cheap.get() && met_here) {
+                    // taken at once (`met_or_refine`), not the cheap one first; on the
+                    // exact one it is taken there for the statistics alone.
+                    let answer_only = !on_cheap.get() && !options.statistics;
+                    if !(met_here && (on_cheap.get() || answer_only)) {
                         match jac(&x, &r) {
                             Some((jn, e)) => {
                                 j = jn;
@@ -793,6 +804,19 @@ pub fn minimize(
         }
     }
     let at_bound: Vec<bool> = (0..n).map(|i| x[i] <= lo[i] || x[i] >= hi[i]).collect();
+    if !options.statistics {
+        return Fit {
+            rss: sq(&r),
+            x,
+            residuals: r.as_slice().to_vec(),
+            status: if met { Status::Converged } else { status },
+            iterations,
+            evaluations,
+            jacobian: JacobianMatrix::Dense(DMatrix::zeros(0, n)),
+            at_bound,
+            stats: None,
+        };
+    }
     let stats = statistics(&j, &r, &at_bound);
     if met {
         let full_rank = stats
@@ -1289,6 +1313,50 @@ mod tests {
             "{} {se0}",
             s.std_error[0]
         );
+    }
+
+    /// A fit without statistics ends where the same fit with them ends, to every bit, and
+    /// saves the one Jacobian (one evaluation per unknown by differences) at the answer: on
+    /// exact data of `y = a e^{-b x}` both meet the generating values.
+    #[test]
+    fn a_fit_without_statistics_ends_at_the_same_answer_for_fewer_evaluations() {
+        let (a, b) = (2.5, 0.7);
+        let xs: Vec<f64> = (0..30).map(|k| 0.1 * f64::from(k)).collect();
+        let f = |p: &[f64]| -> Option<Vec<f64>> {
+            Some(
+                xs.iter()
+                    .map(|x| p[0] * (-p[1] * x).exp() - a * (-b * x).exp())
+                    .collect(),
+            )
+        };
+        let run = |statistics: bool| {
+            minimize(
+                &f,
+                Jacobian::Forward { rel_step: 1e-7 },
+                &[1.0, 0.2],
+                &[0.0, 0.0],
+                &[10.0, 10.0],
+                &[1.0, 1.0],
+                &Options {
+                    ftol: 1e-10,
+                    xtol: 1e-10,
+                    statistics,
+                    ..Options::default()
+                },
+            )
+        };
+        let (with, without) = (run(true), run(false));
+        assert!(with.status.converged() && without.status.converged());
+        assert!(
+            (with.x[0] - a).abs() < 1e-6 && (with.x[1] - b).abs() < 1e-6,
+            "{:?}",
+            with.x
+        );
+        assert_eq!(with.x, without.x);
+        assert_eq!(with.iterations, without.iterations);
+        assert_eq!(without.evaluations + 2, with.evaluations);
+        assert!(with.stats.is_some() && without.stats.is_none());
+        assert_eq!(without.jacobian.nrows(), 0);
     }
 
     /// A bound that binds: the solution sits on it and is excluded from the statistics.
