@@ -313,6 +313,56 @@ pub struct Sampling<'a> {
     pub fixed_steps: bool,
 }
 
+/// Plant steps taken by [`sample`] in this process, all threads together, on fixed steps
+/// (the Rapier twin) and on steps of any length (the analytic models) ([`plant_steps`]).
+static PLANT_STEPS: [std::sync::atomic::AtomicU64; 2] = [
+    std::sync::atomic::AtomicU64::new(0),
+    std::sync::atomic::AtomicU64::new(0),
+];
+
+/// Plant steps simulated, by kind of plant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PlantSteps {
+    /// Steps of the Rapier twin (fixed steps).
+    pub rapier: u64,
+    /// Steps of the analytic models (each piece between command changes and samples).
+    pub analytic: u64,
+}
+
+impl std::ops::Sub for PlantSteps {
+    type Output = PlantSteps;
+    fn sub(self, o: PlantSteps) -> PlantSteps {
+        PlantSteps {
+            rapier: self.rapier - o.rapier,
+            analytic: self.analytic - o.analytic,
+        }
+    }
+}
+
+/// The plant steps [`sample`] has taken in this process so far, all threads together: the
+/// cost of a fit or a replay in simulation, the same on every run of the same command
+/// (its wall time moves by a fifth with the machine's load). `twin fit` reports the steps it
+/// took (`plant_steps` in `report.json`).
+pub fn plant_steps() -> PlantSteps {
+    let load = |k: usize| PLANT_STEPS[k].load(std::sync::atomic::Ordering::Relaxed);
+    PlantSteps {
+        rapier: load(0),
+        analytic: load(1),
+    }
+}
+
+/// Adds its count to [`PLANT_STEPS`]`[kind]` when dropped (on every return of [`sample`]).
+struct StepCount {
+    kind: usize,
+    steps: u64,
+}
+
+impl Drop for StepCount {
+    fn drop(&mut self) {
+        PLANT_STEPS[self.kind].fetch_add(self.steps, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
 /// Runs `plant` from `t_start` and reads its channels at each of `times` (at or after
 /// `t_start`, increasing) through `read`, which writes `n_channels` values of a sensed state.
 /// `None` if the plant diverged.
@@ -354,6 +404,10 @@ pub fn sample(
     // quadratic through three step ends.
     let mut v_before: Option<Vec<f64>> = None;
     let mut steps = 0u64;
+    let mut counted = StepCount {
+        kind: usize::from(!how.fixed_steps),
+        steps: 0,
+    };
     for &tk in times {
         if how.fixed_steps {
             while tb < tk - 1e-12 {
@@ -380,6 +434,7 @@ pub fn sample(
                 }));
                 plant.step(dt).ok()?;
                 steps += 1;
+                counted.steps += 1;
                 tb = t_start + steps as f64 * dt;
                 read(&plant.sensed_state(), &mut vb);
             }
@@ -398,6 +453,7 @@ pub fn sample(
                         if s - a > 1e-12 * dt {
                             plant.apply(MotorTorques::from_array(held));
                             plant.step(s - a).ok()?;
+                            counted.steps += 1;
                         }
                         a = s;
                     }

@@ -50,6 +50,9 @@ pub struct FitReport {
     pub evaluations: usize,
     /// Wall time, s.
     pub wall_secs: f64,
+    /// Plant steps simulated, every stage and replay of the command together
+    /// ([`crate::calib::replay::plant_steps`]): its cost, the same on every run.
+    pub plant_steps: crate::calib::replay::PlantSteps,
     /// The plant and step.
     pub plant: String,
     /// s.
@@ -129,6 +132,7 @@ pub(super) fn param_index(ps: &ParamSet, name: &str, field: &str) -> Result<usiz
 /// `twin fit`.
 pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     let started = std::time::Instant::now();
+    let steps_before = crate::calib::replay::plant_steps();
     let mut robot = load_robot(a.sim.robot.as_ref())?;
     // What a stretch after a gap leaves out, as the logs are cut with it.
     let settle = crate::calib::replay::settle_secs(&robot);
@@ -323,6 +327,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
         a, &problem, &p0, &bounds, &solution, &replays, &robot, started,
     )?;
     report.warm_start = warm;
+    report.plant_steps = crate::calib::replay::plant_steps() - steps_before;
     if a.step_check && solution.converged() {
         let check = problem
             .step_check(&solution, &options)
@@ -349,6 +354,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
             max_iterations: a.max_iterations,
         });
         report.wall_secs = started.elapsed().as_secs_f64();
+        report.plant_steps = crate::calib::replay::plant_steps() - steps_before;
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     write_json_atomic(&a.out.join("report.json"), &report)?;
@@ -526,6 +532,7 @@ pub(super) fn build_report(
         iterations: solution.fit.iterations,
         evaluations: solution.fit.evaluations,
         wall_secs: started.elapsed().as_secs_f64(),
+        plant_steps: Default::default(),
         plant: a.sim.plant.name().to_string(),
         dt_secs: a.sim.dt_secs,
         window_secs: a.sim.window_secs,
@@ -549,11 +556,13 @@ pub(super) fn build_report(
 
 pub(super) fn markdown(r: &FitReport) -> String {
     let mut s = format!(
-        "# twin fit\n\nstatus: **{:?}** after {} steps ({} evaluations, {:.1} s); {} plant, dt {} s, windows of {} s; residual variance {:.4} on {} degrees of freedom\n\n",
+        "# twin fit\n\nstatus: **{:?}** after {} steps ({} evaluations, {:.1} s; {} Rapier and {} analytic plant steps simulated); {} plant, dt {} s, windows of {} s; residual variance {:.4} on {} degrees of freedom\n\n",
         r.status,
         r.iterations,
         r.evaluations,
         r.wall_secs,
+        r.plant_steps.rapier,
+        r.plant_steps.analytic,
         r.plant,
         r.dt_secs,
         r.window_secs,
