@@ -319,7 +319,7 @@ impl Problem {
             .map(|l| {
                 let setup = self.setup(l, p)?;
                 let windows = 0..self.logs[l].prep.windows.len();
-                Some(self.fit_run(&setup, l, windows, None, how).0)
+                Some(self.fit_run(&setup, l, windows, None, None, how).0)
             })
             .collect();
         per_log
@@ -331,13 +331,19 @@ impl Problem {
     /// Windows `windows` of log `l` fitted in order, each first guessed from the previous
     /// window's fitted end corrected by the measurements at its start (the first from
     /// `first` where given, else from rest), then fitted alone: their unknowns in order and
-    /// the last window's simulated end.
+    /// the last window's simulated end. Where `near` holds a window's state (`near[w]`) and
+    /// the twin's cost from it is lower, the window starts there instead. (On the 20 s
+    /// contact log of the README's speed case, from the first stage's states, that was
+    /// every window: the guesses from the last end cost 1e7 to 3e8, the first stage's 2e5
+    /// to 5e6, and the windows' fits ended in the same minima for 1798 simulations in all
+    /// against 2087.)
     fn fit_run(
         &self,
         setup: &Setup,
         l: usize,
         windows: std::ops::Range<usize>,
         first: Option<Vec<f64>>,
+        near: Option<&[PlantState]>,
         how: StateFit,
     ) -> (Vec<f64>, PlantState) {
         let prep = &self.logs[l].prep;
@@ -346,9 +352,18 @@ impl Problem {
         let mut first = first;
         let mut out = Vec::new();
         for w in windows {
-            let guess = first
-                .take()
-                .unwrap_or_else(|| prep.unknowns_of(&prep.guess(w, &end, bias)));
+            let guess = first.take().unwrap_or_else(|| {
+                let chained = prep.unknowns_of(&prep.guess(w, &end, bias));
+                match near.and_then(|n| n.get(w)).map(|s| prep.unknowns_of(s)) {
+                    Some(hint)
+                        if window_cost(setup, prep, w, &hint)
+                            < window_cost(setup, prep, w, &chained) =>
+                    {
+                        hint
+                    }
+                    _ => chained,
+                }
+            });
             let u = self.fit_window(setup, l, w, guess, how);
             end = replay::run_window(setup, prep, w, &prep.state_of(w, &u))
                 .map_or(prep.state_of(w, &u), |r| r.end);
@@ -359,8 +374,9 @@ impl Problem {
 
     /// [`Self::fit_states_to`] in runs of [`START_RUN_WINDOWS`] windows, the runs in
     /// parallel. Each run's first window is fitted from its state in `near` (`near[l][w]`,
-    /// as [`Self::fit_states_near`] takes it; a log's first window from rest), the rest in
-    /// order as [`Self::fit_states_to`] fits them. Then each run's first state is checked
+    /// as [`Self::fit_states_near`] takes it), the rest in order as [`Self::fit_states_to`]
+    /// fits them, each from the guess from the last window's end or from its state in
+    /// `near`, whichever the twin's cost is lower from. Then each run's first state is checked
     /// against the previous run's end, in order: where it lies more than one typical size
     /// ([`STATE_TYPICAL`]) from the guess from that end (the one [`Self::fit_states_to`]
     /// would have made) in any unknown, the window is fitted from that guess too, and where
@@ -389,12 +405,11 @@ impl Problem {
         let mut fitted: Vec<(Vec<f64>, PlantState)> = runs
             .par_iter()
             .map(|(l, ws)| {
+                let near = near.get(*l).map(Vec::as_slice);
                 let first = near
-                    .get(*l)
                     .and_then(|n| n.get(ws.start))
-                    .filter(|_| ws.start > 0)
                     .map(|s| self.logs[*l].prep.unknowns_of(s));
-                self.fit_run(&setups[*l], *l, ws.clone(), first, how)
+                self.fit_run(&setups[*l], *l, ws.clone(), first, near, how)
             })
             .collect();
         let cost =
@@ -418,7 +433,8 @@ impl Problem {
             }
             let own = self.fit_window(&setups[*l], *l, ws.start, guess, how);
             if cost(*l, ws.start, &own) < cost(*l, ws.start, hinted) {
-                fitted[k] = self.fit_run(&setups[*l], *l, ws.clone(), Some(own), how);
+                let near = near.get(*l).map(Vec::as_slice);
+                fitted[k] = self.fit_run(&setups[*l], *l, ws.clone(), Some(own), near, how);
             }
         }
         Some(fitted.into_iter().flat_map(|(u, _)| u).collect())
