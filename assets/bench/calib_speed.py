@@ -13,7 +13,9 @@ library only, Linux (peak memory from `wait4`). Logs of the bundled PRBS
 1. The issue's case: four fields (pendulum mass, Coulomb and viscous friction, C_rr; the gyro
    bias and the delay fixed at the truth) of the 20 s log, to convergence, `--repeats` times:
    wall seconds (the issue's aim: under 60 s on the 2-core machine), steps, each value's
-   error against the truth.
+   error against the truth, and the plant steps simulated (`plant_steps` in the report:
+   the fit's cost in simulation, the same on every run, where the wall time moves by a
+   fifth with the machine's load).
 2. The cost against the log's length and the threads: the six fields, `--max-iterations 10`
    (the window states' first fit included), with `RAYON_NUM_THREADS` 1 and 2: wall seconds,
    peak memory.
@@ -99,14 +101,16 @@ def main() -> None:
         errors = {p["name"]: p["value"] / truth[p["name"]] - 1.0 for p in report["params"]}
         worst = max(errors, key=lambda n: abs(errors[n]))
         warm = report.get("warm_start")
+        steps = report["plant_steps"]
         four.append({"wall_secs": wall, "peak_mb": rss, "exit": code,
                      "status": report["status"], "iterations": report["iterations"],
-                     "warm_start": warm, "relative_errors": errors})
+                     "plant_steps": steps, "warm_start": warm, "relative_errors": errors})
         first = (f" (first stage {warm['wall_secs']:.1f} s, {warm['iterations']} steps)"
                  if warm else "")
         print(f"  run {k + 1}: {wall:.1f} s, {report['status']} in {report['iterations']} steps"
-              f"{first}, peak {rss:.0f} MB; largest error {worst} {100 * errors[worst]:+.2f} %",
-              flush=True)
+              f"{first}, peak {rss:.0f} MB; largest error {worst} {100 * errors[worst]:+.2f} %;"
+              f" {steps['rapier'] / 1e6:.3f}M Rapier and {steps['analytic'] / 1e6:.2f}M analytic"
+              " plant steps", flush=True)
         if code not in (0, 6):
             raise SystemExit(f"calib_speed: twin fit exited {code}: {err.strip()}")
 

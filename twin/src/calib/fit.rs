@@ -171,26 +171,40 @@ impl Problem {
         typical: &[f64],
         central: bool,
     ) -> Option<JacobianMatrix> {
-        let shared = self.field_columns(x, r, typical, central)?;
+        let all = vec![true; self.blocks().len()];
+        let shared = self.field_columns(x, r, typical, central, &all)?;
         let blocks = self.state_blocks(x, r, vec![None; self.blocks().len()])?;
         Some(JacobianMatrix::Arrow(Arrow { shared, blocks }))
     }
 
-    /// The fields' columns of [`Self::jacobian`] (the priors' rows included).
+    /// The fields' columns of [`Self::jacobian`] (the priors' rows included) over the rows
+    /// of the windows `which` marks (`which[b]` for block `b`); the other windows' rows are
+    /// left zero.
     fn field_columns(
         &self,
         x: &[f64],
         r: &[f64],
         typical: &[f64],
         central: bool,
+        which: &[bool],
     ) -> Option<DMatrix<f64>> {
         let np = self.params.names.len();
-        let blocks = self.blocks();
-        let rows: usize = blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len();
-        if r.len() != rows {
+        let all_blocks = self.blocks();
+        let rows: usize = all_blocks.iter().map(|b| b.rows).sum::<usize>() + self.priors.len();
+        if r.len() != rows || which.len() != all_blocks.len() {
             return None;
         }
-        let here = &r[..rows - self.priors.len()];
+        let blocks: Vec<Block> = all_blocks
+            .iter()
+            .zip(which)
+            .filter(|(_, w)| **w)
+            .map(|(b, _)| *b)
+            .collect();
+        let here: Vec<f64> = blocks
+            .iter()
+            .flat_map(|b| r[b.row_offset..b.row_offset + b.rows].iter().copied())
+            .collect();
+        let here = here.as_slice();
         let rel = 1e-4;
         // Parameter columns: each step rebuilds the setups.
         let param_cols: Vec<Option<Vec<f64>>> = (0..np)
@@ -231,8 +245,13 @@ impl Problem {
         // window's state columns over its own rows only.
         let mut shared = DMatrix::zeros(rows, np);
         for (i, col) in param_cols.into_iter().enumerate() {
-            for (k, v) in col?.into_iter().enumerate() {
-                shared[(k, i)] = v;
+            let col = col?;
+            let mut k = 0;
+            for b in &blocks {
+                for t in b.row_offset..b.row_offset + b.rows {
+                    shared[(t, i)] = col[k];
+                    k += 1;
+                }
             }
         }
         let prior_row = rows - self.priors.len();
@@ -812,7 +831,7 @@ impl Problem {
             }
         }
         let f = |x: &[f64]| self.residuals(x);
-        let secant = SecantStates::new(options.progress);
+        let secant = SecantWindows::new(options.progress);
         let cheap = |x: &[f64], r: &[f64]| secant.jacobian(self, x, r, &typical);
         let exact = |x: &[f64], r: &[f64]| self.jacobian(x, r, &typical, true);
         let start_residuals = self.residuals(&x0)?;
@@ -853,42 +872,48 @@ impl Problem {
     }
 }
 
-/// The window-state blocks of a fit's cheap Jacobian ([`Jacobian::Refined`]'s `cheap`),
-/// by Broyden's rank-one update where the last blocks predicted the step's change well,
-/// else by differences. After an accepted step from `x₀` to `x` the fields' columns
-/// `J_p` are differenced at `x` as always; a window whose old block `J_s` left a miss
-/// `m = Δr - J_p Δp - J_s Δs` of at most [`SECANT_MISS`] of its residuals' change `Δr`
-/// (in the squared norm) takes `J_s + m (D⁻² Δs)ᵀ / (Δsᵀ D⁻² Δs)` (`D` the states' typical
-/// sizes, [`STATE_TYPICAL`]), at most [`SECANT_UPDATES`] times in a row; any other has its
-/// columns differenced again. A window's columns cost one simulation of it each (nine on
-/// the contact twin), its update none. The exact Jacobian of a refined fit differences every
-/// block, so the answer, its convergence tests and its intervals are not the updates'.
-/// (Measured on the 20 s contact log of the README's speed case: the joint fit's steps took
-/// 57 s against 81 s, to the same values; blocks kept without an update, or taken from the
-/// planar plant or from the contact twin at 2 ms, made the steps so poor that the fit took
-/// 44 to 110 steps and longer.)
-struct SecantStates {
+/// A fit's cheap Jacobian ([`Jacobian::Refined`]'s `cheap`), window by window: each
+/// window's rows `[J_p | J_s]` (the fields' columns over its rows and its own states'
+/// block) by Broyden's rank-one update where the last ones predicted the step's change
+/// well, else by differences. After an accepted step from `x₀` to `x` (the window's part
+/// `Δx = (Δp, Δs)`), a window whose old rows left a miss `m = Δr - J Δx` of at most
+/// [`SECANT_MISS`] of its residuals' change `Δr` (in the squared norm) takes
+/// `J + m (D⁻² Δx)ᵀ / (Δxᵀ D⁻² Δx)` (`D` the typical sizes: the fields', and the states'
+/// [`STATE_TYPICAL`]), at most [`SECANT_UPDATES`] times in a row: Schubert's update, the
+/// rank-one update on each window's own columns, as each window's residuals depend on the
+/// fields and its own states alone. Any other window's rows are differenced again. A
+/// window's rows cost one simulation of it per column (four fields and nine states on the
+/// speed case's contact twin), its update none. The exact Jacobian of a refined fit
+/// differences every window, so the answer, its convergence tests and its intervals are
+/// not the updates'. (Measured on the 20 s contact log of the README's speed case, in
+/// plant steps: the same 12 joint steps to the same values with 2.98M Rapier steps in all
+/// against 3.47M where the fields' columns were differenced at every step and only the
+/// states' blocks updated; that, round 20, took the joint fit's steps from 81 s to 57 s.
+/// Blocks kept without an update, or taken from the planar plant or from the contact
+/// twin at 2 ms, made the steps so poor that the fit took 44 to 110 steps and longer.)
+struct SecantWindows {
     progress: bool,
     last: std::sync::Mutex<Option<SecantMemo>>,
 }
 
-/// The last cheap Jacobian's point, residuals and window blocks, and each block's updates
-/// in a row.
+/// The last cheap Jacobian's point, residuals, fields' columns and window blocks, and each
+/// window's updates in a row.
 struct SecantMemo {
     x: Vec<f64>,
     r: Vec<f64>,
+    shared: DMatrix<f64>,
     blocks: Vec<DMatrix<f64>>,
     updates: Vec<usize>,
 }
 
-/// The largest miss of a window's updated block, as a share of its residuals' change in the
-/// squared norm ([`SecantStates`]).
+/// The largest miss of a window's updated rows, as a share of its residuals' change in the
+/// squared norm ([`SecantWindows`]).
 const SECANT_MISS: f64 = 0.1;
 
-/// The most updates of a window's block in a row before it is differenced again.
+/// The most updates of a window's rows in a row before they are differenced again.
 const SECANT_UPDATES: usize = 3;
 
-impl SecantStates {
+impl SecantWindows {
     fn new(progress: bool) -> Self {
         Self {
             progress,
@@ -896,8 +921,57 @@ impl SecantStates {
         }
     }
 
-    /// The cheap Jacobian at `x` (residuals `r`) of `problem`: forward differences in the
-    /// fields, the window blocks updated or differenced.
+    /// Window `b`'s rows of the last Jacobian `m` updated for the step to `x` (residuals
+    /// `r`), split into the fields' columns and the states' block: `None` where the update
+    /// missed the step by more than [`SECANT_MISS`] or the rows had their
+    /// [`SECANT_UPDATES`].
+    fn updated_rows(
+        problem: &Problem,
+        m: &SecantMemo,
+        bi: usize,
+        b: &Block,
+        x: &[f64],
+        r: &[f64],
+        typical: &[f64],
+    ) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+        if m.updates[bi] >= SECANT_UPDATES {
+            return None;
+        }
+        let np = problem.params.names.len();
+        let columns: Vec<usize> = (0..np).chain(b.offset..b.offset + b.len).collect();
+        let step: Vec<f64> = columns.iter().map(|&c| x[c] - m.x[c]).collect();
+        let scale: Vec<f64> = (0..np)
+            .map(|i| typical[i])
+            .chain(
+                problem.logs[b.log]
+                    .prep
+                    .unknowns
+                    .iter()
+                    .map(|&i| STATE_TYPICAL[i]),
+            )
+            .collect();
+        let change: Vec<f64> = (b.row_offset..b.row_offset + b.rows)
+            .map(|t| r[t] - m.r[t])
+            .collect();
+        let old = DMatrix::from_fn(b.rows, np + b.len, |i, c| {
+            if c < np {
+                m.shared[(b.row_offset + i, c)]
+            } else {
+                m.blocks[bi][(i, c - np)]
+            }
+        });
+        let (new, miss_sq) = secant_update(&old, &step, &scale, &change)?;
+        let change_sq: f64 = change.iter().map(|v| v * v).sum();
+        (miss_sq <= SECANT_MISS * change_sq).then(|| {
+            (
+                new.columns(0, np).into_owned(),
+                new.columns(np, b.len).into_owned(),
+            )
+        })
+    }
+
+    /// The cheap Jacobian at `x` (residuals `r`) of `problem`: each window's rows updated
+    /// or differenced.
     fn jacobian(
         &self,
         problem: &Problem,
@@ -908,51 +982,42 @@ impl SecantStates {
         let mut last = self.last.lock().ok()?;
         let np = problem.params.names.len();
         let windows = problem.blocks();
-        // The fields' columns first (the update needs them), then the blocks not updated.
-        let shared = problem.field_columns(x, r, typical, false)?;
-        let mut given: Vec<Option<DMatrix<f64>>> = vec![None; windows.len()];
-        let mut updates = vec![0; windows.len()];
-        if let Some(m) = last
+        let updated: Vec<Option<(DMatrix<f64>, DMatrix<f64>)>> = match last
             .as_ref()
             .filter(|m| m.x.len() == x.len() && m.r.len() == r.len())
         {
-            let dp: Vec<f64> = (0..np).map(|i| x[i] - m.x[i]).collect();
-            for (bi, b) in windows.iter().enumerate() {
-                if m.updates[bi] >= SECANT_UPDATES {
-                    continue;
-                }
-                let unknowns = &problem.logs[b.log].prep.unknowns;
-                let ds: Vec<f64> = (0..b.len)
-                    .map(|q| x[b.offset + q] - m.x[b.offset + q])
-                    .collect();
-                let scale: Vec<f64> = unknowns.iter().map(|&i| STATE_TYPICAL[i]).collect();
-                // The window's change, and its part the states' block must explain.
-                let rows = b.row_offset..b.row_offset + b.rows;
-                let change_sq: f64 = rows.clone().map(|t| (r[t] - m.r[t]).powi(2)).sum();
-                let target: Vec<f64> = rows
-                    .map(|t| r[t] - m.r[t] - (0..np).map(|i| shared[(t, i)] * dp[i]).sum::<f64>())
-                    .collect();
-                let Some((block, miss_sq)) = secant_update(&m.blocks[bi], &ds, &scale, &target)
-                else {
-                    continue;
-                };
-                if miss_sq <= SECANT_MISS * change_sq {
-                    given[bi] = Some(block);
-                    updates[bi] = m.updates[bi] + 1;
-                }
-            }
+            Some(m) => windows
+                .iter()
+                .enumerate()
+                .map(|(bi, b)| Self::updated_rows(problem, m, bi, b, x, r, typical))
+                .collect(),
+            None => vec![None; windows.len()],
+        };
+        let differenced: Vec<bool> = updated.iter().map(Option::is_none).collect();
+        let mut shared = problem.field_columns(x, r, typical, false, &differenced)?;
+        let mut given = Vec::with_capacity(windows.len());
+        let mut updates = vec![0; windows.len()];
+        for (bi, (b, u)) in windows.iter().zip(updated).enumerate() {
+            given.push(u.map(|(fields, states)| {
+                shared
+                    .view_mut((b.row_offset, 0), (b.rows, np))
+                    .copy_from(&fields);
+                updates[bi] = last.as_ref().map_or(0, |m| m.updates[bi]) + 1;
+                states
+            }));
         }
-        let updated = given.iter().filter(|g| g.is_some()).count();
+        let n_updated = given.iter().filter(|g| g.is_some()).count();
         let blocks = problem.state_blocks(x, r, given)?;
         if self.progress {
             eprintln!(
-                "lm: window-state blocks: {updated} of {} updated, the rest differenced",
+                "lm: windows' rows: {n_updated} of {} updated, the rest differenced",
                 windows.len()
             );
         }
         *last = Some(SecantMemo {
             x: x.to_vec(),
             r: r.to_vec(),
+            shared: shared.clone(),
             blocks: blocks.iter().map(|b| b.values.clone()).collect(),
             updates,
         });
