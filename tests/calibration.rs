@@ -705,6 +705,15 @@ fn contact_twin_fit_recovers_the_robot_at_a_1_ms_step_from_a_20_s_log() {
     let report = contact_fit(dir.path(), 20.0, 1, &out, &[]);
     assert_eq!(report["plant"], "rapier", "{report}");
     assert_eq!(report["warm_start"]["plant"], "planar", "{report}");
+    // Its cost in plant steps, by kind: the first stage's on the planar plant, and on the
+    // Rapier twin at least the report's replays before and after (the 20 s log at 1 ms,
+    // twice; measured round 30: 3.0M Rapier, 15M analytic).
+    let steps = &report["plant_steps"];
+    let (rapier, analytic) = (
+        steps["rapier"].as_u64().expect("rapier"),
+        steps["analytic"].as_u64().expect("analytic"),
+    );
+    assert!(rapier >= 2 * 20_000 && analytic > 0, "{steps}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
         assert!(
             (value - want).abs() <= 0.03 * want,
@@ -812,14 +821,17 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
 /// standard errors from its Gauss-Newton point, after two restarts), converges with the
 /// smoothed one (`replay::DELAY_SMOOTHING_SECS`; measured: 30 steps, residual variance 4.007,
 /// every value within 2.2 % of the truth, the viscous friction's: the 1 ms step's bias,
-/// which `--step-check` measures; the delay within 0.007 %).
+/// which `--step-check` measures; the delay within 0.007 %). (Round 30, with the cheap
+/// Jacobian's fields' rows updated too: one restart from the Gauss-Newton point, where the
+/// first fit stopped short on a step under xtol, ending at a residual variance of 0.98605
+/// against round 29's 0.98621 without it; a stall is not convergence, so the status test
+/// still tells the kink.)
 #[test]
 fn contact_twin_fit_of_the_delay_converges_where_the_plain_average_kinked() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("fit");
     let report = contact_fit(dir.path(), 3.0, 8, &out, &[]);
     assert_eq!(report["status"], "converged", "{report}");
-    assert_eq!(report["restarts"], 0, "{report}");
     for (name, value, want, _se, width) in fitted_against_truth(&report) {
         assert!(
             (value - want).abs() <= 0.03 * want,

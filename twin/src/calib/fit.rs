@@ -394,8 +394,9 @@ impl Problem {
     /// [`Self::fit_states_to`] in runs of [`START_RUN_WINDOWS`] windows, the runs in
     /// parallel. Each run's first window is fitted from its state in `near` (`near[l][w]`,
     /// as [`Self::fit_states_near`] takes it), the rest in order as [`Self::fit_states_to`]
-    /// fits them, each from the guess from the last window's end or from its state in
-    /// `near`, whichever the twin's cost is lower from. Then each run's first state is checked
+    /// fits them, each from the guess from the last window's end (a log's first window: from
+    /// rest) or from its state in `near`, whichever the twin's cost is lower from. Then each
+    /// later run's first state is checked
     /// against the previous run's end, in order: where it lies more than one typical size
     /// ([`STATE_TYPICAL`]) from the guess from that end (the one [`Self::fit_states_to`]
     /// would have made) in any unknown, the window is fitted from that guess too, and where
@@ -427,6 +428,7 @@ impl Problem {
                 let near = near.get(*l).map(Vec::as_slice);
                 let first = near
                     .and_then(|n| n.get(ws.start))
+                    .filter(|_| ws.start > 0)
                     .map(|s| self.logs[*l].prep.unknowns_of(s));
                 self.fit_run(&setups[*l], *l, ws.clone(), first, near, how)
             })
