@@ -822,10 +822,10 @@ fn contact_twin_fit_of_a_3_s_log_converges_and_its_step_check_covers_the_truth()
 /// smoothed one (`replay::DELAY_SMOOTHING_SECS`; measured: 30 steps, residual variance 4.007,
 /// every value within 2.2 % of the truth, the viscous friction's: the 1 ms step's bias,
 /// which `--step-check` measures; the delay within 0.007 %). (Round 30, with the cheap
-/// Jacobian's fields' rows updated too: one restart from the Gauss-Newton point, where the
-/// first fit stopped short on a step under xtol, ending at a residual variance of 0.98605
-/// against round 29's 0.98621 without it; a stall is not convergence, so the status test
-/// still tells the kink.)
+/// Jacobian's fields' rows updated too and other start states: two restarts from the
+/// Gauss-Newton point, where the fit stopped short on a step under xtol, ending at a
+/// residual variance of 0.98605 against round 29's 0.98621 without them; a stall is not
+/// convergence, so the status test still tells the kink.)
 #[test]
 fn contact_twin_fit_of_the_delay_converges_where_the_plain_average_kinked() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -1309,9 +1309,11 @@ fn states_cost(problem: &twin::calib::fit::Problem, states: &[f64]) -> f64 {
 /// windows fitted in order (`fit_states_to`), on the bundled 20 s log and the planar plant.
 /// Every hint has the pendulum turned upside down (α + π): fitted alone from such a hint
 /// (`fit_states_near`), a window ends in another basin at a higher cost; in runs, the
-/// check of each run's first window against the previous run's end must catch every one,
-/// and the states must be those of the windows fitted in order, at their cost. (Fitted to
-/// `Exact`: the costs of two fits to `Start` from other guesses differ by its tolerance.)
+/// check of each run's first window against the previous run's end (the log's first
+/// against rest) must catch every one, and every later window must start from the guess
+/// from the last end, which costs less than its hint; the states must be those of the
+/// windows fitted in order, at their cost. (Fitted to `Exact`: the costs of two fits to
+/// `Start` from other guesses differ by its tolerance.)
 #[test]
 fn window_states_in_runs_refit_a_run_whose_hint_led_astray() {
     use twin::calib::fit::{START_RUN_WINDOWS, StateFit};

@@ -394,10 +394,10 @@ impl Problem {
     /// [`Self::fit_states_to`] in runs of [`START_RUN_WINDOWS`] windows, the runs in
     /// parallel. Each run's first window is fitted from its state in `near` (`near[l][w]`,
     /// as [`Self::fit_states_near`] takes it), the rest in order as [`Self::fit_states_to`]
-    /// fits them, each from the guess from the last window's end (a log's first window: from
-    /// rest) or from its state in `near`, whichever the twin's cost is lower from. Then each
-    /// later run's first state is checked
-    /// against the previous run's end, in order: where it lies more than one typical size
+    /// fits them, each from the guess from the last window's end or from its state in
+    /// `near`, whichever the twin's cost is lower from. Then each run's first state is checked
+    /// against the previous run's end (a log's first run: against rest), in order: where it
+    /// lies more than one typical size
     /// ([`STATE_TYPICAL`]) from the guess from that end (the one [`Self::fit_states_to`]
     /// would have made) in any unknown, the window is fitted from that guess too, and where
     /// that ends at a lower cost the hint led into another basin and the run is fitted again
@@ -428,21 +428,24 @@ impl Problem {
                 let near = near.get(*l).map(Vec::as_slice);
                 let first = near
                     .and_then(|n| n.get(ws.start))
-                    .filter(|_| ws.start > 0)
                     .map(|s| self.logs[*l].prep.unknowns_of(s));
                 self.fit_run(&setups[*l], *l, ws.clone(), first, near, how)
             })
             .collect();
         let cost =
             |l: usize, w: usize, u: &[f64]| window_cost(&setups[l], &self.logs[l].prep, w, u);
-        for k in 1..runs.len() {
+        for k in 0..runs.len() {
             let (l, ws) = &runs[k];
-            if runs[k - 1].0 != *l {
-                continue;
-            }
+            // A log's first run is checked against rest, every later one against the last
+            // run's end.
+            let end = if ws.start == 0 {
+                PlantState::default()
+            } else {
+                fitted[k - 1].1
+            };
             let prep = &self.logs[*l].prep;
             let bias = setups[*l].robot.sensors.gyro_bias_rad_per_sec;
-            let guess = prep.unknowns_of(&prep.guess(ws.start, &fitted[k - 1].1, bias));
+            let guess = prep.unknowns_of(&prep.guess(ws.start, &end, bias));
             let hinted = &fitted[k].0[..guess.len()];
             let same_basin = prep
                 .unknowns
