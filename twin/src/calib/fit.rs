@@ -599,26 +599,32 @@ impl Problem {
         let inf = vec![f64::INFINITY; typical.len()];
         let neg: Vec<f64> = inf.iter().map(|v| -v).collect();
         let f = |u: &[f64]| replay::window_residuals(setup, prep, w, u);
+        let fit_from = |guess: &[f64]| {
+            lm::minimize(
+                &f,
+                Jacobian::Forward { rel_step: 1e-6 },
+                guess,
+                &neg,
+                &inf,
+                &typical,
+                &Options {
+                    max_iterations: 100,
+                    ftol: how.tolerance(),
+                    xtol: how.tolerance(),
+                    initial_lambda: how.initial_lambda(),
+                    statistics: false,
+                    ..Options::default()
+                },
+            )
+        };
+        // The solver's first evaluation tells whether the twin runs from the guess (a bad
+        // start leaves the residuals empty): no separate simulation to ask first.
         let mut guess = guess;
-        if f(&guess).is_none() {
+        let mut fit = fit_from(&guess);
+        if fit.residuals.is_empty() {
             guess = prep.unknowns_of(&prep.guess(w, &PlantState::default(), bias));
+            fit = fit_from(&guess);
         }
-        let fit = lm::minimize(
-            &f,
-            Jacobian::Forward { rel_step: 1e-6 },
-            &guess,
-            &neg,
-            &inf,
-            &typical,
-            &Options {
-                max_iterations: 100,
-                ftol: how.tolerance(),
-                xtol: how.tolerance(),
-                initial_lambda: how.initial_lambda(),
-                statistics: false,
-                ..Options::default()
-            },
-        );
         if fit.residuals.is_empty() {
             guess
         } else {
