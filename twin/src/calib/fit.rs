@@ -468,7 +468,7 @@ impl Problem {
     /// state in `near` (`near[l][w]`: log `l`'s window `w`; where it is missing or the twin
     /// cannot run from it, from the measurements alone), all windows in parallel. A report's
     /// replay of its starting robot takes the first stage's window states as `near`
-    /// ([`StateFit::Display`]).
+    /// ([`StateFit::Coarse`]).
     pub fn fit_states_near(
         &self,
         p: &[f64],
@@ -765,7 +765,8 @@ impl Problem {
     }
 
     /// [`Self::solve`], its first window states fitted in runs from the states `near`
-    /// where given ([`Self::fit_states_in_runs`]), a restart's from the last fit's.
+    /// where given ([`Self::fit_states_in_runs`]), a restart's from the last fit's, both
+    /// to [`StateFit::Coarse`] (the joint fit fits them again).
     pub fn solve_near(
         &self,
         p0: &[f64],
@@ -773,7 +774,7 @@ impl Problem {
         options: &Options,
     ) -> Option<Solution> {
         let start_states = match near {
-            Some(near) => self.fit_states_in_runs(p0, near, StateFit::Start)?,
+            Some(near) => self.fit_states_in_runs(p0, near, StateFit::Coarse)?,
             None => self.fit_states_to(p0, StateFit::Start)?,
         };
         let mut best = self.solve_from(p0, start_states, options)?;
@@ -790,7 +791,7 @@ impl Problem {
                     break;
                 }
                 let last = self.window_states(&best.fit.x[best.np..]);
-                self.fit_states_in_runs(&p, &last, StateFit::Start)
+                self.fit_states_in_runs(&p, &last, StateFit::Coarse)
                     .and_then(|states| self.solve_from(&p, states, options))
             } else if let Some(states) =
                 self.states_out_of_basin(&best.fit.x, &best.fit.residuals, options.progress)
@@ -1070,26 +1071,35 @@ fn secant_update(
 pub enum StateFit {
     /// To 1e-10: the answer of `twin replay` and of a validation log.
     Exact,
-    /// To 1e-6: the start of a joint fit (which fits every state again, with the fields)
-    /// and the report's replay of the starting robot where the fit has no first stage (on
-    /// the 20 s contact log its window fits took half the simulations of `Exact`'s).
+    /// To 1e-6: the start of a joint fit whose windows are fitted in order from rest
+    /// ([`Problem::solve`] without a first stage) and the report's replay of the starting
+    /// robot where the fit has no first stage (on the 20 s contact log its window fits took
+    /// half the simulations of `Exact`'s).
     Start,
-    /// To 1e-3, from the first stage's window states ([`Problem::fit_states_near`]): the
-    /// report's replay of the starting robot ("before") where a first stage moves the fit's
-    /// start. It is a display; its RMS figures are good to a few per cent. (On the 20 s
-    /// contact log of the README's speed case: 5096 window simulations to `Start` from the
-    /// previous window's end, 4037 to `Start` from the first stage's states and 4 % apart
-    /// from the first in one channel's RMS (the nominal robot's window costs have
-    /// neighbouring minima), and 2054 to this.) `twin fit` fits these states at
-    /// [`DISPLAY_STEP_FACTOR`] times the fit's step and replays "before" at the fit's own.
-    Display,
+    /// To 1e-3: a state that need only lie in its own basin, not at its minimum.
+    /// - The start of a joint fit from states near (a first stage's, or the last fit's
+    ///   for a restart: [`Problem::fit_states_in_runs`]), which then fits every state
+    ///   again, with the fields. On the 20 s contact log of the README's speed case: 2.70M
+    ///   Rapier steps against 2.95M to `Start`, the same 12 joint steps, the values the
+    ///   same to 6 digits. Over contact coverage seeds 1-20 and 41-60 (round 31) the same
+    ///   coverage tables but for one count, a few fits ending in a neighbouring minimum of
+    ///   one window's state, lower or higher (their fields the same to 5 digits).
+    /// - The report's replay of the starting robot ("before") where a first stage moves
+    ///   the fit's start, from the first stage's window states
+    ///   ([`Problem::fit_states_near`]). It is a display; its RMS figures are good to a few
+    ///   per cent. (On the speed case: 5096 window simulations to `Start` from the
+    ///   previous window's end, 4037 to `Start` from the first stage's states and 4 % apart
+    ///   from the first in one channel's RMS (the nominal robot's window costs have
+    ///   neighbouring minima), and 2054 to this.) `twin fit` fits these states at
+    ///   [`DISPLAY_STEP_FACTOR`] times the fit's step and replays "before" at the fit's own.
+    Coarse,
 }
 
-/// The step of `twin fit`'s "before" window-state fits ([`StateFit::Display`]) over the
+/// The step of `twin fit`'s "before" window-state fits ([`StateFit::Coarse`]) over the
 /// fit's: the replay itself is at the fit's step, from states fitted at twice it, which
 /// take half the simulated steps. It is a display: on the README's speed case (the 20 s
 /// contact log, 1 ms) the "before" RMS figures moved by 0.01-1.8 % (the roll gyro's 29.34
-/// to 28.81 normalised), inside the few per cent of [`StateFit::Display`]'s own tolerance,
+/// to 28.81 normalised), inside the few per cent of [`StateFit::Coarse`]'s own tolerance,
 /// and the fit took 44.6 and 47.8 s against 48.4 and 48.9 s, run alternately (84.9 and
 /// 90.9 s of CPU against 92.5 and 93.8 s), the same answer to every digit: "before" runs
 /// beside the first stage and into the contact start states. (The joint fit's own start
@@ -1102,7 +1112,7 @@ impl StateFit {
         match self {
             Self::Exact => 1e-10,
             Self::Start => 1e-6,
-            Self::Display => 1e-3,
+            Self::Coarse => 1e-3,
         }
     }
 
@@ -1113,7 +1123,7 @@ impl StateFit {
     fn initial_lambda(self) -> f64 {
         match self {
             Self::Exact => Options::default().initial_lambda,
-            Self::Start | Self::Display => 1e-6,
+            Self::Start | Self::Coarse => 1e-6,
         }
     }
 }

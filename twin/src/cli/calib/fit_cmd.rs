@@ -279,7 +279,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
     // "Before" is the starting robot's replay. Where a first stage moves the fit's start it
     // needs its own window states: fitted beside the fit (the two share the threads, each
     // filling the other's idle ones), each window from the first stage's state at the start
-    // (`StateFit::Display`), at twice the fit's step (`DISPLAY_STEP_FACTOR`); the replay
+    // (`StateFit::Coarse`), at twice the fit's step (`DISPLAY_STEP_FACTOR`); the replay
     // below is at the fit's step.
     let warm_plant = a.warm_start.filter(|w| *w != a.sim.plant);
     let (solved, before_states) = match warm_plant {
@@ -293,7 +293,7 @@ pub fn run_fit(a: &FitArgs, out: &mut dyn Write) -> Result<u8, CliError> {
                 || {
                     let coarse =
                         problem.at_step(crate::calib::fit::DISPLAY_STEP_FACTOR * problem.dt_secs);
-                    near.and_then(|n| coarse.fit_states_near(&p0, &n, StateFit::Display))
+                    near.and_then(|n| coarse.fit_states_near(&p0, &n, StateFit::Coarse))
                 },
             );
             (solved.map(|(warm, s)| (Some(warm), s)), Some(before))
