@@ -493,6 +493,80 @@ pub fn interpolate(t: &[f64], v: &[f64], at: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// A log whose mocap clock runs `offset` ahead: its row stamped `t` holds the position
+    /// taken at the robot's `t - offset`. Read, the mocap must give the true position at
+    /// each robot sample time (exactly for a straight line, within linear interpolation's
+    /// `h² max|x''| / 8` for a curve), NaN where the robot's time lies outside the mocap's
+    /// span; the sign of the offset matters.
+    #[test]
+    fn mocap_is_moved_onto_the_robot_clock() {
+        let dir = tempfile::tempdir().unwrap();
+        let robot = crate::robot::RobotParams::xk1();
+        // Non-uniform sample times, s.
+        let t: Vec<f64> = (0..400)
+            .map(|k| 1e-3 * k as f64 + 2e-4 * ((k * 7 % 5) as f64))
+            .collect();
+        let x_true = |t: f64| 0.5 + 0.2 * t;
+        let y_true = |t: f64| 0.1 * (3.0 * t).sin();
+        for offset in [0.012, -0.0075] {
+            let mut csv = String::from("t_ms,cmd_p,cmd_r,enc_p,mx,my\n");
+            for &tk in &t {
+                let taken = tk - offset;
+                csv += &format!(
+                    "{},0,0,0,{},{}\n",
+                    1e3 * tk,
+                    1e3 * x_true(taken),
+                    1e3 * y_true(taken)
+                );
+            }
+            std::fs::write(dir.path().join("log.csv"), csv).unwrap();
+            let sidecar = dir.path().join("log.toml");
+            std::fs::write(
+                &sidecar,
+                format!(
+                    "csv = \"log.csv\"\n[time]\ncolumn = \"t_ms\"\nunit = \"ms\"\n\
+                     [commands]\nkind = \"torque\"\nthrough_drivetrain = false\n\
+                     pitch = \"cmd_p\"\nroll = \"cmd_r\"\n\
+                     [encoder.pitch]\ncolumn = \"enc_p\"\nunit = \"joint_rad\"\n\
+                     [mocap]\nx = \"mx\"\ny = \"my\"\nunit = \"mm\"\n\
+                     clock_offset_secs = {offset}\n"
+                ),
+            )
+            .unwrap();
+            let log = Log::load(&sidecar, &robot).unwrap();
+            let xy = log.mocap_xy_m.expect("the mocap columns are read");
+            let (first, last) = (t[0] - offset, t[t.len() - 1] - offset);
+            // The longest sample spacing and |y''| <= 0.9: the interpolation's bound.
+            let h = t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+            let y_bound = h * h * 0.9 / 8.0 + 1e-12;
+            let mut inside = 0;
+            for (k, &tk) in log.t_secs.iter().enumerate() {
+                // `t_secs` counts from the first sample.
+                let robot_t = tk + t[0];
+                if robot_t < first || robot_t > last {
+                    assert!(xy[k][0].is_nan() && xy[k][1].is_nan(), "{offset} {robot_t}");
+                    continue;
+                }
+                inside += 1;
+                assert!(
+                    (xy[k][0] - x_true(robot_t)).abs() < 1e-9,
+                    "{offset} {robot_t}"
+                );
+                assert!(
+                    (xy[k][1] - y_true(robot_t)).abs() < y_bound,
+                    "{offset} {robot_t}"
+                );
+            }
+            // Every sample but those within the offset of the span's far end.
+            let outside = t.iter().filter(|&&tk| tk < first || tk > last).count();
+            assert_eq!(inside, t.len() - outside);
+            assert!(
+                outside >= (offset.abs() / 1.4e-3) as usize,
+                "{offset}: {outside}"
+            );
+        }
+    }
+
     #[test]
     fn counter_wrap_is_undone() {
         // A 16-bit counter counting up through 65535 and back down through 0.
