@@ -500,7 +500,7 @@ mod tests {
     /// span; the sign of the offset matters.
     #[test]
     fn mocap_is_moved_onto_the_robot_clock() {
-        let dir = tempfile::tempdir().unwrap();
+        let dir = tempfile::tempdir().expect("a temporary folder");
         let robot = crate::robot::RobotParams::xk1();
         // Non-uniform sample times, s.
         let t: Vec<f64> = (0..400)
@@ -519,7 +519,7 @@ mod tests {
                     1e3 * y_true(taken)
                 );
             }
-            std::fs::write(dir.path().join("log.csv"), csv).unwrap();
+            std::fs::write(dir.path().join("log.csv"), csv).expect("the CSV written");
             let sidecar = dir.path().join("log.toml");
             std::fs::write(
                 &sidecar,
@@ -532,8 +532,8 @@ mod tests {
                      clock_offset_secs = {offset}\n"
                 ),
             )
-            .unwrap();
-            let log = Log::load(&sidecar, &robot).unwrap();
+            .expect("the sidecar written");
+            let log = Log::load(&sidecar, &robot).expect("the log read");
             let xy = log.mocap_xy_m.expect("the mocap columns are read");
             let (first, last) = (t[0] - offset, t[t.len() - 1] - offset);
             // The longest sample spacing and |y''| <= 0.9: the interpolation's bound.
