@@ -1082,8 +1082,9 @@ pub enum StateFit {
     ///   again, with the fields. On the 20 s contact log of the README's speed case: 2.70M
     ///   Rapier steps against 2.95M to `Start`, the same 12 joint steps, the values the
     ///   same to 6 digits. Over contact coverage seeds 1-20 and 41-60 (round 31) the same
-    ///   coverage tables but for one count, a few fits ending in a neighbouring minimum of
-    ///   one window's state, lower or higher (their fields the same to 5 digits).
+    ///   coverage tables but for one count, every field within 0.08 of its standard error
+    ///   of the fit from `Start`; three fits end in a neighbouring minimum of a window's
+    ///   state, one lower and two higher (by a χ² of 4-20).
     /// - The report's replay of the starting robot ("before") where a first stage moves
     ///   the fit's start, from the first stage's window states
     ///   ([`Problem::fit_states_near`]). It is a display; its RMS figures are good to a few

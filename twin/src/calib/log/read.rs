@@ -557,7 +557,7 @@ mod tests {
                     "{offset} {robot_t}"
                 );
             }
-            // Every sample but those within the offset of the span's far end.
+            // Every sample but those within the offset of one end of the mocap's span.
             let outside = t.iter().filter(|&&tk| tk < first || tk > last).count();
             assert_eq!(inside, t.len() - outside);
             assert!(
