@@ -936,7 +936,8 @@ impl SecantWindows {
     /// Window `b`'s rows of the last Jacobian `m` updated for the step to `x` (residuals
     /// `r`), split into the fields' columns and the states' block: `None` where the update
     /// missed the step by more than [`SECANT_MISS`] or the rows had their
-    /// [`SECANT_UPDATES`].
+    /// [`SECANT_UPDATES`]. `typical` has one typical size per unknown of `x` (the fields',
+    /// then each window's [`STATE_TYPICAL`]), as the solver scales them.
     fn updated_rows(
         problem: &Problem,
         m: &SecantMemo,
@@ -952,16 +953,7 @@ impl SecantWindows {
         let np = problem.params.names.len();
         let columns: Vec<usize> = (0..np).chain(b.offset..b.offset + b.len).collect();
         let step: Vec<f64> = columns.iter().map(|&c| x[c] - m.x[c]).collect();
-        let scale: Vec<f64> = (0..np)
-            .map(|i| typical[i])
-            .chain(
-                problem.logs[b.log]
-                    .prep
-                    .unknowns
-                    .iter()
-                    .map(|&i| STATE_TYPICAL[i]),
-            )
-            .collect();
+        let scale: Vec<f64> = columns.iter().map(|&c| typical[c]).collect();
         let change: Vec<f64> = (b.row_offset..b.row_offset + b.rows)
             .map(|t| r[t] - m.r[t])
             .collect();
